@@ -1,0 +1,50 @@
+"""The ``aftdo`` command line: one entry point, one module per subcommand.
+
+Each subcommand lives in ``aftdo_ros/commands/<name>.py`` and defines
+``add_parser(subparsers)``, which registers an ``argparse`` sub-parser whose
+``func`` default takes the parsed namespace and returns an exit code.
+"""
+import argparse
+import importlib
+import sys
+
+# Order shown in --help.
+COMMANDS = ['sim', 'run', 'analyze', 'report', 'compare', 'fault', 'bag', 'bench']
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the top-level parser with every available subcommand."""
+    parser = argparse.ArgumentParser(
+        prog='aftdo',
+        description='Fault-tolerant quadrotor control: simulate, run the ROS 2 node '
+                    'graph, record, analyze and compare controllers.')
+    from aftdo_ros import __version__
+    parser.add_argument('--version', action='version', version=f'aftdo {__version__}')
+    sub = parser.add_subparsers(dest='command', metavar='COMMAND')
+    sub.required = True
+    for name in COMMANDS:
+        try:
+            module = importlib.import_module(f'aftdo_ros.commands.{name}')
+        except ModuleNotFoundError as exc:
+            if exc.name == f'aftdo_ros.commands.{name}':
+                continue  # subcommand not part of this build
+            raise
+        module.add_parser(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    """Run the ``aftdo`` command line; return the process exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        return 130
+    except (ValueError, FileNotFoundError) as exc:
+        print(f'aftdo {args.command}: error: {exc}', file=sys.stderr)
+        return 2
+
+
+if __name__ == '__main__':
+    sys.exit(main())

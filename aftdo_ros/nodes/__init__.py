@@ -1,0 +1,1 @@
+"""See the package docstring of aftdo_ros for the layout."""

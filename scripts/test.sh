@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# Run the whole test suite in .venv with DDS kept on loopback and a private domain.
+# Extra arguments go to pytest. pytest's exit 5 (no tests collected) is a failure here.
+set -uo pipefail
+cd "$(dirname "$0")/.."
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( ($$ % 90) + 5 ))}"
+export MPLBACKEND=Agg
+.venv/bin/python -m pytest "$@"
+rc=$?
+if [ "$rc" -eq 5 ]; then
+  echo "test.sh: pytest collected no tests (exit 5): treating as failure" >&2
+  exit 1
+fi
+exit "$rc"
