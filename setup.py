@@ -43,7 +43,6 @@ setup(
     maintainer_email='aftdo-ros@users.noreply.invalid',
     description='Adaptive finite-time fault-tolerant quadrotor control on ROS 2 Jazzy.',
     license='Apache-2.0',
-    tests_require=['pytest'],
     entry_points={
         'console_scripts': ['aftdo = aftdo_ros.cli:main'] + [
             f'{name} = {PACKAGE}.nodes.{name}:main' for name in NODES

@@ -11,8 +11,11 @@ def config_dir() -> Path:
     Looks, in order, at the source tree (editable installs and checkouts), the
     interpreter prefix (``pip install``), and the ament index (colcon install).
     """
-    candidates = [Path(__file__).resolve().parent.parent / 'config',
+    here = Path(__file__).resolve()
+    candidates = [here.parent.parent / 'config',
                   Path(sys.prefix) / 'share' / PACKAGE / 'config']
+    # colcon install: <prefix>/lib/pythonX.Y/site-packages/aftdo_ros/paths.py
+    candidates += [p / 'share' / PACKAGE / 'config' for p in here.parents[1:6]]
     try:
         from ament_index_python.packages import get_package_share_directory
         candidates.append(Path(get_package_share_directory(PACKAGE)) / 'config')
