@@ -1,0 +1,289 @@
+"""numpy <-> ROS message conversions for every topic of :mod:`aftdo_ros.topics`.
+
+All arrays are float64. Times: the core uses seconds (float), messages carry
+``builtin_interfaces/Time`` (integer nanoseconds). A tick stamp is
+``round(t * 1e9)`` ns; the inverse used by the nodes is :func:`tick_time`, which
+recovers the control-tick time exactly as the offline simulator computes it.
+
+Frames: pose and linear quantities of world-frame vectors use ``odom`` (ENU);
+``nav_msgs/Odometry`` twist is in ``base_link`` (FLU): ``twist.linear`` is
+the body-frame velocity ``R^T v`` and ``twist.angular`` the body rate ``w``.
+The world velocity round trip ``R (R^T v)`` is exact to a few ulp (1e-15
+relative), every other field is copied bit for bit.
+"""
+import json
+import math
+from typing import Optional, Sequence, Tuple
+
+import numpy as np
+
+from aftdo_ros import topics
+
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import AccelStamped, PoseStamped, QuaternionStamped, Vector3Stamped
+from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+
+
+# --------------------------------------------------------------------------- time
+
+def stamp_ns(t: float) -> int:
+    """Return the integer nanoseconds of time ``t`` (s), rounded to nearest."""
+    return int(round(float(t) * 1e9))
+
+
+def to_time(t_ns: int) -> Time:
+    """Return a ``builtin_interfaces/Time`` for ``t_ns`` nanoseconds (>= 0)."""
+    t_ns = int(t_ns)
+    return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
+
+
+def from_time(stamp: Time) -> int:
+    """Return the nanoseconds of a ``builtin_interfaces/Time``."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def tick_index(t_ns: int, control_period_ns: int) -> int:
+    """Return the control-tick index k of a stamp (nearest tick)."""
+    return int((int(t_ns) + control_period_ns // 2) // control_period_ns)
+
+
+def tick_time(k: int, control_period_s: float) -> float:
+    """Return ``t_k`` (s) as the plant stage computes it: ``k * Tc``.
+
+    Parameters
+    ----------
+    k : int
+        Control-tick index.
+    control_period_s : float
+        ``Tc`` in seconds.
+    """
+    return k * control_period_s
+
+
+def clock(t_ns: int) -> Clock:
+    """Return a ``rosgraph_msgs/Clock`` at ``t_ns``."""
+    return Clock(clock=to_time(t_ns))
+
+
+# ----------------------------------------------------------------------- rotation
+
+def _rotation(q: np.ndarray) -> np.ndarray:
+    """Return the body->world rotation matrix of the unit quaternion ``q`` [x, y, z, w]."""
+    x, y, z, w = (float(v) for v in q)
+    return np.array([
+        [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w)],
+        [2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w)],
+        [2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y)],
+    ])
+
+
+def _check(arr, n: int, what: str) -> np.ndarray:
+    a = np.asarray(arr, dtype=np.float64).reshape(-1)
+    if a.shape != (n,):
+        raise ValueError(f'{what}: expected {n} values, got shape {np.shape(arr)}')
+    return a
+
+
+# ------------------------------------------------------------------------- odom
+
+def odometry(state: Sequence[float], t_ns: int,
+             frame_id: str = topics.FRAME_WORLD,
+             child_frame_id: str = topics.FRAME_BODY) -> Odometry:
+    """Return ``nav_msgs/Odometry`` of a 13-state (``x[:13]`` or ``y``).
+
+    Parameters
+    ----------
+    state : array_like, shape (>=13,)
+        ``[p (3) world m, v (3) world m/s, q (4) body->world xyzw, w (3) body rad/s, ...]``;
+        entries past 13 are ignored.
+    t_ns : int
+        Stamp, ns.
+    """
+    s = np.asarray(state, dtype=np.float64).reshape(-1)
+    if s.shape[0] < 13:
+        raise ValueError(f'state: expected at least 13 values, got {s.shape[0]}')
+    msg = Odometry()
+    msg.header.stamp = to_time(t_ns)
+    msg.header.frame_id = frame_id
+    msg.child_frame_id = child_frame_id
+    pos = msg.pose.pose.position
+    pos.x, pos.y, pos.z = float(s[0]), float(s[1]), float(s[2])
+    ori = msg.pose.pose.orientation
+    ori.x, ori.y, ori.z, ori.w = float(s[6]), float(s[7]), float(s[8]), float(s[9])
+    v_body = _rotation(s[6:10]).T @ s[3:6]
+    lin = msg.twist.twist.linear
+    lin.x, lin.y, lin.z = float(v_body[0]), float(v_body[1]), float(v_body[2])
+    ang = msg.twist.twist.angular
+    ang.x, ang.y, ang.z = float(s[10]), float(s[11]), float(s[12])
+    return msg
+
+
+def state_from_odometry(msg: Odometry) -> np.ndarray:
+    """Return the 13-state ``[p, v (world), q xyzw, w (body)]`` of an Odometry message."""
+    p = msg.pose.pose.position
+    o = msg.pose.pose.orientation
+    lin = msg.twist.twist.linear
+    ang = msg.twist.twist.angular
+    q = np.array([o.x, o.y, o.z, o.w])
+    v = _rotation(q) @ np.array([lin.x, lin.y, lin.z])
+    return np.array([p.x, p.y, p.z, v[0], v[1], v[2], q[0], q[1], q[2], q[3],
+                     ang.x, ang.y, ang.z], dtype=np.float64)
+
+
+# ----------------------------------------------------------------- disturbance
+
+def accel(d: Sequence[float], t_ns: int, frame_id: str = topics.FRAME_WORLD) -> AccelStamped:
+    """Return ``geometry_msgs/AccelStamped`` of a lumped disturbance ``d`` (6,).
+
+    ``accel.linear`` = ``d[:3]`` (world, m/s^2), ``accel.angular`` = ``d[3:]``
+    (Euler-angle accelerations, rad/s^2).
+    """
+    d = _check(d, 6, 'd')
+    msg = AccelStamped()
+    msg.header.stamp = to_time(t_ns)
+    msg.header.frame_id = frame_id
+    a = msg.accel
+    a.linear.x, a.linear.y, a.linear.z = float(d[0]), float(d[1]), float(d[2])
+    a.angular.x, a.angular.y, a.angular.z = float(d[3]), float(d[4]), float(d[5])
+    return msg
+
+
+def disturbance_from_accel(msg: AccelStamped) -> np.ndarray:
+    """Return ``d`` (6,) of an AccelStamped message."""
+    a = msg.accel
+    return np.array([a.linear.x, a.linear.y, a.linear.z,
+                     a.angular.x, a.angular.y, a.angular.z], dtype=np.float64)
+
+
+# ------------------------------------------------------------------- motors
+
+def joint_state(omega: Sequence[float], t_ns: int,
+                frame_id: str = topics.FRAME_BODY) -> JointState:
+    """Return ``sensor_msgs/JointState`` with ``velocity`` = rotor speeds (4,) rad/s."""
+    w = _check(omega, 4, 'rotor speeds')
+    msg = JointState()
+    msg.header.stamp = to_time(t_ns)
+    msg.header.frame_id = frame_id
+    msg.name = list(topics.MOTOR_NAMES)
+    msg.velocity = [float(v) for v in w]
+    return msg
+
+
+def speeds_from_joint_state(msg: JointState) -> np.ndarray:
+    """Return the rotor speeds (4,) rad/s of a JointState, ordered motor1..motor4.
+
+    Raises
+    ------
+    ValueError
+        If the message does not carry exactly the four motors.
+    """
+    vel = list(msg.velocity)
+    names = list(msg.name)
+    if len(vel) != 4:
+        raise ValueError(f'JointState velocity: expected 4 values, got {len(vel)}')
+    if names and names != list(topics.MOTOR_NAMES):
+        if sorted(names) != sorted(topics.MOTOR_NAMES):
+            raise ValueError(f'JointState names: expected motor1..motor4, got {names}')
+        return np.array([vel[names.index(n)] for n in topics.MOTOR_NAMES], dtype=np.float64)
+    return np.array(vel, dtype=np.float64)
+
+
+# --------------------------------------------------------------- setpoints
+
+def reference(p_ref: Sequence[float], yaw_ref: float, t_ns: int,
+              frame_id: str = topics.FRAME_WORLD) -> PoseStamped:
+    """Return ``geometry_msgs/PoseStamped``: position reference (m, world), yaw as a quaternion."""
+    p = _check(p_ref, 3, 'p_ref')
+    msg = PoseStamped()
+    msg.header.stamp = to_time(t_ns)
+    msg.header.frame_id = frame_id
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (float(v) for v in p)
+    half = 0.5 * float(yaw_ref)
+    msg.pose.orientation.z = math.sin(half)
+    msg.pose.orientation.w = math.cos(half)
+    return msg
+
+
+def reference_from_pose(msg: PoseStamped) -> Tuple[np.ndarray, float]:
+    """Return ``(p_ref (3,), yaw_ref)`` of a PoseStamped (yaw in (-pi, pi])."""
+    p = msg.pose.position
+    o = msg.pose.orientation
+    yaw = math.atan2(2.0 * (o.w * o.z + o.x * o.y), 1.0 - 2.0 * (o.y * o.y + o.z * o.z))
+    return np.array([p.x, p.y, p.z], dtype=np.float64), yaw
+
+
+def quaternion(q: Sequence[float], t_ns: int,
+               frame_id: str = topics.FRAME_WORLD) -> QuaternionStamped:
+    """Return ``geometry_msgs/QuaternionStamped`` of ``q`` (4,) xyzw, body->world."""
+    q = _check(q, 4, 'q_d')
+    msg = QuaternionStamped()
+    msg.header.stamp = to_time(t_ns)
+    msg.header.frame_id = frame_id
+    o = msg.quaternion
+    o.x, o.y, o.z, o.w = (float(v) for v in q)
+    return msg
+
+
+def quaternion_from_msg(msg: QuaternionStamped) -> np.ndarray:
+    """Return ``q`` (4,) xyzw of a QuaternionStamped."""
+    o = msg.quaternion
+    return np.array([o.x, o.y, o.z, o.w], dtype=np.float64)
+
+
+def vector3(v: Sequence[float], t_ns: int, frame_id: str) -> Vector3Stamped:
+    """Return ``geometry_msgs/Vector3Stamped`` of ``v`` (3,) in ``frame_id``."""
+    v = _check(v, 3, 'vector')
+    msg = Vector3Stamped()
+    msg.header.stamp = to_time(t_ns)
+    msg.header.frame_id = frame_id
+    msg.vector.x, msg.vector.y, msg.vector.z = (float(a) for a in v)
+    return msg
+
+
+def vector_from_msg(msg: Vector3Stamped) -> np.ndarray:
+    """Return the (3,) vector of a Vector3Stamped."""
+    return np.array([msg.vector.x, msg.vector.y, msg.vector.z], dtype=np.float64)
+
+
+def thrust(f: float, t_ns: int) -> Vector3Stamped:
+    """Return the thrust setpoint: Vector3Stamped in ``base_link`` with ``z`` = thrust, N."""
+    return vector3([0.0, 0.0, float(f)], t_ns, topics.FRAME_BODY)
+
+
+def thrust_from_msg(msg: Vector3Stamped) -> float:
+    """Return the collective thrust (N) of a thrust setpoint message."""
+    return float(msg.vector.z)
+
+
+def wind(w: Sequence[float], t_ns: int) -> Vector3Stamped:
+    """Return the wind velocity (3,) m/s, world frame, as Vector3Stamped in ``odom``."""
+    return vector3(w, t_ns, topics.FRAME_WORLD)
+
+
+# ------------------------------------------------------------------ JSON
+
+def _json_default(obj):
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    raise TypeError(f'not JSON serializable: {type(obj).__name__}')
+
+
+def json_string(obj) -> String:
+    """Return ``std_msgs/String`` holding ``obj`` as compact JSON (numpy values allowed)."""
+    return String(data=json.dumps(obj, default=_json_default, separators=(',', ':'),
+                                  allow_nan=False))
+
+
+def json_from_string(msg: String):
+    """Return the parsed JSON of a String message (``ValueError`` if malformed)."""
+    return json.loads(msg.data)
+
+
+def all_finite(*arrays: Optional[np.ndarray]) -> bool:
+    """Return True when every given array (None ignored) holds only finite values."""
+    return all(a is None or bool(np.all(np.isfinite(a))) for a in arrays)

@@ -1,0 +1,250 @@
+"""Every topic of the node graph: name, type, unit, frame, rate and QoS, in one table.
+
+Names are relative (except ``/clock``), so remapping the namespace
+(``--ros-args -r __ns:=/uav2``) moves a whole vehicle. Nodes, the recorder,
+the offline bag exporter and the documentation all read this module; nothing
+else spells a topic name.
+
+QoS classes
+-----------
+``stream``
+    Sensor-rate streams (250 Hz and 50 Hz): RELIABLE, KEEP_LAST depth 1000,
+    VOLATILE. Reliable with a deep history so that the recorder, a Python
+    process that may stall for tens of milliseconds, loses nothing
+    (RECORDING.md: depth 10 lost 3 % of a 1 kHz stream, depth 1000 none).
+``latched``
+    Fault state and run description (``fault/active``, ``run/info``):
+    RELIABLE, KEEP_LAST depth 100, TRANSIENT_LOCAL, so a late subscriber
+    (recorder, analysis tool) still gets every change so far.
+``command``
+    User commands and replies (``fault/command``, ``fault/status``):
+    RELIABLE, KEEP_LAST depth 100, VOLATILE.
+``clock``
+    ``/clock``: RELIABLE, KEEP_LAST depth 1000, VOLATILE offered; rclpy's own
+    time source subscribes best effort, which a reliable offer satisfies.
+"""
+from dataclasses import dataclass
+from typing import Dict, Iterator, List, Optional, Tuple
+
+# Rate keys: the nominal rate of a topic, resolved against the scenario's rates.
+RATE_CONTROL = 'control'     # once per control tick (default 250 Hz)
+RATE_POSITION = 'position'   # once per position tick (default 50 Hz)
+RATE_EVENT = 'event'         # on change / on command
+RATE_ONCE = 'once'           # once per run (transient local)
+
+QOS_STREAM = 'stream'
+QOS_LATCHED = 'latched'
+QOS_COMMAND = 'command'
+QOS_CLOCK = 'clock'
+
+FRAME_WORLD = 'odom'
+FRAME_BODY = 'base_link'
+
+MOTOR_NAMES = ('motor1', 'motor2', 'motor3', 'motor4')
+
+
+@dataclass(frozen=True)
+class Topic:
+    """One topic of the graph.
+
+    Attributes
+    ----------
+    key : str
+        Python identifier used in code (``topics.SIM_ODOM.name``).
+    name : str
+        Topic name, relative unless it starts with ``/``.
+    type_name : str
+        ``pkg/msg/Type``.
+    unit : str
+        Units of the payload.
+    frame : str
+        ``header.frame_id`` (and ``child_frame_id`` after a ``->``), or ``-``.
+    rate : str
+        One of ``control``, ``position``, ``event``, ``once``.
+    qos : str
+        QoS class: ``stream``, ``latched``, ``command`` or ``clock``.
+    source : str
+        Publishing node (or ``user``).
+    sinks : tuple of str
+        Subscribing nodes.
+    content : str
+        One-line description.
+    """
+
+    key: str
+    name: str
+    type_name: str
+    unit: str
+    frame: str
+    rate: str
+    qos: str
+    source: str
+    sinks: Tuple[str, ...]
+    content: str
+
+
+TOPICS: Tuple[Topic, ...] = (
+    Topic('CLOCK', '/clock', 'rosgraph_msgs/msg/Clock', 's', '-', RATE_CONTROL, QOS_CLOCK,
+          'sim_node', ('all (use_sim_time)',), 'sim time t_k (lockstep mode only)'),
+    Topic('RUN_INFO', 'run/info', 'std_msgs/msg/String', '-', '-', RATE_ONCE, QOS_LATCHED,
+          'sim_node', ('recorder_node',),
+          'JSON: scenario, preset, controller, observer, seed, rates, vehicle limits'),
+    Topic('SIM_ODOM', 'sim/odom', 'nav_msgs/msg/Odometry', 'm, m/s, rad/s', 'odom -> base_link',
+          RATE_CONTROL, QOS_STREAM, 'sim_node', ('fault_injector_node', 'recorder_node'),
+          'true state; pose in odom, twist in base_link'),
+    Topic('SIM_DISTURBANCE_TRUE', 'sim/disturbance_true', 'geometry_msgs/msg/AccelStamped',
+          'm/s^2, rad/s^2', 'odom', RATE_CONTROL, QOS_STREAM, 'sim_node', ('recorder_node',),
+          'true lumped d: linear world m/s^2, angular Euler-angle rad/s^2'),
+    Topic('SIM_ROTOR_SPEED', 'sim/rotor_speed', 'sensor_msgs/msg/JointState', 'rad/s',
+          'base_link', RATE_CONTROL, QOS_STREAM, 'sim_node', ('recorder_node',),
+          'actual rotor speeds (velocity), motor1..motor4'),
+    Topic('SENSORS_ODOM', 'sensors/odom', 'nav_msgs/msg/Odometry', 'm, m/s, rad/s',
+          'odom -> base_link', RATE_CONTROL, QOS_STREAM, 'fault_injector_node',
+          ('observer_node', 'position_node', 'attitude_node', 'recorder_node'),
+          'measured state y (after sensor faults)'),
+    Topic('OBSERVER_DISTURBANCE', 'observer/disturbance', 'geometry_msgs/msg/AccelStamped',
+          'm/s^2, rad/s^2', 'odom', RATE_CONTROL, QOS_STREAM, 'observer_node',
+          ('position_node', 'attitude_node', 'recorder_node'), 'estimated lumped d_hat'),
+    Topic('CONTROL_REFERENCE', 'control/reference', 'geometry_msgs/msg/PoseStamped', 'm, rad',
+          'odom', RATE_POSITION, QOS_STREAM, 'position_node', ('recorder_node',),
+          'position reference; orientation = yaw reference'),
+    Topic('CONTROL_ATTITUDE_SETPOINT', 'control/attitude_setpoint',
+          'geometry_msgs/msg/QuaternionStamped', '-', 'odom', RATE_POSITION, QOS_STREAM,
+          'position_node', ('attitude_node', 'recorder_node'),
+          'desired attitude q_d (body -> world, xyzw)'),
+    Topic('CONTROL_THRUST_SETPOINT', 'control/thrust_setpoint', 'geometry_msgs/msg/Vector3Stamped',
+          'N', 'base_link', RATE_POSITION, QOS_STREAM, 'position_node',
+          ('attitude_node', 'recorder_node'), 'z = collective thrust along body z'),
+    Topic('CONTROL_MOTOR_CMD', 'control/motor_cmd', 'sensor_msgs/msg/JointState', 'rad/s',
+          'base_link', RATE_CONTROL, QOS_STREAM, 'attitude_node',
+          ('fault_injector_node', 'observer_node', 'sim_node', 'recorder_node'),
+          'nominal rotor speed commands (velocity), motor1..motor4'),
+    Topic('SIM_MOTOR_CMD', 'sim/motor_cmd', 'sensor_msgs/msg/JointState', 'rad/s', 'base_link',
+          RATE_CONTROL, QOS_STREAM, 'fault_injector_node', ('sim_node', 'recorder_node'),
+          'rotor speed commands after actuator faults'),
+    Topic('DISTURBANCE_WIND', 'disturbance/wind', 'geometry_msgs/msg/Vector3Stamped', 'm/s',
+          'odom', RATE_CONTROL, QOS_STREAM, 'fault_injector_node', ('sim_node', 'recorder_node'),
+          'wind velocity, world frame'),
+    Topic('FAULT_COMMAND', 'fault/command', 'std_msgs/msg/String', '-', '-', RATE_EVENT,
+          QOS_COMMAND, 'user', ('fault_injector_node', 'recorder_node'),
+          'JSON runtime fault command (op add/clear)'),
+    Topic('FAULT_ACTIVE', 'fault/active', 'std_msgs/msg/String', '-', '-', RATE_EVENT,
+          QOS_LATCHED, 'fault_injector_node', ('recorder_node',),
+          'JSON {"t": s, "faults": [...]}, on change'),
+    Topic('FAULT_STATUS', 'fault/status', 'std_msgs/msg/String', '-', '-', RATE_EVENT,
+          QOS_COMMAND, 'fault_injector_node', ('user', 'recorder_node'),
+          'JSON result of each fault command'),
+)
+
+BY_NAME: Dict[str, Topic] = {t.name: t for t in TOPICS}
+BY_KEY: Dict[str, Topic] = {t.key: t for t in TOPICS}
+
+CLOCK = BY_KEY['CLOCK']
+RUN_INFO = BY_KEY['RUN_INFO']
+SIM_ODOM = BY_KEY['SIM_ODOM']
+SIM_DISTURBANCE_TRUE = BY_KEY['SIM_DISTURBANCE_TRUE']
+SIM_ROTOR_SPEED = BY_KEY['SIM_ROTOR_SPEED']
+SENSORS_ODOM = BY_KEY['SENSORS_ODOM']
+OBSERVER_DISTURBANCE = BY_KEY['OBSERVER_DISTURBANCE']
+CONTROL_REFERENCE = BY_KEY['CONTROL_REFERENCE']
+CONTROL_ATTITUDE_SETPOINT = BY_KEY['CONTROL_ATTITUDE_SETPOINT']
+CONTROL_THRUST_SETPOINT = BY_KEY['CONTROL_THRUST_SETPOINT']
+CONTROL_MOTOR_CMD = BY_KEY['CONTROL_MOTOR_CMD']
+SIM_MOTOR_CMD = BY_KEY['SIM_MOTOR_CMD']
+DISTURBANCE_WIND = BY_KEY['DISTURBANCE_WIND']
+FAULT_COMMAND = BY_KEY['FAULT_COMMAND']
+FAULT_ACTIVE = BY_KEY['FAULT_ACTIVE']
+FAULT_STATUS = BY_KEY['FAULT_STATUS']
+
+# QoS parameters per class: (reliability, history depth, durability).
+QOS_TABLE: Dict[str, Tuple[str, int, str]] = {
+    QOS_STREAM: ('reliable', 1000, 'volatile'),
+    QOS_LATCHED: ('reliable', 100, 'transient_local'),
+    QOS_COMMAND: ('reliable', 100, 'volatile'),
+    QOS_CLOCK: ('reliable', 1000, 'volatile'),
+}
+
+
+def get(name: str) -> Topic:
+    """Return the :class:`Topic` called ``name`` (``KeyError`` naming it otherwise)."""
+    try:
+        return BY_NAME[name]
+    except KeyError:
+        raise KeyError(f'unknown topic {name!r}; known: {", ".join(BY_NAME)}') from None
+
+
+def names() -> List[str]:
+    """Return every topic name, in table order."""
+    return [t.name for t in TOPICS]
+
+
+def recorded() -> Iterator[Topic]:
+    """Yield the topics a run records (all of them)."""
+    return iter(TOPICS)
+
+
+def nominal_rate_hz(topic: Topic, control_rate_hz: float = 250.0,
+                    position_rate_hz: float = 50.0) -> Optional[float]:
+    """Return the nominal publish rate of ``topic`` in Hz, or None for event topics.
+
+    Parameters
+    ----------
+    topic : Topic
+    control_rate_hz, position_rate_hz : float
+        The scenario's control and position rates, Hz.
+    """
+    if topic.rate == RATE_CONTROL:
+        return float(control_rate_hz)
+    if topic.rate == RATE_POSITION:
+        return float(position_rate_hz)
+    return None
+
+
+def qos_profile(topic: Topic):
+    """Return the ``rclpy.qos.QoSProfile`` publishers and subscribers of ``topic`` use."""
+    from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile,
+                           ReliabilityPolicy)
+    reliability, depth, durability = QOS_TABLE[topic.qos]
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth,
+        reliability=(ReliabilityPolicy.RELIABLE if reliability == 'reliable'
+                     else ReliabilityPolicy.BEST_EFFORT),
+        durability=(DurabilityPolicy.TRANSIENT_LOCAL if durability == 'transient_local'
+                    else DurabilityPolicy.VOLATILE))
+
+
+def message_class(topic: Topic):
+    """Return the Python message class of ``topic`` (imports the ROS message package)."""
+    import importlib
+    pkg, _msg, cls = topic.type_name.split('/')
+    return getattr(importlib.import_module(f'{pkg}.msg'), cls)
+
+
+def _qos_text(topic: Topic) -> str:
+    reliability, depth, durability = QOS_TABLE[topic.qos]
+    rel = 'reliable' if reliability == 'reliable' else 'best effort'
+    dur = 'transient local' if durability == 'transient_local' else 'volatile'
+    return f'{rel}, keep last {depth}, {dur}'
+
+
+def _rate_text(topic: Topic) -> str:
+    return {RATE_CONTROL: 'control (250 Hz)', RATE_POSITION: 'position (50 Hz)',
+            RATE_EVENT: 'on event', RATE_ONCE: 'once'}[topic.rate]
+
+
+def markdown_table() -> str:
+    """Return the topic table as GitHub Markdown (the README/docs copy is generated from it).
+
+    Returns
+    -------
+    str
+        Header, separator and one row per topic, each line ending in a newline.
+    """
+    header = ('| topic | type | unit | frame | rate | QoS | from -> to | content |\n'
+              '| --- | --- | --- | --- | --- | --- | --- | --- |\n')
+    rows = []
+    for t in TOPICS:
+        rows.append(
+            f'| `{t.name}` | {t.type_name} | {t.unit} | {t.frame} | {_rate_text(t)} | '
+            f'{_qos_text(t)} | {t.source} -> {", ".join(t.sinks)} | {t.content} |\n')
+    return header + ''.join(rows)

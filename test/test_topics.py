@@ -1,0 +1,61 @@
+"""Tests of the topic table (aftdo_ros.topics) and its generated documentation."""
+from pathlib import Path
+import re
+
+import pytest
+
+from aftdo_ros import topics
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_every_internals_topic_is_in_the_table_with_its_type():
+    # The contract table of docs/internals.md is parsed independently.
+    text = (ROOT / 'docs' / 'internals.md').read_text()
+    rows = re.findall(r'^\| `([^`]+)` \| ([a-z_]+)/(\w+) \|', text, flags=re.M)
+    assert len(rows) >= 16
+    for name, pkg, cls in rows:
+        assert topics.get(name).type_name == f'{pkg}/msg/{cls}'
+    assert len(topics.TOPICS) == len(rows)
+
+
+def test_names_relative_except_clock_and_unique():
+    names = topics.names()
+    assert len(set(names)) == len(names)
+    assert [n for n in names if n.startswith('/')] == ['/clock']
+
+
+@pytest.mark.parametrize('topic', topics.TOPICS, ids=lambda t: t.name)
+def test_qos_profiles(topic):
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
+    prof = topics.qos_profile(topic)
+    assert prof.reliability == ReliabilityPolicy.RELIABLE
+    assert prof.history == HistoryPolicy.KEEP_LAST
+    if topic.name in ('fault/active', 'run/info'):
+        assert prof.durability == DurabilityPolicy.TRANSIENT_LOCAL
+    else:
+        assert prof.durability == DurabilityPolicy.VOLATILE
+    if topic.rate in (topics.RATE_CONTROL, topics.RATE_POSITION):
+        assert prof.depth >= 100
+    cls = topics.message_class(topic)
+    assert cls.__name__ == topic.type_name.split('/')[-1]
+
+
+def test_nominal_rates():
+    assert topics.nominal_rate_hz(topics.SIM_ODOM, 250.0, 50.0) == 250.0
+    assert topics.nominal_rate_hz(topics.CONTROL_REFERENCE, 250.0, 50.0) == 50.0
+    assert topics.nominal_rate_hz(topics.FAULT_ACTIVE) is None
+
+
+def test_unknown_topic_named_in_error():
+    with pytest.raises(KeyError, match='nope'):
+        topics.get('nope')
+
+
+def test_markdown_table_shape_and_docs_copy():
+    table = topics.markdown_table()
+    lines = table.splitlines()
+    assert len(lines) == 2 + len(topics.TOPICS)
+    assert all(line.count('|') == 9 for line in lines)
+    doc = (ROOT / 'docs' / 'nodes.md').read_text()
+    assert table in doc
