@@ -1,0 +1,296 @@
+"""The metrics of CONTROL.md section 8 (Table 3, made reproducible) from a RunData.
+
+:func:`compute_metrics` returns one flat, JSON-able dict: the schema of
+``aftdo sim --json`` and ``aftdo analyze --json``. Definitions (t_f = fault
+time, taken from the recorded ``fault/active`` events, never from the scenario
+file; z = true altitude, z_ref = reference altitude, both per tick):
+
+- ``overshoot_pct`` = max over [t_f, t_f + 10 s] of ``|z - z_ref| / |z_ref| * 100``;
+  ``overshoot_m`` the same maximum in metres; ``overshoot_3d_m`` the maximum of
+  the 3-D position error norm ``|p - p_ref|`` over the same window.
+- ``estimation_error_pct``: over [t_f + 0.5 s, t_f + 5 s], with ``d_pre`` the
+  mean of the true disturbance over [t_f - 1 s, t_f) (zero if the run has no
+  tick before t_f), channel c is *faulted* when
+  ``RMS(d_true_c - d_pre_c) > 10 %`` of the largest such RMS over the six
+  channels (and above 1e-9). Per faulted channel
+  ``e_c = RMS(d_hat_c - d_true_c) / RMS(d_true_c - d_pre_c) * 100``; the
+  reported figure is the RMS of the ``e_c`` (unit-free, since the channels
+  mix m/s^2 and rad/s^2; it equals the plain ratio with one channel). Ticks
+  where ``d_hat`` is NaN (no estimate yet) are left out. None when the run has
+  no estimator (``d_hat is None``), no fault, or no disturbance change.
+- ``recovery_time_s`` (0.05 m band) and ``recovery_time_0p1_s`` (0.1 m band):
+  the first tick time t >= t_f after which ``|z - z_ref| <= band`` for the
+  rest of the run, minus t_f (0 if it never leaves the band); None ("not
+  recovered") if the last tick is outside the band.
+- ``rms_error_m`` (3-D, whole run), ``rms_error_z_m``, ``rms_error_post_fault_m``
+  (3-D, [t_f, end]); all against the true position.
+- ``max_tilt_deg``: max over the run of the tilt ``acos(cos(roll) cos(pitch))``
+  (angle between body z and world z).
+- ``control_effort_rad2_s2``: mean over ticks of ``sum_i omega_cmd_i^2`` (is
+  proportional to the mean commanded thrust); ``control_variation_rad_s``:
+  mean over ticks of ``sum_i |omega_cmd_i(k) - omega_cmd_i(k-1)|`` (chattering).
+- ``saturation_time_s``: time with any nominal motor command at a speed limit
+  (within 1e-6 relative), the limits taken from run/info (``omega_min``,
+  ``omega_max``, at top level or under ``vehicle``/``limits``/``params``);
+  None when the limits are unknown.
+- ``loss_of_control`` (bool), ``loss_of_control_time_s``, ``loss_of_control_reason``:
+  the earliest of tilt > 90 deg, altitude below ground (z < ``ground_z``,
+  default 0 m) and continuous saturation for more than ``saturation_limit_s``
+  (default 2 s; its time is when the limit is exceeded).
+
+Without any fault event, t_f is replaced by the first tick for the windows,
+``fault_time_s`` is None and ``estimation_error_pct`` is None.
+"""
+from __future__ import annotations
+
+import math
+from typing import Optional
+
+import numpy as np
+
+from aftdo_ros.analysis.rundata import RunData
+
+__all__ = ['compute_metrics', 'omega_limits', 'recovery_time', 'estimation_error',
+           'tilt_deg', 'loss_of_control', 'CHANNELS', 'METRIC_KEYS']
+
+#: Names of the six disturbance channels, in ``d`` order.
+CHANNELS = ('x', 'y', 'z', 'roll', 'pitch', 'yaw')
+
+#: Keys every compute_metrics dict has (the ``--json`` schema), in table order.
+METRIC_KEYS = (
+    'label', 'controller', 'observer', 'scenario', 'preset', 'seed', 'source',
+    'duration_s', 'n_ticks', 'fault_time_s', 'z_ref_m',
+    'overshoot_pct', 'overshoot_m', 'overshoot_3d_m',
+    'estimation_error_pct', 'estimation_channels', 'estimation_error_pct_per_channel',
+    'recovery_time_s', 'recovery_time_0p1_s',
+    'rms_error_m', 'rms_error_z_m', 'rms_error_post_fault_m', 'max_tilt_deg',
+    'control_effort_rad2_s2', 'control_variation_rad_s', 'saturation_time_s',
+    'loss_of_control', 'loss_of_control_time_s', 'loss_of_control_reason')
+
+
+def _num(x) -> Optional[float]:
+    """Plain float for JSON, None for None/NaN/inf."""
+    if x is None:
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def omega_limits(info: dict) -> Optional[tuple]:
+    """Rotor speed limits ``(omega_min, omega_max)`` in rad/s from a run/info dict.
+
+    Looks for ``omega_min``/``omega_max`` at the top level, then under
+    ``vehicle``, ``limits`` and ``params``; returns None when absent.
+    """
+    for d in (info, info.get('vehicle'), info.get('limits'), info.get('params')):
+        if isinstance(d, dict) and 'omega_max' in d:
+            try:
+                hi = float(d['omega_max'])
+                lo = float(d.get('omega_min', 0.0) or 0.0)
+            except (TypeError, ValueError):
+                continue
+            if math.isfinite(hi) and math.isfinite(lo) and hi > lo:
+                return lo, hi
+    return None
+
+
+def tilt_deg(euler: np.ndarray) -> np.ndarray:
+    """Tilt angle (deg) between body z and world z for ZYX Euler angles (N, 3) in rad."""
+    euler = np.asarray(euler, dtype=float)
+    c = np.clip(np.cos(euler[:, 0]) * np.cos(euler[:, 1]), -1.0, 1.0)
+    return np.degrees(np.arccos(c))
+
+
+def recovery_time(t: np.ndarray, err: np.ndarray, t_f: float, band: float) -> Optional[float]:
+    """Recovery time into a band (s after t_f), None if the run ends outside it.
+
+    Parameters
+    ----------
+    t : ndarray (N,)
+        Tick times, s.
+    err : ndarray (N,)
+        Absolute error, m.
+    t_f : float
+        Fault time, s.
+    band : float
+        Band half-width, m.
+    """
+    sel = t >= t_f
+    if not np.any(sel):
+        return None
+    ts, es = t[sel], err[sel]
+    out = ~(es <= band)  # NaN counts as outside
+    if not np.any(out):
+        return 0.0
+    last = int(np.flatnonzero(out)[-1])
+    if last == ts.size - 1:
+        return None
+    return float(ts[last + 1] - t_f)
+
+
+def estimation_error(run: RunData, t_f: float, *, start: float = 0.5, end: float = 5.0,
+                     pre: float = 1.0, significance: float = 0.1) -> dict:
+    """Fault estimation error of CONTROL.md section 8 (see the module docstring).
+
+    Returns
+    -------
+    dict
+        ``{'pct': float | None, 'channels': [names], 'per_channel': {name: pct}}``.
+    """
+    empty = {'pct': None, 'channels': [], 'per_channel': {}}
+    if run.d_hat is None:
+        return empty
+    t = run.t
+    pre_sel = (t >= t_f - pre) & (t < t_f)
+    d_pre = run.d_true[pre_sel].mean(axis=0) if np.any(pre_sel) else np.zeros(6)
+    win = (t >= t_f + start) & (t <= t_f + end)
+    win &= np.all(np.isfinite(run.d_hat), axis=1)
+    if not np.any(win):
+        return empty
+    dev = run.d_true[win] - d_pre
+    err = run.d_hat[win] - run.d_true[win]
+    rms_dev = np.sqrt(np.mean(dev ** 2, axis=0))
+    rms_err = np.sqrt(np.mean(err ** 2, axis=0))
+    top = float(np.max(rms_dev))
+    if not top > 1e-9:
+        return empty
+    faulted = np.flatnonzero((rms_dev > significance * top) & (rms_dev > 1e-9))
+    per = {CHANNELS[c]: float(rms_err[c] / rms_dev[c] * 100.0) for c in faulted}
+    pct = float(np.sqrt(np.mean(np.square(list(per.values())))))
+    return {'pct': pct, 'channels': [CHANNELS[c] for c in faulted], 'per_channel': per}
+
+
+def _saturated(run: RunData, limits: Optional[tuple]) -> Optional[np.ndarray]:
+    if limits is None:
+        return None
+    lo, hi = limits
+    tol = 1e-6 * max(abs(hi), 1.0)
+    cmd = run.motor_cmd
+    return np.any((cmd >= hi - tol) | (cmd <= lo + tol), axis=1)
+
+
+def loss_of_control(run: RunData, *, limits: Optional[tuple] = None, ground_z: float = 0.0,
+                    saturation_limit_s: float = 2.0) -> tuple:
+    """Detect loss of control; return ``(lost, time_s | None, reason | None)``.
+
+    Criteria (the earliest wins): tilt above 90 deg; true altitude below
+    ``ground_z`` (m); any motor command at a speed limit continuously for more
+    than ``saturation_limit_s`` (s; the reported time is when that is exceeded).
+    """
+    t = run.t
+    found = []
+    tilt = tilt_deg(run.euler_true)
+    k = np.flatnonzero(tilt > 90.0)
+    if k.size:
+        found.append((float(t[k[0]]), 'tilt > 90 deg'))
+    k = np.flatnonzero(run.pos_true[:, 2] < ground_z)
+    if k.size:
+        found.append((float(t[k[0]]), f'altitude below ground (z < {ground_z:g} m)'))
+    sat = _saturated(run, limits)
+    if sat is not None and np.any(sat):
+        edges = np.diff(np.concatenate([[0], sat.astype(np.int8), [0]]))
+        starts = np.flatnonzero(edges == 1)
+        stops = np.flatnonzero(edges == -1)  # exclusive
+        for s0, s1 in zip(starts, stops):
+            seg_t = t[s0:s1]
+            over = np.flatnonzero(seg_t - t[s0] > saturation_limit_s)
+            if over.size:
+                found.append((float(seg_t[over[0]]),
+                              f'rotor saturation for over {saturation_limit_s:g} s'))
+                break
+    if not found:
+        return False, None, None
+    t_loc, reason = min(found, key=lambda x: x[0])
+    return True, t_loc, reason
+
+
+def compute_metrics(run: RunData, *, band: float = 0.05, band2: float = 0.1,
+                    overshoot_window_s: float = 10.0, saturation_limit_s: float = 2.0,
+                    ground_z: float = 0.0) -> dict:
+    """Compute the Table 3 metrics and the extra figures of one run.
+
+    Parameters
+    ----------
+    run : RunData
+        The run (from :func:`aftdo_ros.analysis.rundata.load_run` or
+        :meth:`RunData.from_records`).
+    band, band2 : float
+        Recovery bands, m (0.05 and 0.1).
+    overshoot_window_s : float
+        Length of the overshoot window after t_f, s.
+    saturation_limit_s : float
+        Continuous saturation longer than this is a loss of control, s.
+    ground_z : float
+        Ground altitude, m (world z).
+
+    Returns
+    -------
+    dict
+        Keys :data:`METRIC_KEYS`, JSON-able (floats, None, bool, str, lists);
+        definitions in the module docstring.
+    """
+    t = run.t
+    info = run.info
+    t_f = run.fault_time
+    t_ref = t_f if t_f is not None else float(t[0])
+
+    z, z_ref = run.pos_true[:, 2], run.pos_ref[:, 2]
+    err_z = np.abs(z - z_ref)
+    err_3d = np.linalg.norm(run.pos_true - run.pos_ref, axis=1)
+
+    win = (t >= t_ref) & (t <= t_ref + overshoot_window_s)
+    overshoot_pct = overshoot_m = overshoot_3d = z_ref_m = None
+    if np.any(win):
+        overshoot_m = float(np.max(err_z[win]))
+        overshoot_3d = float(np.max(err_3d[win]))
+        z_ref_m = float(np.median(z_ref[win]))
+        zr = np.abs(z_ref[win])
+        if np.all(zr > 1e-6):
+            overshoot_pct = float(np.max(err_z[win] / zr) * 100.0)
+
+    est = (estimation_error(run, t_f) if t_f is not None
+           else {'pct': None, 'channels': [], 'per_channel': {}})
+
+    post = t >= t_ref
+    limits = omega_limits(info)
+    sat = _saturated(run, limits)
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
+    lost, t_loc, reason = loss_of_control(run, limits=limits, ground_z=ground_z,
+                                          saturation_limit_s=saturation_limit_s)
+    cmd = run.motor_cmd
+    variation = (float(np.mean(np.sum(np.abs(np.diff(cmd, axis=0)), axis=1)))
+                 if cmd.shape[0] > 1 else 0.0)
+
+    out = {
+        'label': run.label,
+        'controller': info.get('controller'),
+        'observer': info.get('observer'),
+        'scenario': info.get('scenario'),
+        'preset': info.get('preset'),
+        'seed': info.get('seed'),
+        'source': run.source,
+        'duration_s': float(t[-1] - t[0]),
+        'n_ticks': run.n,
+        'fault_time_s': _num(t_f),
+        'z_ref_m': _num(z_ref_m),
+        'overshoot_pct': _num(overshoot_pct),
+        'overshoot_m': _num(overshoot_m),
+        'overshoot_3d_m': _num(overshoot_3d),
+        'estimation_error_pct': _num(est['pct']),
+        'estimation_channels': list(est['channels']),
+        'estimation_error_pct_per_channel': {k: _num(v) for k, v in est['per_channel'].items()},
+        'recovery_time_s': _num(recovery_time(t, err_z, t_ref, band)),
+        'recovery_time_0p1_s': _num(recovery_time(t, err_z, t_ref, band2)),
+        'rms_error_m': _num(np.sqrt(np.mean(err_3d ** 2))),
+        'rms_error_z_m': _num(np.sqrt(np.mean(err_z ** 2))),
+        'rms_error_post_fault_m': _num(np.sqrt(np.mean(err_3d[post] ** 2))
+                                       if np.any(post) else None),
+        'max_tilt_deg': _num(np.max(tilt_deg(run.euler_true))),
+        'control_effort_rad2_s2': _num(np.mean(np.sum(cmd ** 2, axis=1))),
+        'control_variation_rad_s': _num(variation),
+        'saturation_time_s': None if sat is None else float(np.count_nonzero(sat) * dt),
+        'loss_of_control': bool(lost),
+        'loss_of_control_time_s': _num(t_loc),
+        'loss_of_control_reason': reason,
+    }
+    return out

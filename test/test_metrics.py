@@ -1,0 +1,292 @@
+"""compute_metrics against hand-computed answers on synthetic runs."""
+import json
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from aftdo_ros.analysis.metrics import (compute_metrics, estimation_error, METRIC_KEYS,
+                                        omega_limits, recovery_time)
+from aftdo_ros.analysis.rundata import fault_time, quat_to_euler, RunData
+
+DT = 0.004  # 250 Hz ticks
+T_F = 8.5
+Z_REF = 5.0
+LOE = {'kind': 'loe', 'motor': 2, 'efficiency': 0.9, 'start': T_F}
+
+
+def make_run(duration=20.0, z_err=None, d_true=None, d_hat=None, euler=None, z=None,
+             motor_cmd=None, events=None, info=None, dt=DT):
+    """A hovering run at (0, 0, 5) m with the given signals overridden."""
+    t = np.arange(0.0, duration + dt / 2, dt)
+    n = t.size
+    pos = np.zeros((n, 3))
+    pos[:, 2] = Z_REF
+    if z_err is not None:
+        pos[:, 2] = Z_REF + z_err(t)
+    if z is not None:
+        pos[:, 2] = z(t)
+    ref = np.zeros((n, 3))
+    ref[:, 2] = Z_REF
+    eul = np.zeros((n, 3)) if euler is None else euler(t)
+    return RunData(
+        t=t, pos_true=pos, vel_true=np.zeros((n, 3)), euler_true=eul,
+        pos_meas=pos.copy(), euler_meas=eul.copy(), pos_ref=ref,
+        d_true=np.zeros((n, 6)) if d_true is None else d_true(t),
+        d_hat=None if d_hat is None else d_hat(t),
+        motor_cmd=np.full((n, 4), 400.0) if motor_cmd is None else motor_cmd(t),
+        rotor_speed=np.full((n, 4), 400.0),
+        fault_events=[{'t': T_F, 'faults': [LOE]}] if events is None else events,
+        info={'controller': 'aftdo', 'omega_min': 0.0, 'omega_max': 800.0}
+        if info is None else info)
+
+
+def exp_err(a, tau):
+    return lambda t: np.where(t >= T_F, a * np.exp(-(t - T_F) / tau), 0.0)
+
+
+def first_tick_after(t_star, dt=DT):
+    """Time after T_F of the first tick at or after T_F + t_star (hand grid)."""
+    grid = np.arange(0.0, 100.0, dt)
+    return float(grid[np.flatnonzero(grid >= T_F + t_star - 1e-12)[0]] - T_F)
+
+
+def test_exponential_overshoot_recovery_rms():
+    a, tau = 0.3, 0.5
+    run = make_run(z_err=exp_err(a, tau), dt=0.001)
+    m = compute_metrics(run)
+    assert m['fault_time_s'] == pytest.approx(T_F)
+    assert m['overshoot_pct'] == pytest.approx(a / Z_REF * 100.0)  # 6 %
+    assert m['overshoot_m'] == pytest.approx(a)
+    assert m['overshoot_3d_m'] == pytest.approx(a)
+    # |e| = a exp(-s/tau) <= band from s* = tau ln(a/band) on.
+    assert m['recovery_time_s'] == pytest.approx(tau * math.log(a / 0.05), abs=0.001)
+    assert m['recovery_time_0p1_s'] == pytest.approx(tau * math.log(a / 0.1), abs=0.001)
+    # RMS over the 20 s run: integral of a^2 exp(-2s/tau) over [0, 11.5] / 20.
+    mean_sq = a * a * tau / 2.0 * (1.0 - math.exp(-2 * 11.5 / tau)) / 20.0
+    assert m['rms_error_z_m'] == pytest.approx(math.sqrt(mean_sq), rel=0.01)
+    assert m['rms_error_m'] == pytest.approx(math.sqrt(mean_sq), rel=0.01)
+    post = a * a * tau / 2.0 / 11.5
+    assert m['rms_error_post_fault_m'] == pytest.approx(math.sqrt(post), rel=0.01)
+    assert m['loss_of_control'] is False
+    assert m['loss_of_control_time_s'] is None
+    assert m['estimation_error_pct'] is None  # no estimator
+    assert set(METRIC_KEYS) == set(m)
+    json.dumps(m)  # JSON-able
+
+
+def test_recovery_on_the_tick_grid():
+    a, tau = 0.3, 0.5
+    run = make_run(z_err=exp_err(a, tau))
+    m = compute_metrics(run)
+    assert m['recovery_time_s'] == pytest.approx(first_tick_after(tau * math.log(a / 0.05)))
+
+
+def test_step_error_overshoot_and_recovery():
+    # 0.2 m below the reference for 2 s after the fault, then exact.
+    run = make_run(z_err=lambda t: np.where((t >= T_F) & (t < T_F + 2.0), -0.2, 0.0))
+    m = compute_metrics(run)
+    assert m['overshoot_pct'] == pytest.approx(4.0)
+    assert m['recovery_time_s'] == pytest.approx(2.0, abs=1e-9)
+    assert m['recovery_time_0p1_s'] == pytest.approx(2.0, abs=1e-9)
+
+
+def test_overshoot_window_is_ten_seconds():
+    # A larger error 11 s after the fault is outside the window.
+    run = make_run(duration=25.0, z_err=lambda t: np.where(
+        (t >= T_F) & (t < T_F + 1.0), 0.1, np.where(t > T_F + 11.0, 0.5, 0.0)))
+    m = compute_metrics(run)
+    assert m['overshoot_m'] == pytest.approx(0.1)
+    assert m['recovery_time_s'] is None  # ends 0.5 m off
+
+
+def test_not_recovered_and_partial_band():
+    run = make_run(z_err=lambda t: np.where(t >= T_F, 0.2, 0.0))
+    m = compute_metrics(run)
+    assert m['recovery_time_s'] is None
+    assert m['recovery_time_0p1_s'] is None
+    # Settles at 0.07 m from T_F + 3 s: inside 0.1, never inside 0.05.
+    run = make_run(z_err=lambda t: np.where(t >= T_F + 3.0, 0.07,
+                                            np.where(t >= T_F, 0.3, 0.0)))
+    m = compute_metrics(run)
+    assert m['recovery_time_s'] is None
+    assert m['recovery_time_0p1_s'] == pytest.approx(3.0, abs=1e-9)
+
+
+def test_never_leaves_band_is_zero():
+    m = compute_metrics(make_run(z_err=lambda t: 0.01 * np.sin(t)))
+    assert m['recovery_time_s'] == 0.0
+
+
+def test_recovery_time_function_nan_is_outside():
+    t = np.arange(0.0, 1.0, 0.1)
+    err = np.zeros_like(t)
+    err[-1] = np.nan
+    assert recovery_time(t, err, 0.0, 0.05) is None
+
+
+def step_d(values_after, before=None):
+    """d_true: `before` (6,) everywhere, plus the step `values_after` from T_F."""
+    before = np.zeros(6) if before is None else np.asarray(before, dtype=float)
+
+    def d(t):
+        out = np.tile(before, (t.size, 1))
+        out[t >= T_F] += values_after
+        return out
+    return d
+
+
+def test_estimation_error_known_offset():
+    # Fault: z channel -1.0 m/s^2, roll +0.5 rad/s^2; constant wind 0.3 on x throughout;
+    # a tiny change on yaw (below 10 % of the largest) is not a faulted channel.
+    d_true = step_d([0.0, 0.0, -1.0, 0.5, 0.0, 0.002], before=[0.3, 0.0, 0.0, 0.0, 0.0, 0.0])
+    offset = np.array([0.0, 0.0, 0.02, 0.05, 0.0, 0.0])
+    run = make_run(d_true=d_true, d_hat=lambda t: d_true(t) + offset)
+    m = compute_metrics(run)
+    assert m['estimation_channels'] == ['z', 'roll']
+    assert m['estimation_error_pct_per_channel']['z'] == pytest.approx(2.0)
+    assert m['estimation_error_pct_per_channel']['roll'] == pytest.approx(10.0)
+    assert m['estimation_error_pct'] == pytest.approx(math.sqrt((2.0 ** 2 + 10.0 ** 2) / 2))
+
+
+def test_estimation_error_window_and_nan():
+    # The estimate is wrong before T_F + 0.5 s (outside the window) and NaN before T_F.
+    d_true = step_d([0.0, 0.0, -2.0, 0.0, 0.0, 0.0])
+
+    def d_hat(t):
+        out = d_true(t) + np.array([0, 0, 0.1, 0, 0, 0])  # 5 % of 2.0
+        out[t < T_F + 0.5, 2] = 0.0
+        out[t < T_F] = np.nan
+        return out
+    est = estimation_error(make_run(d_true=d_true, d_hat=d_hat), T_F)
+    assert est['channels'] == ['z']
+    assert est['pct'] == pytest.approx(5.0)
+
+
+def test_estimation_error_none_without_fault_change():
+    run = make_run(d_true=lambda t: np.full((t.size, 6), 0.2),
+                   d_hat=lambda t: np.full((t.size, 6), 0.2))
+    assert compute_metrics(run)['estimation_error_pct'] is None
+
+
+def test_fault_time_from_events_not_wind():
+    events = [{'t': 0.0, 'faults': [{'kind': 'constant', 'velocity': [1, 0, 0]}]},
+              {'t': 3.0, 'faults': []},
+              {'t': 6.0, 'faults': [LOE]}]
+    assert fault_time(events) == 6.0
+    assert fault_time([]) is None
+    run = make_run(z_err=lambda t: np.where((t >= 6.0) & (t < 7.0), 0.2, 0.0), events=events)
+    m = compute_metrics(run)
+    assert m['fault_time_s'] == 6.0
+    assert m['recovery_time_s'] == pytest.approx(1.0, abs=1e-9)
+
+
+def test_no_fault_uses_start():
+    run = make_run(z_err=lambda t: np.where(t < 1.0, 0.2, 0.0), events=[])
+    m = compute_metrics(run)
+    assert m['fault_time_s'] is None
+    assert m['recovery_time_s'] == pytest.approx(1.0, abs=1e-9)
+    assert m['estimation_error_pct'] is None
+
+
+def test_loss_of_control_tilt():
+    rate = 0.5  # rad/s roll from T_F
+    run = make_run(euler=lambda t: np.stack(
+        [np.where(t >= T_F, rate * (t - T_F), 0.0), np.zeros_like(t), np.zeros_like(t)], 1))
+    m = compute_metrics(run)
+    assert m['loss_of_control'] is True
+    assert m['loss_of_control_reason'].startswith('tilt')
+    assert m['loss_of_control_time_s'] == pytest.approx(T_F + (math.pi / 2) / rate, abs=DT)
+    assert m['max_tilt_deg'] > 90.0
+
+
+def test_tilt_combines_roll_and_pitch():
+    run = make_run(euler=lambda t: np.tile([0.3, 0.4, 1.0], (t.size, 1)))
+    expected = math.degrees(math.acos(math.cos(0.3) * math.cos(0.4)))
+    assert compute_metrics(run)['max_tilt_deg'] == pytest.approx(expected)
+
+
+def test_loss_of_control_ground():
+    # Falls at 1 m/s from T_F: z = 0 at T_F + 5 s.
+    run = make_run(z=lambda t: np.where(t >= T_F, Z_REF - (t - T_F), Z_REF))
+    m = compute_metrics(run)
+    assert m['loss_of_control'] is True
+    assert 'ground' in m['loss_of_control_reason']
+    assert m['loss_of_control_time_s'] == pytest.approx(T_F + 5.0, abs=DT)
+    assert m['recovery_time_s'] is None
+
+
+def test_loss_of_control_saturation():
+    def cmd(t):
+        out = np.full((t.size, 4), 400.0)
+        out[(t >= 9.0), 0] = 800.0               # motor 1 at omega_max from 9 s on
+        out[(t >= 2.0) & (t < 3.0), 1] = 0.0     # 1 s at omega_min: not a loss
+        return out
+    run = make_run(motor_cmd=cmd)
+    m = compute_metrics(run)
+    assert m['loss_of_control'] is True
+    assert 'saturation' in m['loss_of_control_reason']
+    assert m['loss_of_control_time_s'] == pytest.approx(11.0, abs=1.5 * DT)
+    assert m['saturation_time_s'] == pytest.approx(1.0 + 11.0, abs=3 * DT)
+    # Unknown limits: no saturation figures, no saturation loss.
+    run.info = {'controller': 'smc'}
+    m = compute_metrics(run)
+    assert m['saturation_time_s'] is None
+    assert m['loss_of_control'] is False
+
+
+def test_control_effort_and_variation():
+    def cmd(t):
+        out = np.full((t.size, 4), 400.0)
+        out[1::2, 0] = 410.0   # a 10 rad/s square wave on motor 1, every tick
+        return out
+    run = make_run(motor_cmd=cmd)
+    m = compute_metrics(run)
+    n = run.n
+    n_odd = n // 2
+    assert m['control_variation_rad_s'] == pytest.approx(10.0)
+    expected = (4 * 400.0 ** 2 * n + (410.0 ** 2 - 400.0 ** 2) * n_odd) / n
+    assert m['control_effort_rad2_s2'] == pytest.approx(expected)
+
+
+def test_omega_limits_lookup():
+    assert omega_limits({'omega_min': 10, 'omega_max': 900}) == (10.0, 900.0)
+    assert omega_limits({'vehicle': {'omega_max': 900}}) == (0.0, 900.0)
+    assert omega_limits({'limits': {'omega_min': 1.0, 'omega_max': 2.0}}) == (1.0, 2.0)
+    assert omega_limits({}) is None
+    assert omega_limits({'omega_max': 'x'}) is None
+
+
+def test_from_records_matches_independent_conversion():
+    rng = np.random.default_rng(3)
+    recs = []
+    quats = Rotation.from_euler('ZYX', rng.uniform(-0.5, 0.5, (5, 3))).as_quat()
+    for k in range(5):
+        state = np.concatenate([rng.normal(size=3), rng.normal(size=3), quats[k],
+                                rng.normal(size=3), rng.uniform(300, 500, 4)])
+        recs.append(SimpleNamespace(
+            t=k * DT, state=state, d_true=rng.normal(size=6), y=state[:13] + 0.01,
+            d_hat=None if k == 0 else rng.normal(size=6), p_ref=[0, 0, 5], yaw_ref=0.1,
+            q_d=[0, 0, 0, 1], thrust=19.6, position_tick=True,
+            omega_cmd=rng.uniform(300, 500, 4), omega_applied=rng.uniform(300, 500, 4),
+            wind=[1, 0, 0], fault_active={'t': 0.0, 'faults': [LOE]} if k == 2 else None))
+    run = RunData.from_records(recs, info={'controller': 'aftdo'})
+    # scipy's intrinsic 'ZYX' returns [yaw, pitch, roll].
+    expected = Rotation.from_quat(quats).as_euler('ZYX')[:, ::-1]
+    np.testing.assert_allclose(run.euler_true, expected, atol=1e-12)
+    np.testing.assert_allclose(quat_to_euler(quats), expected, atol=1e-12)
+    assert np.all(np.isnan(run.d_hat[0])) and np.all(np.isfinite(run.d_hat[1:]))
+    assert run.fault_events == [{'t': 0.0, 'faults': [LOE]}]
+    np.testing.assert_allclose(run.rotor_speed, [r.state[13:17] for r in recs])
+    assert run.label == 'aftdo'
+
+
+def test_rundata_checks_shapes():
+    run = make_run(duration=1.0)
+    with pytest.raises(ValueError, match='d_true'):
+        RunData(t=run.t, pos_true=run.pos_true, vel_true=run.vel_true,
+                euler_true=run.euler_true, pos_meas=run.pos_meas, euler_meas=run.euler_meas,
+                pos_ref=run.pos_ref, d_true=run.d_true[:, :3], d_hat=None,
+                motor_cmd=run.motor_cmd, rotor_speed=run.rotor_speed)
