@@ -1,0 +1,20 @@
+# Realistic 2 kg quadrotor (about a 500 mm '+' frame with 10-11 inch propellers).
+# Default preset for new users. SI units; keys documented in
+# aftdo_ros/core/plant/params.py. Use 1.0, not 1, for doubles.
+mass: 2.0                     # kg
+gravity: 9.81                 # m/s^2
+arm_length: 0.25              # m, centre to rotor axis
+inertia: [0.025, 0.025, 0.045]  # kg m^2, body diagonal (CONTROL.md section 6)
+k_f: 1.2e-5                   # N/(rad/s)^2: hover at 639 rad/s (6100 rpm), 4.905 N per rotor
+k_m: 1.92e-7                  # N m/(rad/s)^2: c = k_m/k_f = 0.016 m
+motor_time_constant: 0.025    # s, first-order speed lag of motor + ESC
+omega_min: 0.0                # rad/s (a stopped rotor is allowed: scenario A)
+omega_max: 900.0              # rad/s: F_max = 9.72 N per rotor, 4 F_max / (m g) = 1.98 (2x headroom)
+rotor_inertia: 3.0e-5         # kg m^2, polar inertia of propeller + motor bell
+# All air drag is relative to the air, F = K_w (v_wind - v); K_t is kept for
+# drag that does not depend on the wind and is zero here (no double counting).
+drag_translational: [0.0, 0.0, 0.0]      # N s/m (world axes)
+drag_rotational: [0.002, 0.002, 0.003]   # N m s (body axes)
+drag_wind: [0.25, 0.25, 0.35]            # N s/m (world axes): 2.5 N at 10 m/s horizontal
+layout: plus                  # motor 1 +x, 2 +y, 3 -x, 4 -y (paper Fig. 1)
+spin: [1, -1, 1, -1]          # +1 = CCW seen from above: motors 1, 3 CCW; 2, 4 CW
