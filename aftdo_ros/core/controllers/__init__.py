@@ -1,0 +1,16 @@
+"""Controllers: sliding surface, per-family laws, position and attitude loops.
+
+Families (``laws.FAMILIES``): ``aftdo`` (AFTDO-FTC), ``smc`` (paper eta = 0.1),
+``smc_robust`` (eta above the disturbance bound), ``adrc`` (linear ADRC with
+the ESO), ``pid`` (cascaded P/PI). See ``laws.py`` for the formulas and the
+common-bandwidth tuning.
+"""
+from .attitude import AttitudeController
+from .laws import DEFAULT_GAINS, FAMILIES, gain_array, loop_bandwidth
+from .position import PositionController
+
+DEFAULT_OBSERVER = {'aftdo': 'aftdo', 'smc': 'none', 'smc_robust': 'none', 'adrc': 'eso',
+                    'pid': 'none'}
+
+__all__ = ['AttitudeController', 'PositionController', 'DEFAULT_GAINS', 'DEFAULT_OBSERVER',
+           'FAMILIES', 'gain_array', 'loop_bandwidth']

@@ -1,0 +1,162 @@
+"""Per-channel control laws of the four families and their gains.
+
+Every family maps the tracking error of a double-integrator channel
+``y'' = u + d`` (``u`` the commanded acceleration: world m/s^2 for the
+position loop, Euler rad/s^2 for the attitude loop) to ``u``. Errors are
+``e = y - r``, ``e' = y' - r'`` with measured ``y, y'``.
+
+- ``aftdo`` (AFTDO-FTC, CONTROL.md section 5)::
+
+      s  = e' + delta e + sigma beta(e)
+      u  = r'' - delta e' - sigma beta'(e) e' - d_hat - k s - eta sat(s / phi)
+      eta' = gamma_eta max(|s| - s_dz, 0) - kappa_eta (eta - eta_min),
+      eta in [eta_min, eta_max]          (adaptive switching gain)
+
+- ``smc``: the same surface and law with ``d_hat = 0`` and a fixed
+  ``eta = eta0`` (the paper's 0.1); ``smc_robust`` uses ``eta_robust``, set
+  above the disturbance bound of the scenarios (CONTROL.md section 5).
+- ``adrc`` (linear ADRC): ``u = r'' - 2 w_c e' - w_c^2 e - d_hat`` with
+  ``d_hat = z3`` of the ESO and the *measured* ``y, y'`` in place of the
+  ESO's ``z1, z2`` (documented choice: the measured states are clean enough
+  here and this keeps the feedback identical to the other families).
+- ``pid`` (cascaded P / PI): velocity set-point ``r' - kp e`` and an inner
+  PI loop ``u = r'' - kv (e' + kp e) - ki I``, ``I' = e' + kp e`` with the
+  integrator clamped to ``+-i_max``; no disturbance estimate.
+
+Common linear bandwidth: for the sliding-mode families the linear region
+(``|e| < eps``, ``|s| < phi``) has poles ``-(k + eta/phi)`` and
+``-(delta + sigma r1)`` (see ``surfaces.py``). The bandwidth ``w_c`` of a loop is
+defined as their geometric mean, computed from the ``aftdo`` gains; unless
+given explicitly, ``adrc`` uses this ``w_c`` (double pole at ``-w_c``) and
+``pid`` uses ``kv = 2 w_c``, ``kp = w_c / 2`` (same double pole) with
+``ki = kv w_c / 10`` (a slow integral pole). All families share the same
+saturations, rates and allocator.
+"""
+import numpy as np
+from numba import njit
+
+from .surfaces import beta, dbeta, sat, linear_poles
+
+FAMILIES = ('aftdo', 'smc', 'smc_robust', 'adrc', 'pid')
+FAM_CODE = {'aftdo': 0, 'smc': 1, 'smc_robust': 1, 'adrc': 2, 'pid': 3}
+
+# column layout of the (3, NG) gain array of one loop
+GAIN_KEYS = ('delta', 'k', 'sigma', 'a', 'eps', 'phi', 'eta', 'gamma_eta', 'eta_min',
+             'eta_max', 'kappa_eta', 's_dz', 'w_c', 'kp', 'kv', 'ki', 'i_max')
+G = {k: i for i, k in enumerate(GAIN_KEYS)}
+NG = len(GAIN_KEYS)
+
+# Defaults. Sliding-mode gains of the position loop (delta, k) and of the attitude
+# loop (delta, k, sigma) and eta = 0.1 are the paper's Table 2; a, eps, sigma_pos,
+# phi and the adaptation constants are not in the paper and chosen here.
+DEFAULT_GAINS = {
+    'position': {'delta': 1.0, 'k': 5.0, 'sigma': 1.0, 'a': 0.7, 'eps': 0.05, 'phi': 0.2,
+                 'eta': 0.1, 'eta_robust': 1.5, 'gamma_eta': 2.0, 'eta_min': 0.1,
+                 'eta_max': 2.0, 'kappa_eta': 0.5, 's_dz': 0.02, 'i_max': 2.0},
+    'attitude': {'delta': 15.0, 'k': 60.0, 'sigma': 10.0, 'a': 0.7, 'eps': 0.02, 'phi': 0.5,
+                 'eta': 0.1, 'eta_robust': 15.0, 'gamma_eta': 50.0, 'eta_min': 0.1,
+                 'eta_max': 20.0, 'kappa_eta': 0.5, 's_dz': 0.02, 'i_max': 1.0},
+}
+
+
+def loop_bandwidth(g: dict) -> float:
+    """Linear bandwidth (rad/s) of the AFTDO-FTC law with gains ``g``."""
+    p1, p2 = linear_poles(g['delta'], g['k'], g['sigma'], g['a'], g['eps'],
+                          g['eta_min'], g['phi'])
+    return float(np.sqrt(p1 * p2))
+
+
+def gain_array(loop: str, family: str, overrides: dict | None = None,
+               where: str = 'gains') -> np.ndarray:
+    """Build the (3, NG) gain array of one loop for one family.
+
+    Parameters
+    ----------
+    loop : str
+        ``'position'`` or ``'attitude'``.
+    family : str
+        One of :data:`FAMILIES`.
+    overrides : dict, optional
+        Values replacing the defaults (a number, or 3 numbers per channel);
+        unknown keys raise ConfigError naming ``<where>.<key>``.
+    """
+    from aftdo_ros.core.errors import ConfigError
+    if family not in FAM_CODE:
+        raise ConfigError(f'controller {family!r} unknown (one of: {", ".join(FAMILIES)})')
+    g = dict(DEFAULT_GAINS[loop])
+    for key, value in (overrides or {}).items():
+        if key not in g and key not in GAIN_KEYS:
+            raise ConfigError(f'{where}.{key}: unknown gain (known: '
+                              f'{", ".join(sorted(set(g) | set(GAIN_KEYS)))})')
+        try:
+            arr = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            raise ConfigError(f'{where}.{key}: must be a number, got {value!r}') from None
+        if arr.ndim == 0:
+            g[key] = float(arr)
+        elif arr.shape == (3,):
+            g[key] = arr
+        else:
+            raise ConfigError(f'{where}.{key}: need a number or 3 numbers, got {value!r}')
+        if not np.all(np.isfinite(arr)) or np.any(arr < 0):
+            raise ConfigError(f'{where}.{key}: must be finite and >= 0, got {value!r}')
+    a = np.asarray(g['a'])
+    if np.any(a <= 0) or np.any(a >= 1):
+        raise ConfigError(f'{where}.a: need 0 < a < 1, got {g["a"]!r}')
+    for key in ('eps', 'phi'):
+        if np.any(np.asarray(g[key]) <= 0):
+            raise ConfigError(f'{where}.{key}: must be > 0')
+    if family == 'smc_robust':
+        g['eta'] = g['eta_robust']
+    scalar = {k: float(np.mean(v)) for k, v in g.items()}
+    wc = loop_bandwidth(scalar)
+    g.setdefault('w_c', wc)
+    g.setdefault('kv', 2.0 * g['w_c'])
+    g.setdefault('kp', 0.5 * g['w_c'])
+    g.setdefault('ki', np.asarray(g['kv']) * np.asarray(g['w_c']) / 10.0)
+    out = np.zeros((3, NG))
+    for key in GAIN_KEYS:
+        out[:, G[key]] = g[key]
+    return out
+
+
+@njit(cache=True)
+def channel_law(fam, dt, e, ed, rdd, dhat, gains, eta_state, integ, out):
+    """Commanded accelerations ``out`` (3,) of one loop; updates the adaptive
+    switching gain ``eta_state`` (3,) and the PID integrator ``integ`` (3,)."""
+    for i in range(3):
+        gi = gains[i]
+        if fam == 2:  # adrc
+            wc = gi[12]
+            out[i] = rdd[i] - 2.0 * wc * ed[i] - wc * wc * e[i] - dhat[i]
+            continue
+        if fam == 3:  # pid
+            v = ed[i] + gi[13] * e[i]
+            ii = integ[i] + dt * v
+            lim = gi[16]
+            if ii > lim:
+                ii = lim
+            elif ii < -lim:
+                ii = -lim
+            integ[i] = ii
+            out[i] = rdd[i] - gi[14] * v - gi[15] * ii
+            continue
+        delta, k, sigma, a, eps, phi = gi[0], gi[1], gi[2], gi[3], gi[4], gi[5]
+        s = ed[i] + delta * e[i] + sigma * beta(e[i], a, eps)
+        if fam == 0:  # adaptive switching gain
+            ex = abs(s) - gi[11]
+            deta = -gi[10] * (eta_state[i] - gi[8])
+            if ex > 0.0:
+                deta += gi[7] * ex
+            et = eta_state[i] + dt * deta
+            if et < gi[8]:
+                et = gi[8]
+            elif et > gi[9]:
+                et = gi[9]
+            eta_state[i] = et
+            dh = dhat[i]
+        else:
+            et = gi[6]
+            dh = 0.0
+        out[i] = (rdd[i] - delta * ed[i] - sigma * dbeta(e[i], a, eps) * ed[i] - dh
+                  - k * s - et * sat(s / phi))

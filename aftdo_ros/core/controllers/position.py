@@ -1,0 +1,131 @@
+"""Position loop: virtual acceleration -> collective thrust and desired roll/pitch.
+
+The channel law (``laws.py``) gives the commanded world acceleration ``v`` (3,)
+(m/s^2, excluding gravity) from the position error. Then (CONTROL.md section 5)::
+
+    v_z + g >= 0.2 g                              (never command free fall)
+    |v_xy| <= (v_z + g) tan(tilt_max)             (tilt limit, direction kept)
+    f_T     = m |v + g e3|                        (clipped to 4 F_max)
+    phi_d   = asin(m (v_x s_psi - v_y c_psi) / f_T)
+    theta_d = atan2(v_x c_psi + v_y s_psi, v_z + g)
+
+with ``psi`` the *measured* yaw (so the tilt points the right way in the
+world frame even with a yaw error) and the reference yaw as ``psi_d``.
+``d_hat`` (world m/s^2) enters the laws of the ``aftdo`` and ``adrc`` families.
+"""
+import math
+
+import numpy as np
+from numba import njit
+
+from .geom import euler_to_quat4, quat_to_euler3
+from .laws import FAM_CODE, channel_law, gain_array
+
+
+@njit(cache=True)
+def position_kernel(fam, dt, y, pr, vr, ar, yaw_ref, dhat, gains, eta_state, integ,
+                    mass, g, tan_tilt, fT_max, out):
+    """One position-loop step. ``out`` (8,) <- ``[q_d(4), f_T, v(3)]``."""
+    e = np.empty(3)
+    ed = np.empty(3)
+    for i in range(3):
+        e[i] = y[i] - pr[i]
+        ed[i] = y[3 + i] - vr[i]
+    v = np.empty(3)
+    channel_law(fam, dt, e, ed, ar, dhat, gains, eta_state, integ, v)
+    az = v[2] + g
+    if az < 0.2 * g:
+        az = 0.2 * g
+    hxy = math.sqrt(v[0] * v[0] + v[1] * v[1])
+    hmax = az * tan_tilt
+    if hxy > hmax:
+        v[0] *= hmax / hxy
+        v[1] *= hmax / hxy
+    v[2] = az - g
+    fT = mass * math.sqrt(v[0] * v[0] + v[1] * v[1] + az * az)
+    eta = np.empty(3)
+    quat_to_euler3(y[6:10], eta)
+    cp, sp = math.cos(eta[2]), math.sin(eta[2])
+    arg = mass * (v[0] * sp - v[1] * cp) / fT
+    if arg > 1.0:
+        arg = 1.0
+    elif arg < -1.0:
+        arg = -1.0
+    phi_d = math.asin(arg)
+    theta_d = math.atan2(v[0] * cp + v[1] * sp, az)
+    q = np.empty(4)
+    euler_to_quat4(phi_d, theta_d, yaw_ref, q)
+    for i in range(4):
+        out[i] = q[i]
+    out[4] = min(fT, fT_max)
+    out[5] = v[0]
+    out[6] = v[1]
+    out[7] = v[2]
+
+
+class PositionController:
+    """Position controller of one family.
+
+    Parameters
+    ----------
+    family : str
+        ``aftdo``, ``smc``, ``smc_robust``, ``adrc`` or ``pid``.
+    params : VehicleParams
+        Mass (kg), gravity (m/s^2), rotor F_max (N).
+    gains : dict, optional
+        Overrides of ``laws.DEFAULT_GAINS['position']``.
+    tilt_max_deg : float
+        Tilt limit of the commanded attitude (deg).
+    """
+
+    def __init__(self, family: str, params, gains: dict | None = None,
+                 tilt_max_deg: float = 35.0) -> None:
+        self.family = family
+        self.fam = FAM_CODE.get(family, -1)
+        self.gains = gain_array('position', family, gains, where='gains.position')
+        self.mass = float(params.mass)
+        self.g = float(params.gravity)
+        self.tan_tilt = math.tan(math.radians(tilt_max_deg))
+        self.fT_max = 4.0 * float(params.f_max)
+        self.eta_state = np.empty(3)
+        self.integ = np.zeros(3)
+        self.out = np.zeros(8)
+        self._zero = np.zeros(3)
+        self.reset()
+
+    def reset(self) -> None:
+        """Reset the adaptive switching gain and the integrator."""
+        self.eta_state[:] = self.gains[:, 8]
+        self.integ[:] = 0.0
+
+    def update(self, dt: float, y: np.ndarray, p_ref, v_ref, a_ref, yaw_ref: float,
+               d_hat: np.ndarray | None):
+        """One step.
+
+        Parameters
+        ----------
+        dt : float
+            Position period (s).
+        y : (13,) measured state.
+        p_ref, v_ref, a_ref : (3,) reference position (m), velocity (m/s),
+            acceleration (m/s^2), world frame.
+        yaw_ref : float
+            Reference yaw (rad).
+        d_hat : (3,) or (6,) or None
+            Disturbance estimate (world m/s^2 in the first three entries).
+
+        Returns
+        -------
+        q_d : (4,) desired attitude quaternion [x, y, z, w]
+        thrust : float, collective thrust (N)
+        """
+        dh = self._zero if d_hat is None else np.asarray(d_hat, float)[:3]
+        position_kernel(self.fam, float(dt), y, p_ref, v_ref, a_ref, float(yaw_ref), dh,
+                        self.gains, self.eta_state, self.integ, self.mass, self.g,
+                        self.tan_tilt, self.fT_max, self.out)
+        return self.out[:4].copy(), float(self.out[4])
+
+    @property
+    def accel_cmd(self) -> np.ndarray:
+        """Last commanded world acceleration ``v`` (3,) m/s^2 (after limits)."""
+        return self.out[5:8].copy()

@@ -1,0 +1,127 @@
+"""AFTDO: adaptive finite-time (super-twisting) disturbance observer.
+
+Per channel, with ``e = x2 - x2_hat`` (CONTROL.md section 4)::
+
+    x2_hat' = a_nom + k1 sig(e)^(1/2) + z
+    z'      = k2 sign(e),       d_hat = z
+    k1 = 1.5 sqrt(L),  k2 = 1.1 L
+    L'      = gamma |e| 1(|e| > mu) - kappa (L - L_min),   L in [L_min, L_max]
+
+Discretisation (one call per control period ``dt``): explicit Euler of the
+continuous law, written so that the prediction uses the input applied over
+the step (``x2_hat <- x2_hat + dt (a_nom + k1 sig(e)^0.5 + z)``) and the
+correction uses the innovation at the new sample. ``sign`` is replaced by
+``sat(e / e_bl)`` with a tiny boundary layer ``e_bl`` (default ``mu / 4``)
+below the dead zone so that the sampled sign does not chatter ``z`` by
+``k2 dt`` every step once converged; ``e_bl = 0`` gives the pure sign.
+
+The dead zone ``mu`` (m/s or rad/s) must sit above the velocity measurement
+noise, else the gain winds up on noise; the leakage ``kappa`` (1/s) brings
+``L`` back to ``L_min`` once the estimate has converged. Units of ``L``:
+m/s^3 (translation) or rad/s^3 (rotation): it bounds the disturbance rate.
+"""
+import numpy as np
+from numba import njit
+
+from .base import Observer, as6
+
+
+@njit(cache=True)
+def aftdo_step(dt, x2, a_nom, x2_hat, z, L, gamma, mu, kappa, L_min, L_max, e_bl):
+    """One AFTDO step on all channels, in place on ``x2_hat``, ``z``, ``L``."""
+    n = x2.shape[0]
+    for i in range(n):
+        e = x2[i] - x2_hat[i]
+        ae = abs(e)
+        # adaptive gain with dead zone, leakage and clamp
+        dL = -kappa[i] * (L[i] - L_min[i])
+        if ae > mu[i]:
+            dL += gamma[i] * ae
+        Li = L[i] + dt * dL
+        if Li < L_min[i]:
+            Li = L_min[i]
+        elif Li > L_max[i]:
+            Li = L_max[i]
+        L[i] = Li
+        k1 = 1.5 * np.sqrt(Li)
+        k2 = 1.1 * Li
+        if e_bl[i] > 0.0:
+            sgn = e / e_bl[i]
+            if sgn > 1.0:
+                sgn = 1.0
+            elif sgn < -1.0:
+                sgn = -1.0
+        else:
+            sgn = 1.0 if e > 0.0 else (-1.0 if e < 0.0 else 0.0)
+        sq = np.sqrt(ae)
+        if e < 0.0:
+            sq = -sq
+        x2_hat[i] = x2_hat[i] + dt * (a_nom[i] + k1 * sq + z[i])
+        z[i] = z[i] + dt * k2 * sgn
+
+
+class AFTDO(Observer):
+    """Adaptive super-twisting disturbance observer (6 channels).
+
+    Parameters
+    ----------
+    L0, L_min, L_max : float or (6,)
+        Initial gain, and its clamp (m/s^3 or rad/s^3 per channel).
+    gamma : float or (6,)
+        Adaptation rate of ``L`` per unit of ``|e|`` above the dead zone.
+    mu : float or (6,)
+        Dead zone on ``|e|`` (m/s, rad/s), above the velocity noise.
+    kappa : float or (6,)
+        Leakage rate (1/s) pulling ``L`` back to ``L_min``.
+    e_bl : float or (6,) or None
+        Boundary layer replacing ``sign(e)`` (same units as ``e``); default
+        ``mu / 4``; 0 for the pure sign.
+    """
+
+    name = 'aftdo'
+
+    def __init__(self, L0=20.0, L_min=5.0, L_max=400.0, gamma=4000.0, mu=0.01,
+                 kappa=2.0, e_bl=None) -> None:
+        super().__init__()
+        self.L_min = as6(L_min, 'L_min')
+        self.L_max = as6(L_max, 'L_max')
+        self.L0 = np.clip(as6(L0, 'L0'), self.L_min, self.L_max)
+        self.gamma = as6(gamma, 'gamma')
+        self.mu = as6(mu, 'mu')
+        self.kappa = as6(kappa, 'kappa')
+        self.e_bl = self.mu / 4.0 if e_bl is None else as6(e_bl, 'e_bl')
+        from aftdo_ros.core.errors import ConfigError
+        if np.any(self.L_min <= 0) or np.any(self.L_max < self.L_min):
+            raise ConfigError('observer parameters L_min/L_max: need 0 < L_min <= L_max')
+        for key in ('gamma', 'mu', 'kappa', 'e_bl'):
+            if np.any(getattr(self, key) < 0):
+                raise ConfigError(f'observer parameter {key!r} must be >= 0')
+        self.x2_hat = np.zeros(6)
+        self.z = np.zeros(6)
+        self.L = self.L0.copy()
+
+    def reset(self, x1=None, x2=None, d0=None) -> None:
+        """Reset; with ``x2`` given, start from it (else from the next update)."""
+        self.z[:] = 0.0 if d0 is None else np.asarray(d0, float)
+        self.L[:] = self.L0
+        if x2 is not None:
+            self.x2_hat[:] = np.asarray(x2, float)
+            self._initialised = True
+        else:
+            self._initialised = False
+
+    @property
+    def gain(self) -> np.ndarray:
+        """Current adaptive gain ``L`` (6,)."""
+        return self.L.copy()
+
+    def update(self, dt, x1, x2, a_nom) -> np.ndarray:
+        """Advance one step; return ``d_hat`` (6,) (m/s^2, rad/s^2)."""
+        if not self._initialised:
+            self.x2_hat[:] = x2
+            self._initialised = True
+            return self.z.copy()
+        aftdo_step(float(dt), np.asarray(x2, float), np.asarray(a_nom, float),
+                   self.x2_hat, self.z, self.L, self.gamma, self.mu, self.kappa,
+                   self.L_min, self.L_max, self.e_bl)
+        return self.z.copy()

@@ -1,0 +1,58 @@
+"""Conventional discrete nonlinear disturbance observer (fixed gain).
+
+The discrete form of the paper's Eqs. (13)-(18) (CONTROL.md section 4)::
+
+    d_hat(k) = d_hat(k-1) + l [ (x2(k) - x2(k-1)) / dt - a_nom(k-1) - d_hat(k-1) ]
+
+i.e. ``d_hat(k) = d_hat(k-1) + l [x(k) - F(x(k-1), u(k-1)) - d_hat(k-1)]`` with the
+one-step model ``F = x2 + dt a_nom`` and the residual expressed as an
+acceleration. The error obeys ``e(k) = (1 - l) e(k-1)`` for a constant
+disturbance: stable for ``0 < l < 2``, dead-beat at ``l = 1``, and the
+measurement noise is amplified by ``l / dt``: the fixed gain trades speed
+against noise (the Fig. 5 baseline).
+"""
+import numpy as np
+
+from .base import Observer, as6
+
+
+class NDO(Observer):
+    """Fixed-gain discrete disturbance observer (6 channels).
+
+    Parameters
+    ----------
+    l : float or (6,)
+        Gain per channel, ``0 < l < 2`` (dimensionless).
+    """
+
+    name = 'ndo'
+
+    def __init__(self, l=0.1) -> None:  # noqa: E741 - the paper's symbol
+        super().__init__()
+        from aftdo_ros.core.errors import ConfigError
+        self.l = as6(l, 'l')  # noqa: E741
+        if np.any(self.l <= 0) or np.any(self.l >= 2):
+            raise ConfigError(f'observer parameter l must be in (0, 2), got {l!r}')
+        self.d_hat = np.zeros(6)
+        self.x2_prev = np.zeros(6)
+
+    def reset(self, x1=None, x2=None, d0=None) -> None:
+        """Reset; with ``x2`` given, start from it."""
+        self.d_hat[:] = 0.0 if d0 is None else np.asarray(d0, float)
+        if x2 is not None:
+            self.x2_prev[:] = np.asarray(x2, float)
+            self._initialised = True
+        else:
+            self._initialised = False
+
+    def update(self, dt, x1, x2, a_nom) -> np.ndarray:
+        """Advance one step; return ``d_hat`` (6,)."""
+        x2 = np.asarray(x2, float)
+        if not self._initialised:
+            self.x2_prev[:] = x2
+            self._initialised = True
+            return self.d_hat.copy()
+        resid = (x2 - self.x2_prev) / dt - np.asarray(a_nom, float)
+        self.d_hat += self.l * (resid - self.d_hat)
+        self.x2_prev[:] = x2
+        return self.d_hat.copy()
