@@ -1,0 +1,118 @@
+"""Write an offline simulation as a bag with the same topics, types and stamps as the graph.
+
+:class:`OfflineBagRecorder` is the ``sink`` of the offline simulator
+(``core.simulator``): it receives one ``TickRecord`` per control tick, converts
+each field with :mod:`aftdo_ros.messages`, serializes it to CDR with
+``rclpy.serialization.serialize_message`` and writes it through
+``recording.bag.BagWriter`` with the offered QoS of :mod:`aftdo_ros.topics`.
+Log time = publish time = stamp = ``t_k`` (ns). Topic names are resolved in
+``namespace`` (default ``/``: ``/sim/odom``), as the recorder node sees them.
+
+Topic per field (docs/internals.md): ``state`` -> ``sim/odom`` +
+``sim/rotor_speed``; ``d_true`` -> ``sim/disturbance_true``; ``y`` ->
+``sensors/odom``; ``d_hat`` -> ``observer/disturbance`` (absent when None);
+``p_ref``/``yaw_ref``, ``q_d``, ``thrust`` -> ``control/reference``,
+``control/attitude_setpoint``, ``control/thrust_setpoint`` (position ticks
+only); ``omega_cmd`` -> ``control/motor_cmd``; ``omega_applied`` ->
+``sim/motor_cmd``; ``wind`` -> ``disturbance/wind``; ``fault_active`` ->
+``fault/active`` (ticks where it changed); ``info`` -> ``run/info`` once.
+"""
+from typing import Optional
+
+from rclpy.serialization import serialize_message
+
+from aftdo_ros import messages as m
+from aftdo_ros import topics
+from aftdo_ros.recording import qos as qosmod
+from aftdo_ros.recording.bag import BagWriter
+
+# Topics an offline run writes (no /clock, no fault/command, no fault/status).
+OFFLINE_TOPICS = (topics.RUN_INFO, topics.SIM_ODOM, topics.SIM_DISTURBANCE_TRUE,
+                  topics.SIM_ROTOR_SPEED, topics.SENSORS_ODOM, topics.OBSERVER_DISTURBANCE,
+                  topics.CONTROL_REFERENCE, topics.CONTROL_ATTITUDE_SETPOINT,
+                  topics.CONTROL_THRUST_SETPOINT, topics.CONTROL_MOTOR_CMD,
+                  topics.SIM_MOTOR_CMD, topics.DISTURBANCE_WIND, topics.FAULT_ACTIVE)
+
+
+def resolve_name(name: str, namespace: str = '/') -> str:
+    """Return the fully qualified name of a (relative) topic in ``namespace``."""
+    if name.startswith('/'):
+        return name
+    ns = '/' + namespace.strip('/')
+    return (ns.rstrip('/') + '/' + name) if ns != '/' else '/' + name
+
+
+def offered_qos_yaml(topic: topics.Topic) -> str:
+    """Return the rosbag2 ``offered_qos_profiles`` YAML of the graph's publisher of ``topic``."""
+    return qosmod.profiles_to_yaml([topics.qos_profile(topic)])
+
+
+class OfflineBagRecorder:
+    """Sink of the offline simulator that writes the graph's topics to a bag folder.
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        Bag folder to create (must not already hold a bag).
+    info : dict
+        The ``run/info`` JSON (scenario, preset, controller, observer, seed, rates...),
+        written once at the first tick's time.
+    namespace : str
+        Namespace the topic names are resolved in.
+    compression : str
+        Chunk compression passed to ``BagWriter``.
+    """
+
+    def __init__(self, folder, info: Optional[dict] = None, namespace: str = '/',
+                 compression: str = 'none') -> None:
+        self._bag = BagWriter(folder, compression=compression, flush_period=None)
+        self._info = dict(info or {})
+        self._names = {}
+        for t in OFFLINE_TOPICS:
+            full = resolve_name(t.name, namespace)
+            self._names[t.name] = full
+            self._bag.add_topic(full, t.type_name, offered_qos_yaml(t))
+        self._info_written = False
+        self.ticks = 0
+
+    @property
+    def folder(self) -> str:
+        """The bag folder."""
+        return self._bag.folder
+
+    def _write(self, topic: topics.Topic, msg, t_ns: int) -> None:
+        self._bag.write(self._names[topic.name], serialize_message(msg), t_ns, t_ns)
+
+    def tick(self, rec) -> None:
+        """Write the messages of one ``TickRecord`` (stamp ``rec.t``)."""
+        t_ns = m.stamp_ns(rec.t)
+        if not self._info_written:
+            self._write(topics.RUN_INFO, m.json_string(self._info), t_ns)
+            self._info_written = True
+        self._write(topics.SIM_ODOM, m.odometry(rec.state, t_ns), t_ns)
+        self._write(topics.SIM_ROTOR_SPEED, m.joint_state(rec.state[13:17], t_ns), t_ns)
+        self._write(topics.SIM_DISTURBANCE_TRUE, m.accel(rec.d_true, t_ns), t_ns)
+        if rec.fault_active is not None:
+            self._write(topics.FAULT_ACTIVE, m.json_string(rec.fault_active), t_ns)
+        self._write(topics.SENSORS_ODOM, m.odometry(rec.y, t_ns), t_ns)
+        if rec.d_hat is not None:
+            self._write(topics.OBSERVER_DISTURBANCE, m.accel(rec.d_hat, t_ns), t_ns)
+        if rec.position_tick:
+            self._write(topics.CONTROL_REFERENCE, m.reference(rec.p_ref, rec.yaw_ref, t_ns),
+                        t_ns)
+            self._write(topics.CONTROL_ATTITUDE_SETPOINT, m.quaternion(rec.q_d, t_ns), t_ns)
+            self._write(topics.CONTROL_THRUST_SETPOINT, m.thrust(rec.thrust, t_ns), t_ns)
+        self._write(topics.CONTROL_MOTOR_CMD, m.joint_state(rec.omega_cmd, t_ns), t_ns)
+        self._write(topics.SIM_MOTOR_CMD, m.joint_state(rec.omega_applied, t_ns), t_ns)
+        self._write(topics.DISTURBANCE_WIND, m.wind(rec.wind, t_ns), t_ns)
+        self.ticks += 1
+
+    def close(self) -> None:
+        """Finish the bag (idempotent)."""
+        self._bag.close()
+
+    def __enter__(self) -> 'OfflineBagRecorder':
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

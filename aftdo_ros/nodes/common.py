@@ -1,0 +1,392 @@
+"""Scaffolding shared by the five graph nodes: parameters, publish counters, inboxes, main loop.
+
+Every node is a thin adapter (message -> numpy -> pipeline stage -> message).
+This module holds what they have in common:
+
+* :class:`GraphNode`: an ``rclpy`` Node that declares the common parameters
+  (each with a ``ParameterDescriptor``), validates runtime changes in an
+  on-set callback, creates publishers/subscriptions from :mod:`aftdo_ros.topics`
+  (so names and QoS come from one table), counts publishes and receptions per
+  topic, rejects non-finite inputs, and writes a stats JSON file at shutdown.
+* :class:`Inbox`: messages of one input topic keyed by stamp, for the lockstep
+  matching of inputs to ticks.
+* :func:`run`: the console-script main loop: the Jazzy shutdown pattern with
+  an ``EventsExecutor`` ``spin_once`` loop (``SingleThreadedExecutor`` when the
+  ``executor`` parameter or ``AFTDO_EXECUTOR`` says ``single``), SIGINT and
+  SIGTERM both ending the loop so the process exits 0 without a traceback.
+
+Time
+----
+Every stamped message of control tick k carries ``t_k`` (sim time, ns). In
+``lockstep`` mode the plant waits for the tick's commands, the nodes wait
+(with short wall-clock timeouts) for the inputs of the same stamp, and all
+nodes run with ``use_sim_time``. In ``realtime`` mode the plant is driven by a
+steady wall-clock timer and every consumer uses the newest inputs, treating an
+input as stale when its stamp lags the current tick by more than
+``stale_periods`` control periods.
+"""
+from collections import OrderedDict
+import json
+import math
+import os
+import signal
+import sys
+import time
+from typing import Callable, Dict, Optional
+
+import numpy as np
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType, SetParametersResult)
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+from aftdo_ros import messages, topics
+
+MODES = ('lockstep', 'realtime')
+EXECUTORS = ('events', 'single')
+CONTROLLERS = ('aftdo', 'smc', 'adrc', 'pid')
+OBSERVERS = ('aftdo', 'ndo', 'eso', 'none')
+
+
+def _desc(description: str, *, read_only: bool = False, fmin: Optional[float] = None,
+          fmax: Optional[float] = None, imin: Optional[int] = None,
+          imax: Optional[int] = None) -> ParameterDescriptor:
+    d = ParameterDescriptor(description=description, read_only=read_only)
+    if fmin is not None:
+        d.floating_point_range = [FloatingPointRange(from_value=float(fmin),
+                                                     to_value=float(fmax), step=0.0)]
+    if imin is not None:
+        d.integer_range = [IntegerRange(from_value=int(imin), to_value=int(imax), step=1)]
+    return d
+
+
+class Inbox:
+    """Latest messages of one input, keyed by stamp (ns), bounded in size.
+
+    Parameters
+    ----------
+    keep : int
+        Number of distinct stamps kept (oldest dropped first).
+    """
+
+    def __init__(self, keep: int = 256) -> None:
+        self._items: 'OrderedDict[int, object]' = OrderedDict()
+        self._keep = int(keep)
+        self.latest = None
+        self.latest_ns: Optional[int] = None
+        self.latest_wall: Optional[float] = None
+
+    def put(self, t_ns: int, value) -> None:
+        """Store ``value`` stamped ``t_ns`` (ns) and make it the latest."""
+        self._items[t_ns] = value
+        while len(self._items) > self._keep:
+            self._items.popitem(last=False)
+        if self.latest_ns is None or t_ns >= self.latest_ns:
+            self.latest, self.latest_ns = value, t_ns
+        self.latest_wall = time.monotonic()
+
+    def has(self, t_ns: int) -> bool:
+        """Return True when a value stamped exactly ``t_ns`` is held."""
+        return t_ns in self._items
+
+    def get(self, t_ns: int):
+        """Return the value stamped ``t_ns`` or None."""
+        return self._items.get(t_ns)
+
+    def drop_before(self, t_ns: int) -> None:
+        """Forget values stamped earlier than ``t_ns``."""
+        for key in [k for k in self._items if k < t_ns]:
+            del self._items[key]
+
+    def fresh(self, t_ns: int, max_lag_ns: int) -> bool:
+        """Return True when the latest value is at most ``max_lag_ns`` older than ``t_ns``."""
+        return self.latest_ns is not None and t_ns - self.latest_ns <= max_lag_ns
+
+
+class GraphNode(Node):
+    """Base class of the graph nodes.
+
+    Common parameters (all read-only unless noted): ``scenario`` (path or
+    name of the scenario YAML), ``mode`` (lockstep|realtime), ``controller``,
+    ``observer``, ``seed`` (-1 = the scenario's), ``duration`` (s, <= 0 = the
+    scenario's), ``executor`` (events|single), ``stats_file`` (JSON written
+    at shutdown, '' = none), and the runtime-settable timeouts
+    ``input_timeout_s`` (wall s a lockstep consumer waits for a required input),
+    ``optional_timeout_s`` (wall s it waits for an optional one: the
+    disturbance estimate) and ``stale_periods`` (control periods after which a
+    realtime input counts as stale).
+    """
+
+    def __init__(self, name: str, **kwargs) -> None:
+        super().__init__(name, **kwargs)
+        self.pub_counts: Dict[str, int] = {}
+        self.sub_counts: Dict[str, int] = {}
+        self.rejected: Dict[str, int] = {}
+        self.events: Dict[str, int] = {}
+        self._pubs = {}
+        self._subs = []
+        self.done = False
+        self.exit_code = 0
+        self._t_start_wall = time.monotonic()
+        self._cpu_start = time.process_time()
+        self._first_ns: Dict[str, int] = {}
+        self._last_ns: Dict[str, int] = {}
+        self._warned = set()
+
+        self.declare_parameter('scenario', '', _desc(
+            'scenario YAML: a file path or a name in config/scenarios', read_only=True))
+        self.declare_parameter('mode', 'lockstep', _desc(
+            'lockstep (plant waits for each tick\'s commands, /clock published) or realtime '
+            '(wall-clock timer)', read_only=True))
+        self.declare_parameter('controller', 'aftdo', _desc(
+            'controller family: aftdo|smc|adrc|pid', read_only=True))
+        self.declare_parameter('observer', 'aftdo', _desc(
+            'disturbance observer: aftdo|ndo|eso|none', read_only=True))
+        self.declare_parameter('seed', -1, _desc(
+            'random seed of the run (-1 = the scenario\'s seed)', read_only=True,
+            imin=-1, imax=2 ** 31 - 1))
+        self.declare_parameter('duration', 0.0, _desc(
+            'run duration, s of sim time (<= 0: the scenario\'s)', read_only=True,
+            fmin=-1.0, fmax=1e6))
+        self.declare_parameter('executor', os.environ.get('AFTDO_EXECUTOR', 'events'), _desc(
+            'executor: events (rclpy.experimental.EventsExecutor) or single '
+            '(SingleThreadedExecutor)', read_only=True))
+        self.declare_parameter('stats_file', '', _desc(
+            'path of a JSON file the node writes its publish/receive counts to at '
+            'shutdown (empty: none)', read_only=True))
+        self.declare_parameter('input_timeout_s', 2.0, _desc(
+            'lockstep: wall-clock seconds to wait for a required input of the current tick '
+            'before proceeding with the last one (logged)', fmin=0.01, fmax=60.0))
+        self.declare_parameter('optional_timeout_s', 0.25, _desc(
+            'lockstep: wall-clock seconds to wait for the disturbance estimate of the current '
+            'tick before running without compensation (logged)', fmin=0.0, fmax=60.0))
+        self.declare_parameter('stale_periods', 5, _desc(
+            'realtime: an input whose stamp lags the current tick by more than this many '
+            'control periods is stale', imin=1, imax=10000))
+        self._validators: Dict[str, Callable] = {}
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        self.mode = self._choice('mode', MODES)
+        self.controller = self._choice('controller', CONTROLLERS)
+        self.observer = self._choice('observer', OBSERVERS)
+        self.executor_kind = self._choice('executor', EXECUTORS)
+        self.lockstep = self.mode == 'lockstep'
+        self.input_timeout_s = float(self.get_parameter('input_timeout_s').value)
+        self.optional_timeout_s = float(self.get_parameter('optional_timeout_s').value)
+        self.stale_periods = int(self.get_parameter('stale_periods').value)
+        self.scenario = self._load_scenario()
+        self.control_rate_hz = float(self.scenario.control_rate_hz)
+        self.position_rate_hz = float(self.scenario.position_rate_hz)
+        self.tc = 1.0 / self.control_rate_hz
+        self.tc_ns = int(round(self.tc * 1e9))
+        self.position_every = int(round(self.control_rate_hz / self.position_rate_hz))
+
+    # ---------------------------------------------------------------- params
+
+    def _choice(self, name: str, allowed) -> str:
+        value = str(self.get_parameter(name).value)
+        if value not in allowed:
+            from aftdo_ros.core.errors import ConfigError
+            raise ConfigError(f'parameter {name}: {value!r} is not one of {", ".join(allowed)}')
+        return value
+
+    def add_validator(self, name: str, check: Callable) -> None:
+        """Register ``check(value) -> reason | None`` for runtime changes of ``name``."""
+        self._validators[name] = check
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        for p in params:
+            if p.type_ in (ParameterType.PARAMETER_DOUBLE,) and not math.isfinite(p.value):
+                return SetParametersResult(successful=False,
+                                           reason=f'{p.name}: {p.value} is not finite')
+            check = self._validators.get(p.name)
+            if check is not None:
+                reason = check(p.value)
+                if reason:
+                    return SetParametersResult(successful=False, reason=f'{p.name}: {reason}')
+        for p in params:
+            if p.name == 'input_timeout_s':
+                self.input_timeout_s = float(p.value)
+            elif p.name == 'optional_timeout_s':
+                self.optional_timeout_s = float(p.value)
+            elif p.name == 'stale_periods':
+                self.stale_periods = int(p.value)
+        return SetParametersResult(successful=True)
+
+    def _load_scenario(self):
+        """Load the scenario parameter (with the seed/duration overrides)."""
+        from aftdo_ros.core.scenario import load_scenario
+        path = str(self.get_parameter('scenario').value)
+        if not path:
+            from aftdo_ros.core.errors import ConfigError
+            raise ConfigError('parameter scenario: empty (give a scenario name or path)')
+        seed = int(self.get_parameter('seed').value)
+        duration = float(self.get_parameter('duration').value)
+        return load_scenario_with_overrides(load_scenario, path,
+                                            None if seed < 0 else seed,
+                                            None if duration <= 0 else duration)
+
+    # ------------------------------------------------------------ pub / sub
+
+    def publisher(self, topic: topics.Topic):
+        """Create (once) and return the publisher of ``topic`` with the table's QoS."""
+        if topic.name not in self._pubs:
+            self._pubs[topic.name] = self.create_publisher(
+                topics.message_class(topic), topic.name, topics.qos_profile(topic))
+            self.pub_counts[topic.name] = 0
+        return self._pubs[topic.name]
+
+    def publish(self, topic: topics.Topic, msg, t_ns: Optional[int] = None) -> None:
+        """Publish ``msg`` on ``topic`` and count it (``t_ns``: its stamp, for rate stats)."""
+        self.publisher(topic).publish(msg)
+        self.pub_counts[topic.name] += 1
+        if t_ns is not None:
+            self._first_ns.setdefault(topic.name, t_ns)
+            self._last_ns[topic.name] = t_ns
+
+    def subscribe(self, topic: topics.Topic, callback: Callable) -> None:
+        """Subscribe to ``topic`` (table QoS) with a one-argument callback, counting receptions."""
+        self.sub_counts[topic.name] = 0
+
+        def _cb(msg, _name=topic.name, _cb=callback):
+            self.sub_counts[_name] += 1
+            _cb(msg)
+        self._subs.append(self.create_subscription(
+            topics.message_class(topic), topic.name, _cb, topics.qos_profile(topic)))
+
+    def reject(self, topic: topics.Topic, why: str) -> None:
+        """Count and log (throttled to the first few) an input rejected from ``topic``."""
+        n = self.rejected.get(topic.name, 0) + 1
+        self.rejected[topic.name] = n
+        if n <= 5 or n % 1000 == 0:
+            self.get_logger().warning(f'rejected input #{n} on {topic.name}: {why}')
+
+    def event(self, key: str, text: str) -> None:
+        """Count an event (timeout, stale input...) and log its first occurrences."""
+        n = self.events.get(key, 0) + 1
+        self.events[key] = n
+        if n <= 3 or n % 1000 == 0:
+            self.get_logger().warning(f'{text} (#{n})')
+
+    def finite_or_reject(self, topic: topics.Topic, *arrays) -> bool:
+        """Return True when all arrays are finite, else reject the message and return False."""
+        if messages.all_finite(*arrays):
+            return True
+        self.reject(topic, 'non-finite value (NaN or inf)')
+        return False
+
+    # ----------------------------------------------------------------- loop
+
+    def poll(self) -> None:
+        """Called after every executor wake-up: check wall-clock deadlines (override)."""
+
+    def stats(self) -> dict:
+        """Return the node's counters as a JSON-able dict."""
+        wall = time.monotonic() - self._t_start_wall
+        rates = {}
+        for name, first in self._first_ns.items():
+            span = (self._last_ns[name] - first) * 1e-9
+            if span > 0:
+                rates[name] = (self.pub_counts[name] - 1) / span
+        return {'node': self.get_name(), 'namespace': self.get_namespace(),
+                'mode': self.mode, 'published': dict(self.pub_counts),
+                'received': dict(self.sub_counts), 'rejected': dict(self.rejected),
+                'events': dict(self.events), 'stamp_rates_hz': rates,
+                'wall_s': wall, 'cpu_s': time.process_time() - self._cpu_start,
+                'exit_code': self.exit_code}
+
+    def write_stats(self) -> None:
+        """Log the publish counts and write ``stats_file`` if set."""
+        st = self.stats()
+        counts = ', '.join(f'{k}={v}' for k, v in sorted(st['published'].items()))
+        print(f'[{self.get_name()}] published: {counts or "nothing"}; '
+              f'rejected: {st["rejected"] or 0}; events: {st["events"] or 0}',
+              file=sys.stderr, flush=True)
+        path = str(self.get_parameter('stats_file').value)
+        if path:
+            tmp = f'{path}.tmp'
+            with open(tmp, 'w') as fh:
+                json.dump(st, fh, indent=1, sort_keys=True)
+            os.replace(tmp, path)
+
+
+def load_scenario_with_overrides(load_scenario: Callable, path: str,
+                                 seed: Optional[int], duration: Optional[float]):
+    """Load a scenario and apply the run's seed/duration overrides.
+
+    Uses keyword overrides of ``load_scenario`` when it takes them, else
+    ``dataclasses.replace`` on the returned Scenario.
+    """
+    import dataclasses
+    import inspect
+    from aftdo_ros.paths import resolve
+    p = str(resolve('scenarios', path))
+    params = inspect.signature(load_scenario).parameters
+    kwargs = {}
+    if seed is not None and 'seed' in params:
+        kwargs['seed'] = seed
+    if duration is not None and 'duration' in params:
+        kwargs['duration'] = duration
+    sc = load_scenario(p, **kwargs)
+    changes = {}
+    if seed is not None and 'seed' not in kwargs:
+        changes['seed'] = seed
+    if duration is not None and 'duration' not in kwargs:
+        changes['duration'] = duration
+    if changes:
+        sc = dataclasses.replace(sc, **changes)
+    return sc
+
+
+_STOP = {'flag': False}
+
+
+def _request_stop(signum, _frame) -> None:
+    _STOP['flag'] = True
+
+
+def run(node_factory: Callable[[], GraphNode], args=None) -> int:
+    """Run one graph node until done or SIGINT/SIGTERM; return the exit code.
+
+    Jazzy pattern: ``try: spin except (KeyboardInterrupt,
+    ExternalShutdownException): pass finally: destroy_node(); try_shutdown()``,
+    with our own SIGINT/SIGTERM handlers (rclpy's are disabled) that end the
+    ``spin_once`` loop, so both signals give exit code 0 and no traceback.
+    """
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGINT, _request_stop)
+    signal.signal(signal.SIGTERM, _request_stop)
+    node = None
+    code = 0
+    try:
+        node = node_factory()
+        if node.executor_kind == 'events':
+            from rclpy.experimental import EventsExecutor
+            executor = EventsExecutor()
+        else:
+            executor = rclpy.executors.SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok() and not node.done and not _STOP['flag']:
+            executor.spin_once(timeout_sec=0.02)
+            node.poll()
+        code = node.exit_code
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as exc:  # ConfigError and bad parameters: no traceback
+        print(f'error: {exc}', file=sys.stderr, flush=True)
+        code = 2
+    finally:
+        if node is not None:
+            try:
+                node.write_stats()
+            finally:
+                node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+def finite(a) -> bool:
+    """Return True when the array ``a`` holds only finite values."""
+    return bool(np.all(np.isfinite(a)))
