@@ -1,4 +1,4 @@
-"""OfflineBagRecorder: synthetic tick records -> bag -> independent readers (mcap_ros2, rosbags)."""
+"""OfflineBagRecorder: synthetic tick records -> bag -> independent readers."""
 import json
 from types import SimpleNamespace
 
