@@ -55,13 +55,15 @@ def yaml_scalar(value) -> str:
 
 
 class _Topic:
-    __slots__ = ('name', 'type_name', 'qos_yaml', 'type_hash', 'count')
+    __slots__ = ('name', 'type_name', 'qos_yaml', 'type_hash', 'schema', 'count')
 
-    def __init__(self, name: str, type_name: str, qos_yaml: str, type_hash: str):
+    def __init__(self, name: str, type_name: str, qos_yaml: str, type_hash: str,
+                 schema: str):
         self.name = name
         self.type_name = type_name
         self.qos_yaml = qos_yaml
         self.type_hash = type_hash
+        self.schema = schema
         self.count = 0
 
 
@@ -272,7 +274,7 @@ class BagWriter:
         if sid is None:
             sid = self._writer.register_schema(
                 name=topic.type_name, encoding='ros2msg',
-                data=schemas.schema_text(topic.type_name).encode('utf-8'))
+                data=topic.schema.encode('utf-8'))
             self._schemas[topic.type_name] = sid
         cid = self._writer.register_channel(
             topic=topic.name, message_encoding='cdr', schema_id=sid,
@@ -283,7 +285,7 @@ class BagWriter:
 
     # ------------------------------------------------------------------ API
     def add_topic(self, name: str, type_name: str, offered_qos_yaml: Optional[str] = None,
-                  type_hash: Optional[str] = None) -> None:
+                  type_hash: Optional[str] = None, schema_text: Optional[str] = None) -> None:
         """Declare a topic (once; adding it again with the same type is a no-op).
 
         Parameters
@@ -298,6 +300,10 @@ class BagWriter:
             in ``metadata.yaml``.
         type_hash : str, optional
             ``RIHS01_...``; default from the installed type description.
+        schema_text : str, optional
+            The ros2msg schema text; default built from the installed ``.msg`` files
+            (given by bag recovery to keep a bag's original definitions). The first
+            schema given for a type is used for all its topics.
 
         Raises
         ------
@@ -305,17 +311,26 @@ class BagWriter:
             Unknown type, bad QoS YAML, or the topic already added with another type.
         """
         self._check_open()
+        pkg, typ = schemas.split_type_name(type_name)
+        type_name = f'{pkg}/msg/{typ}'
         old = self._topics.get(name)
         if old is not None:
             if old.type_name != type_name:
                 raise ConfigError(f'topic: {name!r} already added with type {old.type_name}, '
                                   f'not {type_name}')
             return
-        pkg, typ = schemas.split_type_name(type_name)
-        type_name = f'{pkg}/msg/{typ}'
-        schemas.schema_text(type_name)  # raises ConfigError if not installed
+        if schema_text is None:
+            schema_text = next((t.schema for t in self._topics.values()
+                                if t.type_name == type_name), None)
+        if schema_text is None:
+            schema_text = schemas.schema_text(type_name)  # ConfigError if not installed
+        if type_hash is None:
+            type_hash = next((t.type_hash for t in self._topics.values()
+                              if t.type_name == type_name), None)
+        if type_hash is None:
+            type_hash = schemas.type_hash(type_name) or ''
         topic = _Topic(name, type_name, qosmod.normalise_yaml(offered_qos_yaml),
-                       type_hash or schemas.type_hash(type_name) or '')
+                       type_hash, schema_text)
         self._topics[name] = topic
         self._register(topic)
 

@@ -1,0 +1,101 @@
+"""``aftdo bag``: inspect bags and recover truncated ones.
+
+``aftdo bag info BAG`` prints topics, types, message counts, time span and
+files, and whether each file is complete (has its summary).
+``aftdo bag recover BAG [--out OUT]`` rewrites a bag left by a killed writer into
+a complete, indexed bag with metadata.yaml (in place unless ``--out``).
+"""
+import os
+
+from aftdo_ros.recording.recover import bag_files, is_complete, recover_bag
+
+
+def add_parser(subparsers) -> None:
+    """Register ``aftdo bag`` with its ``info`` and ``recover`` actions."""
+    parser = subparsers.add_parser(
+        'bag', help='inspect or recover rosbag2 MCAP bags',
+        description='Inspect a rosbag2 MCAP bag or recover one left truncated by a '
+                    'killed recorder.')
+    sub = parser.add_subparsers(dest='action', metavar='ACTION')
+    sub.required = True
+    info = sub.add_parser('info', help='topics, counts, time span and files of a bag',
+                          description='Print topics, types, message counts, time span and '
+                                      'files of a bag, and whether each file is complete.')
+    info.add_argument('bag', metavar='BAG', help='bag folder (or one .mcap file)')
+    info.set_defaults(func=run_info)
+    rec = sub.add_parser('recover', help='rewrite a truncated bag into a complete one',
+                         description='Rewrite a bag whose writer was killed (no summary, '
+                                     'maybe a partial chunk, maybe no metadata.yaml) into '
+                                     'a complete, indexed bag, keeping every flushed message.')
+    rec.add_argument('bag', metavar='BAG', help='bag folder (or one .mcap file)')
+    rec.add_argument('--out', metavar='OUT', default=None,
+                     help='write the recovered bag to this new folder instead of in place '
+                          '(in place keeps the originals as *.truncated)')
+    rec.add_argument('--no-backup', action='store_true',
+                     help='in place: delete the original files instead of keeping them')
+    rec.add_argument('--compression', choices=['none', 'zstd', 'lz4'], default='none',
+                     help='chunk compression of the recovered bag (default none)')
+    rec.set_defaults(func=run_recover)
+
+
+def _fmt_ns(ns: int) -> str:
+    return f'{ns / 1e9:.3f} s'
+
+
+def run_info(args) -> int:
+    """Print a summary of a bag; return 0, or 1 if some file is incomplete."""
+    from mcap.reader import make_reader
+    files = bag_files(args.bag)
+    if not files:
+        raise FileNotFoundError(f'no .mcap files in {args.bag}')
+    folder = args.bag if os.path.isdir(args.bag) else os.path.dirname(args.bag)
+    meta = os.path.join(folder, 'metadata.yaml')
+    print(f'bag:           {os.path.abspath(args.bag)}')
+    print(f'metadata.yaml: {"present" if os.path.isfile(meta) else "MISSING"}')
+    topics = {}
+    start, end, total, incomplete = None, None, 0, 0
+    for path in files:
+        complete = is_complete(path)
+        size = os.path.getsize(path)
+        if not complete:
+            incomplete += 1
+            print(f'file:          {os.path.basename(path)}  {size} B  INCOMPLETE '
+                  f'(run: aftdo bag recover {args.bag})')
+            continue
+        with open(path, 'rb') as fh:
+            summary = make_reader(fh).get_summary()
+        stats = summary.statistics
+        print(f'file:          {os.path.basename(path)}  {size} B  '
+              f'{stats.message_count} messages')
+        for cid, ch in summary.channels.items():
+            schema = summary.schemas.get(ch.schema_id)
+            entry = topics.setdefault(ch.topic, [schema.name if schema else '?', 0])
+            entry[1] += stats.channel_message_counts.get(cid, 0)
+        if stats.message_count:
+            start = stats.message_start_time if start is None else min(
+                start, stats.message_start_time)
+            end = stats.message_end_time if end is None else max(end, stats.message_end_time)
+        total += stats.message_count
+    if start is not None:
+        print(f'start:         {start} ns')
+        print(f'duration:      {_fmt_ns(end - start)}')
+    print(f'messages:      {total}')
+    width = max((len(t) for t in topics), default=0)
+    for name in sorted(topics):
+        typ, count = topics[name]
+        print(f'  {name:<{width}}  {typ}  {count}')
+    return 1 if incomplete else 0
+
+
+def run_recover(args) -> int:
+    """Recover a bag; print what was kept; return 0."""
+    report = recover_bag(args.bag, out=args.out, keep_backup=not args.no_backup,
+                         compression=args.compression)
+    for path, complete in zip(report.files, report.complete_inputs):
+        state = 'complete' if complete else 'truncated'
+        print(f'read {os.path.basename(path)} ({state})')
+    for topic in sorted(report.counts):
+        print(f'  {topic}: {report.counts[topic]}')
+    print(f'recovered {report.message_count} messages into {report.out} '
+          f'({report.dropped_bytes} unusable trailing bytes dropped)')
+    return 0
