@@ -1,0 +1,308 @@
+"""recorder_node: record topics into a rosbag2-compatible MCAP bag (like ``ros2 bag record -a``).
+
+Discovers topics as they appear (steady-clock discovery, independent of sim
+time), keeps those matching ``include`` and not ``exclude`` (Python regular
+expressions, ``re.search`` on the fully qualified name), subscribes with
+``raw=True`` and a QoS adapted to the publishers' offers as rosbag2 does
+(reliable only if every publisher is, transient local only if every publisher
+is, keep-last ``history_depth``), and writes the CDR bytes through
+:class:`aftdo_ros.recording.bag.BagWriter`.
+
+Times: log time = receive time (the node clock: sim time when
+``use_sim_time``, in which case nothing is recorded before the first
+``/clock``); publish time = the publisher's source timestamp when the executor
+delivers message info (the ``single`` executor), else the receive time.
+
+Executor: ``rclpy.experimental.EventsExecutor`` driven by a
+``spin_once(timeout_sec=...)`` loop (the cheapest that works, see
+RECORDING.md); ``executor:=single`` or ``AFTDO_RECORDER_EXECUTOR=single`` selects
+the ``SingleThreadedExecutor`` fallback. All writes happen on the main thread.
+
+SIGINT / SIGTERM: the loop stops, pending messages are drained, the bag is
+closed (summary, indices, metadata.yaml) and the per-topic counts are logged;
+exit code 0.
+
+Parameters (all read-only after start)
+--------------------------------------
+output : str
+    Bag folder ('' = ``aftdo_bag_<YYYY_MM_DD-HH_MM_SS>`` in the working directory).
+include : str[]
+    Regular expressions; a topic is recorded if one matches (empty = all).
+exclude : str[]
+    Regular expressions; a matching topic is never recorded.
+chunk_size : int
+    MCAP chunk size, bytes.
+compression : str
+    ``none``, ``zstd`` or ``lz4`` (chunk compression).
+split_size : int
+    Start a new file after this many bytes (0 = never).
+split_duration : float
+    Start a new file after this many seconds of log time (0 = never).
+discovery_period : float
+    Seconds (steady clock) between topic discoveries.
+history_depth : int
+    Subscription history depth (keep last).
+flush_period : float
+    Seconds (steady clock) between chunk flushes: bounds what a crash loses.
+executor : str
+    ``events`` or ``single`` (default from ``$AFTDO_RECORDER_EXECUTOR``, else events).
+"""
+import importlib
+import json
+import os
+import re
+import signal
+import sys
+import time
+from typing import Dict, List, Optional
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import ParameterType
+from rclpy.signals import SignalHandlerOptions
+
+from aftdo_ros.core.errors import ConfigError
+from aftdo_ros.recording import qos as qosmod
+from aftdo_ros.recording.bag import DEFAULT_CHUNK_SIZE, BagWriter
+
+EXECUTOR_ENV = 'AFTDO_RECORDER_EXECUTOR'
+
+
+def _message_class(type_name: str):
+    """Return the Python message class for ``'pkg/msg/Type'``."""
+    parts = type_name.split('/')
+    if len(parts) != 3:
+        raise ConfigError(f'type_name: {type_name!r} is not pkg/msg/Type')
+    module = importlib.import_module(f'{parts[0]}.{parts[1]}')
+    return getattr(module, parts[2])
+
+
+class RecorderNode(Node):
+    """Discover topics and record them into one bag; see the module docstring."""
+
+    def __init__(self, **kwargs):
+        super().__init__('recorder', **kwargs)
+        ro = {'read_only': True}
+        s = ParameterType.PARAMETER_STRING
+        sa = ParameterType.PARAMETER_STRING_ARRAY
+        i = ParameterType.PARAMETER_INTEGER
+        d = ParameterType.PARAMETER_DOUBLE
+        self.declare_parameter('output', '', ParameterDescriptor(
+            type=s, description='bag folder; empty = aftdo_bag_<date-time> here', **ro))
+        self.declare_parameter('include', [''], ParameterDescriptor(
+            type=sa, description='regexes (re.search on the full topic name); a topic is '
+                                 'recorded if one matches; [""] or [] = all', **ro))
+        self.declare_parameter('exclude', [''], ParameterDescriptor(
+            type=sa, description='regexes; a matching topic is never recorded ([""] = none)',
+            **ro))
+        self.declare_parameter('chunk_size', DEFAULT_CHUNK_SIZE, ParameterDescriptor(
+            type=i, description='MCAP chunk size [bytes]', **ro,
+            integer_range=[IntegerRange(from_value=1024, to_value=1 << 30, step=1)]))
+        self.declare_parameter('compression', 'none', ParameterDescriptor(
+            type=s, description='chunk compression: none, zstd or lz4', **ro))
+        self.declare_parameter('split_size', 0, ParameterDescriptor(
+            type=i, description='new file after this many bytes [bytes]; 0 = never', **ro,
+            integer_range=[IntegerRange(from_value=0, to_value=1 << 62, step=1)]))
+        self.declare_parameter('split_duration', 0.0, ParameterDescriptor(
+            type=d, description='new file after this much log time [s]; 0 = never', **ro,
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e9)]))
+        self.declare_parameter('discovery_period', 0.5, ParameterDescriptor(
+            type=d, description='topic discovery period, steady clock [s]', **ro,
+            floating_point_range=[FloatingPointRange(from_value=0.01, to_value=3600.0)]))
+        self.declare_parameter('history_depth', 1000, ParameterDescriptor(
+            type=i, description='subscription history depth (keep last) [messages]', **ro,
+            integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)]))
+        self.declare_parameter('flush_period', 1.0, ParameterDescriptor(
+            type=d, description='flush chunks at least this often, steady clock [s]', **ro,
+            floating_point_range=[FloatingPointRange(from_value=0.01, to_value=3600.0)]))
+        self.declare_parameter('executor', os.environ.get(EXECUTOR_ENV, 'events'),
+                               ParameterDescriptor(
+                                   type=s, description='events (EventsExecutor) or single '
+                                                       '(SingleThreadedExecutor)', **ro))
+        gp = self.get_parameter
+        self.include = self._patterns('include', gp('include').value)
+        self.exclude = self._patterns('exclude', gp('exclude').value)
+        self.executor_kind = gp('executor').value
+        if self.executor_kind not in ('events', 'single'):
+            raise ConfigError(f'executor: {self.executor_kind!r} is not events or single')
+        self.discovery_period = float(gp('discovery_period').value)
+        self.history_depth = int(gp('history_depth').value)
+        self.use_sim_time = bool(gp('use_sim_time').value)
+        output = gp('output').value or time.strftime('aftdo_bag_%Y_%m_%d-%H_%M_%S')
+        split_size = int(gp('split_size').value) or None
+        split_duration = float(gp('split_duration').value) or None
+        self.writer = BagWriter(output, chunk_size=int(gp('chunk_size').value),
+                                compression=gp('compression').value, split_size=split_size,
+                                split_duration=split_duration,
+                                flush_period=float(gp('flush_period').value))
+        self.received: Dict[str, int] = {}
+        self.dropped_before_clock = 0
+        self._subs = {}
+        self._skipped = set()
+        self._clock = self.get_clock()
+        self.get_logger().info(
+            f'recording to {self.writer.folder} (executor {self.executor_kind}, '
+            f'sim time {"on" if self.use_sim_time else "off"})')
+
+    @staticmethod
+    def _patterns(key: str, values) -> List[re.Pattern]:
+        out = []
+        for v in values or []:
+            if not v:
+                continue
+            try:
+                out.append(re.compile(v))
+            except re.error as exc:
+                raise ConfigError(f'{key}: bad regular expression {v!r}: {exc}') from None
+        return out
+
+    def wanted(self, topic: str) -> bool:
+        """True if ``topic`` passes the include and exclude patterns."""
+        if self.include and not any(p.search(topic) for p in self.include):
+            return False
+        return not any(p.search(topic) for p in self.exclude)
+
+    # ---------------------------------------------------------------- discovery
+    def discover(self) -> None:
+        """Subscribe to every new wanted topic that has publishers."""
+        for name, types in self.get_topic_names_and_types():
+            if name in self._subs or name in self._skipped or not self.wanted(name):
+                continue
+            infos = self.get_publishers_info_by_topic(name)
+            if not infos:
+                continue  # no publisher yet: QoS unknown, try again next time
+            type_name = types[0]
+            if len(types) > 1:
+                self.get_logger().warning(f'{name}: several types {types}; recording '
+                                          f'{type_name}')
+            infos = [x for x in infos if x.topic_type == type_name] or infos
+            offers = [x.qos_profile for x in infos]
+            type_hash = None
+            th = getattr(infos[0], 'topic_type_hash', None)
+            if th is not None and str(th).startswith('RIHS01_'):
+                type_hash = str(th)
+            try:
+                cls = _message_class(type_name)
+                self.writer.add_topic(name, type_name, qosmod.profiles_to_yaml(offers),
+                                      type_hash=type_hash)
+            except (ConfigError, ImportError, AttributeError) as exc:
+                self.get_logger().warning(f'{name}: not recorded: {exc}')
+                self._skipped.add(name)
+                continue
+            request = qosmod.adapt_request_to_offers(offers, self.history_depth)
+            self.received[name] = 0
+            self._subs[name] = self.create_subscription(
+                cls, name, self._callback(name), request, raw=True)
+            self.get_logger().info(
+                f'recording {name} [{type_name}] {request.reliability.name.lower()} '
+                f'{request.durability.name.lower()}')
+
+    def _callback(self, topic: str):
+        write = self.writer.write
+        received = self.received
+        clock = self._clock
+        if self.executor_kind == 'single':
+            def cb(data, info):
+                now = clock.now().nanoseconds
+                if now == 0:
+                    self.dropped_before_clock += 1
+                    return
+                received[topic] += 1
+                src = info.get('source_timestamp', 0) if isinstance(info, dict) else 0
+                write(topic, data, now, src or now)
+            return cb
+        if self.use_sim_time:
+            def cb(data):
+                now = clock.now().nanoseconds
+                if now == 0:
+                    self.dropped_before_clock += 1
+                    return
+                received[topic] += 1
+                write(topic, data, now, now)
+            return cb
+        time_ns = time.time_ns
+
+        def cb(data):
+            now = time_ns()
+            received[topic] += 1
+            write(topic, data, now, now)
+        return cb
+
+    # ---------------------------------------------------------------- shutdown
+    def finish(self) -> None:
+        """Close the bag (idempotent) and log what was received per topic."""
+        if self.writer.closed:
+            return
+        self.writer.custom_data['aftdo.received'] = json.dumps(self.received, sort_keys=True)
+        if self.dropped_before_clock:
+            self.writer.custom_data['aftdo.dropped_before_clock'] = str(
+                self.dropped_before_clock)
+        self.writer.close()
+        lines = ', '.join(f'{k}: {v}' for k, v in sorted(self.received.items()))
+        self.get_logger().info(
+            f'closed {self.writer.folder}: {self.writer.message_count} messages '
+            f'({lines or "no topics"})'
+            + (f'; {self.dropped_before_clock} dropped before the first /clock'
+               if self.dropped_before_clock else ''))
+
+
+def _make_executor(kind: str):
+    if kind == 'events':
+        try:
+            from rclpy.experimental import EventsExecutor
+            return EventsExecutor()
+        except Exception:  # pragma: no cover - experimental API missing
+            pass
+    return SingleThreadedExecutor()
+
+
+def main(args=None) -> int:
+    """Console script ``recorder_node``: record until SIGINT/SIGTERM; return 0."""
+    stop = {'flag': False}
+
+    def on_signal(signum, frame):
+        stop['flag'] = True
+
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    old_int = signal.signal(signal.SIGINT, on_signal)
+    old_term = signal.signal(signal.SIGTERM, on_signal)
+    node = None
+    rc = 0
+    try:
+        node = RecorderNode()
+        executor = _make_executor(node.executor_kind)
+        executor.add_node(node)
+        writer = node.writer
+        next_discovery = 0.0
+        while not stop['flag'] and rclpy.ok():
+            now = time.monotonic()
+            if now >= next_discovery:
+                node.discover()
+                next_discovery = now + node.discovery_period
+            executor.spin_once(timeout_sec=0.05)
+            writer.flush_if_due()
+        # Drain what already arrived (bounded), then close.
+        deadline = time.monotonic() + 0.2
+        while rclpy.ok() and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.01)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ConfigError as exc:
+        print(f'recorder_node: error: {exc}', file=sys.stderr)
+        rc = 2
+    finally:
+        signal.signal(signal.SIGINT, old_int)
+        signal.signal(signal.SIGTERM, old_term)
+        if node is not None:
+            try:
+                node.finish()
+            finally:
+                node.destroy_node()
+        rclpy.try_shutdown()
+    return rc
+
+
+if __name__ == '__main__':
+    sys.exit(main())
