@@ -352,32 +352,47 @@ def _match(topic: str, wanted: str, namespace: Optional[str]) -> bool:
 
 
 def _read_messages(files: list, namespace: Optional[str]) -> tuple:
-    """Decode every wanted topic of the bag: {wanted: [(stamp_ns or log_ns, msg)]}."""
-    from mcap.reader import make_reader
+    """Decode every wanted topic of the bag: {wanted: [(stamp_ns or log_ns, msg)]}.
+
+    Each file is read with the indexed reader; a file whose summary is damaged
+    (a crash) is read again from the start with the streaming reader, keeping
+    every message before the damage.
+    """
+    from mcap.reader import make_reader, NonSeekingReader
     from mcap_ros2.decoder import DecoderFactory
 
     wanted = REQUIRED_TOPICS + OPTIONAL_TOPICS
     out = {w: [] for w in wanted}
     seen_topics = set()
     truncated = []
+
+    def collect(reader, sink):
+        for _schema, channel, message, msg in reader.iter_decoded_messages(
+                log_time_order=False):
+            seen_topics.add(channel.topic)
+            for w in wanted:
+                if _match(channel.topic, w, namespace):
+                    sink[w].append((message.log_time if w in ('fault/active', 'run/info')
+                                    else _stamp(msg), msg))
+                    break
+
     for fp in files:
-        with open(fp, 'rb') as f:
-            reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        part = {w: [] for w in wanted}
+        try:
+            with open(fp, 'rb') as f:
+                collect(make_reader(f, decoder_factories=[DecoderFactory()]), part)
+        except Exception as first:  # noqa: BLE001 - damaged summary: stream from the start
+            part = {w: [] for w in wanted}
             try:
-                for _schema, channel, message, msg in reader.iter_decoded_messages(
-                        log_time_order=False):
-                    seen_topics.add(channel.topic)
-                    for w in wanted:
-                        if _match(channel.topic, w, namespace):
-                            if w in ('fault/active', 'run/info'):
-                                out[w].append((message.log_time, msg))
-                            else:
-                                out[w].append((_stamp(msg), msg))
-                            break
-            except Exception as exc:  # noqa: BLE001 - truncated file: keep what was read
-                if not any(out[w] for w in wanted):
-                    raise BagContentError(f'cannot read {fp}: {exc}') from exc
+                with open(fp, 'rb') as f:
+                    collect(NonSeekingReader(f, validate_crcs=False,
+                                             decoder_factories=[DecoderFactory()]), part)
+            except Exception as exc:  # noqa: BLE001 - keep what was read before the damage
                 truncated.append(f'{fp.name}: {exc}')
+            if not any(part.values()):
+                raise BagContentError(f'cannot read {fp}: {first}') from first
+        for w in wanted:
+            out[w].extend(part[w])
     return out, seen_topics, truncated
 
 
@@ -485,7 +500,7 @@ def load_run(bag_path: 'str | Path', namespace: Optional[str] = None) -> RunData
     st_odom, odom = st_odom[order], odom[order]
     keep = np.concatenate([[True], np.diff(st_odom) > 0])  # one row per tick stamp
     grid, odom = st_odom[keep], odom[keep]
-    t = grid * 1e-9
+    t = grid / 1e9
 
     rot = quat_to_matrix(odom[:, 3:7])
     vel_world = np.einsum('nij,nj->ni', rot, odom[:, 7:10])
@@ -512,7 +527,7 @@ def load_run(bag_path: 'str | Path', namespace: Optional[str] = None) -> RunData
     events = []
     for log_ns, doc in _json(raw['fault/active'], 'fault/active'):
         doc = dict(doc)
-        doc.setdefault('t', log_ns * 1e-9)
+        doc.setdefault('t', log_ns / 1e9)
         events.append(doc)
     info = {}
     infos = _json(raw['run/info'], 'run/info')

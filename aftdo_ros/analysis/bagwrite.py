@@ -1,0 +1,208 @@
+"""Write a RunData back to a bag with the node graph's topics and types (mcap_ros2 only).
+
+The inverse of :func:`aftdo_ros.analysis.rundata.load_run`, for round-trip tests
+of the loader and for exporting runs built in Python. It serializes with
+``mcap_ros2.writer.Writer`` (no rclpy), with the schema texts of
+:mod:`aftdo_ros.recording.schemas`, and lays the bag out as a folder
+``<bag>/<bag>_<i>.mcap`` + ``metadata.yaml`` (several files when ``split_ticks``
+is given) or as one bare ``.mcap`` file. It is not the product's recorder
+(``recording.bag.BagWriter`` is): the metadata written here is a minimal
+rosbag2-style file listing the relative file paths.
+
+Message contents follow docs/internals.md: stamps ``t_k`` in ns, odometry
+pose in ``odom`` and twist in ``base_link`` (the body-frame velocity is
+``R^T v_world``; body rates are not part of RunData and are written as zero),
+``control/reference``/``attitude_setpoint``/``thrust_setpoint`` only on
+position ticks, JointState names ``motor1..motor4`` with ``velocity`` = rotor
+speeds.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Iterable, Optional
+
+import numpy as np
+
+from aftdo_ros.analysis.rundata import quat_to_matrix, RunData
+
+__all__ = ['write_bag', 'euler_to_quat', 'TOPIC_TYPES']
+
+#: Relative topic name -> message type, as the node graph publishes them.
+TOPIC_TYPES = {
+    'sim/odom': 'nav_msgs/msg/Odometry',
+    'sim/disturbance_true': 'geometry_msgs/msg/AccelStamped',
+    'sim/rotor_speed': 'sensor_msgs/msg/JointState',
+    'sensors/odom': 'nav_msgs/msg/Odometry',
+    'observer/disturbance': 'geometry_msgs/msg/AccelStamped',
+    'control/reference': 'geometry_msgs/msg/PoseStamped',
+    'control/attitude_setpoint': 'geometry_msgs/msg/QuaternionStamped',
+    'control/thrust_setpoint': 'geometry_msgs/msg/Vector3Stamped',
+    'control/motor_cmd': 'sensor_msgs/msg/JointState',
+    'sim/motor_cmd': 'sensor_msgs/msg/JointState',
+    'disturbance/wind': 'geometry_msgs/msg/Vector3Stamped',
+    'fault/active': 'std_msgs/msg/String',
+    'run/info': 'std_msgs/msg/String',
+}
+
+
+def euler_to_quat(euler: np.ndarray) -> np.ndarray:
+    """ZYX Euler angles ``[roll, pitch, yaw]`` (..., 3) rad -> quaternions ``[x, y, z, w]``."""
+    e = np.asarray(euler, dtype=float)
+    cr, sr = np.cos(e[..., 0] / 2), np.sin(e[..., 0] / 2)
+    cp, sp = np.cos(e[..., 1] / 2), np.sin(e[..., 1] / 2)
+    cy, sy = np.cos(e[..., 2] / 2), np.sin(e[..., 2] / 2)
+    return np.stack([sr * cp * cy - cr * sp * sy,
+                     cr * sp * cy + sr * cp * sy,
+                     cr * cp * sy - sr * sp * cy,
+                     cr * cp * cy + sr * sp * sy], axis=-1)
+
+
+def _header(ns: int, frame: str) -> dict:
+    return {'stamp': {'sec': ns // 1_000_000_000, 'nanosec': ns % 1_000_000_000},
+            'frame_id': frame}
+
+
+def _xyz(v) -> dict:
+    return {'x': float(v[0]), 'y': float(v[1]), 'z': float(v[2])}
+
+
+def _quat(q) -> dict:
+    return {'x': float(q[0]), 'y': float(q[1]), 'z': float(q[2]), 'w': float(q[3])}
+
+
+def _odom(ns, p, q, v_world) -> dict:
+    v_body = quat_to_matrix(q).T @ np.asarray(v_world, dtype=float)
+    return {'header': _header(ns, 'odom'), 'child_frame_id': 'base_link',
+            'pose': {'pose': {'position': _xyz(p), 'orientation': _quat(q)},
+                     'covariance': [0.0] * 36},
+            'twist': {'twist': {'linear': _xyz(v_body), 'angular': _xyz([0, 0, 0])},
+                      'covariance': [0.0] * 36}}
+
+
+def _accel(ns, d) -> dict:
+    return {'header': _header(ns, 'odom'),
+            'accel': {'linear': _xyz(d[:3]), 'angular': _xyz(d[3:])}}
+
+
+def _joint(ns, w) -> dict:
+    return {'header': _header(ns, 'base_link'),
+            'name': [f'motor{i}' for i in range(1, 5)],
+            'position': [], 'velocity': [float(x) for x in w], 'effort': []}
+
+
+def write_bag(path: 'str | Path', run: RunData, *, namespace: str = '',
+              position_every: int = 5, omit_topics: Iterable[str] = (),
+              split_ticks: Optional[int] = None, folder: bool = True,
+              chunk_size: int = 1024 * 1024) -> Path:
+    """Write ``run`` to a bag; return the bag path.
+
+    Parameters
+    ----------
+    path : str or Path
+        Bag folder to create (``folder=True``) or ``.mcap`` file (``folder=False``).
+    run : RunData
+        The run to write (``d_hat`` None: no ``observer/disturbance`` topic).
+    namespace : str
+        Prefix of every topic except none (``'/uav2'`` gives ``/uav2/sim/odom``).
+    position_every : int
+        Control ticks per position tick (reference and setpoints written on
+        ticks ``k % position_every == 0``).
+    omit_topics : iterable of str
+        Relative topic names not to write (to test missing-topic errors).
+    split_ticks : int, optional
+        Start a new ``.mcap`` file every this many ticks (folder bags only).
+    folder : bool
+        Folder bag with metadata.yaml, or a bare ``.mcap`` file.
+    chunk_size : int
+        MCAP chunk size, bytes (zstd chunks).
+    """
+    from mcap_ros2.writer import Writer
+
+    from aftdo_ros.recording.schemas import schema_text
+
+    path = Path(path)
+    omit = set(omit_topics)
+    ns = namespace.strip('/')
+    prefix = f'/{ns}/' if ns else '/'
+    if folder:
+        path.mkdir(parents=True, exist_ok=False)
+    n = run.n
+    split = split_ticks if (folder and split_ticks) else n + 1
+    files = []
+    counts = {}
+    stamps = np.round(run.t * 1e9).astype(np.int64)
+    q_true = euler_to_quat(run.euler_true)
+    q_meas = euler_to_quat(run.euler_meas)
+    yaw_ref = run.yaw_ref if run.yaw_ref is not None else np.zeros(n)
+    q_ref = euler_to_quat(np.stack([np.zeros(n), np.zeros(n), yaw_ref], axis=1))
+    events = {}
+    for ev in run.fault_events:
+        k = int(np.searchsorted(run.t, float(ev.get('t', 0.0)) - 1e-12))
+        events.setdefault(min(k, n - 1), []).append(ev)
+
+    writer = schemas = None
+
+    def open_file(i):
+        nonlocal writer, schemas
+        fp = path / f'{path.name}_{i}.mcap' if folder else path
+        files.append(fp)
+        writer = Writer(str(fp), chunk_size=chunk_size)
+        schemas = {}
+
+    def put(topic, msg, t_ns):
+        if topic in omit:
+            return
+        type_name = TOPIC_TYPES[topic]
+        if type_name not in schemas:
+            schemas[type_name] = writer.register_msgdef(type_name, schema_text(type_name))
+        writer.write_message(prefix + topic, schemas[type_name], msg,
+                             log_time=int(t_ns), publish_time=int(t_ns))
+        counts[topic] = counts.get(topic, 0) + 1
+
+    for k in range(n):
+        if k % split == 0:
+            if writer is not None:
+                writer.finish()
+            open_file(k // split)
+        s = int(stamps[k])
+        if k == 0:
+            put('run/info', {'data': json.dumps(run.info)}, s)
+        for ev in events.get(k, []):
+            put('fault/active', {'data': json.dumps(ev)}, s)
+        put('sim/odom', _odom(s, run.pos_true[k], q_true[k], run.vel_true[k]), s)
+        put('sim/disturbance_true', _accel(s, run.d_true[k]), s)
+        put('sim/rotor_speed', _joint(s, run.rotor_speed[k]), s)
+        put('sensors/odom', _odom(s, run.pos_meas[k], q_meas[k], run.vel_true[k]), s)
+        if run.d_hat is not None and np.all(np.isfinite(run.d_hat[k])):
+            put('observer/disturbance', _accel(s, run.d_hat[k]), s)
+        if k % position_every == 0:
+            put('control/reference', {'header': _header(s, 'odom'), 'pose': {
+                'position': _xyz(run.pos_ref[k]), 'orientation': _quat(q_ref[k])}}, s)
+            if run.euler_des is not None:
+                put('control/attitude_setpoint', {
+                    'header': _header(s, 'odom'),
+                    'quaternion': _quat(euler_to_quat(run.euler_des[k]))}, s)
+            if run.thrust_sp is not None:
+                put('control/thrust_setpoint', {'header': _header(s, 'base_link'),
+                                                'vector': _xyz([0, 0, run.thrust_sp[k]])}, s)
+        put('control/motor_cmd', _joint(s, run.motor_cmd[k]), s)
+        if run.motor_applied is not None:
+            put('sim/motor_cmd', _joint(s, run.motor_applied[k]), s)
+        if run.wind is not None:
+            put('disturbance/wind', {'header': _header(s, 'odom'),
+                                     'vector': _xyz(run.wind[k])}, s)
+    writer.finish()
+
+    if folder:
+        import yaml
+        info = {'rosbag2_bagfile_information': {
+            'version': 9, 'storage_identifier': 'mcap',
+            'relative_file_paths': [f.name for f in files],
+            'message_count': int(sum(counts.values())),
+            'topics_with_message_count': [
+                {'topic_metadata': {'name': prefix + t, 'type': TOPIC_TYPES[t],
+                                    'serialization_format': 'cdr'},
+                 'message_count': c} for t, c in sorted(counts.items())]}}
+        (path / 'metadata.yaml').write_text(yaml.safe_dump(info, sort_keys=False))
+    return path
