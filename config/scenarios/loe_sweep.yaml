@@ -1,0 +1,20 @@
+# Single-motor loss of effectiveness (motor 1) at 8.5 s, hover at 5 m, no wind.
+# `aftdo sim loe_sweep` runs the LOE listed under `faults` (70 % speed); the
+# `sweep` block lists the efficiencies (SPEED, thrust = efficiency^2) that a
+# bench or test runs one by one (core.scenario.sweep_scenarios). With the
+# realistic preset's 2x thrust headroom the largest recoverable LOE is about
+# lambda_min = 1 / r = 0.5 in thrust, i.e. efficiency ~ 0.71 in speed
+# (CONTROL.md section 7).
+name: loe_sweep
+description: "Single-motor LOE sweep on motor 1 at 8.5 s, hover 5 m"
+preset: realistic
+duration: 16.0
+seed: 1
+rates: {plant_dt: 0.001, control_hz: 250.0, position_hz: 50.0}
+reference: {kind: hover, position: [0.0, 0.0, 5.0], yaw: 0.0}
+faults:
+  - {kind: loe, motor: 1, efficiency: 0.7, start: 8.5}
+sweep:
+  motor: 1
+  start: 8.5
+  efficiency: [1.0, 0.95, 0.9, 0.85, 0.8, 0.75, 0.7, 0.6, 0.5]

@@ -1,0 +1,20 @@
+# Scenario A of the paper: hover at 5 m in a constant wind; at t_f = 8.5 s
+# motor 1 fails completely (alpha = 0) together with a sensor fault (the same
+# roll-rate gyro bias of +0.05 rad/s as paper_b).
+# With full attitude control this is not recoverable (CONTROL.md section 7):
+# zero roll/pitch torque forces motor 3 off and motors 2 and 4 to m g / 2
+# each, leaving an unbalanced yaw torque c m g. The simulator reports the
+# loss of control (time and reason); it is never hidden.
+name: paper_a
+description: "Scenario A: motor 1 fails completely + roll-gyro bias at 8.5 s, hover 5 m, constant wind"
+preset: realistic
+duration: 20.0
+seed: 1
+rates: {plant_dt: 0.001, control_hz: 250.0, position_hz: 50.0}
+reference: {kind: hover, position: [0.0, 0.0, 5.0], yaw: 0.0}
+wind:
+  - {kind: constant, velocity: [2.0, 1.0, 0.0]}
+faults:
+  - {kind: motor_failure, motor: 1, start: 8.5}
+  - {kind: sensor_bias, channel: p, value: 0.05, start: 8.5}
+limits: {tilt_max_deg: 35.0, saturation_limit_s: 2.0}
