@@ -312,6 +312,80 @@ class GraphNode(Node):
             os.replace(tmp, path)
 
 
+class TickNode(GraphNode):
+    """A consumer triggered by ``sensors/odom``, processing ticks in stamp order.
+
+    Subclasses implement :meth:`missing` (the inputs of tick ``t_ns`` not yet
+    received, each flagged required or optional) and :meth:`process`. In
+    lockstep a tick is processed once nothing is missing, or when the head
+    tick has waited ``optional_timeout_s`` (only optional inputs missing) or
+    ``input_timeout_s`` (a required one missing) of wall time. In realtime
+    every tick is processed at once with the newest inputs.
+    """
+
+    def __init__(self, name: str, **kwargs) -> None:
+        super().__init__(name, **kwargs)
+        self.pending: 'OrderedDict[int, object]' = OrderedDict()
+        self._head_since: Optional[float] = None
+
+    def missing(self, t_ns: int) -> list:
+        """Return ``[(input name, required: bool), ...]`` not yet received for tick ``t_ns``."""
+        return []
+
+    def process(self, t_ns: int, y: np.ndarray, missing: list) -> None:
+        """Run the stage for tick ``t_ns`` (``missing``: inputs that timed out)."""
+        raise NotImplementedError
+
+    def trigger(self, t_ns: int, y: np.ndarray) -> None:
+        """Queue tick ``t_ns`` with its measurement ``y`` and process what is ready."""
+        if not self.lockstep:
+            self.process(t_ns, y, [])
+            return
+        self.pending[t_ns] = y
+        self.pump()
+
+    def pump(self) -> None:
+        """Process queued ticks, oldest first, while their inputs are complete."""
+        while self.pending:
+            t_ns, y = next(iter(self.pending.items()))
+            if self.missing(t_ns):
+                if self._head_since is None:
+                    self._head_since = time.monotonic()
+                return
+            del self.pending[t_ns]
+            self._head_since = None
+            self.process(t_ns, y, [])
+
+    def poll(self) -> None:
+        """Lockstep: release the head tick when its wait exceeded the timeout."""
+        if not self.pending or self._head_since is None:
+            return
+        t_ns, y = next(iter(self.pending.items()))
+        miss = self.missing(t_ns)
+        if not miss:
+            self.pump()
+            return
+        limit = (self.input_timeout_s if any(req for _n, req in miss)
+                 else self.optional_timeout_s)
+        if time.monotonic() - self._head_since >= limit:
+            del self.pending[t_ns]
+            self._head_since = None
+            names = ', '.join(n for n, _r in miss)
+            self.event('timeout_' + '_'.join(n for n, _r in miss),
+                       f'tick {t_ns // self.tc_ns}: no {names} after {limit:.2f} s: '
+                       'proceeding without it')
+            self.process(t_ns, y, miss)
+            self.pump()
+
+    def tick_of(self, t_ns: int) -> int:
+        """Return the control-tick index of stamp ``t_ns``."""
+        return messages.tick_index(t_ns, self.tc_ns)
+
+    def t_of(self, t_ns: int) -> float:
+        """Return ``t_k`` (s) of stamp ``t_ns`` exactly as the plant stage computes it."""
+        return messages.tick_time(self.tick_of(t_ns), self.tc)
+
+
 def load_scenario_with_overrides(load_scenario: Callable, path: str,
                                  seed: Optional[int], duration: Optional[float]):
     """Load a scenario and apply the run's seed/duration overrides.

@@ -1,0 +1,87 @@
+"""attitude_node: attitude controller and allocation (``core.pipeline.AttitudeStage``).
+
+Runs on every ``sensors/odom`` tick; publishes ``control/motor_cmd`` (nominal
+rotor speed commands, rad/s, stamp t_k). Inputs: ``control/attitude_setpoint``
+and ``control/thrust_setpoint`` (required on position ticks: lockstep waits
+``input_timeout_s`` wall, then reuses the last setpoints; between position
+ticks the last setpoints hold) and ``observer/disturbance`` (optional: handled
+as in position_node, see :class:`aftdo_ros.nodes.position_node.DhatMixin`).
+Non-finite setpoints are rejected and the previous ones kept.
+"""
+import numpy as np
+
+from aftdo_ros import messages as m
+from aftdo_ros import topics as tp
+from aftdo_ros.nodes.common import Inbox, TickNode, run
+from aftdo_ros.nodes.position_node import DhatMixin
+
+
+class AttitudeNode(DhatMixin, TickNode):
+    """The attitude controller node (see module docstring)."""
+
+    def __init__(self) -> None:
+        super().__init__('attitude_node')
+        from aftdo_ros.core.pipeline import AttitudeStage
+        self.stage = AttitudeStage(self.scenario, self.controller)
+        self._init_dhat()
+        self.q_sp = Inbox()
+        self.f_sp = Inbox()
+        self.q_d = None
+        self.thrust = None
+        self.subscribe(tp.SENSORS_ODOM, self._on_y)
+        self.subscribe(tp.CONTROL_ATTITUDE_SETPOINT, self._on_q)
+        self.subscribe(tp.CONTROL_THRUST_SETPOINT, self._on_f)
+        self.publisher(tp.CONTROL_MOTOR_CMD)
+
+    def _on_y(self, msg) -> None:
+        y = m.state_from_odometry(msg)
+        if self.finite_or_reject(tp.SENSORS_ODOM, y):
+            self.trigger(m.from_time(msg.header.stamp), y)
+
+    def _on_q(self, msg) -> None:
+        q = m.quaternion_from_msg(msg)
+        if self.finite_or_reject(tp.CONTROL_ATTITUDE_SETPOINT, q):
+            self.q_sp.put(m.from_time(msg.header.stamp), q)
+            if self.lockstep:
+                self.pump()
+
+    def _on_f(self, msg) -> None:
+        f = np.array([m.thrust_from_msg(msg)])
+        if self.finite_or_reject(tp.CONTROL_THRUST_SETPOINT, f):
+            self.f_sp.put(m.from_time(msg.header.stamp), float(f[0]))
+            if self.lockstep:
+                self.pump()
+
+    def missing(self, t_ns: int) -> list:
+        """Setpoints of a position tick (required) and d_hat (optional)."""
+        miss = []
+        if self.tick_of(t_ns) % self.position_every == 0:
+            if not self.q_sp.has(t_ns):
+                miss.append(('control/attitude_setpoint', True))
+            if not self.f_sp.has(t_ns):
+                miss.append(('control/thrust_setpoint', True))
+        return miss + self._dhat_missing(t_ns)
+
+    def process(self, t_ns: int, y: np.ndarray, missing: list) -> None:
+        """Run the attitude controller for tick ``t_ns`` and publish the motor command."""
+        if self.lockstep:
+            q, f = self.q_sp.get(t_ns), self.f_sp.get(t_ns)
+            self.q_sp.drop_before(t_ns)
+            self.f_sp.drop_before(t_ns)
+        else:
+            q, f = self.q_sp.latest, self.f_sp.latest
+        if q is not None:
+            self.q_d = q
+        if f is not None:
+            self.thrust = f
+        if self.q_d is None or self.thrust is None:
+            self.event('no_setpoint', 'no attitude/thrust setpoint yet: no command')
+            return
+        d_hat = self._dhat_for(t_ns, missing)
+        cmd = self.stage.update(self.t_of(t_ns), y, d_hat, self.q_d, self.thrust)
+        self.publish(tp.CONTROL_MOTOR_CMD, m.joint_state(cmd, t_ns), t_ns)
+
+
+def main(args=None) -> int:
+    """Console script ``attitude_node``."""
+    return run(AttitudeNode, args)

@@ -1,0 +1,99 @@
+"""fault_injector_node: faults on the wires (``core.pipeline.InjectorStage``).
+
+Between plant and controllers: ``sim/odom`` (true state, tick k) ->
+``InjectorStage.measure`` -> ``sensors/odom``. Between controllers and plant:
+``control/motor_cmd`` -> ``InjectorStage.actuate`` -> ``sim/motor_cmd``, plus
+``disturbance/wind`` (``InjectorStage.wind``) with the same stamp. The fault
+schedule comes from the scenario; runtime commands arrive as JSON on
+``fault/command`` (docs/internals.md), are applied atomically by the stage and
+answered on ``fault/status``; ``fault/active`` (transient local) is published
+whenever the active set changes.
+
+Bad input never crashes the node and never half-applies: a command the stage
+refuses (malformed JSON, unknown kind, motor out of range, efficiency outside
+[0, 1], NaN/inf...) leaves the state unchanged and is reported on
+``fault/status`` with ``ok: false``. Non-finite or malformed state/command
+messages are dropped and counted.
+"""
+import json
+
+from aftdo_ros import messages as m
+from aftdo_ros import topics as tp
+from aftdo_ros.nodes.common import GraphNode, run
+
+
+class FaultInjectorNode(GraphNode):
+    """The fault injector node (see module docstring)."""
+
+    def __init__(self) -> None:
+        super().__init__('fault_injector_node')
+        from aftdo_ros.core.pipeline import InjectorStage
+        self.stage = InjectorStage(self.scenario)
+        self.t = 0.0
+        self.t_ns = 0
+        self.subscribe(tp.SIM_ODOM, self._on_odom)
+        self.subscribe(tp.CONTROL_MOTOR_CMD, self._on_cmd)
+        self.subscribe(tp.FAULT_COMMAND, self._on_command)
+        for t in (tp.SENSORS_ODOM, tp.SIM_MOTOR_CMD, tp.DISTURBANCE_WIND, tp.FAULT_ACTIVE,
+                  tp.FAULT_STATUS):
+            self.publisher(t)
+        self._publish_active()
+
+    def _time(self, msg) -> tuple:
+        t_ns = m.from_time(msg.header.stamp)
+        k = m.tick_index(t_ns, self.tc_ns)
+        return t_ns, m.tick_time(k, self.tc)
+
+    def _publish_active(self) -> None:
+        self.publish(tp.FAULT_ACTIVE, m.json_string(self.stage.active(self.t)))
+
+    def _on_odom(self, msg) -> None:
+        x = m.state_from_odometry(msg)
+        if not self.finite_or_reject(tp.SIM_ODOM, x):
+            return
+        t_ns, t = self._time(msg)
+        self.t_ns, self.t = t_ns, t
+        y = self.stage.measure(t, x)
+        self.publish(tp.SENSORS_ODOM, m.odometry(y, t_ns), t_ns)
+        if self.stage.changed(t):
+            self._publish_active()
+
+    def _on_cmd(self, msg) -> None:
+        try:
+            cmd = m.speeds_from_joint_state(msg)
+        except ValueError as exc:
+            self.reject(tp.CONTROL_MOTOR_CMD, str(exc))
+            return
+        if not self.finite_or_reject(tp.CONTROL_MOTOR_CMD, cmd):
+            return
+        t_ns, t = self._time(msg)
+        app = self.stage.actuate(t, cmd)
+        wind = self.stage.wind(t)
+        self.publish(tp.SIM_MOTOR_CMD, m.joint_state(app, t_ns), t_ns)
+        self.publish(tp.DISTURBANCE_WIND, m.wind(wind, t_ns), t_ns)
+
+    def _on_command(self, msg) -> None:
+        text = str(msg.data)
+        try:
+            ok, reason = self.stage.command(text)
+        except Exception as exc:  # noqa: BLE001 - a bad command must never kill the node
+            ok, reason = False, f'internal error: {type(exc).__name__}: {exc}'
+        status = {'ok': bool(ok), 'message': str(reason), 't': self.t, 'request': text}
+        try:
+            req = json.loads(text)
+            if isinstance(req, dict) and isinstance(req.get('id'), str):
+                status['id'] = req['id']
+        except ValueError:
+            pass
+        if ok:
+            self.get_logger().info(f'fault command accepted at t={self.t:.3f} s: {reason}')
+        else:
+            self.reject(tp.FAULT_COMMAND, f'refused: {reason}')
+        self.publish(tp.FAULT_STATUS, m.json_string(status))
+        if ok and self.stage.changed(self.t):
+            self._publish_active()
+
+
+def main(args=None) -> int:
+    """Console script ``fault_injector_node``."""
+    return run(FaultInjectorNode, args)

@@ -1,0 +1,68 @@
+"""observer_node: the disturbance observer (``core.pipeline.ObserverStage``) on the graph.
+
+Subscribes ``sensors/odom`` (measured state y, tick k) and ``control/motor_cmd``
+(the nominal command); publishes ``observer/disturbance`` (d_hat, stamp t_k).
+Tick k uses the command applied over ``[t_{k-1}, t_k]``, i.e. the one stamped
+``t_{k-1}`` (docs/internals.md). In lockstep the node waits for it (at most
+``input_timeout_s`` wall, then uses the newest it has); in realtime it uses
+the newest command. With ``observer: none`` the node publishes nothing.
+"""
+import numpy as np
+
+from aftdo_ros import messages as m
+from aftdo_ros import topics as tp
+from aftdo_ros.nodes.common import Inbox, TickNode, run
+
+
+class ObserverNode(TickNode):
+    """The observer node (see module docstring)."""
+
+    def __init__(self) -> None:
+        super().__init__('observer_node')
+        from aftdo_ros.core.pipeline import ObserverStage
+        self.stage = ObserverStage(self.scenario, self.observer)
+        self.cmds = Inbox()
+        self.cmd_prev = None
+        self.subscribe(tp.SENSORS_ODOM, self._on_y)
+        self.subscribe(tp.CONTROL_MOTOR_CMD, self._on_cmd)
+        self.publisher(tp.OBSERVER_DISTURBANCE)
+
+    def _on_y(self, msg) -> None:
+        y = m.state_from_odometry(msg)
+        if self.finite_or_reject(tp.SENSORS_ODOM, y):
+            self.trigger(m.from_time(msg.header.stamp), y)
+
+    def _on_cmd(self, msg) -> None:
+        try:
+            cmd = m.speeds_from_joint_state(msg)
+        except ValueError as exc:
+            self.reject(tp.CONTROL_MOTOR_CMD, str(exc))
+            return
+        if self.finite_or_reject(tp.CONTROL_MOTOR_CMD, cmd):
+            self.cmds.put(m.from_time(msg.header.stamp), cmd)
+            if self.lockstep:
+                self.pump()
+
+    def missing(self, t_ns: int) -> list:
+        """The previous tick's command is required (none at tick 0)."""
+        if t_ns < self.tc_ns or self.cmds.has(t_ns - self.tc_ns):
+            return []
+        return [('control/motor_cmd', True)]
+
+    def process(self, t_ns: int, y: np.ndarray, missing: list) -> None:
+        """Run the observer for tick ``t_ns`` and publish d_hat."""
+        if self.lockstep:
+            prev = self.cmds.get(t_ns - self.tc_ns) if t_ns >= self.tc_ns else None
+            if prev is not None:
+                self.cmd_prev = prev
+            self.cmds.drop_before(t_ns - self.tc_ns)
+        elif self.cmds.latest is not None:
+            self.cmd_prev = self.cmds.latest
+        d_hat = self.stage.update(self.t_of(t_ns), y, self.cmd_prev)
+        if d_hat is not None:
+            self.publish(tp.OBSERVER_DISTURBANCE, m.accel(d_hat, t_ns), t_ns)
+
+
+def main(args=None) -> int:
+    """Console script ``observer_node``."""
+    return run(ObserverNode, args)

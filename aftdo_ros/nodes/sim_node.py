@@ -1,0 +1,264 @@
+"""sim_node: the plant (``core.pipeline.PlantStage``) on the ROS graph.
+
+Publishes per control tick k (stamp ``t_k``): ``sim/odom`` (true state),
+``sim/rotor_speed``, ``sim/disturbance_true`` and, in lockstep mode, ``/clock``;
+``run/info`` once (transient local). Subscribes ``control/motor_cmd`` (nominal
+command), ``sim/motor_cmd`` (after actuator faults) and ``disturbance/wind``.
+
+Time
+----
+``lockstep``: the plant advances from ``t_k`` to ``t_{k+1}`` only when the
+three inputs stamped ``t_k`` have arrived; after ``input_timeout_s`` of wall
+time it logs a timeout and advances with the last inputs it has.
+``realtime``: a steady wall-clock timer at the control rate advances the plant
+with the newest inputs (``Tc / dt`` fixed RK4 substeps inside the stage, never
+the measured period).
+
+Stale-command policy (both modes): when no fresh command has arrived for a
+tick, the plant holds the last command; when the newest command is older than
+``hold_s`` of sim time, the motors are cut (commanded and applied speeds 0)
+until commands resume.
+
+Start: the node waits (``wait_for_graph_s``) until the graph's other nodes
+are discovered (publishers/subscribers on the topics it needs, the recorder
+when ``expect_recorder``), waits ``start_delay_s`` more for endpoint matching,
+then publishes tick 0. It exits (exit code 0) once sim time reaches the
+duration: the last tick published is ``t_{N-1}``, ``N = duration / Tc``, then
+the plant advances once more to ``t_N`` (as the offline simulator).
+"""
+import time
+
+import numpy as np
+
+from aftdo_ros import messages as m
+from aftdo_ros import topics as tp
+from aftdo_ros.nodes.common import GraphNode, Inbox, _desc, run
+
+
+class SimNode(GraphNode):
+    """The plant node (see module docstring)."""
+
+    def __init__(self) -> None:
+        super().__init__('sim_node')
+        self.declare_parameter('hold_s', 0.5, _desc(
+            'sim seconds the plant holds the last motor command when none arrives; '
+            'after that the motors are cut', fmin=0.0, fmax=60.0))
+        self.declare_parameter('wait_for_graph_s', 30.0, _desc(
+            'wall seconds to wait for the other nodes before giving up (exit code 3)',
+            fmin=0.0, fmax=600.0))
+        self.declare_parameter('start_delay_s', 1.0, _desc(
+            'wall seconds to wait after discovery before tick 0 (endpoint matching)',
+            fmin=0.0, fmax=60.0))
+        self.declare_parameter('expect_recorder', False, _desc(
+            'wait for recorder_node\'s subscriptions before starting', read_only=True))
+        self.hold_s = float(self.get_parameter('hold_s').value)
+        self.add_validator('hold_s', lambda v: None if v >= 0.0 else 'must be >= 0 s')
+
+        from aftdo_ros.core.pipeline import PlantStage
+        self.plant = PlantStage(self.scenario)
+        self.n_ticks = int(round(float(self.scenario.duration) / self.tc))
+        self.k = 0
+        self.inbox = {name: Inbox() for name in ('cmd', 'app', 'wind')}
+        state = np.asarray(self.plant.state, dtype=np.float64)
+        self.last = {'cmd': state[13:17].copy(), 'app': state[13:17].copy(),
+                     'wind': np.zeros(3)}
+        self.last_cmd_k = 0
+        self.started = False
+        self.wait_since = None
+        self._t_graph = time.monotonic()
+        self._graph_ok_at = None
+        self._timer = None
+        self.tick_walls = []
+
+        self.subscribe(tp.CONTROL_MOTOR_CMD, lambda msg: self._on_js('cmd', tp.CONTROL_MOTOR_CMD,
+                                                                     msg))
+        self.subscribe(tp.SIM_MOTOR_CMD, lambda msg: self._on_js('app', tp.SIM_MOTOR_CMD, msg))
+        self.subscribe(tp.DISTURBANCE_WIND, self._on_wind)
+        for t in (tp.SIM_ODOM, tp.SIM_ROTOR_SPEED, tp.SIM_DISTURBANCE_TRUE, tp.RUN_INFO):
+            self.publisher(t)
+        if self.lockstep:
+            self.publisher(tp.CLOCK)
+        self.get_logger().info(
+            f'{self.mode} plant, scenario {self.get_parameter("scenario").value}, '
+            f'{self.n_ticks} ticks of {self.tc * 1e3:.3f} ms')
+
+    # ------------------------------------------------------------- inputs
+
+    def _on_js(self, key: str, topic, msg) -> None:
+        try:
+            w = m.speeds_from_joint_state(msg)
+        except ValueError as exc:
+            self.reject(topic, str(exc))
+            return
+        if not self.finite_or_reject(topic, w):
+            return
+        self.inbox[key].put(m.from_time(msg.header.stamp), w)
+        if self.lockstep:
+            self._try_advance()
+
+    def _on_wind(self, msg) -> None:
+        w = m.vector_from_msg(msg)
+        if not self.finite_or_reject(tp.DISTURBANCE_WIND, w):
+            return
+        self.inbox['wind'].put(m.from_time(msg.header.stamp), w)
+        if self.lockstep:
+            self._try_advance()
+
+    # --------------------------------------------------------------- start
+
+    def _graph_ready(self) -> bool:
+        rec = 1 if bool(self.get_parameter('expect_recorder').value) else 0
+        need = [
+            (self.count_subscribers(tp.SIM_ODOM.name), 1 + rec),
+            (self.count_publishers(tp.CONTROL_MOTOR_CMD.name), 1),
+            (self.count_publishers(tp.SIM_MOTOR_CMD.name), 1),
+            (self.count_publishers(tp.DISTURBANCE_WIND.name), 1),
+            (self.count_subscribers(tp.SENSORS_ODOM.name), 3 + rec),
+            (self.count_publishers(tp.CONTROL_ATTITUDE_SETPOINT.name), 1),
+            (self.count_subscribers(tp.CONTROL_MOTOR_CMD.name), 3 + rec),
+        ]
+        if self.observer != 'none':
+            need.append((self.count_publishers(tp.OBSERVER_DISTURBANCE.name), 1))
+        return all(have >= want for have, want in need)
+
+    def _start(self) -> None:
+        self.started = True
+        info = run_info(self)
+        self.publish(tp.RUN_INFO, m.json_string(info))
+        self.get_logger().info('graph ready: starting tick 0')
+        self.t0_wall = time.monotonic()
+        if self.lockstep:
+            self._publish_tick()
+        else:
+            from rclpy.clock import Clock, ClockType
+            self._publish_tick()
+            self._timer = self.create_timer(self.tc, self._on_timer,
+                                            clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def poll(self) -> None:
+        """Start once the graph is up; in lockstep, enforce the input timeout."""
+        now = time.monotonic()
+        if not self.started:
+            if self._graph_ok_at is None:
+                if self._graph_ready():
+                    self._graph_ok_at = now
+                elif now - self._t_graph > float(self.get_parameter('wait_for_graph_s').value):
+                    self.get_logger().error('other nodes not discovered in time: giving up')
+                    self.exit_code = 3
+                    self.done = True
+            elif now - self._graph_ok_at >= float(self.get_parameter('start_delay_s').value):
+                self._start()
+            return
+        if self.lockstep and self.wait_since is not None and not self.done:
+            if now - self.wait_since > self.input_timeout_s:
+                t_ns = self.k * self.tc_ns
+                missing = [k for k, box in self.inbox.items() if not box.has(t_ns)]
+                self.event('input_timeout', f'tick {self.k}: no {", ".join(missing)} after '
+                           f'{self.input_timeout_s:.2f} s: holding the last command')
+                self._advance()
+
+    # ---------------------------------------------------------------- ticks
+
+    def _publish_tick(self) -> None:
+        t_ns = self.k * self.tc_ns
+        x = np.asarray(self.plant.state, dtype=np.float64)
+        if self.lockstep:
+            self.publish(tp.CLOCK, m.clock(t_ns), t_ns)
+        self.publish(tp.SIM_ODOM, m.odometry(x, t_ns), t_ns)
+        self.publish(tp.SIM_ROTOR_SPEED, m.joint_state(x[13:17], t_ns), t_ns)
+        self.publish(tp.SIM_DISTURBANCE_TRUE, m.accel(self.plant.d_true, t_ns), t_ns)
+        self.wait_since = time.monotonic()
+        self.tick_walls.append(self.wait_since)
+        if self.k % max(1, int(round(self.control_rate_hz))) == 0 and self.k:
+            self.get_logger().info(f'sim time {self.k * self.tc:.2f} s')
+
+    def _try_advance(self) -> None:
+        if not self.started or self.done:
+            return
+        t_ns = self.k * self.tc_ns
+        if all(box.has(t_ns) for box in self.inbox.values()):
+            self._advance()
+
+    def _inputs(self):
+        """Return (applied, nominal, wind) for tick k by the hold/cut policy."""
+        t_ns = self.k * self.tc_ns
+        vals = {}
+        for key, box in self.inbox.items():
+            if self.lockstep:
+                v = box.get(t_ns)
+            else:
+                v = box.latest if box.latest_ns is not None else None
+            if v is not None:
+                self.last[key] = v
+                if key == 'cmd':
+                    self.last_cmd_k = (box.latest_ns // self.tc_ns if not self.lockstep
+                                       else self.k)
+            vals[key] = self.last[key]
+            box.drop_before(t_ns)
+        if (self.k - self.last_cmd_k) * self.tc > self.hold_s:
+            self.event('motor_cut', f'tick {self.k}: no motor command for more than '
+                       f'{self.hold_s:.2f} s: motors cut')
+            zero = np.zeros(4)
+            return zero, zero, vals['wind']
+        return vals['app'], vals['cmd'], vals['wind']
+
+    def _advance(self) -> None:
+        app, cmd, wind = self._inputs()
+        self.plant.advance(app, cmd, wind)
+        self.k += 1
+        self.wait_since = None
+        if self.k >= self.n_ticks:
+            self._finish()
+            return
+        self._publish_tick()
+
+    def _on_timer(self) -> None:
+        if not self.done:
+            self._advance()
+
+    def _finish(self) -> None:
+        self.done = True
+        wall = time.monotonic() - self.t0_wall
+        self.get_logger().info(
+            f'done: sim time {self.k * self.tc:.3f} s in {wall:.2f} s wall '
+            f'(achieved tick rate {self.k / wall if wall > 0 else 0.0:.1f} Hz)')
+        if self._timer is not None:
+            self._timer.cancel()
+
+    def stats(self) -> dict:
+        """Add the tick count and wall-clock tick rate to the common stats."""
+        st = super().stats()
+        st['ticks'] = self.k
+        st['sim_time_s'] = self.k * self.tc
+        if len(self.tick_walls) > 1:
+            span = self.tick_walls[-1] - self.tick_walls[0]
+            st['wall_tick_rate_hz'] = (len(self.tick_walls) - 1) / span if span > 0 else 0.0
+        return st
+
+
+def run_info(node: GraphNode) -> dict:
+    """Return the ``run/info`` JSON of the node's scenario and parameters."""
+    sc = node.scenario
+    info = {}
+    try:
+        from aftdo_ros.core import pipeline
+        make = getattr(pipeline, 'run_info', None)
+        if make is not None:
+            info = dict(make(sc, node.controller, node.observer))
+    except Exception as exc:  # noqa: BLE001 - run/info is descriptive only
+        node.get_logger().warning(f'run_info from the pipeline failed: {exc}')
+    info.setdefault('scenario', getattr(sc, 'name', str(node.get_parameter('scenario').value)))
+    info.setdefault('controller', node.controller)
+    info.setdefault('observer', node.observer)
+    info.setdefault('seed', getattr(sc, 'seed', None))
+    info.setdefault('control_rate_hz', node.control_rate_hz)
+    info.setdefault('position_rate_hz', node.position_rate_hz)
+    info.setdefault('duration', float(sc.duration))
+    info['mode'] = node.mode
+    info['source'] = 'graph'
+    return info
+
+
+def main(args=None) -> int:
+    """Console script ``sim_node``."""
+    return run(SimNode, args)
