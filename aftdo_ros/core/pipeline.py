@@ -1,0 +1,262 @@
+"""The five pipeline stages: the only thing the nodes and the offline simulator call.
+
+One class per node (docs/internals.md "Pipeline stages"); the offline
+simulator (``core.simulator``) calls them in exactly the order of the
+lockstep graph, so an offline run and a lockstep run agree. One control tick
+``k`` at ``t_k``::
+
+    y     = injector.measure(t_k, plant.state[:13])
+    d_hat = observer.update(t_k, y, cmd_prev)          # cmd applied over [t_{k-1}, t_k]
+    if k % (Tp/Tc) == 0: q_d, f = position.update(t_k, y, d_hat)
+    cmd   = attitude.update(t_k, y, d_hat, q_d, f)
+    app   = injector.actuate(t_k, cmd); w = injector.wind(t_k)
+    plant.advance(app, cmd, w)                          # -> t_{k+1}
+
+Periods: ``Tc = 1 / scenario.control_hz``, ``Tp = 1 / scenario.position_hz``,
+plant step ``scenario.plant_dt``. The stages take the time of each call and
+use the fixed nominal period for their discrete laws (never a measured
+wall-clock period); a stage called twice at the same ``t`` does not advance.
+
+Frames and units: state vectors as docs/internals.md; ``d_hat`` (6,):
+world m/s^2 and Euler rad/s^2; motor commands rad/s; thrust N (body z).
+"""
+import numpy as np
+
+from aftdo_ros.core.controllers import DEFAULT_OBSERVER, FAMILIES
+from aftdo_ros.core.controllers.attitude import AttitudeController
+from aftdo_ros.core.controllers.position import PositionController
+from aftdo_ros.core.errors import ConfigError
+from aftdo_ros.core.observers import OBSERVERS, make_observer
+from aftdo_ros.core.observers.model import (disturbance_kernel, measured_channels,
+                                            nominal_kernel)
+from aftdo_ros.core.plant.quadrotor import Quadrotor, pack_params
+
+CONTROLLERS = FAMILIES
+OBSERVER_NAMES = ('none',) + tuple(OBSERVERS)
+
+# Observer defaults per preset-independent channel group (see observers/*.py).
+DEFAULT_OBSERVER_PARAMS = {
+    'aftdo': {'L0': [20.0, 20.0, 20.0, 50.0, 50.0, 50.0],
+              'L_min': [5.0, 5.0, 5.0, 20.0, 20.0, 20.0],
+              'L_max': [400.0, 400.0, 400.0, 4000.0, 4000.0, 4000.0],
+              'gamma': [4000.0, 4000.0, 4000.0, 40000.0, 40000.0, 40000.0],
+              'mu': [0.005, 0.005, 0.005, 0.01, 0.01, 0.01],
+              'kappa': 2.0},
+    'ndo': {'l': 0.1},
+    'eso': {'w_o': [15.0, 15.0, 15.0, 60.0, 60.0, 60.0]},
+}
+
+
+def check_controller(name: str) -> str:
+    """Validate a controller family name (ConfigError naming it)."""
+    if name not in CONTROLLERS:
+        raise ConfigError(f'controller: {name!r} unknown (one of: {", ".join(CONTROLLERS)})')
+    return name
+
+
+def check_observer(name, controller: str | None = None) -> str:
+    """Validate an observer name; ``None``/``'default'`` -> the family default."""
+    if name in (None, '', 'default'):
+        return DEFAULT_OBSERVER[check_controller(controller or 'aftdo')]
+    if name not in OBSERVER_NAMES:
+        raise ConfigError(f'observer: {name!r} unknown (one of: {", ".join(OBSERVER_NAMES)})')
+    return name
+
+
+def observer_params(scenario, name: str) -> dict:
+    """Defaults of ``DEFAULT_OBSERVER_PARAMS`` updated by ``scenario.observers[name]``."""
+    params = dict(DEFAULT_OBSERVER_PARAMS.get(name, {}))
+    params.update(dict((scenario.observers or {}).get(name, {}) or {}))
+    return params
+
+
+def family_gains(scenario, controller: str, loop: str) -> dict:
+    """Gain overrides of one loop: ``scenario.gains[family][loop]`` (``smc_robust``
+    falls back to ``smc``'s)."""
+    g = scenario.gains or {}
+    fam = g.get(controller)
+    if fam is None and controller == 'smc_robust':
+        fam = g.get('smc')
+    return dict((fam or {}).get(loop, {}) or {})
+
+
+class PlantStage:
+    """The plant (sim_node): RK4 at ``scenario.plant_dt``, ``Tc / dt`` steps per tick.
+
+    Attributes
+    ----------
+    t : float
+        Sim time (s) of the current state.
+    state : ndarray (17,)
+        True state (see docs/internals.md).
+    d_true : ndarray (6,)
+        True lumped disturbance at ``state`` for the nominal command of the last
+        tick (at start: for the hover command).
+    """
+
+    def __init__(self, scenario) -> None:
+        self.scenario = scenario
+        self.params = scenario.params
+        self._plant = Quadrotor(self.params, dt=scenario.plant_dt,
+                                x0=scenario.initial_state())
+        self._P = pack_params(self.params)
+        self._n = scenario.substeps
+        self._wind = np.zeros(3)
+        self.d_true = np.zeros(6)
+        u0 = np.full(4, self.params.hover_speed)
+        disturbance_kernel(self._plant._x, u0, self._wind, self._P, self.d_true)
+
+    @property
+    def t(self) -> float:
+        """Sim time (s)."""
+        return self._plant.t
+
+    @property
+    def state(self) -> np.ndarray:
+        """Copy of the true state (17,)."""
+        return self._plant.x
+
+    def advance(self, omega_applied, omega_nominal, wind_world) -> None:
+        """Integrate one control period with the applied rotor speeds (after actuator
+        faults, rad/s) and the wind (world m/s), then update ``t``, ``state`` and
+        ``d_true`` (computed with ``omega_nominal``, the commanded speeds)."""
+        w = np.asarray(wind_world, dtype=float)
+        self._plant.advance(np.asarray(omega_applied, dtype=float), w, self._n)
+        disturbance_kernel(self._plant._x, np.asarray(omega_nominal, dtype=float), w,
+                           self._P, self.d_true)
+
+
+class InjectorStage:
+    """Faults on the wires (fault_injector_node); delegates to ``faults.injector``.
+
+    ``measure(t, state13) -> y13``, ``actuate(t, omega_cmd4) -> omega_applied4``,
+    ``wind(t) -> (3,)``, ``command(text) -> (ok, message)``, ``active(t) -> dict``,
+    ``changed(t) -> bool`` (docs/internals.md).
+    """
+
+    def __init__(self, scenario) -> None:
+        from aftdo_ros.core.faults.injector import FaultInjector
+        self.scenario = scenario
+        self._inj = FaultInjector.from_scenario(scenario)
+
+    def measure(self, t: float, state13) -> np.ndarray:
+        """Measured state (13,) after the sensor faults active at ``t``."""
+        return self._inj.measure(t, state13)
+
+    def actuate(self, t: float, omega_cmd4) -> np.ndarray:
+        """Rotor speeds (4,) rad/s reaching the motors after actuator faults."""
+        return self._inj.actuate(t, omega_cmd4)
+
+    def wind(self, t: float) -> np.ndarray:
+        """Wind velocity (3,) world m/s at ``t``."""
+        return self._inj.wind(t)
+
+    def command(self, text: str):
+        """Apply a runtime JSON fault command atomically; ``(ok, message)``."""
+        return self._inj.command(text)
+
+    def active(self, t: float) -> dict:
+        """``{"t": t, "faults": [spec, ...]}`` of the faults active at ``t``."""
+        return self._inj.active(t)
+
+    def changed(self, t: float) -> bool:
+        """True when the active set changed since the last call."""
+        return self._inj.changed(t)
+
+
+class ObserverStage:
+    """Disturbance observer (observer_node).
+
+    ``update(t, y13, omega_cmd_prev4) -> d_hat6`` (or ``None`` for observer
+    ``'none'``). The nominal model acceleration is evaluated on the measured
+    state ``y`` with the command applied over the last period (P's nominal
+    model, numba form in ``observers.model``).
+    """
+
+    def __init__(self, scenario, observer: str) -> None:
+        self.scenario = scenario
+        self.name = check_observer(observer)
+        self.observer = make_observer(self.name, observer_params(scenario, self.name))
+        self._P = pack_params(scenario.params)
+        self._dt = scenario.control_dt
+        self._x1 = np.zeros(6)
+        self._x2 = np.zeros(6)
+        self._a = np.zeros(6)
+        self._t_last = None
+        self._d = None if self.observer is None else np.zeros(6)
+
+    def update(self, t: float, y13, omega_cmd_prev4) -> np.ndarray | None:
+        """Estimate ``d_hat`` (6,) at ``t`` from ``y`` (13,) and the previous command."""
+        if self.observer is None:
+            return None
+        if self._t_last is not None and t <= self._t_last:
+            return self._d.copy()
+        y = np.asarray(y13, dtype=float)
+        measured_channels(y, self._x1, self._x2)
+        nominal_kernel(y, np.asarray(omega_cmd_prev4, dtype=float), self._P, self._a)
+        self._d = self.observer.update(self._dt, self._x1, self._x2, self._a)
+        self._t_last = t
+        return self._d.copy()
+
+
+class PositionStage:
+    """Reference and position controller (position_node).
+
+    ``reference(t) -> (p_ref (3) m, yaw_ref rad)``;
+    ``update(t, y13, d_hat6 | None) -> (q_d (4) xyzw, thrust N)``.
+    """
+
+    def __init__(self, scenario, controller: str) -> None:
+        self.scenario = scenario
+        self.controller = check_controller(controller)
+        self.ctrl = PositionController(self.controller, scenario.params,
+                                       family_gains(scenario, self.controller, 'position'),
+                                       tilt_max_deg=scenario.tilt_max_deg)
+        self._dt = scenario.position_dt
+        self._last = None
+        self._t_last = None
+
+    def reference(self, t: float):
+        """Position reference (3,) world m and yaw reference (rad) at ``t``."""
+        p, _, _, yaw = self.scenario.reference_at(t)
+        return p, yaw
+
+    def update(self, t: float, y13, d_hat6):
+        """Attitude set-point quaternion (4,) [x, y, z, w] and thrust (N)."""
+        if self._t_last is not None and t <= self._t_last:
+            return self._last[0].copy(), self._last[1]
+        p, v, a, yaw = self.scenario.reference_at(t)
+        q_d, f = self.ctrl.update(self._dt, np.asarray(y13, dtype=float), p, v, a, yaw,
+                                  None if d_hat6 is None else np.asarray(d_hat6, float))
+        self._last = (q_d, f)
+        self._t_last = t
+        return q_d.copy(), f
+
+
+class AttitudeStage:
+    """Attitude controller and allocation (attitude_node).
+
+    ``update(t, y13, d_hat6 | None, q_d4, thrust_N) -> omega_cmd4`` (rad/s,
+    nominal commands after allocation saturation, before actuator faults).
+    """
+
+    def __init__(self, scenario, controller: str) -> None:
+        self.scenario = scenario
+        self.controller = check_controller(controller)
+        self.ctrl = AttitudeController(self.controller, scenario.params,
+                                       family_gains(scenario, self.controller, 'attitude'),
+                                       filter_bandwidth=scenario.command_filter)
+        self._dt = scenario.control_dt
+        self._last = None
+        self._t_last = None
+
+    def update(self, t: float, y13, d_hat6, q_d4, thrust_N) -> np.ndarray:
+        """Rotor speed commands (4,) rad/s."""
+        if self._t_last is not None and t <= self._t_last:
+            return self._last.copy()
+        cmd = self.ctrl.update(self._dt, np.asarray(y13, dtype=float),
+                               None if d_hat6 is None else np.asarray(d_hat6, float),
+                               np.asarray(q_d4, dtype=float), float(thrust_N))
+        self._last = cmd
+        self._t_last = t
+        return cmd.copy()
