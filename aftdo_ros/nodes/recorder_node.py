@@ -54,7 +54,7 @@ import re
 import signal
 import sys
 import time
-from typing import Dict, List, Optional
+from typing import Dict, List
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
