@@ -23,6 +23,9 @@ class AttitudeNode(DhatMixin, TickNode):
         super().__init__('attitude_node')
         from aftdo_ros.core.pipeline import AttitudeStage
         self.stage = AttitudeStage(self.scenario, self.controller)
+        self.warm_up(lambda x0: AttitudeStage(self.scenario, self.controller).update(
+            0.0, x0[:13], np.zeros(6), np.array([0.0, 0.0, 0.0, 1.0]),
+            float(self.scenario.params.mass) * 9.81))
         self._init_dhat()
         self.q_sp = Inbox()
         self.f_sp = Inbox()

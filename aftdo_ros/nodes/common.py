@@ -46,8 +46,8 @@ from aftdo_ros import messages, topics
 
 MODES = ('lockstep', 'realtime')
 EXECUTORS = ('events', 'single')
-CONTROLLERS = ('aftdo', 'smc', 'adrc', 'pid')
-OBSERVERS = ('aftdo', 'ndo', 'eso', 'none')
+CONTROLLERS = ('aftdo', 'smc', 'smc_robust', 'adrc', 'pid')
+OBSERVERS = ('default', 'aftdo', 'ndo', 'eso', 'none')
 
 
 def _desc(description: str, *, read_only: bool = False, fmin: Optional[float] = None,
@@ -141,9 +141,10 @@ class GraphNode(Node):
             'lockstep (plant waits for each tick\'s commands, /clock published) or realtime '
             '(wall-clock timer)', read_only=True))
         self.declare_parameter('controller', 'aftdo', _desc(
-            'controller family: aftdo|smc|adrc|pid', read_only=True))
-        self.declare_parameter('observer', 'aftdo', _desc(
-            'disturbance observer: aftdo|ndo|eso|none', read_only=True))
+            'controller family: aftdo|smc|smc_robust|adrc|pid', read_only=True))
+        self.declare_parameter('observer', 'default', _desc(
+            'disturbance observer: aftdo|ndo|eso|none|default (the family\'s default)',
+            read_only=True))
         self.declare_parameter('seed', -1, _desc(
             'random seed of the run (-1 = the scenario\'s seed)', read_only=True,
             imin=-1, imax=2 ** 31 - 1))
@@ -159,7 +160,7 @@ class GraphNode(Node):
         self.declare_parameter('input_timeout_s', 2.0, _desc(
             'lockstep: wall-clock seconds to wait for a required input of the current tick '
             'before proceeding with the last one (logged)', fmin=0.01, fmax=60.0))
-        self.declare_parameter('optional_timeout_s', 0.25, _desc(
+        self.declare_parameter('optional_timeout_s', 1.0, _desc(
             'lockstep: wall-clock seconds to wait for the disturbance estimate of the current '
             'tick before running without compensation (logged)', fmin=0.0, fmax=60.0))
         self.declare_parameter('stale_periods', 5, _desc(
@@ -171,17 +172,20 @@ class GraphNode(Node):
         self.mode = self._choice('mode', MODES)
         self.controller = self._choice('controller', CONTROLLERS)
         self.observer = self._choice('observer', OBSERVERS)
+        if self.observer == 'default':
+            from aftdo_ros.core.pipeline import check_observer
+            self.observer = check_observer('default', self.controller)
         self.executor_kind = self._choice('executor', EXECUTORS)
         self.lockstep = self.mode == 'lockstep'
         self.input_timeout_s = float(self.get_parameter('input_timeout_s').value)
         self.optional_timeout_s = float(self.get_parameter('optional_timeout_s').value)
         self.stale_periods = int(self.get_parameter('stale_periods').value)
         self.scenario = self._load_scenario()
-        self.control_rate_hz = float(self.scenario.control_rate_hz)
-        self.position_rate_hz = float(self.scenario.position_rate_hz)
+        self.control_rate_hz = float(self.scenario.control_hz)
+        self.position_rate_hz = float(self.scenario.position_hz)
         self.tc = 1.0 / self.control_rate_hz
         self.tc_ns = int(round(self.tc * 1e9))
-        self.position_every = int(round(self.control_rate_hz / self.position_rate_hz))
+        self.position_every = int(self.scenario.position_every)
 
     # ---------------------------------------------------------------- params
 
@@ -276,6 +280,16 @@ class GraphNode(Node):
             return True
         self.reject(topic, 'non-finite value (NaN or inf)')
         return False
+
+    def warm_up(self, call: Callable) -> None:
+        """Run ``call(x0)`` on a scratch stage so JIT compilation happens before tick 0.
+
+        ``x0`` is the scenario's initial state (17,). Keeps the first lockstep
+        tick from timing out while numba compiles.
+        """
+        t0 = time.monotonic()
+        call(np.asarray(self.scenario.initial_state(), dtype=np.float64))
+        self.get_logger().info(f'warm-up (JIT) {time.monotonic() - t0:.2f} s')
 
     # ----------------------------------------------------------------- loop
 

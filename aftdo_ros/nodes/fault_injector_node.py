@@ -29,6 +29,13 @@ class FaultInjectorNode(GraphNode):
         super().__init__('fault_injector_node')
         from aftdo_ros.core.pipeline import InjectorStage
         self.stage = InjectorStage(self.scenario)
+
+        def _warm(x0):
+            scratch = InjectorStage(self.scenario)
+            scratch.measure(0.0, x0[:13])
+            scratch.actuate(0.0, x0[13:17])
+            scratch.wind(0.0)
+        self.warm_up(_warm)
         self.t = 0.0
         self.t_ns = 0
         self.subscribe(tp.SIM_ODOM, self._on_odom)

@@ -21,8 +21,12 @@ class ObserverNode(TickNode):
         super().__init__('observer_node')
         from aftdo_ros.core.pipeline import ObserverStage
         self.stage = ObserverStage(self.scenario, self.observer)
+        hover = np.full(4, float(self.scenario.params.hover_speed))
+        self.warm_up(lambda x0: ObserverStage(self.scenario, self.observer).update(
+            0.0, x0[:13], hover))
         self.cmds = Inbox()
-        self.cmd_prev = None
+        # Command before tick 0: the hover speed (the plant starts at hover).
+        self.cmd_prev = np.full(4, float(self.scenario.params.hover_speed))
         self.subscribe(tp.SENSORS_ODOM, self._on_y)
         self.subscribe(tp.CONTROL_MOTOR_CMD, self._on_cmd)
         self.publisher(tp.OBSERVER_DISTURBANCE)

@@ -67,6 +67,8 @@ class PositionNode(DhatMixin, TickNode):
         super().__init__('position_node')
         from aftdo_ros.core.pipeline import PositionStage
         self.stage = PositionStage(self.scenario, self.controller)
+        self.warm_up(lambda x0: PositionStage(self.scenario, self.controller).update(
+            0.0, x0[:13], np.zeros(6)))
         self._init_dhat()
         self.subscribe(tp.SENSORS_ODOM, self._on_y)
         for t in (tp.CONTROL_REFERENCE, tp.CONTROL_ATTITUDE_SETPOINT,

@@ -56,7 +56,9 @@ class SimNode(GraphNode):
 
         from aftdo_ros.core.pipeline import PlantStage
         self.plant = PlantStage(self.scenario)
-        self.n_ticks = int(round(float(self.scenario.duration) / self.tc))
+        self.warm_up(lambda x0: PlantStage(self.scenario).advance(
+            x0[13:17], x0[13:17], np.zeros(3)))
+        self.n_ticks = int(self.scenario.n_ticks)
         self.k = 0
         self.inbox = {name: Inbox() for name in ('cmd', 'app', 'wind')}
         state = np.asarray(self.plant.state, dtype=np.float64)
@@ -238,22 +240,9 @@ class SimNode(GraphNode):
 
 def run_info(node: GraphNode) -> dict:
     """Return the ``run/info`` JSON of the node's scenario and parameters."""
-    sc = node.scenario
-    info = {}
-    try:
-        from aftdo_ros.core import pipeline
-        make = getattr(pipeline, 'run_info', None)
-        if make is not None:
-            info = dict(make(sc, node.controller, node.observer))
-    except Exception as exc:  # noqa: BLE001 - run/info is descriptive only
-        node.get_logger().warning(f'run_info from the pipeline failed: {exc}')
-    info.setdefault('scenario', getattr(sc, 'name', str(node.get_parameter('scenario').value)))
-    info.setdefault('controller', node.controller)
-    info.setdefault('observer', node.observer)
-    info.setdefault('seed', getattr(sc, 'seed', None))
-    info.setdefault('control_rate_hz', node.control_rate_hz)
-    info.setdefault('position_rate_hz', node.position_rate_hz)
-    info.setdefault('duration', float(sc.duration))
+    info = dict(node.scenario.info())
+    info['controller'] = node.controller
+    info['observer'] = node.observer
     info['mode'] = node.mode
     info['source'] = 'graph'
     return info

@@ -1,0 +1,71 @@
+"""``aftdo run SCENARIO``: run the ROS 2 node graph (five nodes + recorder) on a scenario.
+
+Starts every node as its own process on loopback DDS with a private
+``ROS_DOMAIN_ID`` (see :mod:`aftdo_ros.launcher`), waits until sim time reaches
+the duration, stops all nodes cleanly and writes ``DIR/bag``, ``DIR/logs``,
+``DIR/stats`` and ``DIR/launch.json``. Exit code 0 only if every node exited 0.
+"""
+import json
+import sys
+import time
+
+from aftdo_ros.launcher import GraphConfig, run_graph
+
+
+def add_parser(subparsers) -> None:
+    """Register ``aftdo run``."""
+    p = subparsers.add_parser(
+        'run', help='run the ROS 2 node graph on a scenario and record it',
+        description='Start sim_node, fault_injector_node, observer_node, position_node, '
+                    'attitude_node and recorder_node as processes (loopback DDS, private '
+                    'ROS_DOMAIN_ID), run the scenario to its end, stop them cleanly and '
+                    'write the bag to DIR/bag, node logs to DIR/logs and node publish '
+                    'counts to DIR/stats.')
+    p.add_argument('scenario', help='scenario name (config/scenarios) or YAML path')
+    p.add_argument('--controller', required=True,
+                   help='controller family: aftdo, smc, smc_robust, adrc or pid')
+    p.add_argument('--observer', default='default',
+                   help='observer: aftdo, ndo, eso, none (default: the family default)')
+    p.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep',
+                   help='lockstep: sim time, plant waits for every command (reproducible); '
+                        'realtime: wall clock (default lockstep)')
+    p.add_argument('--out', default=None,
+                   help='output folder (default runs/<scenario>_<controller>_<UTC time>)')
+    p.add_argument('--seed', type=int, default=None, help='override the scenario seed')
+    p.add_argument('--duration', type=float, default=None,
+                   help='override the scenario duration, s of sim time')
+    p.add_argument('--domain-id', type=int, default=None,
+                   help='ROS_DOMAIN_ID of the run (default: a fresh random one in 5..95)')
+    p.add_argument('--namespace', default='', help='vehicle namespace (default: none)')
+    p.add_argument('--no-record', action='store_true', help='do not start recorder_node')
+    p.add_argument('--timeout', type=float, default=None,
+                   help='give up after this many wall seconds (default: none)')
+    p.add_argument('--json', action='store_true', help='print the run summary as JSON')
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    """Run the graph; return 0 when every node exited cleanly."""
+    from pathlib import Path
+    out = args.out
+    if out is None:
+        stem = Path(args.scenario).stem
+        out = str(Path('runs') / f'{stem}_{args.controller}_{time.strftime("%Y%m%dT%H%M%S")}')
+    cfg = GraphConfig(scenario=args.scenario, controller=args.controller,
+                      observer=args.observer, mode=args.mode, out=out, seed=args.seed,
+                      duration=args.duration, domain_id=args.domain_id,
+                      record=not args.no_record, namespace=args.namespace)
+    print(f'aftdo run: {args.scenario} / {args.controller} ({args.mode}) -> {out}',
+          file=sys.stderr)
+    res = run_graph(cfg, timeout=args.timeout, progress=True)
+    sim = res.stats.get('sim_node', {})
+    summary = {'ok': res.ok, 'out': str(res.out), 'bag': str(res.bag) if res.bag else None,
+               'domain_id': res.domain_id, 'exit_codes': res.codes, 'failed': res.failed,
+               'wall_s': round(res.wall_s, 3), 'sim_time_s': sim.get('sim_time_s')}
+    if args.json:
+        print(json.dumps(summary, indent=1))
+    else:
+        status = 'ok' if res.ok else 'FAILED (' + ', '.join(res.failed) + ')'
+        print(f'aftdo run: {status}; sim time {sim.get("sim_time_s")} s in '
+              f'{res.wall_s:.1f} s wall; domain {res.domain_id}; output {res.out}')
+    return 0 if res.ok else 1

@@ -1,0 +1,340 @@
+"""Start the node graph as processes, wait for the scenario's end, stop it cleanly.
+
+This is ``aftdo run`` (and what the whole-graph tests and ``aftdo bench graph``
+use). Each node runs its console script (``sim_node``, ...) with
+``--ros-args --params-file config/nodes/<node>.yaml -p key:=value ...`` in an
+environment with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and a private
+``ROS_DOMAIN_ID`` (a fresh random one unless given). ``sim_node`` exits by
+itself when sim time reaches the duration; the launcher then gives the
+recorder ``drain_s`` to take the last messages and stops every other process
+with SIGINT, then SIGTERM, then SIGKILL (each after a timeout). The run fails
+(non-zero exit) if any node exits early or with a non-zero code.
+
+Output folder layout: ``DIR/bag`` (the recording), ``DIR/logs/<node>.log``
+(stdout+stderr of each process), ``DIR/stats/<node>.json`` (publish/receive
+counters written by each node at shutdown), ``DIR/launch.json`` (command
+lines, exit codes, wall time).
+"""
+from dataclasses import dataclass, field
+import json
+import os
+from pathlib import Path
+import random
+import signal
+import subprocess
+import sys
+import time
+from typing import Dict, List, Optional
+
+from aftdo_ros import paths
+from aftdo_ros.core.errors import ConfigError
+
+GRAPH_NODES = ('sim_node', 'fault_injector_node', 'observer_node', 'position_node',
+               'attitude_node')
+RECORDER = 'recorder_node'
+MODES = ('lockstep', 'realtime')
+
+
+def fresh_domain_id() -> int:
+    """Return a random ROS domain id in 5..95 (private to one run)."""
+    return random.SystemRandom().randint(5, 95)
+
+
+def node_command(name: str) -> List[str]:
+    """Return the argv prefix that starts node ``name`` (its console script, else ``-c``)."""
+    script = Path(sys.executable).parent / name
+    if script.is_file() and os.access(script, os.X_OK):
+        return [str(script)]
+    return [sys.executable, '-c',
+            f'import sys; from aftdo_ros.nodes.{name} import main; sys.exit(main())']
+
+
+def _ros_value(value) -> str:
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+@dataclass
+class GraphConfig:
+    """What to run.
+
+    Attributes
+    ----------
+    scenario : str
+        Scenario name or path.
+    controller, observer : str
+        Controller family (aftdo|smc|adrc|pid) and observer (aftdo|ndo|eso|none).
+    mode : str
+        ``lockstep`` or ``realtime``.
+    out : str
+        Output folder (bag, logs, stats).
+    seed : int or None
+        Seed override.
+    duration : float or None
+        Duration override, s of sim time.
+    domain_id : int or None
+        ROS_DOMAIN_ID (None: a fresh one).
+    record : bool
+        Start recorder_node (bag in ``out/bag``).
+    namespace : str
+        Vehicle namespace ('' = root).
+    params : dict
+        Extra parameters per node name: ``{'sim_node': {'hold_s': 1.0}}``.
+    env : dict
+        Extra environment variables of every process.
+    """
+
+    scenario: str
+    controller: str = 'aftdo'
+    observer: str = 'default'
+    mode: str = 'lockstep'
+    out: str = 'run'
+    seed: Optional[int] = None
+    duration: Optional[float] = None
+    domain_id: Optional[int] = None
+    record: bool = True
+    namespace: str = ''
+    params: Dict[str, dict] = field(default_factory=dict)
+    env: Dict[str, str] = field(default_factory=dict)
+
+    def validate(self) -> None:
+        """Raise ConfigError naming the first bad field."""
+        if self.mode not in MODES:
+            raise ConfigError(f'mode: {self.mode!r} is not one of lockstep, realtime')
+        from aftdo_ros.core.pipeline import check_controller, check_observer
+        check_controller(self.controller)
+        self.observer = check_observer(self.observer, self.controller)
+        if self.domain_id is not None and not 0 <= int(self.domain_id) <= 101:
+            raise ConfigError(f'domain_id: {self.domain_id} is not in 0..101')
+        if self.seed is not None and int(self.seed) < 0:
+            raise ConfigError(f'seed: {self.seed} must be >= 0')
+        if self.duration is not None and not float(self.duration) > 0.0:
+            raise ConfigError(f'duration: {self.duration} must be > 0 s')
+
+
+class Graph:
+    """The running node processes of one run.
+
+    Use :meth:`start`, then :meth:`wait` (or poll :meth:`sim_done`), then
+    :meth:`stop`; or :func:`run_graph` for all three.
+    """
+
+    def __init__(self, cfg: GraphConfig) -> None:
+        cfg.validate()
+        self.cfg = cfg
+        self.out = Path(cfg.out).resolve()
+        self.domain_id = int(cfg.domain_id) if cfg.domain_id is not None else fresh_domain_id()
+        self.procs: Dict[str, subprocess.Popen] = {}
+        self.argv: Dict[str, List[str]] = {}
+        self.codes: Dict[str, Optional[int]] = {}
+        self.failed: List[str] = []
+        self._logs = {}
+        self.t_start = None
+        self.scenario_path = str(paths.resolve('scenarios', cfg.scenario))
+
+    @property
+    def names(self) -> List[str]:
+        """Node names of this run, start order."""
+        return list(GRAPH_NODES) + ([RECORDER] if self.cfg.record else [])
+
+    def environment(self) -> Dict[str, str]:
+        """Return the environment of the node processes."""
+        env = dict(os.environ)
+        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+        env['ROS_DOMAIN_ID'] = str(self.domain_id)
+        env.setdefault('PYTHONUNBUFFERED', '1')
+        env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
+        env.update(self.cfg.env)
+        return env
+
+    def node_argv(self, name: str) -> List[str]:
+        """Return the full command line of node ``name``."""
+        cfg = self.cfg
+        argv = node_command(name) + ['--ros-args']
+        params_file = paths.config_dir() / 'nodes' / f'{name}.yaml'
+        if params_file.is_file():
+            argv += ['--params-file', str(params_file)]
+        params = {}
+        if name == RECORDER:
+            params['output'] = str(self.out / 'bag')
+        else:
+            params.update({'scenario': self.scenario_path, 'mode': cfg.mode,
+                           'controller': cfg.controller, 'observer': cfg.observer,
+                           'stats_file': str(self.out / 'stats' / f'{name}.json')})
+            if cfg.seed is not None:
+                params['seed'] = int(cfg.seed)
+            if cfg.duration is not None:
+                params['duration'] = float(cfg.duration)
+            if name == 'sim_node':
+                params['expect_recorder'] = bool(cfg.record)
+        params['use_sim_time'] = cfg.mode == 'lockstep'
+        params.update(cfg.params.get(name, {}))
+        for key, value in params.items():
+            argv += ['-p', f'{key}:={_ros_value(value)}']
+        if cfg.namespace:
+            argv += ['-r', f'__ns:=/{cfg.namespace.strip("/")}']
+        return argv
+
+    def start(self) -> None:
+        """Start every node process (recorder first, so it sees tick 0)."""
+        (self.out / 'logs').mkdir(parents=True, exist_ok=True)
+        (self.out / 'stats').mkdir(parents=True, exist_ok=True)
+        if self.cfg.record and (self.out / 'bag').exists():
+            raise ConfigError(f'out: {self.out / "bag"} already exists (choose a new --out)')
+        env = self.environment()
+        self.t_start = time.monotonic()
+        order = ([RECORDER] if self.cfg.record else []) + list(GRAPH_NODES)
+        for name in order:
+            argv = self.node_argv(name)
+            log = open(self.out / 'logs' / f'{name}.log', 'wb')
+            self._logs[name] = log
+            self.argv[name] = argv
+            self.procs[name] = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT,
+                                                stdin=subprocess.DEVNULL, env=env)
+
+    def poll(self) -> Dict[str, Optional[int]]:
+        """Return the current exit code of every process (None while running)."""
+        return {name: p.poll() for name, p in self.procs.items()}
+
+    def sim_done(self) -> bool:
+        """True once sim_node has exited."""
+        return self.procs['sim_node'].poll() is not None
+
+    def early_exits(self) -> List[str]:
+        """Nodes other than sim_node that exited before being stopped."""
+        return [n for n, c in self.poll().items() if c is not None and n != 'sim_node']
+
+    def progress(self) -> Optional[float]:
+        """Return the last 'sim time X s' reported in sim_node's log, or None."""
+        try:
+            with open(self.out / 'logs' / 'sim_node.log', 'rb') as fh:
+                fh.seek(0, os.SEEK_END)
+                size = fh.tell()
+                fh.seek(max(0, size - 4096))
+                tail = fh.read().decode(errors='replace')
+        except OSError:
+            return None
+        idx = tail.rfind('sim time ')
+        if idx < 0:
+            return None
+        try:
+            return float(tail[idx + 9:].split()[0])
+        except (ValueError, IndexError):
+            return None
+
+    def wait(self, timeout: Optional[float] = None, progress: bool = False) -> bool:
+        """Wait for sim_node to finish; return False on timeout or early node exit."""
+        last_print = 0.0
+        while True:
+            if self.sim_done():
+                return self.procs['sim_node'].returncode == 0
+            early = self.early_exits()
+            if early:
+                print(f'aftdo run: node(s) exited early: {", ".join(early)}', file=sys.stderr)
+                self.failed += early
+                return False
+            now = time.monotonic()
+            if timeout is not None and now - self.t_start > timeout:
+                print(f'aftdo run: timeout after {timeout:.0f} s', file=sys.stderr)
+                self.failed.append('timeout')
+                return False
+            if progress and now - last_print >= 1.0:
+                t = self.progress()
+                if t is not None:
+                    print(f'\rsim time {t:.1f} s', end='', file=sys.stderr, flush=True)
+                last_print = now
+            time.sleep(0.05)
+
+    def kill(self, name: str, sig: int = signal.SIGKILL) -> None:
+        """Send ``sig`` to node ``name`` (tests: a node dying mid-flight)."""
+        self.procs[name].send_signal(sig)
+
+    def stop(self, drain_s: float = 0.5, sigint_timeout: float = 10.0,
+             sigterm_timeout: float = 5.0) -> Dict[str, Optional[int]]:
+        """Stop every process (SIGINT, then SIGTERM, then SIGKILL); return exit codes."""
+        if self.procs.get('sim_node') and self.procs['sim_node'].poll() is None:
+            drain_s = 0.0
+        time.sleep(drain_s)
+        killed = set()
+        # Graph nodes first, recorder last, so it receives all it can.
+        groups = [[n for n in self.procs if n != RECORDER], [RECORDER]]
+        for group in groups:
+            live = [n for n in group if n in self.procs and self.procs[n].poll() is None]
+            for sig, limit in ((signal.SIGINT, sigint_timeout), (signal.SIGTERM, sigterm_timeout),
+                               (signal.SIGKILL, 5.0)):
+                live = [n for n in live if self.procs[n].poll() is None]
+                if not live:
+                    break
+                for n in live:
+                    self.procs[n].send_signal(sig)
+                    if sig == signal.SIGKILL:
+                        killed.add(n)
+                deadline = time.monotonic() + limit
+                while time.monotonic() < deadline and any(
+                        self.procs[n].poll() is None for n in live):
+                    time.sleep(0.02)
+        for n, p in self.procs.items():
+            p.wait()
+            self.codes[n] = p.returncode
+        for log in self._logs.values():
+            log.close()
+        self.failed += [n for n, c in self.codes.items() if c != 0 and n not in self.failed]
+        self._write_summary(killed)
+        return dict(self.codes)
+
+    def stats(self) -> Dict[str, dict]:
+        """Return the stats JSON of every node that wrote one."""
+        out = {}
+        for f in sorted((self.out / 'stats').glob('*.json')):
+            try:
+                out[f.stem] = json.loads(f.read_text())
+            except (OSError, ValueError):
+                pass
+        return out
+
+    def _write_summary(self, killed) -> None:
+        wall = time.monotonic() - self.t_start if self.t_start else 0.0
+        summary = {'domain_id': self.domain_id, 'mode': self.cfg.mode,
+                   'scenario': self.scenario_path, 'controller': self.cfg.controller,
+                   'observer': self.cfg.observer, 'wall_s': wall, 'exit_codes': self.codes,
+                   'sigkilled': sorted(killed), 'failed': self.failed, 'argv': self.argv}
+        (self.out / 'launch.json').write_text(json.dumps(summary, indent=1))
+
+
+@dataclass
+class RunResult:
+    """Outcome of :func:`run_graph`."""
+
+    ok: bool
+    codes: Dict[str, Optional[int]]
+    failed: List[str]
+    out: Path
+    bag: Optional[Path]
+    stats: Dict[str, dict]
+    wall_s: float
+    domain_id: int
+
+
+def run_graph(cfg: GraphConfig, timeout: Optional[float] = None,
+              progress: bool = False) -> RunResult:
+    """Start the graph, wait for the end of the scenario, stop it; return the outcome."""
+    graph = Graph(cfg)
+    t0 = time.monotonic()
+    ok = False
+    try:
+        graph.start()
+        ok = graph.wait(timeout=timeout, progress=progress)
+    except KeyboardInterrupt:
+        graph.failed.append('interrupted')
+    finally:
+        if progress:
+            print('', file=sys.stderr)
+        codes = graph.stop()
+    ok = ok and all(c == 0 for c in codes.values()) and not graph.failed
+    bag = graph.out / 'bag' if cfg.record else None
+    return RunResult(ok=ok, codes=codes, failed=list(graph.failed), out=graph.out, bag=bag,
+                     stats=graph.stats(), wall_s=time.monotonic() - t0,
+                     domain_id=graph.domain_id)

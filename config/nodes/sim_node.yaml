@@ -1,0 +1,10 @@
+# sim_node parameters (--ros-args --params-file). Structural parameters
+# (scenario, mode, controller, observer, seed, duration) are given by the
+# launcher with -p; these are the tunables. Doubles are written 1.0, not 1.
+/**:
+  ros__parameters:
+    hold_s: 0.5              # sim s the plant holds the last motor command, then cuts motors
+    wait_for_graph_s: 60.0   # wall s to wait for the other nodes before exiting with code 3
+    start_delay_s: 1.0       # wall s after discovery before tick 0 (endpoint matching)
+    input_timeout_s: 2.0     # lockstep: wall s to wait for a tick's commands, then hold
+    stale_periods: 5         # realtime: control periods before an input counts as stale
