@@ -1,0 +1,239 @@
+"""Run one scenario with several controllers, keep each bag, and write the comparison report.
+
+:func:`compare` is ``aftdo compare``. Each controller runs either through the
+ROS 2 node graph (default: :func:`aftdo_ros.launcher.run_graph`, lockstep or
+real time; the recorder's bag lands in ``DIR/<controller>/bag``, logs and
+stats beside it) or offline (``offline=True``: :func:`aftdo_ros.core.simulator.simulate`
+with :class:`aftdo_ros.bagexport.OfflineBagRecorder` writing
+``DIR/<controller>/bag``). Every bag is then read back with
+:func:`~aftdo_ros.analysis.rundata.load_run`, so the numbers in the report are
+exactly what ``aftdo analyze`` prints for those bags, and
+:func:`~aftdo_ros.analysis.report.write_report` writes ``DIR/report.md``.
+
+A ``preset`` override is applied by writing the effective scenario file to
+``DIR/<scenario>.yaml`` (same name, so paper_a/paper_b are still recognised)
+and running that file.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+import shutil
+import sys
+import time
+from typing import Callable, List, Optional, Sequence, TextIO
+
+from aftdo_ros.analysis.metrics import compute_metrics
+from aftdo_ros.analysis.report import table3_text, write_report
+from aftdo_ros.analysis.rundata import load_run
+from aftdo_ros.core.errors import ConfigError
+
+__all__ = ['compare', 'CompareResult', 'parse_controllers', 'MODES']
+
+MODES = ('lockstep', 'realtime')
+
+
+@dataclass
+class CompareResult:
+    """Outcome of :func:`compare`.
+
+    Attributes
+    ----------
+    report : Path
+        ``DIR/report.md``.
+    bags : list of Path
+        One bag per controller, in order.
+    metrics : list of dict
+        :func:`compute_metrics` of each bag.
+    table : str
+        The Table 3 comparison as printed.
+    failed : list of str
+        Controllers whose run reported a failure (graph path: a node failed).
+    wall_s : list of float
+        Wall time of each run, s.
+    """
+
+    report: Path
+    bags: List[Path]
+    metrics: List[dict]
+    table: str
+    failed: List[str] = field(default_factory=list)
+    wall_s: List[float] = field(default_factory=list)
+
+
+def parse_controllers(text: 'str | Sequence[str]') -> list:
+    """Parse ``'aftdo,smc,adrc'`` into a validated list (ConfigError names ``controllers``)."""
+    from aftdo_ros.core.pipeline import CONTROLLERS
+
+    items = text.split(',') if isinstance(text, str) else list(text)
+    names = [s.strip() for s in items if s.strip()]
+    if not names:
+        raise ConfigError('controllers: empty list')
+    for n in names:
+        if n not in CONTROLLERS:
+            raise ConfigError(f'controllers: {n!r} unknown (one of: {", ".join(CONTROLLERS)})')
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ConfigError(f'controllers: listed twice: {", ".join(dup)}')
+    return names
+
+
+def _scenario_arg(scenario: str, preset: Optional[str], out: Path) -> str:
+    """The scenario to run: the name/path, or an effective file with the preset replaced."""
+    if preset is None:
+        return scenario
+    import yaml
+
+    from aftdo_ros import paths
+    from aftdo_ros.core.plant.params import load_preset
+    load_preset(preset)  # validate early (ConfigError naming the preset)
+    try:
+        src = paths.resolve('scenarios', scenario)
+    except FileNotFoundError as exc:
+        raise ConfigError(f'scenario: {exc}') from None
+    data = yaml.safe_load(Path(src).read_text()) or {}
+    data['preset'] = preset
+    dst = out / f'{Path(src).stem}.yaml'
+    dst.write_text(f'# {src} with preset: {preset} (written by aftdo compare)\n'
+                   + yaml.safe_dump(data, sort_keys=False))
+    return str(dst)
+
+
+def _progress_printer(stream: TextIO, prefix: str, dt: float, every_s: float = 2.0):
+    """``progress(k, n)`` callback printing the sim time reached, one line every ``every_s``."""
+    last = [None]
+
+    def cb(k: int, n: int) -> None:
+        now = time.monotonic()
+        if last[0] is None or now - last[0] >= every_s or k >= n:
+            last[0] = now
+            stream.write(f'{prefix} sim t = {k * dt:.2f} / {n * dt:.2f} s\n')
+            stream.flush()
+    return cb
+
+
+def _run_offline(scenario_arg: str, controller: str, bag: Path, seed, duration,
+                 stream: TextIO, prefix: str) -> bool:
+    from aftdo_ros.bagexport import OfflineBagRecorder
+    from aftdo_ros.core.pipeline import check_observer
+    from aftdo_ros.core.scenario import load_scenario
+    from aftdo_ros.core.simulator import run_info, simulate
+
+    scn = load_scenario(scenario_arg, seed=seed, duration=duration)
+    observer = check_observer(None, controller)
+    sink = OfflineBagRecorder(str(bag), info=run_info(scn, controller, observer))
+    try:
+        res = simulate(scn, controller, observer, sink=sink,
+                       progress=_progress_printer(stream, prefix, scn.control_dt))
+    finally:
+        sink.close()
+    if res.loss_of_control.get('lost'):
+        stream.write(f'{prefix} loss of control at {res.loss_of_control["time_s"]:.2f} s '
+                     f'({res.loss_of_control["reason"]})\n')
+    return True
+
+
+def _run_graph(scenario_arg: str, controller: str, run_dir: Path, mode: str, seed, duration,
+               stream: TextIO, prefix: str, timeout: Optional[float]) -> bool:
+    from aftdo_ros.launcher import GraphConfig, run_graph
+
+    stream.write(f'{prefix} starting the node graph ({mode})\n')
+    stream.flush()
+    cfg = GraphConfig(scenario=scenario_arg, controller=controller, mode=mode,
+                      out=str(run_dir), seed=seed, duration=duration, record=True)
+    res = run_graph(cfg, timeout=timeout, progress=True)
+    if not res.ok:
+        stream.write(f'{prefix} graph run failed: {", ".join(res.failed) or res.codes} '
+                     f'(logs in {run_dir / "logs"})\n')
+    return bool(res.ok)
+
+
+def compare(scenario: str, controllers: 'str | Sequence[str]', out_dir: 'str | Path', *,
+            offline: bool = False, mode: str = 'lockstep', seed: Optional[int] = None,
+            preset: Optional[str] = None, duration: Optional[float] = None,
+            force: bool = False, timeout: Optional[float] = None,
+            stream: Optional[TextIO] = None,
+            title: Optional[str] = None,
+            on_run: Optional[Callable[[str, Path], None]] = None) -> CompareResult:
+    """Run ``scenario`` once per controller, keep the bags, write the report.
+
+    Parameters
+    ----------
+    scenario : str
+        Scenario name (``paper_b``) or YAML path.
+    controllers : str or sequence of str
+        ``'aftdo,smc,adrc'`` or a list.
+    out_dir : str or Path
+        Output folder: ``<controller>/bag`` per run, ``report.md``, figures.
+    offline : bool
+        Use the offline simulator instead of the node graph.
+    mode : str
+        Graph time mode, ``lockstep`` or ``realtime`` (ignored offline).
+    seed, duration : optional
+        Scenario overrides (seed, duration in s).
+    preset : str, optional
+        Vehicle preset override.
+    force : bool
+        Replace existing ``<controller>/`` run folders in ``out_dir``.
+    timeout : float, optional
+        Wall-clock limit per graph run, s.
+    stream : file, optional
+        Where progress goes (default ``sys.stderr``).
+    title : str, optional
+        Report title.
+    on_run : callable, optional
+        Called as ``on_run(controller, bag_path)`` after each run.
+
+    Raises
+    ------
+    ConfigError
+        Bad controller list, mode, preset or scenario; an existing run folder
+        without ``force``.
+    """
+    stream = stream if stream is not None else sys.stderr
+    names = parse_controllers(controllers)
+    if mode not in MODES:
+        raise ConfigError(f'mode: {mode!r} is not one of {", ".join(MODES)}')
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    for name in names:
+        run_dir = out / name
+        if run_dir.exists():
+            if not force:
+                raise ConfigError(f'out: {run_dir} already exists (use --force to replace it)')
+            shutil.rmtree(run_dir)
+    scenario_arg = _scenario_arg(scenario, preset, out)
+    if offline:  # validate the scenario before the first run
+        from aftdo_ros.core.scenario import load_scenario
+        load_scenario(scenario_arg, seed=seed, duration=duration)
+
+    bags, failed, walls = [], [], []
+    for i, name in enumerate(names):
+        prefix = f'[{i + 1}/{len(names)}] {name}:'
+        run_dir = out / name
+        run_dir.mkdir(parents=True)
+        bag = run_dir / 'bag'
+        t0 = time.monotonic()
+        if offline:
+            ok = _run_offline(scenario_arg, name, bag, seed, duration, stream, prefix)
+        else:
+            ok = _run_graph(scenario_arg, name, run_dir, mode, seed, duration, stream, prefix,
+                            timeout)
+        walls.append(time.monotonic() - t0)
+        if not ok:
+            failed.append(name)
+        if not bag.exists():
+            raise RuntimeError(f'{name}: no bag was written to {bag}')
+        bags.append(bag)
+        stream.write(f'{prefix} done in {walls[-1]:.1f} s wall, bag {bag}\n')
+        stream.flush()
+        if on_run is not None:
+            on_run(name, bag)
+
+    stream.write('reading the bags and writing the report\n')
+    runs = [load_run(b) for b in bags]
+    metrics = [compute_metrics(r) for r in runs]
+    report = write_report(runs, out, metrics=metrics, title=title)
+    table = table3_text(metrics)
+    return CompareResult(report=report, bags=bags, metrics=metrics, table=table,
+                         failed=failed, wall_s=walls)

@@ -1,0 +1,214 @@
+"""Figures like the paper's Figs. 5-16, one line per run (controller), fault time marked.
+
+Every function takes a list of :class:`~aftdo_ros.analysis.rundata.RunData`,
+writes one PNG (matplotlib, Agg backend, no display needed) and returns its
+path. :func:`make_figures` writes them all.
+
+- ``disturbance.png``: estimate vs truth, one panel per faulted channel (Figs. 5-8)
+- ``position.png``: x, y, z and their references (Figs. 9-10)
+- ``altitude.png``: altitude error around the fault with the 0.05/0.1 m bands
+- ``attitude.png``: roll, pitch, yaw and the desired attitude (Figs. 11-13)
+- ``errors.png``: attitude errors (true - desired) and position errors (Figs. 14-15)
+- ``motors.png``: rotor speeds (solid) and nominal commands (dotted) (Fig. 16)
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional, Sequence
+
+import numpy as np
+
+from aftdo_ros.analysis.metrics import CHANNELS
+from aftdo_ros.analysis.rundata import RunData
+
+__all__ = ['make_figures', 'plot_disturbance', 'plot_position', 'plot_altitude',
+           'plot_attitude', 'plot_errors', 'plot_motors', 'run_labels']
+
+_UNITS = ('m/s$^2$',) * 3 + ('rad/s$^2$',) * 3
+_DPI = 110
+
+
+def _plt():
+    import matplotlib
+    matplotlib.use('Agg', force=False)
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def run_labels(runs: Sequence[RunData]) -> list:
+    """Legend labels: the controller of each run, made unique with a counter."""
+    labels = [r.label for r in runs]
+    out = []
+    for i, lab in enumerate(labels):
+        if labels.count(lab) > 1:
+            lab = f'{lab} #{labels[:i + 1].count(lab)}'
+        out.append(lab)
+    return out
+
+
+def _colors(n: int) -> list:
+    cycle = ['C0', 'C3', 'C2', 'C1', 'C4', 'C5', 'C6', 'C7', 'C8', 'C9']
+    return [cycle[i % len(cycle)] for i in range(n)]
+
+
+def _mark_faults(axes, runs: Sequence[RunData]) -> None:
+    times = sorted({r.fault_time for r in runs if r.fault_time is not None})
+    for ax in np.ravel(axes):
+        for i, tf in enumerate(times):
+            ax.axvline(tf, color='k', lw=0.8, ls='--',
+                       label='fault' if i == 0 else None)
+
+
+def _finish(fig, axes, runs, path: Path, title: str) -> Path:
+    _mark_faults(axes, runs)
+    axes = np.ravel(axes)
+    for ax in axes:
+        ax.grid(True, lw=0.3)
+    axes[0].legend(loc='best', fontsize=7)
+    for ax in axes:
+        if ax.get_subplotspec().is_last_row():
+            ax.set_xlabel('t [s]')
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=_DPI)
+    _plt().close(fig)
+    return path
+
+
+def _channels(runs: Sequence[RunData], metrics: Optional[Sequence[dict]]) -> list:
+    chans = []
+    for m in metrics or []:
+        for c in m.get('estimation_channels') or []:
+            if c not in chans:
+                chans.append(c)
+    if chans:
+        return [CHANNELS.index(c) for c in CHANNELS if c in chans]
+    # No fault or no estimate: the channels where the truth moves the most.
+    spread = np.max([np.std(r.d_true, axis=0) for r in runs], axis=0)
+    top = float(np.max(spread))
+    return [int(c) for c in np.flatnonzero(spread >= 0.1 * top)] if top > 0 else [2]
+
+
+def plot_disturbance(runs: Sequence[RunData], path: 'str | Path',
+                     metrics: Optional[Sequence[dict]] = None) -> Path:
+    """Disturbance estimate (solid) vs truth (dashed) per faulted channel."""
+    plt = _plt()
+    chans = _channels(runs, metrics)
+    fig, axes = plt.subplots(len(chans), 1, figsize=(8, 2.2 * len(chans) + 0.8),
+                             sharex=True, squeeze=False)
+    labels = run_labels(runs)
+    for run, lab, col in zip(runs, labels, _colors(len(runs))):
+        for ax, c in zip(axes[:, 0], chans):
+            ax.plot(run.t, run.d_true[:, c], color=col, lw=0.9, ls='--',
+                    label=f'{lab} true')
+            if run.d_hat is not None:
+                ax.plot(run.t, run.d_hat[:, c], color=col, lw=1.0, label=f'{lab} estimate')
+    for ax, c in zip(axes[:, 0], chans):
+        ax.set_ylabel(f'd_{CHANNELS[c]} [{_UNITS[c]}]')
+    return _finish(fig, axes, runs, Path(path), 'Lumped disturbance: estimate vs truth')
+
+
+def plot_position(runs: Sequence[RunData], path: 'str | Path') -> Path:
+    """Position x, y, z (true) and the reference."""
+    plt = _plt()
+    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    for run, lab, col in zip(runs, run_labels(runs), _colors(len(runs))):
+        for i, ax in enumerate(axes):
+            ax.plot(run.t, run.pos_true[:, i], color=col, lw=1.0, label=lab)
+    ref = runs[0]
+    for i, ax in enumerate(axes):
+        ax.plot(ref.t, ref.pos_ref[:, i], color='k', lw=0.8, ls=':', label='reference')
+        ax.set_ylabel(f'{"xyz"[i]} [m]')
+    return _finish(fig, axes, runs, Path(path), 'Position (world, ENU)')
+
+
+def plot_altitude(runs: Sequence[RunData], path: 'str | Path') -> Path:
+    """Altitude error z - z_ref with the 0.05 m and 0.1 m recovery bands."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, 1, figsize=(8, 3.6), squeeze=False)
+    ax = axes[0, 0]
+    for run, lab, col in zip(runs, run_labels(runs), _colors(len(runs))):
+        ax.plot(run.t, run.pos_true[:, 2] - run.pos_ref[:, 2], color=col, lw=1.0, label=lab)
+    for band, ls in ((0.05, '-'), (0.1, ':')):
+        ax.axhspan(-band, band, color='0.5', alpha=0.12, lw=0)
+        ax.axhline(band, color='0.4', lw=0.6, ls=ls)
+        ax.axhline(-band, color='0.4', lw=0.6, ls=ls)
+    ax.set_ylabel('z - z_ref [m]')
+    return _finish(fig, axes, runs, Path(path),
+                   'Altitude error (bands: 0.05 m solid, 0.1 m dotted)')
+
+
+def plot_attitude(runs: Sequence[RunData], path: 'str | Path') -> Path:
+    """Roll, pitch, yaw (deg), true (solid) and desired (dotted)."""
+    plt = _plt()
+    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    names = ('roll', 'pitch', 'yaw')
+    for run, lab, col in zip(runs, run_labels(runs), _colors(len(runs))):
+        for i, ax in enumerate(axes):
+            ax.plot(run.t, np.degrees(run.euler_true[:, i]), color=col, lw=1.0, label=lab)
+            if run.euler_des is not None:
+                ax.plot(run.t, np.degrees(run.euler_des[:, i]), color=col, lw=0.7, ls=':',
+                        label=f'{lab} desired')
+    for i, ax in enumerate(axes):
+        ax.set_ylabel(f'{names[i]} [deg]')
+    return _finish(fig, axes, runs, Path(path), 'Attitude (ZYX Euler)')
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+def plot_errors(runs: Sequence[RunData], path: 'str | Path') -> Path:
+    """Attitude errors (true - desired, deg) and position errors (true - reference, m)."""
+    plt = _plt()
+    fig, axes = plt.subplots(3, 2, figsize=(11, 7), sharex=True)
+    names = ('roll', 'pitch', 'yaw')
+    for run, lab, col in zip(runs, run_labels(runs), _colors(len(runs))):
+        if run.euler_des is not None:
+            att = run.euler_des
+        else:
+            att = np.zeros_like(run.euler_true)
+            if run.yaw_ref is not None:
+                att[:, 2] = run.yaw_ref
+        err = np.degrees(_wrap(run.euler_true - att))
+        for i in range(3):
+            axes[i, 0].plot(run.t, err[:, i], color=col, lw=1.0, label=lab)
+            axes[i, 1].plot(run.t, run.pos_true[:, i] - run.pos_ref[:, i], color=col,
+                            lw=1.0, label=lab)
+    for i in range(3):
+        axes[i, 0].set_ylabel(f'e_{names[i]} [deg]')
+        axes[i, 1].set_ylabel(f'e_{"xyz"[i]} [m]')
+    return _finish(fig, axes, runs, Path(path), 'Attitude errors (left) and position errors '
+                   '(right)')
+
+
+def plot_motors(runs: Sequence[RunData], path: 'str | Path') -> Path:
+    """Rotor speeds (solid) and nominal commands (dotted) per motor, rad/s."""
+    plt = _plt()
+    fig, axes = plt.subplots(2, 2, figsize=(11, 6), sharex=True)
+    axes_f = axes.ravel()
+    for run, lab, col in zip(runs, run_labels(runs), _colors(len(runs))):
+        for i, ax in enumerate(axes_f):
+            ax.plot(run.t, run.rotor_speed[:, i], color=col, lw=1.0, label=lab)
+            ax.plot(run.t, run.motor_cmd[:, i], color=col, lw=0.6, ls=':',
+                    label=f'{lab} command')
+    for i, ax in enumerate(axes_f):
+        ax.set_ylabel(f'motor {i + 1} [rad/s]')
+    return _finish(fig, axes, runs, Path(path), 'Rotor speeds (solid) and commands (dotted)')
+
+
+def make_figures(runs: Sequence[RunData], out_dir: 'str | Path',
+                 metrics: Optional[Sequence[dict]] = None) -> dict:
+    """Write every figure into ``out_dir``; return ``{name: path}`` in report order."""
+    if not runs:
+        raise ValueError('make_figures: no runs')
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    return {
+        'disturbance': plot_disturbance(runs, out / 'disturbance.png', metrics),
+        'position': plot_position(runs, out / 'position.png'),
+        'altitude': plot_altitude(runs, out / 'altitude.png'),
+        'attitude': plot_attitude(runs, out / 'attitude.png'),
+        'errors': plot_errors(runs, out / 'errors.png'),
+        'motors': plot_motors(runs, out / 'motors.png'),
+    }

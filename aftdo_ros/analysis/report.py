@@ -1,0 +1,230 @@
+"""Markdown report of one or more runs: metrics table, the paper's Table 3 beside ours, figures.
+
+:func:`write_report` writes ``<out>/report.md``, ``<out>/metrics.json`` (the
+list of :func:`~aftdo_ros.analysis.metrics.compute_metrics` dicts, exactly
+the numbers in the tables) and the PNG figures of :mod:`aftdo_ros.analysis.plots`.
+The table cells are the metric values formatted with :func:`fmt`, so a test
+can recompute them from the bags.
+"""
+from __future__ import annotations
+
+import datetime
+import json
+from pathlib import Path
+from typing import Optional, Sequence
+
+from aftdo_ros.analysis.metrics import compute_metrics
+from aftdo_ros.analysis.paper import (CONTROLLER_NAMES, is_paper_scenario, PAPER_FAULT_TIME_S,
+                                      paper_row)
+from aftdo_ros.analysis.plots import make_figures, run_labels
+from aftdo_ros.analysis.rundata import RunData
+
+__all__ = ['write_report', 'metrics_table', 'table3_rows', 'table3_markdown', 'table3_text',
+           'fmt', 'TABLE_COLUMNS']
+
+#: (metric key, header, decimals) of the main table, in order.
+TABLE_COLUMNS = (
+    ('overshoot_pct', 'overshoot %', 2),
+    ('overshoot_m', 'overshoot m', 3),
+    ('estimation_error_pct', 'est. error %', 2),
+    ('recovery_time_s', 'recovery 0.05 m [s after t_f]', 2),
+    ('recovery_time_0p1_s', 'recovery 0.1 m [s after t_f]', 2),
+    ('rms_error_m', 'RMS error m', 4),
+    ('max_tilt_deg', 'max tilt deg', 2),
+    ('saturation_time_s', 'saturation s', 2),
+    ('loss_of_control_time_s', 'loss of control [s]', 2),
+)
+
+
+def fmt(value, decimals: int = 2, none: str = 'n/a') -> str:
+    """Format a metric for a table: fixed decimals, ``none`` for None."""
+    if value is None:
+        return none
+    if isinstance(value, bool):
+        return 'yes' if value else 'no'
+    if isinstance(value, (int, float)):
+        return f'{float(value):.{decimals}f}'
+    return str(value)
+
+
+def _none_text(key: str) -> str:
+    if key.startswith('recovery'):
+        return 'not recovered'
+    if key == 'loss_of_control_time_s':
+        return 'no'
+    return 'n/a'
+
+
+def metrics_table(metrics: Sequence[dict], labels: Optional[Sequence[str]] = None) -> str:
+    """Markdown table of the main metrics, one row per run."""
+    labels = list(labels) if labels is not None else [m.get('label') or '?' for m in metrics]
+    head = ['run', 'controller', 'observer'] + [h for _, h, _ in TABLE_COLUMNS]
+    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    for lab, m in zip(labels, metrics):
+        cells = [lab, fmt(m.get('controller')), fmt(m.get('observer'))]
+        cells += [fmt(m.get(k), d, _none_text(k)) for k, _, d in TABLE_COLUMNS]
+        lines.append('| ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines)
+
+
+def table3_rows(metrics: Sequence[dict], labels: Optional[Sequence[str]] = None) -> list:
+    """Rows of the Table 3 comparison: ours beside the paper's, per run.
+
+    Each row is a dict with ``label``, ``name`` (display name of the controller
+    family), ``ours`` ({overshoot_pct, estimation_error_pct, recovery_time_s})
+    and ``paper`` (the Table 3 row, None for a family the paper does not list).
+    """
+    labels = list(labels) if labels is not None else [m.get('label') or '?' for m in metrics]
+    rows = []
+    for lab, m in zip(labels, metrics):
+        ctrl = m.get('controller') or lab
+        rows.append({
+            'label': lab,
+            'name': CONTROLLER_NAMES.get(str(ctrl).lower(), str(ctrl)),
+            'ours': {k: m.get(k) for k in ('overshoot_pct', 'estimation_error_pct',
+                                           'recovery_time_s', 'fault_time_s',
+                                           'loss_of_control_time_s')},
+            'paper': paper_row(ctrl),
+        })
+    return rows
+
+
+def _t3_cells(row: dict) -> list:
+    ours, paper = row['ours'], row['paper'] or {}
+    rec = ours['recovery_time_s']
+    rec_txt = fmt(rec, 2, 'not recovered')
+    if rec is None and ours.get('loss_of_control_time_s') is not None:
+        rec_txt = f'lost control at {ours["loss_of_control_time_s"]:.2f} s'
+    p_rec = paper.get('recovery_after_fault_s')
+    return [row['label'], row['name'],
+            fmt(ours['overshoot_pct'], 2), fmt(paper.get('overshoot_pct'), 0, '-'),
+            fmt(ours['estimation_error_pct'], 2), fmt(paper.get('estimation_error_pct'), 0, '-'),
+            rec_txt,
+            '-' if p_rec is None else f'{p_rec:.1f} ({paper["recovery_time_abs_s"]:.1f} abs.)']
+
+
+_T3_HEAD = ['run', 'controller', 'overshoot % (ours)', 'overshoot % (paper)',
+            'est. error % (ours)', 'est. error % (paper)',
+            'recovery s after t_f (ours, 0.05 m)', 'recovery s after t_f (paper)']
+
+
+def table3_markdown(metrics: Sequence[dict], labels: Optional[Sequence[str]] = None) -> str:
+    """Markdown Table 3 comparison (our rows beside the paper's)."""
+    lines = ['| ' + ' | '.join(_T3_HEAD) + ' |', '|' + '---|' * len(_T3_HEAD)]
+    for row in table3_rows(metrics, labels):
+        lines.append('| ' + ' | '.join(_t3_cells(row)) + ' |')
+    return '\n'.join(lines)
+
+
+def table3_text(metrics: Sequence[dict], labels: Optional[Sequence[str]] = None) -> str:
+    """Plain-text Table 3 comparison for a terminal (aligned columns)."""
+    head = ['run', 'controller', 'overshoot %', '(paper)', 'est. err %', '(paper)',
+            'recovery s', '(paper)']
+    rows = [head] + [_t3_cells(r) for r in table3_rows(metrics, labels)]
+    widths = [max(len(str(r[i])) for r in rows) for i in range(len(head))]
+    return '\n'.join('  '.join(str(c).ljust(w) for c, w in zip(r, widths)).rstrip()
+                     for r in rows)
+
+
+def write_report(runs: Sequence[RunData], out_dir: 'str | Path', *,
+                 metrics: Optional[Sequence[dict]] = None, title: Optional[str] = None) -> Path:
+    """Write ``report.md``, ``metrics.json`` and the figures into ``out_dir``.
+
+    Parameters
+    ----------
+    runs : sequence of RunData
+        The runs, in table/legend order (typically one per controller).
+    out_dir : str or Path
+        Output folder (created).
+    metrics : sequence of dict, optional
+        Precomputed :func:`compute_metrics` dicts of ``runs`` (computed if absent).
+    title : str, optional
+        Report title.
+
+    Returns
+    -------
+    Path
+        The path of ``report.md``.
+    """
+    runs = list(runs)
+    if not runs:
+        raise ValueError('write_report: no runs')
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    metrics = list(metrics) if metrics is not None else [compute_metrics(r) for r in runs]
+    labels = run_labels(runs)
+    figures = make_figures(runs, out, metrics)
+    (out / 'metrics.json').write_text(json.dumps(metrics, indent=2) + '\n')
+
+    scen = sorted({str(m.get('scenario')) for m in metrics if m.get('scenario')})
+    lines = [f'# {title or "Run report: " + (", ".join(scen) or "runs")}', '',
+             f'Generated by `aftdo report` on '
+             f'{datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC.', '',
+             '## Runs', '',
+             '| run | source | scenario | preset | controller | observer | seed | '
+             'duration s | fault time t_f s |', '|---|---|---|---|---|---|---|---|---|']
+    for lab, m in zip(labels, metrics):
+        lines.append('| ' + ' | '.join([
+            lab, f'`{m.get("source") or "-"}`', fmt(m.get('scenario')), fmt(m.get('preset')),
+            fmt(m.get('controller')), fmt(m.get('observer')), fmt(m.get('seed')),
+            fmt(m.get('duration_s'), 2), fmt(m.get('fault_time_s'), 3, 'no fault')]) + ' |')
+    lines += ['', '## Metrics', '', metrics_table(metrics, labels), '']
+    lost = [(lab, m) for lab, m in zip(labels, metrics) if m.get('loss_of_control')]
+    for lab, m in lost:
+        lines.append(f'- **{lab}: loss of control** at {fmt(m["loss_of_control_time_s"], 2)} s'
+                     f' ({m.get("loss_of_control_reason")}).')
+    if lost:
+        lines.append('')
+    per = [(lab, m) for lab, m in zip(labels, metrics)
+           if m.get('estimation_error_pct_per_channel')]
+    if per:
+        lines.append('Fault estimation error per faulted channel (%):')
+        lines.append('')
+        for lab, m in per:
+            parts = ', '.join(f'{c} {fmt(v, 2)}'
+                              for c, v in m['estimation_error_pct_per_channel'].items())
+            lines.append(f'- {lab}: {parts}')
+        lines.append('')
+
+    if any(is_paper_scenario(m.get('scenario')) for m in metrics):
+        tfs = sorted({round(m['fault_time_s'], 3) for m in metrics
+                      if m.get('fault_time_s') is not None})
+        lines += ['## Table 3: ours beside the paper', '',
+                  table3_markdown(metrics, labels), '',
+                  f'The paper reports one scenario with the fault at t_f = '
+                  f'{PAPER_FAULT_TIME_S} s (ours: '
+                  f'{", ".join(f"{t:g}" for t in tfs) or "no fault recorded"} s). '
+                  'Its recovery times (AFTDO-FTC 10.4 s, SMC 11.6 s, ADRC 10.8 s) look like '
+                  'absolute times, i.e. 1.9 / 3.1 / 2.3 s after the fault; they are compared '
+                  'as such. The paper lists an estimation error for SMC, which has no '
+                  'estimator: runs without an estimator show n/a.', '']
+
+    lines += ['## Figures', '']
+    captions = {
+        'disturbance': 'Lumped disturbance: estimate (solid) vs truth (dashed), per faulted '
+                       'channel.',
+        'position': 'Position x, y, z (true) and the reference (dotted).',
+        'altitude': 'Altitude error with the 0.05 m and 0.1 m recovery bands.',
+        'attitude': 'Roll, pitch, yaw (true solid, desired dotted).',
+        'errors': 'Attitude errors (true - desired) and position errors (true - reference).',
+        'motors': 'Rotor speeds (solid) and nominal commands (dotted).',
+    }
+    for name, path in figures.items():
+        lines += [f'![{name}]({Path(path).name})', '', captions[name], '']
+
+    lines += ['## Definitions', '',
+              '- t_f: time of the first recorded `fault/active` event with a (non-wind) '
+              'fault.',
+              '- Overshoot: max over [t_f, t_f + 10 s] of |z - z_ref| / z_ref x 100 (and in m).',
+              '- Estimation error: RMS(d_hat - d_true) / RMS(d_true - d_pre) x 100 over '
+              '[t_f + 0.5 s, t_f + 5 s] per faulted channel (RMS change above 10 % of the '
+              'largest), d_pre the mean of d_true over the second before t_f; the figure is '
+              'the RMS over the faulted channels; n/a without an estimator.',
+              '- Recovery: first time after which |z - z_ref| stays within the band for the '
+              'rest of the run, minus t_f; "not recovered" if the run ends outside it.',
+              '- Loss of control: tilt > 90 deg, altitude below ground, or rotor saturation '
+              'for over 2 s.',
+              '- All errors use the true state (not the measurement).', '']
+    path = out / 'report.md'
+    path.write_text('\n'.join(lines))
+    return path

@@ -1,0 +1,59 @@
+"""``aftdo compare SCENARIO --controllers aftdo,smc,adrc --out DIR``: Table 3, reproduced.
+
+Runs the scenario once per controller (through the ROS 2 node graph by
+default, lockstep sim time; ``--offline`` uses the offline simulator), keeps
+each bag in ``DIR/<controller>/bag``, writes ``DIR/report.md`` with figures,
+and prints the Table 3 comparison (our rows beside the paper's). Progress goes
+to stderr.
+"""
+import sys
+
+
+def add_parser(subparsers) -> None:
+    """Register ``aftdo compare``."""
+    parser = subparsers.add_parser(
+        'compare', help='run a scenario with several controllers and compare them (Table 3)',
+        description='Run SCENARIO once per controller (node graph by default, or --offline), '
+                    'keep each bag in DIR/<controller>/bag, write DIR/report.md with the '
+                    'metrics, the paper\'s Table 3 beside ours and figures, and print the '
+                    'comparison.')
+    parser.add_argument('scenario', metavar='SCENARIO',
+                        help='scenario name (paper_a, paper_b, ...) or YAML file')
+    parser.add_argument('--controllers', default='aftdo,smc,adrc',
+                        help='comma-separated controller families (default aftdo,smc,adrc)')
+    parser.add_argument('--offline', action='store_true',
+                        help='use the offline simulator instead of the ROS 2 node graph')
+    parser.add_argument('--mode', choices=['lockstep', 'realtime'], default='lockstep',
+                        help='graph time mode (default lockstep; ignored with --offline)')
+    parser.add_argument('--seed', type=int, default=None, help='seed override')
+    parser.add_argument('--preset', default=None, help='vehicle preset override (paper, '
+                                                       'realistic or a YAML file)')
+    parser.add_argument('--duration', type=float, default=None, metavar='S',
+                        help='duration override, s of sim time')
+    parser.add_argument('--out', required=True, metavar='DIR', help='output folder')
+    parser.add_argument('--force', action='store_true',
+                        help='replace existing DIR/<controller> run folders')
+    parser.add_argument('--timeout', type=float, default=None, metavar='S',
+                        help='wall-clock limit per graph run, s')
+    parser.add_argument('--title', default=None, help='report title')
+    parser.set_defaults(func=run)
+
+
+def run(args) -> int:
+    """Run the comparison; print the table and the report path; 0, or 1 if a run failed."""
+    from aftdo_ros.analysis.compare import compare
+    from aftdo_ros.analysis.paper import is_paper_scenario
+
+    res = compare(args.scenario, args.controllers, args.out, offline=args.offline,
+                  mode=args.mode, seed=args.seed, preset=args.preset, duration=args.duration,
+                  force=args.force, timeout=args.timeout, title=args.title)
+    print(res.table)
+    if not any(is_paper_scenario(m.get('scenario')) for m in res.metrics):
+        print('(paper columns: the paper\'s Table 3, for its own scenario at t_f = 8.5 s)')
+    print('recovery: s after the fault, 0.05 m band; paper recovery times converted from '
+          'absolute (t_f = 8.5 s)')
+    print(f'report: {res.report}')
+    if res.failed:
+        print(f'aftdo compare: run(s) failed: {", ".join(res.failed)}', file=sys.stderr)
+        return 1
+    return 0

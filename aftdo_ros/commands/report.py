@@ -1,0 +1,37 @@
+"""``aftdo report BAG... --out DIR``: Markdown report with metrics, Table 3 and figures.
+
+Writes ``DIR/report.md`` (metrics table; the paper's Table 3 beside ours for the
+paper_a/paper_b scenarios), ``DIR/metrics.json`` and PNG figures like the
+paper's Figs. 5-16, one line per bag.
+"""
+import sys
+
+
+def add_parser(subparsers) -> None:
+    """Register ``aftdo report``."""
+    parser = subparsers.add_parser(
+        'report', help='write a Markdown report with metrics and figures from bags',
+        description='Read bags and write DIR/report.md with the metrics table (the paper\'s '
+                    'Table 3 beside ours for paper_a/paper_b), DIR/metrics.json and PNG '
+                    'figures (disturbance estimate vs truth, position, altitude, attitude, '
+                    'errors, motor speeds), one line per bag.')
+    parser.add_argument('bags', nargs='+', metavar='BAG', help='bag folder or .mcap file')
+    parser.add_argument('--out', required=True, metavar='DIR', help='output folder')
+    parser.add_argument('--title', default=None, help='report title')
+    parser.add_argument('--namespace', default=None, metavar='NS',
+                        help='vehicle namespace of the topics (default: any, one vehicle)')
+    parser.set_defaults(func=run)
+
+
+def run(args) -> int:
+    """Load the bags, write the report, print where it is; return 0."""
+    from aftdo_ros.analysis.report import write_report
+    from aftdo_ros.analysis.rundata import load_run
+
+    runs = []
+    for i, bag in enumerate(args.bags):
+        print(f'aftdo report: reading {bag} ({i + 1}/{len(args.bags)})', file=sys.stderr)
+        runs.append(load_run(bag, namespace=args.namespace))
+    path = write_report(runs, args.out, title=args.title)
+    print(f'report: {path}')
+    return 0
