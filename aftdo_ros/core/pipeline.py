@@ -20,6 +20,8 @@ wall-clock period); a stage called twice at the same ``t`` does not advance.
 Frames and units: state vectors as docs/internals.md; ``d_hat`` (6,):
 world m/s^2 and Euler rad/s^2; motor commands rad/s; thrust N (body z).
 """
+import math
+
 import numpy as np
 
 from aftdo_ros.core.controllers import DEFAULT_OBSERVER, FAMILIES
@@ -137,7 +139,13 @@ class InjectorStage:
     def __init__(self, scenario) -> None:
         from aftdo_ros.core.faults.injector import FaultInjector
         self.scenario = scenario
-        self._inj = FaultInjector.from_scenario(scenario)
+        self._inj = FaultInjector(scenario.params, scenario.faults, scenario.wind,
+                                  seed=scenario.seed, dt_control=scenario.control_dt)
+
+    @property
+    def injector(self):
+        """The underlying ``faults.injector.FaultInjector``."""
+        return self._inj
 
     def measure(self, t: float, state13) -> np.ndarray:
         """Measured state (13,) after the sensor faults active at ``t``."""
@@ -169,16 +177,35 @@ class ObserverStage:
 
     ``update(t, y13, omega_cmd_prev4) -> d_hat6`` (or ``None`` for observer
     ``'none'``). The nominal model acceleration is evaluated on the measured
-    state ``y`` with the command applied over the last period (P's nominal
-    model, numba form in ``observers.model``).
+    state ``y`` (P's nominal model, numba form in ``observers.model``) with the
+    command applied over the last period.
+
+    Known motor lag (documented choice, ``motor_model=True``, the default):
+    the nominal model is fed with the *modelled* rotor speeds, the commands
+    through the preset's first-order lag ``tau_m`` (averaged over the step),
+    instead of the raw commands. The observer then estimates the lumped
+    disturbance without the known actuator dynamics; it differs from the
+    plant's ``d_true`` (defined with the raw commands, docs/internals.md) only by
+    the lag term ``tau(Omega_model) - tau(u)``, which vanishes in steady state.
+    Without it an observer fast enough to track an actuator fault tries to
+    invert the motor lag and makes the attitude loop ring. With
+    ``motor_model=False`` the raw commands are used.
     """
 
-    def __init__(self, scenario, observer: str) -> None:
+    def __init__(self, scenario, observer: str, motor_model: bool = True) -> None:
         self.scenario = scenario
         self.name = check_observer(observer)
         self.observer = make_observer(self.name, observer_params(scenario, self.name))
         self._P = pack_params(scenario.params)
         self._dt = scenario.control_dt
+        tau = float(scenario.params.motor_time_constant)
+        self.motor_model = bool(motor_model) and tau > 0.0
+        if self.motor_model:
+            r = self._dt / tau
+            self._decay = math.exp(-r)
+            self._avg = (1.0 - self._decay) / r     # mean of exp(-s/tau) over the step
+        self._omega_m = np.full(4, float(scenario.params.hover_speed))
+        self._u = np.zeros(4)
         self._x1 = np.zeros(6)
         self._x2 = np.zeros(6)
         self._a = np.zeros(6)
@@ -192,8 +219,18 @@ class ObserverStage:
         if self._t_last is not None and t <= self._t_last:
             return self._d.copy()
         y = np.asarray(y13, dtype=float)
+        u = np.asarray(omega_cmd_prev4, dtype=float)
+        if self.motor_model and self._t_last is not None:
+            lo, hi = self.scenario.params.omega_min, self.scenario.params.omega_max
+            uc = np.clip(u, lo, hi)
+            om0 = self._omega_m
+            self._u[:] = uc + (om0 - uc) * self._avg
+            self._omega_m = uc + (om0 - uc) * self._decay
+        else:
+            self._u[:] = u
+            self._omega_m = u.copy()
         measured_channels(y, self._x1, self._x2)
-        nominal_kernel(y, np.asarray(omega_cmd_prev4, dtype=float), self._P, self._a)
+        nominal_kernel(y, self._u, self._P, self._a)
         self._d = self.observer.update(self._dt, self._x1, self._x2, self._a)
         self._t_last = t
         return self._d.copy()

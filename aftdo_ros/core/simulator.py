@@ -1,0 +1,292 @@
+"""Offline closed loop over the pipeline stages (no ROS): ``simulate()``.
+
+The loop calls the stages of :mod:`aftdo_ros.core.pipeline` in exactly the tick
+order of docs/internals.md (the lockstep graph's order), so an offline run and
+a lockstep run of the same scenario and seed agree::
+
+    y     = injector.measure(t_k, plant.state[:13])
+    d_hat = observer.update(t_k, y, cmd_prev)
+    if k % (Tp/Tc) == 0: q_d, f = position.update(t_k, y, d_hat)
+    cmd   = attitude.update(t_k, y, d_hat, q_d, f)
+    app   = injector.actuate(t_k, cmd); w = injector.wind(t_k)
+    record tick k (state, d_true at t_k, ...); plant.advance(app, cmd, w)
+
+``cmd_prev`` at the first tick is the hover command (the plant starts in a
+trimmed hover). Deterministic for a given scenario seed (the only random
+elements are the injector's seeded noise/turbulence).
+
+Loss of control (CONTROL.md section 7), checked on the true state every tick:
+
+- ``tilt > 90 deg`` (angle between body z and world z),
+- ``altitude below ground`` (true z < 0 m),
+- ``rotor saturation``: some nominal command at a speed limit
+  (``omega_min`` or ``omega_max``) continuously for more than
+  ``scenario.saturation_limit_s`` (default 2 s).
+
+Policy: the first event is reported (time, reason) in
+``SimResult.loss_of_control``; with ``stop_on_loss=True`` (default) the run
+stops at a tilt or ground event (nothing after a crash is meaningful) and
+``SimResult.stopped_early`` is set; a saturation event is reported and the
+run continues. A non-finite state always stops the run (reason
+``'non-finite state'``). Nothing is hidden: the arrays end at the last
+simulated tick.
+"""
+from dataclasses import dataclass, field
+import math
+import time
+from typing import Callable, Optional
+
+import numpy as np
+
+from aftdo_ros.core.pipeline import (AttitudeStage, InjectorStage, ObserverStage, PlantStage,
+                                     PositionStage, check_controller, check_observer)
+
+
+@dataclass
+class TickRecord:
+    """One control tick (docs/internals.md "Offline records"); SI units."""
+
+    t: float
+    state: np.ndarray
+    d_true: np.ndarray
+    y: np.ndarray
+    d_hat: Optional[np.ndarray]
+    p_ref: np.ndarray
+    yaw_ref: float
+    q_d: np.ndarray
+    thrust: float
+    position_tick: bool
+    omega_cmd: np.ndarray
+    omega_applied: np.ndarray
+    wind: np.ndarray
+    fault_active: Optional[dict] = None
+
+
+@dataclass
+class SimResult:
+    """Arrays over the simulated ticks (N = ticks actually run) and run facts.
+
+    Attributes
+    ----------
+    t : (N,) s;  state : (N, 17);  d_true : (N, 6);  y : (N, 13);
+    d_hat : (N, 6) or None (no observer);  p_ref : (N, 3) m;  yaw_ref : (N,) rad;
+    q_d : (N, 4);  thrust : (N,) N;  position_tick : (N,) bool;
+    omega_cmd, omega_applied : (N, 4) rad/s;  wind : (N, 3) world m/s.
+    fault_events : list of ``{"t": s, "faults": [...]}`` (when the active set changed).
+    loss_of_control : ``{"lost": bool, "time_s": float | None, "reason": str | None,
+    "events": [(t, reason), ...]}``.
+    stopped_early : bool;  wall_time_s : float;  info : dict (run/info).
+    """
+
+    t: np.ndarray
+    state: np.ndarray
+    d_true: np.ndarray
+    y: np.ndarray
+    d_hat: Optional[np.ndarray]
+    p_ref: np.ndarray
+    yaw_ref: np.ndarray
+    q_d: np.ndarray
+    thrust: np.ndarray
+    position_tick: np.ndarray
+    omega_cmd: np.ndarray
+    omega_applied: np.ndarray
+    wind: np.ndarray
+    fault_events: list = field(default_factory=list)
+    loss_of_control: dict = field(default_factory=dict)
+    stopped_early: bool = False
+    wall_time_s: float = 0.0
+    info: dict = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        """Number of simulated ticks."""
+        return int(self.t.shape[0])
+
+    def records(self):
+        """Iterate the ticks as :class:`TickRecord` (for RunData / bag writers)."""
+        events = {round(ev['t'], 9): ev for ev in self.fault_events}
+        for k in range(self.n):
+            ev = events.get(round(float(self.t[k]), 9))
+            yield TickRecord(
+                t=float(self.t[k]), state=self.state[k], d_true=self.d_true[k], y=self.y[k],
+                d_hat=None if self.d_hat is None else self.d_hat[k], p_ref=self.p_ref[k],
+                yaw_ref=float(self.yaw_ref[k]), q_d=self.q_d[k], thrust=float(self.thrust[k]),
+                position_tick=bool(self.position_tick[k]), omega_cmd=self.omega_cmd[k],
+                omega_applied=self.omega_applied[k], wind=self.wind[k], fault_active=ev)
+
+    def run_data(self):
+        """This run as an ``analysis.rundata.RunData``."""
+        from aftdo_ros.analysis.rundata import RunData
+        return RunData.from_records(self.records(), info=self.info, source='offline')
+
+    def metrics(self) -> dict:
+        """``analysis.metrics.compute_metrics`` of this run, plus the simulator's
+        loss-of-control verdict (``loss_of_control``, ``loss_of_control_time_s``,
+        ``loss_of_control_reason``)."""
+        from aftdo_ros.analysis.metrics import compute_metrics
+        out = compute_metrics(self.run_data(),
+                              saturation_limit_s=float(self.info.get('limits', {}).get(
+                                  'saturation_limit_s', 2.0)))
+        loc = self.loss_of_control
+        out['loss_of_control'] = bool(loc.get('lost'))
+        out['loss_of_control_time_s'] = loc.get('time_s')
+        out['loss_of_control_reason'] = loc.get('reason')
+        out['stopped_early'] = bool(self.stopped_early)
+        return out
+
+
+def tilt_deg(q) -> float:
+    """Tilt (deg) of a body->world quaternion [x, y, z, w]: angle of body z from world z."""
+    c = 1.0 - 2.0 * (q[0] * q[0] + q[1] * q[1])
+    return math.degrees(math.acos(max(-1.0, min(1.0, c))))
+
+
+def run_info(scenario, controller: str, observer: str) -> dict:
+    """The ``run/info`` dict of an offline run."""
+    info = dict(scenario.info())
+    info.update({'controller': controller, 'observer': observer, 'mode': 'offline'})
+    return info
+
+
+def simulate(scenario, controller: str = 'aftdo', observer: Optional[str] = None,
+             sink=None, progress: Optional[Callable[[int, int], None]] = None,
+             stop_on_loss: bool = True, ground_z: float = 0.0) -> SimResult:
+    """Run ``scenario`` closed loop offline through the pipeline stages.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        From :func:`aftdo_ros.core.scenario.load_scenario`.
+    controller : str
+        ``aftdo``, ``smc``, ``smc_robust``, ``adrc`` or ``pid``.
+    observer : str, optional
+        ``aftdo``, ``ndo``, ``eso`` or ``none``; default per family
+        (aftdo -> aftdo, smc -> none, adrc -> eso, pid -> none).
+    sink : object, optional
+        Gets ``sink.tick(TickRecord)`` every tick and ``sink.close()`` at the end
+        (e.g. ``aftdo_ros.bagexport.OfflineBagRecorder``).
+    progress : callable, optional
+        ``progress(ticks_done, ticks_total)`` about every 1 % of the run.
+    stop_on_loss : bool
+        Stop at a tilt/ground loss of control (see the module docstring).
+    ground_z : float
+        Ground altitude (m).
+
+    Returns
+    -------
+    SimResult
+    """
+    controller = check_controller(controller)
+    observer = check_observer(observer, controller)
+    wall0 = time.perf_counter()
+    plant = PlantStage(scenario)
+    inj = InjectorStage(scenario)
+    obs = ObserverStage(scenario, observer)
+    pos = PositionStage(scenario, controller)
+    att = AttitudeStage(scenario, controller)
+    N = scenario.n_ticks
+    every = scenario.position_every
+    Tc = scenario.control_dt
+    params = scenario.params
+    w_lo, w_hi = float(params.omega_min), float(params.omega_max)
+    tol = 1e-6 * max(w_hi, 1.0)
+    sat_limit = float(scenario.saturation_limit_s)
+
+    A = {k: np.zeros((N,) + s) for k, s in (
+        ('state', (17,)), ('d_true', (6,)), ('y', (13,)), ('d_hat', (6,)), ('p_ref', (3,)),
+        ('q_d', (4,)), ('omega_cmd', (4,)), ('omega_applied', (4,)), ('wind', (3,)))}
+    t_arr = np.zeros(N)
+    yaw_arr = np.zeros(N)
+    thrust_arr = np.zeros(N)
+    ptick = np.zeros(N, dtype=bool)
+    events = []
+    loc_events = []
+    cmd_prev = np.full(4, params.hover_speed)
+    q_d = np.array([0.0, 0.0, 0.0, 1.0])
+    f_T = params.weight
+    sat_since = None
+    sat_reported = False
+    stopped = False
+    step_progress = max(1, N // 100)
+    n_done = 0
+    for k in range(N):
+        t = k * Tc
+        x = plant.state
+        if not np.all(np.isfinite(x)):
+            loc_events.append((t, 'non-finite state'))
+            stopped = True
+            break
+        y = inj.measure(t, x[:13])
+        d_hat = obs.update(t, y, cmd_prev)
+        is_pos = (k % every) == 0
+        if is_pos:
+            q_d, f_T = pos.update(t, y, d_hat)
+            p_ref, yaw_ref = pos.reference(t)
+        cmd = att.update(t, y, d_hat, q_d, f_T)
+        app = inj.actuate(t, cmd)
+        wind = inj.wind(t)
+        fa = None
+        if inj.changed(t):
+            fa = inj.active(t)
+            events.append(fa)
+        t_arr[k] = t
+        A['state'][k] = x
+        A['d_true'][k] = plant.d_true
+        A['y'][k] = y
+        if d_hat is not None:
+            A['d_hat'][k] = d_hat
+        A['p_ref'][k] = p_ref
+        yaw_arr[k] = yaw_ref
+        A['q_d'][k] = q_d
+        thrust_arr[k] = f_T
+        ptick[k] = is_pos
+        A['omega_cmd'][k] = cmd
+        A['omega_applied'][k] = app
+        A['wind'][k] = wind
+        n_done = k + 1
+        if sink is not None:
+            sink.tick(TickRecord(t=t, state=x, d_true=plant.d_true.copy(), y=y, d_hat=d_hat,
+                                 p_ref=p_ref, yaw_ref=yaw_ref, q_d=q_d, thrust=f_T,
+                                 position_tick=is_pos, omega_cmd=cmd, omega_applied=app,
+                                 wind=wind, fault_active=fa))
+        # loss-of-control checks on the true state at t_k
+        crash = None
+        if tilt_deg(x[6:10]) > 90.0:
+            crash = 'tilt > 90 deg'
+        elif x[2] < ground_z:
+            crash = f'altitude below ground (z < {ground_z:g} m)'
+        if crash is not None:
+            loc_events.append((t, crash))
+            if stop_on_loss:
+                stopped = True
+                break
+        if np.any(cmd >= w_hi - tol) or np.any(cmd <= w_lo + tol):
+            if sat_since is None:
+                sat_since = t
+            elif not sat_reported and t - sat_since > sat_limit:
+                loc_events.append((t, f'rotor saturation for over {sat_limit:g} s'))
+                sat_reported = True
+        else:
+            sat_since = None
+        plant.advance(app, cmd, wind)
+        cmd_prev = cmd
+        if progress is not None and (k % step_progress == 0):
+            progress(k, N)
+    if progress is not None:
+        progress(N if not stopped else n_done, N)
+    if sink is not None:
+        sink.close()
+    n = n_done
+    first = min(loc_events, key=lambda e: e[0]) if loc_events else None
+    loc = {'lost': first is not None, 'time_s': None if first is None else float(first[0]),
+           'reason': None if first is None else first[1],
+           'events': [(float(a), b) for a, b in loc_events]}
+    return SimResult(
+        t=t_arr[:n], state=A['state'][:n], d_true=A['d_true'][:n], y=A['y'][:n],
+        d_hat=None if obs.observer is None else A['d_hat'][:n], p_ref=A['p_ref'][:n],
+        yaw_ref=yaw_arr[:n], q_d=A['q_d'][:n], thrust=thrust_arr[:n],
+        position_tick=ptick[:n], omega_cmd=A['omega_cmd'][:n],
+        omega_applied=A['omega_applied'][:n], wind=A['wind'][:n], fault_events=events,
+        loss_of_control=loc, stopped_early=stopped,
+        wall_time_s=time.perf_counter() - wall0,
+        info=run_info(scenario, controller, observer))
