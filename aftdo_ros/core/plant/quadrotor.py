@@ -43,6 +43,7 @@ gyroscopic torque ``Gamma``. ``d = true_accel - nominal_accel`` exactly, i.e.
 ``d_p = [R e3 sum(F_i(Omega) - F_i(u)) - K_t v + F_w] / m`` and
 ``d_eta = W^-1 I^-1 [tau(Omega) - tau(u) + Gamma - K_r w]``.
 """
+from functools import lru_cache
 import math
 from typing import Optional, Sequence
 
@@ -88,10 +89,25 @@ def hover_state(params: VehicleParams, position: Sequence[float] = (0.0, 0.0, 5.
     return x
 
 
+@lru_cache(maxsize=64)
+def _constants(params: VehicleParams):
+    """Arrays used by the reference implementation (cached per parameter set)."""
+    arrays = (rotor_positions(params), params.spin_array, params.inertia_array,
+              np.array(params.drag_translational), np.array(params.drag_rotational),
+              np.array(params.drag_wind))
+    for a in arrays:
+        a.flags.writeable = False
+    return arrays
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
+
+
 def _body_forces(params: VehicleParams, omega: np.ndarray):
     """``(f_T, tau (3,), Omega_r)`` of rotor speeds (reference implementation)."""
-    r = rotor_positions(params)
-    s = params.spin_array
+    r, s = _constants(params)[:2]
     f = params.k_f * omega * omega
     tau = np.array([r[:, 1] @ f, -(r[:, 0] @ f), -(s @ (params.k_m * omega * omega))])
     return float(f.sum()), tau, float(s @ omega)
@@ -115,13 +131,11 @@ def derivative(params: VehicleParams, x: np.ndarray, omega_cmd: np.ndarray,
     v, q, w, om = x[IDX_V], x[IDX_Q], x[IDX_W], x[IDX_OMEGA]
     f_T, tau, om_r = _body_forces(params, om)
     R = rotation.quat_to_rot(q)
-    Kt, Kr, Kw = (np.asarray(k) for k in (params.drag_translational,
-                                          params.drag_rotational, params.drag_wind))
-    I = params.inertia_array  # noqa: E741
+    I, Kt, Kr, Kw = _constants(params)[2:]  # noqa: E741
     acc = (R[:, 2] * f_T - Kt * v + Kw * (np.asarray(wind, dtype=float) - v)) / params.mass
     acc[2] -= params.gravity
-    gamma = -np.cross(w, np.array([0.0, 0.0, params.rotor_inertia * om_r]))
-    wdot = (tau + gamma - Kr * w - np.cross(w, I * w)) / I
+    gamma = -_cross(w, np.array([0.0, 0.0, params.rotor_inertia * om_r]))
+    wdot = (tau + gamma - Kr * w - _cross(w, I * w)) / I
     if params.motor_time_constant > 0.0:
         omdot = (np.clip(omega_cmd, params.omega_min, params.omega_max) - om) \
             / params.motor_time_constant
@@ -189,8 +203,8 @@ def nominal_accel(params: VehicleParams, y: np.ndarray, omega_cmd: np.ndarray) -
     R = rotation.quat_to_rot(q)
     acc = R[:, 2] * (f_T / params.mass)
     acc[2] -= params.gravity
-    I = params.inertia_array  # noqa: E741
-    wdot = (tau - np.cross(w, I * w)) / I
+    I = _constants(params)[2]  # noqa: E741
+    wdot = (tau - _cross(w, I * w)) / I
     return np.concatenate([acc, _euler_accel(y, wdot)])
 
 
