@@ -52,6 +52,7 @@ import json
 import os
 import re
 import signal
+import struct
 import sys
 import time
 from typing import Dict, List
@@ -203,6 +204,20 @@ class RecorderNode(Node):
         write = self.writer.write
         received = self.received
         clock = self._clock
+        if self.use_sim_time and topic == '/clock':
+            # The time source and this subscription see a /clock message in either
+            # order: stamp it with its own time (what the node clock becomes).
+            le = struct.Struct('<iI').unpack_from
+            be = struct.Struct('>iI').unpack_from
+
+            def clock_cb(data):
+                sec, nsec = (le if data[1] == 1 else be)(data, 4)
+                now = max(sec * 1_000_000_000 + nsec, clock.now().nanoseconds)
+                received[topic] += 1
+                write(topic, data, now, now)
+            if self.executor_kind == 'single':
+                return lambda data, info: clock_cb(data)
+            return clock_cb
         if self.executor_kind == 'single':
             def cb(data, info):
                 now = clock.now().nanoseconds

@@ -1,0 +1,306 @@
+"""recorder_node as a real process: several types and QoS, SIGTERM, SIGKILL + recover,
+split by size, include/exclude, sim time.
+
+Publishers run in a separate rclpy process on the private test domain (conftest.py).
+"""
+import json
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+
+from mcap.reader import make_reader
+from mcap.stream_reader import StreamReader
+from mcap_ros2.decoder import DecoderFactory
+import pytest
+from rosbags.highlevel import AnyReader
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import get_typestore, Stores
+import yaml
+
+pytestmark = pytest.mark.timeout(120)
+
+# Publisher process. Config JSON in argv[1]: topics to publish, N, period, etc.
+# Each data message carries its index i; prints one JSON line per event.
+PUB = r'''
+import json, sys, time
+import rclpy
+from rclpy.qos import QoSProfile, ReliabilityPolicy, DurabilityPolicy
+from std_msgs.msg import String
+from geometry_msgs.msg import Vector3Stamped
+from sensor_msgs.msg import JointState
+from rosgraph_msgs.msg import Clock
+
+cfg = json.loads(sys.argv[1])
+rclpy.init()
+node = rclpy.create_node('test_pub')
+REL = QoSProfile(depth=1000)
+BE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
+TL = QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+kinds = {'string': (String, REL), 'vector_be': (Vector3Stamped, BE),
+         'joints': (JointState, REL), 'latched': (String, TL)}
+pubs = {name: node.create_publisher(kinds[k][0], name, kinds[k][1])
+        for name, k in cfg['topics'].items()}
+clock_pub = node.create_publisher(Clock, '/clock', REL) if cfg.get('clock') else None
+pad = 'p' * cfg.get('pad', 0)
+
+def make(kind, i, stamp_ns):
+    if kind in ('string', 'latched'):
+        return String(data=f'{kind} {i} {pad}')
+    if kind == 'vector_be':
+        m = Vector3Stamped()
+        m.header.stamp.sec, m.header.stamp.nanosec = divmod(stamp_ns, 1000000000)
+        m.vector.x, m.vector.y, m.vector.z = float(i), 2.0 * i, -1.0
+        return m
+    m = JointState()
+    m.header.stamp.sec, m.header.stamp.nanosec = divmod(stamp_ns, 1000000000)
+    m.name = ['motor1', 'motor2', 'motor3', 'motor4']
+    m.velocity = [float(i), i + 0.5, i + 0.25, -float(i)]
+    return m
+
+for name, k in cfg['topics'].items():
+    if k == 'latched':
+        pubs[name].publish(make(k, 0, 0))  # before anyone subscribed: needs transient local
+wait = [n for n in cfg['topics'] if n not in cfg.get('unwatched', [])]
+t0 = time.monotonic()
+while any(pubs[n].get_subscription_count() < 1 for n in wait):
+    if time.monotonic() - t0 > 30:
+        print(json.dumps({'event': 'no_subscriber'}), flush=True)
+        sys.exit(3)
+    time.sleep(0.05)
+if clock_pub is not None:
+    while clock_pub.get_subscription_count() < 1:
+        time.sleep(0.05)
+time.sleep(0.5)
+for name in cfg.get('before_clock', []):  # published before the first /clock
+    pubs[name].publish(make(cfg['topics'][name], -1, 0))
+time.sleep(0.3)
+print(json.dumps({'event': 'start', 'time': time.time()}), flush=True)
+period = cfg['period']
+for i in range(cfg['n']):
+    stamp = 100 * 1000000000 + i * 1000000
+    if clock_pub is not None:
+        c = Clock()
+        c.clock.sec, c.clock.nanosec = divmod(stamp, 1000000000)
+        clock_pub.publish(c)
+    for name, k in cfg['topics'].items():
+        if k != 'latched':
+            pubs[name].publish(make(k, i, stamp))
+    if cfg.get('progress') and i % 20 == 0:
+        print(json.dumps({'event': 'sent', 'i': i, 'time': time.time()}), flush=True)
+    time.sleep(period)
+time.sleep(0.5)
+print(json.dumps({'event': 'done', 'time': time.time()}), flush=True)
+node.destroy_node()
+rclpy.try_shutdown()
+'''
+
+
+def _env():
+    env = dict(os.environ)
+    env['PYTHONUNBUFFERED'] = '1'
+    return env
+
+
+def _start_recorder(out, *params):
+    args = [sys.executable, '-m', 'aftdo_ros.nodes.recorder_node', '--ros-args',
+            '-p', f'output:={out}', '-p', 'discovery_period:=0.2']
+    for p in params:
+        args += ['-p', p]
+    return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env=_env())
+
+
+def _run_publisher(cfg, timeout=90):
+    proc = subprocess.run([sys.executable, '-c', PUB, json.dumps(cfg)], capture_output=True,
+                          text=True, timeout=timeout, env=_env())
+    events = [json.loads(line) for line in proc.stdout.splitlines() if line.startswith('{')]
+    assert proc.returncode == 0, proc.stderr + proc.stdout
+    return events
+
+
+def _stop(rec, sig=signal.SIGTERM):
+    rec.send_signal(sig)
+    out, err = rec.communicate(timeout=30)
+    return rec.returncode, out, err
+
+
+def _bag_messages(folder):
+    """Decode every message of a bag folder with mcap + mcap_ros2 -> {topic: [(log, msg)]}."""
+    meta = yaml.safe_load((folder / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    out = {}
+    for rel in meta['relative_file_paths']:
+        with open(folder / rel, 'rb') as fh:
+            reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+            for _s, ch, msg, dec in reader.iter_decoded_messages(log_time_order=True):
+                out.setdefault(ch.topic, []).append((msg.log_time, dec))
+    return meta, out
+
+
+def test_sigterm_gives_complete_bag_with_every_message(tmp_path):
+    n = 200
+    bag = tmp_path / 'rec1'
+    rec = _start_recorder(str(bag), "include:=['^/t/', '^/other$']", "exclude:=['excluded']")
+    topics = {'/t/chat': 'string', '/t/vec': 'vector_be', '/t/joints': 'joints',
+              '/t/latched': 'latched', '/t/excluded': 'string', '/other_topic': 'string'}
+    try:
+        _run_publisher({'topics': topics, 'n': n, 'period': 0.002,
+                        'unwatched': ['/t/excluded', '/other_topic']})
+        time.sleep(0.5)
+    finally:
+        rc, out, err = _stop(rec)
+    assert rc == 0, err
+    assert 'Traceback' not in err
+    assert 'closed' in err + out
+    meta, msgs = _bag_messages(bag)
+    # include/exclude: only the wanted topics, no /rosout, /parameter_events, /t/excluded.
+    assert sorted(msgs) == ['/t/chat', '/t/joints', '/t/latched', '/t/vec']
+    counts = {t['topic_metadata']['name']: t['message_count']
+              for t in meta['topics_with_message_count']}
+    assert counts == {'/t/chat': n, '/t/vec': n, '/t/joints': n, '/t/latched': 1}
+    assert [m.data for _, m in msgs['/t/chat']] == [f'string {i} ' for i in range(n)]
+    assert [m.vector.x for _, m in msgs['/t/vec']] == [float(i) for i in range(n)]
+    assert [list(m.velocity) for _, m in msgs['/t/joints']] == [
+        [float(i), i + 0.5, i + 0.25, -float(i)] for i in range(n)]
+    assert msgs['/t/latched'][0][1].data == 'latched 0 '
+    # Log times: wall-clock receive times, increasing per topic, inside the run.
+    logs = [t for t, _ in msgs['/t/chat']]
+    assert logs == sorted(logs)
+    assert abs(logs[0] / 1e9 - time.time()) < 120
+    # QoS recorded as offered (best effort publisher on /t/vec, transient local latched).
+    qos = {t['topic_metadata']['name']: t['topic_metadata']['offered_qos_profiles'][0]
+           for t in meta['topics_with_message_count']}
+    assert qos['/t/vec']['reliability'] == 'best_effort'
+    assert qos['/t/chat']['reliability'] == 'reliable'
+    assert qos['/t/latched']['durability'] == 'transient_local'
+    received = json.loads(meta['custom_data']['aftdo.received'])
+    assert received == counts
+    # Both independent readers open it.
+    with Reader(bag) as rd:
+        assert rd.message_count == 3 * n + 1
+        assert sum(1 for _ in rd.messages()) == 3 * n + 1
+    with AnyReader([Path(bag)], default_typestore=get_typestore(Stores.EMPTY)) as ar:
+        vals = [ar.deserialize(raw, c.msgtype).velocity[0]
+                for c, _, raw in ar.messages() if c.topic == '/t/joints']
+    assert vals == [float(i) for i in range(n)]
+
+
+@pytest.mark.parametrize('executor', ['events', 'single'])
+def test_sigint_closes_cleanly_with_either_executor(tmp_path, executor):
+    bag = tmp_path / 'rec_int'
+    rec = _start_recorder(str(bag), "include:=['^/s/']", f'executor:={executor}')
+    try:
+        _run_publisher({'topics': {'/s/a': 'string'}, 'n': 50, 'period': 0.002})
+        time.sleep(0.3)
+    finally:
+        rc, out, err = _stop(rec, signal.SIGINT)
+    assert rc == 0 and 'Traceback' not in err, err
+    assert f'executor {executor}' in err + out
+    _, msgs = _bag_messages(bag)
+    assert [m.data for _, m in msgs['/s/a']] == [f'string {i} ' for i in range(50)]
+    with open(bag / 'rec_int_0.mcap', 'rb') as fh:
+        times = [(m.log_time, m.publish_time) for _, _, m in make_reader(fh).iter_messages()]
+    if executor == 'single':
+        # publish_time is the publisher's source timestamp: before receipt, within 1 s.
+        assert all(0 <= log - pub < 10**9 for log, pub in times)
+        assert any(log != pub for log, pub in times)
+    else:
+        assert all(log == pub for log, pub in times)
+
+
+def test_sigkill_loses_at_most_about_one_second_and_recovers(tmp_path):
+    bag = tmp_path / 'killed'
+    rate = 200.0
+    n = 800  # 4 s of publishing
+    rec = _start_recorder(str(bag), "include:=['^/k/']")
+    pub = subprocess.Popen(
+        [sys.executable, '-c', PUB, json.dumps({'topics': {'/k/chat': 'string'}, 'n': n,
+                                                  'period': 1.0 / rate, 'progress': True})],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env())
+    sent = []
+    try:
+        for line in pub.stdout:
+            ev = json.loads(line)
+            if ev['event'] == 'sent':
+                sent.append((ev['time'], ev['i']))
+                if ev['i'] >= 500:
+                    break
+        rec.kill()
+        kill_time = time.time()
+        rec.communicate(timeout=30)
+    finally:
+        pub.kill()
+        pub.communicate(timeout=30)
+    assert rec.returncode == -signal.SIGKILL
+    assert not (bag / 'metadata.yaml').exists()
+    path = bag / 'killed_0.mcap'
+    # Indexed readers fail (no summary); a streaming read gets what was flushed.
+    with pytest.raises(Exception):
+        with Reader(path) as rd:
+            list(rd.messages())
+    streamed = 0
+    with open(path, 'rb') as fh:
+        try:
+            for rec_ in StreamReader(fh).records:
+                streamed += type(rec_).__name__ == 'Message'
+        except Exception:
+            pass
+    # Messages published more than ~1 s (flush period) before the kill were flushed.
+    must_have = max(i for t, i in sent if t <= kill_time - 1.3)
+    assert streamed >= must_have + 1
+    res = subprocess.run([sys.executable, '-m', 'aftdo_ros.cli', 'bag', 'recover', str(bag)],
+                         capture_output=True, text=True, env=_env(), timeout=60)
+    assert res.returncode == 0, res.stderr
+    meta, msgs = _bag_messages(bag)
+    got = [m.data for _, m in msgs['/k/chat']]
+    assert len(got) >= must_have + 1 and len(got) >= streamed
+    assert got == [f'string {i} ' for i in range(len(got))]
+    with Reader(bag) as rd:
+        assert rd.message_count == len(got)
+
+
+def test_split_by_size_node(tmp_path):
+    bag = tmp_path / 'split'
+    n = 300
+    rec = _start_recorder(str(bag), "include:=['^/p/']", 'split_size:=60000',
+                          'chunk_size:=16384')
+    try:
+        _run_publisher({'topics': {'/p/big': 'string'}, 'n': n, 'period': 0.002, 'pad': 500})
+        time.sleep(0.3)
+    finally:
+        rc, _, err = _stop(rec)
+    assert rc == 0, err
+    meta, msgs = _bag_messages(bag)
+    files = meta['relative_file_paths']
+    assert len(files) >= 2 and files == [f'split_{i}.mcap' for i in range(len(files))]
+    total = 0
+    for rel in files:
+        with Reader(bag / rel) as rd:
+            total += sum(1 for _ in rd.messages())
+    assert total == n == meta['message_count']
+    assert [m.data.split()[1] for _, m in msgs['/p/big']] == [str(i) for i in range(n)]
+
+
+def test_sim_time_waits_for_first_clock(tmp_path):
+    bag = tmp_path / 'sim'
+    n = 100
+    rec = _start_recorder(str(bag), 'use_sim_time:=true', "include:=['^/c/', '^/clock$']")
+    try:
+        _run_publisher({'topics': {'/c/a': 'string'}, 'n': n, 'period': 0.003,
+                        'clock': True, 'before_clock': ['/c/a']})
+        time.sleep(0.3)
+    finally:
+        rc, _, err = _stop(rec)
+    assert rc == 0, err
+    meta, msgs = _bag_messages(bag)
+    data = [m.data for _, m in msgs['/c/a']]
+    assert data == [f'string {i} ' for i in range(n)]  # the pre-clock message is absent
+    clocks = [m.clock.sec * 10**9 + m.clock.nanosec for _, m in msgs['/clock']]
+    assert clocks == [100 * 10**9 + i * 10**6 for i in range(n)]
+    # Log times are sim times: never 0, never before the first /clock.
+    logs = [t for t, _ in msgs['/c/a']]
+    assert min(logs) >= 100 * 10**9 and max(logs) <= clocks[-1]
+    assert {t for t, _ in msgs['/clock']} <= set(clocks)
+    assert json.loads(meta['custom_data']['aftdo.dropped_before_clock']) >= 1
