@@ -215,9 +215,9 @@ def test_sigkill_loses_at_most_about_one_second_and_recovers(tmp_path):
     rate = 200.0
     n = 800  # 4 s of publishing
     rec = _start_recorder(str(bag), "include:=['^/k/']")
+    cfg = {'topics': {'/k/chat': 'string'}, 'n': n, 'period': 1.0 / rate, 'progress': True}
     pub = subprocess.Popen(
-        [sys.executable, '-c', PUB, json.dumps({'topics': {'/k/chat': 'string'}, 'n': n,
-                                                  'period': 1.0 / rate, 'progress': True})],
+        [sys.executable, '-c', PUB, json.dumps(cfg)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env())
     sent = []
     try:
