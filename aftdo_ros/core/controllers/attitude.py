@@ -101,7 +101,8 @@ class AttitudeController:
         from aftdo_ros.core.plant.rotors import Allocator
         self.family = family
         self.fam = FAM_CODE.get(family, -1)
-        self.gains = gain_array('attitude', family, gains, where='gains.attitude')
+        self.gains = gain_array('attitude', family, gains, where='gains.attitude',
+                                preset=getattr(params, 'name', None))
         alloc = Allocator(params)
         self.Binv = np.ascontiguousarray(alloc.B_inv, dtype=float)
         self.f_min, self.f_max = float(alloc.f_min), float(alloc.f_max)

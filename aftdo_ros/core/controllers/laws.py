@@ -58,6 +58,23 @@ DEFAULT_GAINS = {
                  'eta_max': 20.0, 'kappa_eta': 0.5, 's_dz': 0.02, 'i_max': 1.0},
 }
 
+# Per-preset replacements of the defaults. The Table 2 attitude gains (poles near
+# -60 and -57 rad/s) are far above what the realistic preset's motors
+# (tau_m = 25 ms, a pole at -40 rad/s) can follow: every family rings or
+# saturates with them. For 'realistic' the attitude loop is tuned to a linear
+# bandwidth of ~16.5 rad/s (poles -20.2 and -13.4), 3.4x the position loop's
+# ~4.8 rad/s (poles -5.5 and -4.2). On the paper preset (Table 1 inertia 1.25 /
+# 2.5 kg m^2 with 2x thrust headroom: at most ~1.5 rad/s^2 roll/pitch and
+# ~0.12 rad/s^2 yaw acceleration) the Table 2 gains saturate the rotors from
+# the first second and every family loses control; there the attitude loop
+# uses k = 5, delta = 2, sigma = 1 (poles -5.2 and -6.2 rad/s). Table 2 is
+# restored with scenario `gains: {<family>: {attitude: {k: 60.0, delta: 15.0,
+# sigma: 10.0}}}`.
+PRESET_GAINS = {
+    'realistic': {'attitude': {'delta': 5.0, 'k': 20.0, 'sigma': 2.0}},
+    'paper': {'attitude': {'delta': 2.0, 'k': 5.0, 'sigma': 1.0}},
+}
+
 
 def loop_bandwidth(g: dict) -> float:
     """Linear bandwidth (rad/s) of the AFTDO-FTC law with gains ``g``."""
@@ -67,7 +84,7 @@ def loop_bandwidth(g: dict) -> float:
 
 
 def gain_array(loop: str, family: str, overrides: dict | None = None,
-               where: str = 'gains') -> np.ndarray:
+               where: str = 'gains', preset: str | None = None) -> np.ndarray:
     """Build the (3, NG) gain array of one loop for one family.
 
     Parameters
@@ -79,11 +96,14 @@ def gain_array(loop: str, family: str, overrides: dict | None = None,
     overrides : dict, optional
         Values replacing the defaults (a number, or 3 numbers per channel);
         unknown keys raise ConfigError naming ``<where>.<key>``.
+    preset : str, optional
+        Preset name: its :data:`PRESET_GAINS` replace the defaults first.
     """
     from aftdo_ros.core.errors import ConfigError
     if family not in FAM_CODE:
         raise ConfigError(f'controller {family!r} unknown (one of: {", ".join(FAMILIES)})')
     g = dict(DEFAULT_GAINS[loop])
+    g.update(PRESET_GAINS.get(preset or '', {}).get(loop, {}))
     for key, value in (overrides or {}).items():
         if key not in g and key not in GAIN_KEYS:
             raise ConfigError(f'{where}.{key}: unknown gain (known: '

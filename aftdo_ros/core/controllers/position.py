@@ -82,7 +82,8 @@ class PositionController:
                  tilt_max_deg: float = 35.0) -> None:
         self.family = family
         self.fam = FAM_CODE.get(family, -1)
-        self.gains = gain_array('position', family, gains, where='gains.position')
+        self.gains = gain_array('position', family, gains, where='gains.position',
+                                preset=getattr(params, 'name', None))
         self.mass = float(params.mass)
         self.g = float(params.gravity)
         self.tan_tilt = math.tan(math.radians(tilt_max_deg))
