@@ -1,0 +1,92 @@
+"""aftdo compare end to end: offline path (and the node graph path, marked ros + slow)."""
+import json
+import math
+
+import pytest
+
+from aftdo_ros import cli
+from aftdo_ros.analysis.compare import parse_controllers
+from aftdo_ros.analysis.metrics import compute_metrics
+from aftdo_ros.analysis.paper import PAPER_TABLE3
+from aftdo_ros.analysis.rundata import load_run
+from aftdo_ros.core.errors import ConfigError
+
+# Numeric metrics that must agree between two recordings of the same run.
+COMPARED = ('fault_time_s', 'overshoot_pct', 'overshoot_m', 'overshoot_3d_m',
+            'estimation_error_pct', 'recovery_time_s', 'recovery_time_0p1_s', 'rms_error_m',
+            'rms_error_z_m', 'rms_error_post_fault_m', 'max_tilt_deg',
+            'control_effort_rad2_s2', 'saturation_time_s', 'loss_of_control_time_s')
+
+
+def assert_metrics_close(a, b, rel=0.01, abs_=1e-9):
+    for key in COMPARED:
+        va, vb = a[key], b[key]
+        if va is None or vb is None:
+            assert va is vb, (key, va, vb)
+        else:
+            assert math.isclose(va, vb, rel_tol=rel, abs_tol=abs_), (key, va, vb)
+    assert a['loss_of_control'] == b['loss_of_control']
+    assert a['estimation_channels'] == b['estimation_channels']
+
+
+def test_parse_controllers():
+    assert parse_controllers('aftdo, smc,adrc') == ['aftdo', 'smc', 'adrc']
+    with pytest.raises(ConfigError, match='controllers'):
+        parse_controllers('aftdo,foo')
+    with pytest.raises(ConfigError, match='twice'):
+        parse_controllers('smc,smc')
+    with pytest.raises(ConfigError, match='empty'):
+        parse_controllers(' , ')
+
+
+def test_compare_offline_end_to_end(tmp_path, capsys):
+    from aftdo_ros.core.scenario import load_scenario
+    from aftdo_ros.core.simulator import simulate
+
+    out = tmp_path / 'cmp'
+    rc = cli.main(['compare', 'paper_b', '--controllers', 'aftdo,smc', '--offline',
+                   '--duration', '9.5', '--seed', '3', '--out', str(out)])
+    captured = capsys.readouterr()
+    assert rc == 0, captured.err
+    # Progress on stderr, table + report path on stdout.
+    assert '[1/2] aftdo: sim t =' in captured.err and '[2/2] smc:' in captured.err
+    assert f'report: {out / "report.md"}' in captured.out
+    assert 'AFTDO-FTC' in captured.out and 'SMC' in captured.out
+    assert '1.9 (10.4 abs.)' in captured.out and '3.1 (11.6 abs.)' in captured.out
+    md = (out / 'report.md').read_text()
+    assert '## Table 3' in md
+    saved = json.loads((out / 'metrics.json').read_text())
+    for ctrl, m in zip(('aftdo', 'smc'), saved):
+        bag = out / ctrl / 'bag'
+        assert (bag / 'metadata.yaml').is_file()
+        run = load_run(bag)
+        assert run.info['controller'] == ctrl and run.info['seed'] == 3
+        assert run.t[-1] == pytest.approx(9.5, abs=0.01) or m['loss_of_control']
+        assert compute_metrics(run) == m
+        assert m['fault_time_s'] == pytest.approx(8.5)
+        # The bag holds the same run as the simulator's own arrays.
+        res = simulate(load_scenario('paper_b', seed=3, duration=9.5), ctrl)
+        assert_metrics_close(compute_metrics(res.run_data()), m, rel=1e-6)
+    assert saved[1]['estimation_error_pct'] is None  # SMC: no estimator
+    assert PAPER_TABLE3['smc']['name'] in md
+    # A second run into the same folder needs --force.
+    assert cli.main(['compare', 'paper_b', '--controllers', 'smc', '--offline',
+                     '--duration', '0.2', '--out', str(out)]) == 2
+    assert 'already exists' in capsys.readouterr().err
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_compare_graph_matches_offline(tmp_path, capsys):
+    """The bag of `aftdo run` (lockstep graph) and of the offline sim give the same metrics."""
+    out = tmp_path / 'graph'
+    rc = cli.main(['compare', 'paper_b', '--controllers', 'aftdo', '--duration', '9.5',
+                   '--out', str(out), '--timeout', '240'])
+    err = capsys.readouterr().err
+    assert rc == 0, err
+    off = tmp_path / 'off'
+    assert cli.main(['compare', 'paper_b', '--controllers', 'aftdo', '--offline',
+                     '--duration', '9.5', '--out', str(off)]) == 0
+    g = compute_metrics(load_run(out / 'aftdo' / 'bag'))
+    o = compute_metrics(load_run(off / 'aftdo' / 'bag'))
+    assert_metrics_close(g, o, rel=0.01, abs_=1e-3)
