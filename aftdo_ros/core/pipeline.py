@@ -29,8 +29,7 @@ from aftdo_ros.core.controllers.attitude import AttitudeController
 from aftdo_ros.core.controllers.position import PositionController
 from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.observers import OBSERVERS, make_observer
-from aftdo_ros.core.observers.model import (disturbance_kernel, measured_channels,
-                                            nominal_kernel)
+from aftdo_ros.core.observers.model import disturbance_kernel, observer_inputs
 from aftdo_ros.core.plant.quadrotor import Quadrotor, pack_params
 
 CONTROLLERS = FAMILIES
@@ -200,10 +199,13 @@ class ObserverStage:
         self._dt = scenario.control_dt
         tau = float(scenario.params.motor_time_constant)
         self.motor_model = bool(motor_model) and tau > 0.0
+        self._decay, self._avg = 0.0, 0.0
         if self.motor_model:
             r = self._dt / tau
             self._decay = math.exp(-r)
             self._avg = (1.0 - self._decay) / r     # mean of exp(-s/tau) over the step
+        self._w_lo = float(scenario.params.omega_min)
+        self._w_hi = float(scenario.params.omega_max)
         self._omega_m = np.full(4, float(scenario.params.hover_speed))
         self._u = np.zeros(4)
         self._x1 = np.zeros(6)
@@ -220,17 +222,9 @@ class ObserverStage:
             return self._d.copy()
         y = np.asarray(y13, dtype=float)
         u = np.asarray(omega_cmd_prev4, dtype=float)
-        if self.motor_model and self._t_last is not None:
-            lo, hi = self.scenario.params.omega_min, self.scenario.params.omega_max
-            uc = np.clip(u, lo, hi)
-            om0 = self._omega_m
-            self._u[:] = uc + (om0 - uc) * self._avg
-            self._omega_m = uc + (om0 - uc) * self._decay
-        else:
-            self._u[:] = u
-            self._omega_m = u.copy()
-        measured_channels(y, self._x1, self._x2)
-        nominal_kernel(y, self._u, self._P, self._a)
+        observer_inputs(y, u, self._omega_m, self.motor_model and self._t_last is not None,
+                        self._decay, self._avg, self._w_lo, self._w_hi, self._P, self._u,
+                        self._x1, self._x2, self._a)
         self._d = self.observer.update(self._dt, self._x1, self._x2, self._a)
         self._t_last = t
         return self._d.copy()

@@ -192,13 +192,10 @@ def simulate(scenario, controller: str = 'aftdo', observer: Optional[str] = None
     tol = 1e-6 * max(w_hi, 1.0)
     sat_limit = float(scenario.saturation_limit_s)
 
-    A = {k: np.zeros((N,) + s) for k, s in (
-        ('state', (17,)), ('d_true', (6,)), ('y', (13,)), ('d_hat', (6,)), ('p_ref', (3,)),
-        ('q_d', (4,)), ('omega_cmd', (4,)), ('omega_applied', (4,)), ('wind', (3,)))}
-    t_arr = np.zeros(N)
-    yaw_arr = np.zeros(N)
-    thrust_arr = np.zeros(N)
-    ptick = np.zeros(N, dtype=bool)
+    L = {k: [] for k in ('t', 'state', 'd_true', 'y', 'd_hat', 'p_ref', 'yaw_ref', 'q_d',
+                         'thrust', 'ptick', 'omega_cmd', 'omega_applied', 'wind')}
+    (Lt, Lstate, Ldtrue, Ly, Ldhat, Lpref, Lyaw, Lqd, Lthrust, Lptick, Lcmd, Lapp,
+     Lwind) = L.values()
     events = []
     loc_events = []
     cmd_prev = np.full(4, params.hover_speed)
@@ -212,7 +209,7 @@ def simulate(scenario, controller: str = 'aftdo', observer: Optional[str] = None
     for k in range(N):
         t = k * Tc
         x = plant.state
-        if not np.all(np.isfinite(x)):
+        if not math.isfinite(x.sum()):
             loc_events.append((t, 'non-finite state'))
             stopped = True
             break
@@ -229,20 +226,19 @@ def simulate(scenario, controller: str = 'aftdo', observer: Optional[str] = None
         if inj.changed(t):
             fa = inj.active(t)
             events.append(fa)
-        t_arr[k] = t
-        A['state'][k] = x
-        A['d_true'][k] = plant.d_true
-        A['y'][k] = y
-        if d_hat is not None:
-            A['d_hat'][k] = d_hat
-        A['p_ref'][k] = p_ref
-        yaw_arr[k] = yaw_ref
-        A['q_d'][k] = q_d
-        thrust_arr[k] = f_T
-        ptick[k] = is_pos
-        A['omega_cmd'][k] = cmd
-        A['omega_applied'][k] = app
-        A['wind'][k] = wind
+        Lt.append(t)
+        Lstate.append(x)
+        Ldtrue.append(plant.d_true.copy())
+        Ly.append(y)
+        Ldhat.append(d_hat)
+        Lpref.append(p_ref)
+        Lyaw.append(yaw_ref)
+        Lqd.append(q_d)
+        Lthrust.append(f_T)
+        Lptick.append(is_pos)
+        Lcmd.append(cmd)
+        Lapp.append(app)
+        Lwind.append(wind)
         n_done = k + 1
         if sink is not None:
             sink.tick(TickRecord(t=t, state=x, d_true=plant.d_true.copy(), y=y, d_hat=d_hat,
@@ -251,7 +247,7 @@ def simulate(scenario, controller: str = 'aftdo', observer: Optional[str] = None
                                  wind=wind, fault_active=fa))
         # loss-of-control checks on the true state at t_k
         crash = None
-        if tilt_deg(x[6:10]) > 90.0:
+        if 1.0 - 2.0 * (x[6] * x[6] + x[7] * x[7]) < 0.0:   # tilt > 90 deg
             crash = 'tilt > 90 deg'
         elif x[2] < ground_z:
             crash = f'altitude below ground (z < {ground_z:g} m)'
@@ -260,7 +256,7 @@ def simulate(scenario, controller: str = 'aftdo', observer: Optional[str] = None
             if stop_on_loss:
                 stopped = True
                 break
-        if np.any(cmd >= w_hi - tol) or np.any(cmd <= w_lo + tol):
+        if cmd.max() >= w_hi - tol or cmd.min() <= w_lo + tol:
             if sat_since is None:
                 sat_since = t
             elif not sat_reported and t - sat_since > sat_limit:
@@ -276,17 +272,22 @@ def simulate(scenario, controller: str = 'aftdo', observer: Optional[str] = None
         progress(N if not stopped else n_done, N)
     if sink is not None:
         sink.close()
-    n = n_done
     first = min(loc_events, key=lambda e: e[0]) if loc_events else None
     loc = {'lost': first is not None, 'time_s': None if first is None else float(first[0]),
            'reason': None if first is None else first[1],
            'events': [(float(a), b) for a, b in loc_events]}
+
+    def arr(key, width):
+        v = L[key]
+        return np.array(v, dtype=float).reshape(len(v), width) if v else np.zeros((0, width))
+
     return SimResult(
-        t=t_arr[:n], state=A['state'][:n], d_true=A['d_true'][:n], y=A['y'][:n],
-        d_hat=None if obs.observer is None else A['d_hat'][:n], p_ref=A['p_ref'][:n],
-        yaw_ref=yaw_arr[:n], q_d=A['q_d'][:n], thrust=thrust_arr[:n],
-        position_tick=ptick[:n], omega_cmd=A['omega_cmd'][:n],
-        omega_applied=A['omega_applied'][:n], wind=A['wind'][:n], fault_events=events,
+        t=np.array(Lt, dtype=float), state=arr('state', 17), d_true=arr('d_true', 6),
+        y=arr('y', 13), d_hat=None if obs.observer is None else arr('d_hat', 6),
+        p_ref=arr('p_ref', 3), yaw_ref=np.array(Lyaw, dtype=float), q_d=arr('q_d', 4),
+        thrust=np.array(Lthrust, dtype=float), position_tick=np.array(Lptick, dtype=bool),
+        omega_cmd=arr('omega_cmd', 4), omega_applied=arr('omega_applied', 4),
+        wind=arr('wind', 3), fault_events=events,
         loss_of_control=loc, stopped_early=stopped,
         wall_time_s=time.perf_counter() - wall0,
         info=run_info(scenario, controller, observer))

@@ -146,25 +146,31 @@ class WindModel:
         self.axes = np.array([[math.cos(h), -math.sin(h), 0.0],
                               [math.sin(h), math.cos(h), 0.0],
                               [0.0, 0.0, 1.0]])  # columns: u, v, w directions (world)
-        self.filters = []
-        for axis, order in zip(range(3), (1, 2, 2)):
-            A, B, C = shaping_filter(self.L[axis] / V, order)
-            Ad, Ld, P = discretize_filter(A, B, C, float(self.sigma[axis]), self.dt)
-            x0 = psd_sqrt(P) @ rng.standard_normal(len(P))
-            self.filters.append([Ad, Ld, C, x0])
+        # u (order 1), v and w (order 2) stacked into one block-diagonal 5-state system
+        Ad = np.zeros((5, 5))
+        Ld = np.zeros((5, 5))
+        C = np.zeros((3, 5))
+        P = np.zeros((5, 5))
+        for axis, (order, sl) in enumerate(((1, slice(0, 1)), (2, slice(1, 3)),
+                                            (2, slice(3, 5)))):
+            A, B, Ca = shaping_filter(self.L[axis] / V, order)
+            Ada, Lda, Pa = discretize_filter(A, B, Ca, float(self.sigma[axis]), self.dt)
+            Ad[sl, sl], Ld[sl, sl], C[axis, sl], P[sl, sl] = Ada, Lda, Ca[0], Pa
+        self._Ad, self._Ld, self._C = Ad, Ld, C
+        self._x = psd_sqrt(P) @ rng.standard_normal(5)
         self.k = 0
-        self._uvw = self._output()
-
-    def _output(self) -> np.ndarray:
-        return np.array([float((C @ x)[0]) for _, _, C, x in self.filters])
+        self._uvw = C @ self._x
 
     def _advance_to(self, k: int) -> None:
-        while self.k < k:
-            for f in self.filters:
-                Ad, Ld, _, x = f
-                f[3] = Ad @ x + Ld @ self.rng.standard_normal(Ld.shape[1])
-            self.k += 1
-        self._uvw = self._output()
+        n = k - self.k
+        noise = self.rng.standard_normal((n, 5))
+        x = self._x
+        Ad, Ld = self._Ad, self._Ld
+        for i in range(n):
+            x = Ad @ x + Ld @ noise[i]
+        self._x = x
+        self.k = k
+        self._uvw = self._C @ x
 
     def turbulence_uvw(self, t: float) -> np.ndarray:
         """Dryden components ``[u, v, w]`` (m/s, along heading/lateral/up) at ``t``."""

@@ -107,3 +107,25 @@ def measured_channels(y, x1, x2):
     x2[3] = w0 + sf * tt * w1 + cf * tt * w2
     x2[4] = cf * w1 - sf * w2
     x2[5] = (sf * w1 + cf * w2) / ct
+
+
+@njit(cache=True)
+def observer_inputs(y, u, omega_m, use_model, decay, avg, w_lo, w_hi, P, u_eff, x1, x2, a):
+    """Observer inputs of one tick in one call.
+
+    Updates the modelled rotor speeds ``omega_m`` (4,) (first-order lag of the
+    clipped command ``u`` over the step; ``use_model=False`` copies ``u``),
+    writes the step-averaged speeds into ``u_eff``, the measured channels
+    ``x1, x2`` and the nominal accelerations ``a`` (6,) with ``u_eff``.
+    """
+    for i in range(4):
+        if use_model:
+            c = min(max(u[i], w_lo), w_hi)
+            om0 = omega_m[i]
+            u_eff[i] = c + (om0 - c) * avg
+            omega_m[i] = c + (om0 - c) * decay
+        else:
+            u_eff[i] = u[i]
+            omega_m[i] = u[i]
+    measured_channels(y, x1, x2)
+    nominal_kernel(y, u_eff, P, a)
