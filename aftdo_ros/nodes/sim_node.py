@@ -71,6 +71,7 @@ class SimNode(GraphNode):
         self._graph_ok_at = None
         self._timer = None
         self.tick_walls = []
+        self.max_catch_up = 50
 
         self.subscribe(tp.CONTROL_MOTOR_CMD, lambda msg: self._on_js('cmd', tp.CONTROL_MOTOR_CMD,
                                                                      msg))
@@ -134,7 +135,7 @@ class SimNode(GraphNode):
         else:
             from rclpy.clock import Clock, ClockType
             self._publish_tick()
-            self._timer = self.create_timer(self.tc, self._on_timer,
+            self._timer = self.create_timer(0.5 * self.tc, self._on_timer,
                                             clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def poll(self) -> None:
@@ -215,7 +216,22 @@ class SimNode(GraphNode):
         self._publish_tick()
 
     def _on_timer(self) -> None:
-        if not self.done:
+        """Realtime: advance every tick that is due on the steady-clock schedule.
+
+        Ticks are due at ``t0_wall + k Tc``; a late timer callback catches up
+        (at most ``max_catch_up`` ticks at once, the rest of the backlog is
+        dropped and logged), so the average rate is the nominal one.
+        """
+        due = int((time.monotonic() - self.t0_wall) / self.tc)
+        behind = due - self.k
+        if behind > self.max_catch_up:
+            self.event('overrun', f'tick {self.k}: {behind} ticks behind the wall clock: '
+                       'skipping ahead')
+            self.t0_wall += (behind - 1) * self.tc
+            behind = 1
+        for _ in range(behind):
+            if self.done:
+                break
             self._advance()
 
     def _finish(self) -> None:

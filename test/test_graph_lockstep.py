@@ -1,0 +1,121 @@
+"""Whole-graph lockstep tests: real node processes on the private domain of conftest.py.
+
+Scenario B (paper_b) shortened to 9.0 s so it crosses the fault time (8.5 s):
+the lockstep graph against the offline simulator of the same scenario and
+seed, two lockstep runs against each other, message counts of every topic.
+"""
+import os
+
+import numpy as np
+import pytest
+
+from aftdo_ros import launcher, topics
+from aftdo_ros.bench.graph import Probe
+
+DURATION = 9.0
+N_TICKS = 2250      # 9.0 s * 250 Hz
+PROBED = ['sim/odom', 'control/motor_cmd', 'sim/rotor_speed', 'control/thrust_setpoint']
+
+pytestmark = pytest.mark.timeout(180)
+
+
+def _run(tmp_path_factory, name, record):
+    out = tmp_path_factory.mktemp(name) / 'run'
+    cfg = launcher.GraphConfig(scenario='paper_b', controller='aftdo', mode='lockstep',
+                               out=str(out), duration=DURATION,
+                               domain_id=int(os.environ['ROS_DOMAIN_ID']), record=record)
+    probe = Probe(PROBED)
+    try:
+        res = launcher.run_graph(cfg, timeout=150.0)
+    finally:
+        probe.close()
+    data = {}
+    for topic in PROBED:
+        recs = sorted(probe.snapshot(topic), key=lambda r: r[1])
+        data[topic] = (np.array([r[1] for r in recs]), np.array([r[2] for r in recs]))
+    return res, data
+
+
+@pytest.fixture(scope='module')
+def run_a(tmp_path_factory):
+    return _run(tmp_path_factory, 'lockstep_a', record=True)
+
+
+@pytest.fixture(scope='module')
+def run_b(tmp_path_factory):
+    return _run(tmp_path_factory, 'lockstep_b', record=False)
+
+
+@pytest.fixture(scope='module')
+def offline():
+    from aftdo_ros.core.scenario import load_scenario
+    from aftdo_ros.core.simulator import simulate
+    return simulate(load_scenario('paper_b', duration=DURATION), 'aftdo')
+
+
+def test_run_succeeds_every_node_exits_zero(run_a):
+    res, _data = run_a
+    assert res.ok, (res.codes, res.failed)
+    assert set(res.codes) == set(launcher.GRAPH_NODES) | {launcher.RECORDER}
+    assert all(c == 0 for c in res.codes.values())
+    sim = res.stats['sim_node']
+    assert sim['ticks'] == N_TICKS and sim['events'] == {}
+
+
+def test_lockstep_altitude_matches_offline(run_a, offline):
+    _res, data = run_a
+    stamps, odom = data['sim/odom']
+    assert len(stamps) == N_TICKS
+    np.testing.assert_array_equal(stamps, np.arange(N_TICKS) * 4_000_000)
+    z_graph = odom[:, 2]
+    z_off = offline.state[:, 2]
+    assert z_off.shape == (N_TICKS,)
+    rms = float(np.sqrt(np.mean((z_graph - z_off) ** 2)))
+    print(f'lockstep vs offline altitude: RMS {rms:.3e} m, max {np.abs(z_graph - z_off).max():.3e} m')
+    assert rms < 1e-3
+    # the trace is not trivially flat: the fault at 8.5 s moves the vehicle
+    assert np.ptp(z_off[2125:]) > 1e-4
+    cmd_stamps, cmd = data['control/motor_cmd']
+    assert len(cmd_stamps) == N_TICKS
+    np.testing.assert_allclose(cmd, offline.omega_cmd, rtol=0, atol=1e-3)
+
+
+def test_two_lockstep_runs_identical_controller_outputs(run_a, run_b):
+    (_ra, da), (rb, db) = run_a, run_b
+    assert rb.ok, (rb.codes, rb.failed)
+    for topic in ('control/motor_cmd', 'control/thrust_setpoint'):
+        np.testing.assert_array_equal(da[topic][0], db[topic][0])
+        np.testing.assert_array_equal(da[topic][1], db[topic][1])
+
+
+def test_publish_counts_match_nominal_rates_and_recorder(run_a):
+    res, _data = run_a
+    pub = {}
+    for st in res.stats.values():
+        for name, n in st.get('published', {}).items():
+            pub[name] = pub.get(name, 0) + n
+    for t in topics.TOPICS:
+        if t.rate == topics.RATE_CONTROL:
+            assert pub[t.name] == N_TICKS, t.name
+        elif t.rate == topics.RATE_POSITION:
+            assert pub[t.name] == N_TICKS // 5, t.name
+    assert pub['run/info'] == 1
+    # stamp-based rate of each stream = nominal (lockstep: exact)
+    rates = res.stats['sim_node']['stamp_rates_hz']
+    assert rates['sim/odom'] == pytest.approx(250.0, rel=1e-9)
+    assert res.stats['position_node']['stamp_rates_hz']['control/reference'] == pytest.approx(
+        50.0, rel=1e-9)
+    # the recorder got every message the nodes published (tick 0 aside: see below)
+    from mcap.reader import make_reader
+    counts = {}
+    for f in sorted(res.bag.glob('*.mcap')):
+        with open(f, 'rb') as fh:
+            summary = make_reader(fh).get_summary()
+        chans = {cid: ch.topic for cid, ch in summary.channels.items()}
+        for cid, n in summary.statistics.channel_message_counts.items():
+            counts[chans[cid]] = counts.get(chans[cid], 0) + n
+    for t in topics.TOPICS:
+        if t.rate in (topics.RATE_CONTROL, topics.RATE_POSITION) and t.name != '/clock':
+            got = counts.get('/' + t.name, 0)
+            # recorder_node drops what arrives while sim time is still 0 (tick 0)
+            assert pub[t.name] - 1 <= got <= pub[t.name], (t.name, got, pub[t.name])
