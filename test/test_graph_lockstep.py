@@ -71,7 +71,8 @@ def test_lockstep_altitude_matches_offline(run_a, offline):
     z_off = offline.state[:, 2]
     assert z_off.shape == (N_TICKS,)
     rms = float(np.sqrt(np.mean((z_graph - z_off) ** 2)))
-    print(f'lockstep vs offline altitude: RMS {rms:.3e} m, max {np.abs(z_graph - z_off).max():.3e} m')
+    err = np.abs(z_graph - z_off).max()
+    print(f'lockstep vs offline altitude: RMS {rms:.3e} m, max {err:.3e} m')
     assert rms < 1e-3
     # the trace is not trivially flat: the fault at 8.5 s moves the vehicle
     assert np.ptp(z_off[2125:]) > 1e-4
@@ -81,7 +82,7 @@ def test_lockstep_altitude_matches_offline(run_a, offline):
 
 
 def test_two_lockstep_runs_identical_controller_outputs(run_a, run_b):
-    (_ra, da), (rb, db) = run_a, run_b
+    da, (rb, db) = run_a[1], run_b
     assert rb.ok, (rb.codes, rb.failed)
     for topic in ('control/motor_cmd', 'control/thrust_setpoint'):
         np.testing.assert_array_equal(da[topic][0], db[topic][0])
