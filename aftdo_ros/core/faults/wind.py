@@ -172,6 +172,24 @@ class WindModel:
         self.k = k
         self._uvw = self._C @ x
 
+    def turbulence_series(self, n: int) -> np.ndarray:
+        """The next ``n`` Dryden samples ``[u, v, w]`` (n, 3) m/s, advancing the grid by n.
+
+        Row ``i`` is the value on grid step ``k + 1 + i`` (``k`` the current step);
+        the same values :meth:`turbulence_uvw` returns on those steps.
+        """
+        noise = self.rng.standard_normal((int(n), 5))
+        out = np.empty((int(n), 3))
+        x = self._x
+        Ad, Ld, C = self._Ad, self._Ld, self._C
+        for i in range(int(n)):
+            x = Ad @ x + Ld @ noise[i]
+            out[i] = C @ x
+        self._x = x
+        self.k += int(n)
+        self._uvw = C @ x
+        return out
+
     def turbulence_uvw(self, t: float) -> np.ndarray:
         """Dryden components ``[u, v, w]`` (m/s, along heading/lateral/up) at ``t``."""
         k = int(math.floor((t - self.spec['start']) / self.dt + 1e-9))
