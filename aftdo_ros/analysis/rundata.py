@@ -367,26 +367,42 @@ def _read_messages(files: list, namespace: Optional[str]) -> tuple:
     truncated = []
 
     def collect(reader, sink):
-        for _schema, channel, message, msg in reader.iter_decoded_messages(
-                log_time_order=False):
-            seen_topics.add(channel.topic)
-            for w in wanted:
-                if _match(channel.topic, w, namespace):
-                    sink[w].append((message.log_time if w in ('fault/active', 'run/info')
-                                    else _stamp(msg), msg))
-                    break
+        # Decode only the wanted topics (graph bags also hold /clock, fault/status...).
+        # One factory per file: it caches decoders by schema id, which is per file.
+        factory = DecoderFactory()
+        decoders = {}   # channel id -> (wanted name, decoder) or None
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            entry = decoders.get(channel.id, False)
+            if entry is False:
+                seen_topics.add(channel.topic)
+                name = next((w for w in wanted if _match(channel.topic, w, namespace)), None)
+                entry = None
+                if name is not None:
+                    dec = factory.decoder_for(channel.message_encoding, schema)
+                    if dec is None:
+                        raise BagContentError(
+                            f'{channel.topic}: no decoder for message encoding '
+                            f'{channel.message_encoding!r} / schema '
+                            f'{getattr(schema, "name", None)!r}')
+                    entry = (name, dec)
+                decoders[channel.id] = entry
+            if entry is None:
+                continue
+            name, dec = entry
+            msg = dec(message.data)
+            sink[name].append((message.log_time if name in ('fault/active', 'run/info')
+                               else _stamp(msg), msg))
 
     for fp in files:
         part = {w: [] for w in wanted}
         try:
             with open(fp, 'rb') as f:
-                collect(make_reader(f, decoder_factories=[DecoderFactory()]), part)
+                collect(make_reader(f), part)
         except Exception as first:  # noqa: BLE001 - damaged summary: stream from the start
             part = {w: [] for w in wanted}
             try:
                 with open(fp, 'rb') as f:
-                    collect(NonSeekingReader(f, validate_crcs=False,
-                                             decoder_factories=[DecoderFactory()]), part)
+                    collect(NonSeekingReader(f, validate_crcs=False), part)
             except Exception as exc:  # noqa: BLE001 - keep what was read before the damage
                 truncated.append(f'{fp.name}: {exc}')
             if not any(part.values()):
