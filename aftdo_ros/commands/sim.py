@@ -1,0 +1,134 @@
+"""``aftdo sim SCENARIO``: run one scenario offline (no ROS) and print its metrics.
+
+The closed loop is :func:`aftdo_ros.core.simulator.simulate` over the pipeline
+stages (the same code the nodes run). ``--json`` prints one JSON object on
+stdout (``analysis.metrics.compute_metrics`` plus the simulator's
+loss-of-control verdict); otherwise a readable summary. Progress goes to
+stderr. ``--out BAG`` also writes the run as a bag (same topics, types and
+stamps as the node graph) through ``bagexport.OfflineBagRecorder``.
+"""
+import json
+import math
+import sys
+
+from aftdo_ros.core.controllers import FAMILIES
+
+
+def add_parser(subparsers) -> None:
+    """Register ``aftdo sim``."""
+    p = subparsers.add_parser(
+        'sim', help='run a scenario offline (no ROS) and print its metrics',
+        description='Simulate a scenario closed loop offline through the pipeline stages '
+                    'and print the CONTROL.md section 8 metrics.')
+    p.add_argument('scenario', help='scenario name (config/scenarios) or YAML path')
+    p.add_argument('--controller', default='aftdo', choices=list(FAMILIES),
+                   help='controller family (default aftdo; smc uses the paper eta = 0.1, '
+                        'smc_robust a robust eta)')
+    p.add_argument('--observer', default=None, choices=['aftdo', 'ndo', 'eso', 'none'],
+                   help='disturbance observer (default: aftdo for aftdo, eso for adrc, '
+                        'none for smc/pid)')
+    p.add_argument('--preset', default=None, help='vehicle preset (overrides the scenario)')
+    p.add_argument('--seed', type=int, default=None, help='random seed (overrides the scenario)')
+    p.add_argument('--duration', type=float, default=None, help='duration, s (overrides)')
+    p.add_argument('--out', default=None, metavar='BAG', help='also write the run as a bag')
+    p.add_argument('--json', action='store_true', help='print one JSON object on stdout')
+    p.add_argument('--no-progress', action='store_true', help='no progress bar on stderr')
+    p.set_defaults(func=run)
+
+
+def _clean(v):
+    """JSON-safe copy: NaN/inf -> None, numpy scalars -> Python, tuples -> lists."""
+    if isinstance(v, dict):
+        return {str(k): _clean(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_clean(x) for x in v]
+    if hasattr(v, 'item') and not isinstance(v, (str, bytes)):
+        try:
+            v = v.item()
+        except (ValueError, TypeError):
+            v = v.tolist()
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
+
+
+def _fmt(v, unit='', digits=3):
+    if v is None:
+        return 'n/a'
+    if isinstance(v, float):
+        return f'{v:.{digits}f}{unit}'
+    return f'{v}{unit}'
+
+
+def summary(m: dict) -> str:
+    """Readable multi-line summary of the metrics dict."""
+    lines = [
+        f"scenario {m.get('scenario')}  preset {m.get('preset')}  controller "
+        f"{m.get('controller')}  observer {m.get('observer')}  seed {m.get('seed')}",
+        f"duration {_fmt(m.get('duration_s'), ' s', 2)}  ticks {m.get('n_ticks')}  "
+        f"fault time {_fmt(m.get('fault_time_s'), ' s', 2)}",
+        f"overshoot           {_fmt(m.get('overshoot_pct'), ' %', 2)} "
+        f"({_fmt(m.get('overshoot_m'), ' m')}; 3-D {_fmt(m.get('overshoot_3d_m'), ' m')})",
+        f"estimation error    {_fmt(m.get('estimation_error_pct'), ' %', 2)} "
+        f"(channels {', '.join(m.get('estimation_channels') or []) or '-'})",
+        f"recovery time       {_fmt(m.get('recovery_time_s'), ' s', 2)} (0.05 m band), "
+        f"{_fmt(m.get('recovery_time_0p1_s'), ' s', 2)} (0.1 m band)"
+        + ('' if m.get('recovery_time_s') is not None else '  [not recovered]'),
+        f"RMS error           {_fmt(m.get('rms_error_m'), ' m')}  max tilt "
+        f"{_fmt(m.get('max_tilt_deg'), ' deg', 1)}",
+    ]
+    if m.get('loss_of_control'):
+        lines.append(f"LOSS OF CONTROL at {_fmt(m.get('loss_of_control_time_s'), ' s', 3)}: "
+                     f"{m.get('loss_of_control_reason')}"
+                     + ('  (run stopped there)' if m.get('stopped_early') else ''))
+    else:
+        lines.append('loss of control     no')
+    return '\n'.join(lines)
+
+
+def _progress(bar):
+    """Return a ``progress(done, total)`` callback updating a tqdm bar."""
+    def update(done, total):
+        bar.update(done - bar.n)
+    return update
+
+
+def run(args) -> int:
+    """Run the simulation; print JSON or a summary; return 0 (2 on bad input)."""
+    from aftdo_ros.core.scenario import load_scenario
+    from aftdo_ros.core.simulator import run_info, simulate
+    from aftdo_ros.core.pipeline import check_observer
+
+    scen = load_scenario(args.scenario, preset=args.preset, seed=args.seed,
+                         duration=args.duration)
+    observer = check_observer(args.observer, args.controller)
+    sink = None
+    if args.out:
+        from aftdo_ros.bagexport import OfflineBagRecorder
+        sink = OfflineBagRecorder(args.out, info=run_info(scen, args.controller, observer))
+    bar = None
+    progress_cb = None
+    if not args.no_progress:
+        from tqdm import tqdm
+        bar = tqdm(total=scen.n_ticks, file=sys.stderr, unit='tick', mininterval=0.5,
+                   desc=f'{scen.name} {args.controller}', leave=False)
+        progress_cb = _progress(bar)
+    try:
+        res = simulate(scen, args.controller, observer=observer, sink=sink,
+                       progress=progress_cb)
+    finally:
+        if bar is not None:
+            bar.close()
+    metrics = res.metrics()
+    metrics['wall_time_s'] = res.wall_time_s
+    metrics['real_time_factor'] = (res.n * scen.control_dt / res.wall_time_s
+                                   if res.wall_time_s > 0 else None)
+    if args.out:
+        metrics['bag'] = str(args.out)
+    if args.json:
+        print(json.dumps(_clean(metrics), allow_nan=False))
+    else:
+        print(summary(metrics))
+        print(f"wall time {res.wall_time_s:.2f} s ({metrics['real_time_factor']:.1f}x real time)"
+              + (f'; bag {args.out}' if args.out else ''))
+    return 0
