@@ -87,6 +87,13 @@ def test_compare_graph_matches_offline(tmp_path, capsys):
     off = tmp_path / 'off'
     assert cli.main(['compare', 'paper_b', '--controllers', 'aftdo', '--offline',
                      '--duration', '9.5', '--out', str(off)]) == 0
-    g = compute_metrics(load_run(out / 'aftdo' / 'bag'))
-    o = compute_metrics(load_run(off / 'aftdo' / 'bag'))
+    g = json.loads((out / 'metrics.json').read_text())[0]
+    o = json.loads((off / 'metrics.json').read_text())[0]
+    assert g['controller'] == o['controller'] == 'aftdo'
+    assert g['fault_time_s'] == pytest.approx(8.5)
     assert_metrics_close(g, o, rel=0.01, abs_=1e-3)
+    # And `aftdo analyze` on the graph's bag gives the same as the offline bag.
+    a = compute_metrics(load_run(out / 'aftdo' / 'bag'))
+    for key in ('overshoot_pct', 'estimation_error_pct', 'recovery_time_s', 'rms_error_m'):
+        assert (a[key] is None and o[key] is None) or math.isclose(
+            a[key], o[key], rel_tol=0.01, abs_tol=1e-3), (key, a[key], o[key])

@@ -148,6 +148,16 @@ def _run_graph(scenario_arg: str, controller: str, run_dir: Path, mode: str, see
     return bool(res.ok)
 
 
+def _expected_info(scenario_arg: str, controller: str, seed, duration) -> dict:
+    """The run/info an offline run of the same scenario and controller would record."""
+    from aftdo_ros.core.pipeline import check_observer
+    from aftdo_ros.core.scenario import load_scenario
+    from aftdo_ros.core.simulator import run_info
+
+    scn = load_scenario(scenario_arg, seed=seed, duration=duration)
+    return run_info(scn, controller, check_observer(None, controller))
+
+
 def compare(scenario: str, controllers: 'str | Sequence[str]', out_dir: 'str | Path', *,
             offline: bool = False, mode: str = 'lockstep', seed: Optional[int] = None,
             preset: Optional[str] = None, duration: Optional[float] = None,
@@ -232,6 +242,13 @@ def compare(scenario: str, controllers: 'str | Sequence[str]', out_dir: 'str | P
 
     stream.write('reading the bags and writing the report\n')
     runs = [load_run(b) for b in bags]
+    for name, run in zip(names, runs):
+        if not run.info.get('controller'):
+            # The bag lost its run/info (transient-local message not recorded): use what
+            # this comparison ran, so labels, Table 3 rows and saturation limits still work.
+            run.info = {**_expected_info(scenario_arg, name, seed, duration),
+                        **run.info, 'info_source': 'aftdo compare (no run/info in the bag)'}
+            stream.write(f'warning: {name}: bag has no run/info; using the scenario\'s\n')
     metrics = [compute_metrics(r) for r in runs]
     report = write_report(runs, out, metrics=metrics, title=title)
     table = table3_text(metrics)

@@ -230,9 +230,13 @@ class RunData:
     def label(self) -> str:
         """Short name for tables and legends: the controller (and observer if not default)."""
         ctrl = self.info.get('controller')
-        if not ctrl:
-            return Path(self.source).name if self.source else 'run'
-        return str(ctrl)
+        if ctrl:
+            return str(ctrl)
+        if not self.source:
+            return 'run'
+        path = Path(self.source)
+        # DIR/<controller>/bag (aftdo run / compare layout): name the run by its folder.
+        return path.parent.name if path.name == 'bag' and path.parent.name else path.name
 
     @classmethod
     def from_records(cls, records: Iterable[Any], info: Optional[dict] = None,
