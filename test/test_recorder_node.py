@@ -80,7 +80,7 @@ time.sleep(0.3)
 print(json.dumps({'event': 'start', 'time': time.time()}), flush=True)
 period = cfg['period']
 for i in range(cfg['n']):
-    stamp = 100 * 1000000000 + i * 1000000
+    stamp = cfg.get('clock_base', 0) + i * 1000000
     if clock_pub is not None:
         c = Clock()
         c.clock.sec, c.clock.nanosec = divmod(stamp, 1000000000)
@@ -146,7 +146,7 @@ def test_sigterm_gives_complete_bag_with_every_message(tmp_path):
     topics = {'/t/chat': 'string', '/t/vec': 'vector_be', '/t/joints': 'joints',
               '/t/latched': 'latched', '/t/excluded': 'string', '/other_topic': 'string'}
     try:
-        _run_publisher({'topics': topics, 'n': n, 'period': 0.002,
+        _run_publisher({'topics': topics, 'n': n, 'period': 0.002, 'clock_base': 10**18,
                         'unwatched': ['/t/excluded', '/other_topic']})
         time.sleep(0.5)
     finally:
@@ -283,13 +283,14 @@ def test_split_by_size_node(tmp_path):
     assert [m.data.split()[1] for _, m in msgs['/p/big']] == [str(i) for i in range(n)]
 
 
-def test_sim_time_waits_for_first_clock(tmp_path):
+@pytest.mark.parametrize('base', [0, 100 * 10**9])
+def test_sim_time_waits_for_first_clock(tmp_path, base):
     bag = tmp_path / 'sim'
     n = 100
     rec = _start_recorder(str(bag), 'use_sim_time:=true', "include:=['^/c/', '^/clock$']")
     try:
         _run_publisher({'topics': {'/c/a': 'string'}, 'n': n, 'period': 0.003,
-                        'clock': True, 'before_clock': ['/c/a']})
+                        'clock': True, 'before_clock': ['/c/a'], 'clock_base': base})
         time.sleep(0.3)
     finally:
         rc, _, err = _stop(rec)
@@ -298,9 +299,10 @@ def test_sim_time_waits_for_first_clock(tmp_path):
     data = [m.data for _, m in msgs['/c/a']]
     assert data == [f'string {i} ' for i in range(n)]  # the pre-clock message is absent
     clocks = [m.clock.sec * 10**9 + m.clock.nanosec for _, m in msgs['/clock']]
-    assert clocks == [100 * 10**9 + i * 10**6 for i in range(n)]
-    # Log times are sim times: never 0, never before the first /clock.
+    assert clocks == [base + i * 10**6 for i in range(n)]
+    assert [t for t, _ in msgs['/clock']] == clocks  # /clock stamped with its own time
+    # Data log times are sim times of a /clock already received (a sim time of 0 s
+    # included), never wall-clock times.
     logs = [t for t, _ in msgs['/c/a']]
-    assert min(logs) >= 100 * 10**9 and max(logs) <= clocks[-1]
-    assert {t for t, _ in msgs['/clock']} <= set(clocks)
-    assert json.loads(meta['custom_data']['aftdo.dropped_before_clock']) >= 1
+    assert set(logs) <= set(clocks) and logs == sorted(logs)
+    assert json.loads(meta['custom_data']['aftdo.dropped_before_clock']) == 1

@@ -8,10 +8,11 @@ expressions, ``re.search`` on the fully qualified name), subscribes with
 is, keep-last ``history_depth``), and writes the CDR bytes through
 :class:`aftdo_ros.recording.bag.BagWriter`.
 
-Times: log time = receive time (the node clock: sim time when
-``use_sim_time``, in which case nothing is recorded before the first
-``/clock``); publish time = the publisher's source timestamp when the executor
-delivers message info (the ``single`` executor), else the receive time.
+Times: log time = receive time: wall clock, or with ``use_sim_time`` the latest
+``/clock`` the recorder received (its own /clock subscription; nothing is
+recorded before the first ``/clock``, a recorded ``/clock`` message is stamped
+with its own time); publish time = the publisher's source timestamp when the
+executor delivers message info (the ``single`` executor), else the log time.
 
 Executor: ``rclpy.experimental.EventsExecutor`` driven by a
 ``spin_once(timeout_sec=...)`` loop (the cheapest that works, see
@@ -69,6 +70,16 @@ from aftdo_ros.recording import qos as qosmod
 from aftdo_ros.recording.bag import DEFAULT_CHUNK_SIZE, BagWriter
 
 EXECUTOR_ENV = 'AFTDO_RECORDER_EXECUTOR'
+
+
+_CLOCK_LE = struct.Struct('<iI').unpack_from
+_CLOCK_BE = struct.Struct('>iI').unpack_from
+
+
+def _clock_ns(data: bytes) -> int:
+    """Return the time in ns of a CDR ``rosgraph_msgs/Clock`` (little or big endian)."""
+    sec, nsec = (_CLOCK_LE if data[1] == 1 else _CLOCK_BE)(data, 4)
+    return sec * 1_000_000_000 + nsec
 
 
 def _message_class(type_name: str):
@@ -142,7 +153,16 @@ class RecorderNode(Node):
         self.dropped_before_clock = 0
         self._subs = {}
         self._skipped = set()
-        self._clock = self.get_clock()
+        # Sim time: log times come from our own /clock subscription, so "no /clock yet"
+        # is known exactly (a sim clock at 0 s is valid) and no clock call is needed.
+        self._sim_ns = None
+        self._clock_sub = None
+        if self.use_sim_time:
+            from rclpy.qos import QoSProfile, ReliabilityPolicy
+            from rosgraph_msgs.msg import Clock
+            self._clock_sub = self.create_subscription(
+                Clock, '/clock', self._on_clock,
+                QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT), raw=True)
         self.get_logger().info(
             f'recording to {self.writer.folder} (executor {self.executor_kind}, '
             f'sim time {"on" if self.use_sim_time else "off"})')
@@ -200,44 +220,41 @@ class RecorderNode(Node):
                 f'recording {name} [{type_name}] {request.reliability.name.lower()} '
                 f'{request.durability.name.lower()}')
 
+    def _on_clock(self, data: bytes) -> None:
+        self._sim_ns = _clock_ns(data)
+
     def _callback(self, topic: str):
         write = self.writer.write
         received = self.received
-        clock = self._clock
+        node = self
         if self.use_sim_time and topic == '/clock':
-            # The time source and this subscription see a /clock message in either
-            # order: stamp it with its own time (what the node clock becomes).
-            le = struct.Struct('<iI').unpack_from
-            be = struct.Struct('>iI').unpack_from
-
+            # Stamp a recorded /clock message with its own time (what the clock becomes).
             def clock_cb(data):
-                sec, nsec = (le if data[1] == 1 else be)(data, 4)
-                now = max(sec * 1_000_000_000 + nsec, clock.now().nanoseconds)
+                now = node._sim_ns = _clock_ns(data)
                 received[topic] += 1
                 write(topic, data, now, now)
             if self.executor_kind == 'single':
                 return lambda data, info: clock_cb(data)
             return clock_cb
-        if self.executor_kind == 'single':
-            def cb(data, info):
-                now = clock.now().nanoseconds
-                if now == 0:
-                    self.dropped_before_clock += 1
-                    return
-                received[topic] += 1
-                src = info.get('source_timestamp', 0) if isinstance(info, dict) else 0
-                write(topic, data, now, src or now)
-            return cb
         if self.use_sim_time:
-            def cb(data):
-                now = clock.now().nanoseconds
-                if now == 0:
-                    self.dropped_before_clock += 1
+            def sim_cb(data):
+                now = node._sim_ns
+                if now is None:
+                    node.dropped_before_clock += 1
                     return
                 received[topic] += 1
                 write(topic, data, now, now)
-            return cb
+            if self.executor_kind == 'single':
+                return lambda data, info: sim_cb(data)
+            return sim_cb
         time_ns = time.time_ns
+        if self.executor_kind == 'single':
+            def info_cb(data, info):
+                now = time_ns()
+                received[topic] += 1
+                src = info.get('source_timestamp', 0) if isinstance(info, dict) else 0
+                write(topic, data, now, src or now)
+            return info_cb
 
         def cb(data):
             now = time_ns()
