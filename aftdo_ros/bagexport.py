@@ -19,7 +19,7 @@ only); ``omega_cmd`` -> ``control/motor_cmd``; ``omega_applied`` ->
 """
 from typing import Optional
 
-from rclpy.serialization import serialize_message
+from aftdo_ros.recording.cdr import serialize as serialize_message  # exact-length CDR
 
 from aftdo_ros import messages as m
 from aftdo_ros import topics
