@@ -306,3 +306,12 @@ def test_sim_time_waits_for_first_clock(tmp_path, base):
     logs = [t for t, _ in msgs['/c/a']]
     assert set(logs) <= set(clocks) and logs == sorted(logs)
     assert json.loads(meta['custom_data']['aftdo.dropped_before_clock']) == 1
+
+
+@pytest.mark.parametrize('param, key', [('compression:=gzip', 'compression'),
+                                        ("include:=['(']", 'include')])
+def test_bad_parameter_exits_2_naming_it(tmp_path, param, key):
+    rec = _start_recorder(str(tmp_path / 'bad'), param)
+    out, err = rec.communicate(timeout=60)
+    assert rec.returncode == 2
+    assert 'Traceback' not in err and f'error: {key}' in err
