@@ -90,21 +90,49 @@ def _channels(runs: Sequence[RunData], metrics: Optional[Sequence[dict]]) -> lis
 
 
 def plot_disturbance(runs: Sequence[RunData], path: 'str | Path',
-                     metrics: Optional[Sequence[dict]] = None) -> Path:
-    """Disturbance estimate (solid) vs truth (dashed) per faulted channel."""
+                     metrics: Optional[Sequence[dict]] = None,
+                     zoom: tuple = (-1.0, 5.0)) -> Path:
+    """Disturbance estimate (solid) vs truth (dashed) per faulted channel.
+
+    Left column: the whole run; right column (when there is a fault): the
+    window ``[t_f + zoom[0], t_f + zoom[1]]`` s around the first fault.
+    """
     plt = _plt()
     chans = _channels(runs, metrics)
-    fig, axes = plt.subplots(len(chans), 1, figsize=(8, 2.2 * len(chans) + 0.8),
-                             sharex=True, squeeze=False)
+    faults = [r.fault_time for r in runs if r.fault_time is not None]
+    ncol = 2 if faults else 1
+    size = (8 + 4 * (ncol - 1), 2.2 * len(chans) + 0.8)
+    fig, axes = plt.subplots(len(chans), ncol, figsize=size, sharex='col', squeeze=False)
     labels = run_labels(runs)
     for run, lab, col in zip(runs, labels, _colors(len(runs))):
-        for ax, c in zip(axes[:, 0], chans):
-            ax.plot(run.t, run.d_true[:, c], color=col, lw=0.9, ls='--',
-                    label=f'{lab} true')
-            if run.d_hat is not None:
-                ax.plot(run.t, run.d_hat[:, c], color=col, lw=1.0, label=f'{lab} estimate')
-    for ax, c in zip(axes[:, 0], chans):
-        ax.set_ylabel(f'd_{CHANNELS[c]} [{_UNITS[c]}]')
+        for row, c in enumerate(chans):
+            for ax in axes[row]:
+                ax.plot(run.t, run.d_true[:, c], color=col, lw=0.9, ls='--',
+                        label=f'{lab} true')
+                if run.d_hat is not None:
+                    ax.plot(run.t, run.d_hat[:, c], color=col, lw=1.0,
+                            label=f'{lab} estimate')
+    for row, c in enumerate(chans):
+        axes[row, 0].set_ylabel(f'd_{CHANNELS[c]} [{_UNITS[c]}]')
+    if faults:
+        tf = min(faults)
+        lo, hi = tf + zoom[0], tf + zoom[1]
+        for row in range(len(chans)):
+            ax = axes[row, 1]
+            ax.set_xlim(lo, hi)
+            vals = []
+            for run in runs:
+                sel = (run.t >= lo) & (run.t <= hi)
+                vals.append(run.d_true[sel, chans[row]])
+                if run.d_hat is not None:
+                    vals.append(run.d_hat[sel, chans[row]])
+            v = np.concatenate(vals) if vals else np.zeros(1)
+            v = v[np.isfinite(v)]
+            if v.size:
+                pad = 0.1 * (float(v.max() - v.min()) or 1.0)
+                ax.set_ylim(float(v.min()) - pad, float(v.max()) + pad)
+        axes[0, 1].set_title(f'around the fault (t_f = {tf:g} s)', fontsize=9)
+        axes[0, 0].set_title('whole run', fontsize=9)
     return _finish(fig, axes, runs, Path(path), 'Lumped disturbance: estimate vs truth')
 
 
