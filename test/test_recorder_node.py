@@ -175,6 +175,14 @@ def test_sigterm_gives_complete_bag_with_every_message(tmp_path):
     assert qos['/t/vec']['reliability'] == 'best_effort'
     assert qos['/t/chat']['reliability'] == 'reliable'
     assert qos['/t/latched']['durability'] == 'transient_local'
+    hashes = {t['topic_metadata']['name']: t['topic_metadata']['type_description_hash']
+              for t in meta['topics_with_message_count']}
+    with open(bag / 'rec1_0.mcap', 'rb') as fh:
+        summary = make_reader(fh).get_summary()
+    for ch in summary.channels.values():
+        type_name = summary.schemas[ch.schema_id].name
+        assert ch.metadata['topic_type_hash'] == hashes[ch.topic] == \
+            get_typestore(Stores.ROS2_JAZZY).hash_rihs01(type_name)
     received = json.loads(meta['custom_data']['aftdo.received'])
     assert received == counts
     # Both independent readers open it.
