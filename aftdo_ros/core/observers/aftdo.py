@@ -7,14 +7,17 @@ Per channel, with ``e = x2 - x2_hat`` (CONTROL.md section 4)::
     k1 = 1.5 sqrt(L),  k2 = 1.1 L
     L'      = gamma |e| 1(|e| > mu) - kappa (L - L_min),   L in [L_min, L_max]
 
-Discretisation (one call per control period ``dt``): explicit Euler of the
-continuous law, written so that the prediction uses the input applied over
-the step (``x2_hat <- x2_hat + dt (a_nom + k1 sig(e)^0.5 + z)``) and the
-correction uses the innovation at the new sample. ``sign`` is replaced by
-``sat(e / e_bl)`` with a tiny boundary layer ``e_bl`` (default ``mu / 4``)
-below the dead zone so that the sampled sign does not chatter ``z`` by
-``k2 dt`` every step once converged; ``e_bl = 0`` gives the pure sign.
-
+Discretisation (one call per control period ``dt``), predict-correct Euler:
+``pred = x2_hat + dt (a_nom + z)`` with the input applied over the step, the
+innovation ``e = x2(k) - pred`` at the new sample, then
+``x2_hat = pred + dt k1 sig(e)^0.5`` and ``z += dt k2 sign(e)``.
+Sampled, ``sig(e)^0.5`` (infinite slope at 0) and ``sign(e)`` make a
+period-2 limit cycle of amplitude ``k2 dt`` in ``z``; so for
+``|e| < e_lin = max(e_bl, (dt k1)^2)`` both are replaced by their linear
+continuations ``e / sqrt(e_lin)`` and ``e / e_lin`` (continuous at ``e_lin``).
+At ``e_lin = (dt k1)^2`` the correction of ``x2_hat`` is dead-beat and the
+``z`` loop has the discrete gain ``dt^2 k2 / e_lin = 0.49`` (stable, < 2); far
+from the origin the observer is the super-twisting one.
 The dead zone ``mu`` (m/s or rad/s) must sit above the velocity measurement
 noise, else the gain winds up on noise; the leakage ``kappa`` (1/s) brings
 ``L`` back to ``L_min`` once the estimate has converged. Units of ``L``:
@@ -31,7 +34,9 @@ def aftdo_step(dt, x2, a_nom, x2_hat, z, L, gamma, mu, kappa, L_min, L_max, e_bl
     """One AFTDO step on all channels, in place on ``x2_hat``, ``z``, ``L``."""
     n = x2.shape[0]
     for i in range(n):
-        e = x2[i] - x2_hat[i]
+        # predict over the step with the applied input and the current estimate
+        pred = x2_hat[i] + dt * (a_nom[i] + z[i])
+        e = x2[i] - pred
         ae = abs(e)
         # adaptive gain with dead zone, leakage and clamp
         dL = -kappa[i] * (L[i] - L_min[i])
@@ -45,18 +50,25 @@ def aftdo_step(dt, x2, a_nom, x2_hat, z, L, gamma, mu, kappa, L_min, L_max, e_bl
         L[i] = Li
         k1 = 1.5 * np.sqrt(Li)
         k2 = 1.1 * Li
-        if e_bl[i] > 0.0:
-            sgn = e / e_bl[i]
-            if sgn > 1.0:
-                sgn = 1.0
-            elif sgn < -1.0:
+        # linear region |e| < e_lin: below (dt k1)^2 the sampled sqrt correction would
+        # overshoot (its slope is infinite at 0), so both terms are linear there
+        e_lin = (dt * k1) * (dt * k1)
+        if e_bl[i] > e_lin:
+            e_lin = e_bl[i]
+        if ae >= e_lin:
+            sq = np.sqrt(ae)
+            sgn = 1.0
+            if e < 0.0:
+                sq = -sq
                 sgn = -1.0
+        elif e_lin > 0.0:
+            sq = e / np.sqrt(e_lin)
+            sgn = e / e_lin
         else:
-            sgn = 1.0 if e > 0.0 else (-1.0 if e < 0.0 else 0.0)
-        sq = np.sqrt(ae)
-        if e < 0.0:
-            sq = -sq
-        x2_hat[i] = x2_hat[i] + dt * (a_nom[i] + k1 * sq + z[i])
+            sq = 0.0
+            sgn = 0.0
+        # correct with the innovation at the new sample
+        x2_hat[i] = pred + dt * k1 * sq
         z[i] = z[i] + dt * k2 * sgn
 
 
@@ -74,8 +86,8 @@ class AFTDO(Observer):
     kappa : float or (6,)
         Leakage rate (1/s) pulling ``L`` back to ``L_min``.
     e_bl : float or (6,) or None
-        Boundary layer replacing ``sign(e)`` (same units as ``e``); default
-        ``mu / 4``; 0 for the pure sign.
+        Lower bound of the linear region around ``e = 0`` (same units as ``e``);
+        default ``mu / 4``; the region is never smaller than ``(dt k1)^2``.
     """
 
     name = 'aftdo'

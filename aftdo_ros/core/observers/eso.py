@@ -7,13 +7,19 @@ Per channel (CONTROL.md section 5), with ``y = x1`` measured and
     z2' = z3 + 3 w_o^2 (y - z1) + a_nom
     z3' = w_o^3 (y - z1),            d_hat = z3
 
-The observer is linear, so it is discretised exactly (zero-order hold on
-``y`` and ``a_nom`` over the step) with a matrix exponential computed once
-per distinct ``dt``. Characteristic polynomial ``(s + w_o)^3``. The measured
-``x2`` is used only to initialise ``z2``.
+Discrete form (one call per control period ``dt``): a predictor-corrector
+("current") estimator on the exact discretisation of the chain
+``z1' = z2, z2' = z3 + a_nom, z3' = 0`` (``a_nom`` held over the step)::
+
+    z_pred = Phi z + Gamma a_nom,     z = z_pred + K (y - z1_pred)
+
+with ``K`` placed by Ackermann's formula so that the error dynamics
+``(I - K C) Phi`` have the triple eigenvalue ``exp(-w_o dt)``, the image of the
+continuous ``(s + w_o)^3``. This is exact for the model (a constant ``d``
+gives zero steady error even for a ramping ``y``), which a zero-order hold of
+the continuous observer is not. The measured ``x2`` only initialises ``z2``.
 """
 import numpy as np
-from scipy.linalg import expm
 
 from .base import Observer, as6
 
@@ -39,21 +45,22 @@ class ESO(Observer):
         self.z = np.zeros((6, 3))
         self._dt = None
         self._Ad = None
-        self._Bd = None
+        self._Phi = self._Gam = self._K = None
 
     def _discretise(self, dt: float) -> None:
-        Ad = np.zeros((6, 3, 3))
-        Bd = np.zeros((6, 3, 2))
+        Phi = np.array([[1.0, dt, 0.5 * dt * dt], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
+        Gam = np.array([0.5 * dt * dt, dt, 0.0])
+        C = np.array([1.0, 0.0, 0.0])
+        O = np.vstack([C @ Phi, C @ Phi @ Phi, C @ Phi @ Phi @ Phi])  # noqa: E741
+        Oinv_e3 = np.linalg.solve(O, np.array([0.0, 0.0, 1.0]))
+        K = np.zeros((6, 3))
         for i, w in enumerate(self.w_o):
-            A = np.array([[-3 * w, 1, 0], [-3 * w ** 2, 0, 1], [-w ** 3, 0, 0]])
-            B = np.array([[3 * w, 0], [3 * w ** 2, 1], [w ** 3, 0]])
-            M = np.zeros((5, 5))
-            M[:3, :3] = A
-            M[:3, 3:] = B
-            E = expm(M * dt)
-            Ad[i] = E[:3, :3]
-            Bd[i] = E[:3, 3:]
-        self._dt, self._Ad, self._Bd = dt, Ad, Bd
+            p = np.exp(-w * dt)
+            # alpha(Phi) = (Phi - p I)^3
+            M = Phi - p * np.eye(3)
+            K[i] = (M @ M @ M) @ Oinv_e3
+        self._dt, self._Phi, self._Gam, self._K = dt, Phi, Gam, K
+        self._Ad = np.array([(np.eye(3) - np.outer(K[i], C)) @ Phi for i in range(6)])
 
     def reset(self, x1=None, x2=None, d0=None) -> None:
         """Reset; with ``x1`` and ``x2`` given, start from them."""
@@ -77,10 +84,10 @@ class ESO(Observer):
             return self.z[:, 2].copy()
         if self._dt is None or abs(dt - self._dt) > 1e-12:
             self._discretise(float(dt))
-        # unwrap the angle channels so z1 follows y across +-pi
-        y = x1.copy()
-        y[3:] = self.z[3:, 0] + (y[3:] - self.z[3:, 0] + np.pi) % (2 * np.pi) - np.pi
-        u = np.stack([y, np.asarray(a_nom, float)], axis=1)  # (6, 2)
-        self.z = np.einsum('cij,cj->ci', self._Ad, self.z) + np.einsum('cij,cj->ci',
-                                                                       self._Bd, u)
+        a = np.asarray(a_nom, float)
+        zp = self.z @ self._Phi.T + np.outer(a, self._Gam)          # (6, 3)
+        innov = x1 - zp[:, 0]
+        # angle channels: innovation wrapped to [-pi, pi) so z1 follows y across +-pi
+        innov[3:] = (innov[3:] + np.pi) % (2 * np.pi) - np.pi
+        self.z = zp + self._K * innov[:, None]
         return self.z[:, 2].copy()
