@@ -36,13 +36,18 @@ CONTROLLERS = FAMILIES
 OBSERVER_NAMES = ('none',) + tuple(OBSERVERS)
 
 # Observer defaults per preset-independent channel group (see observers/*.py).
+# Observer defaults (translation channels x y z, then Euler channels phi theta psi).
+# AFTDO: L_min sets the steady noise/chatter, the dead zone mu sits above the
+# velocity noise (5 x 1 mm/s, 20 mrad/s), gamma and kappa make L rise within a
+# few ticks of a fault and leak back in ~50 ms (test_observers.py measures the
+# trade against the NDO); L_max bounds the disturbance rate (m/s^3, rad/s^3).
 DEFAULT_OBSERVER_PARAMS = {
     'aftdo': {'L0': [5.0, 5.0, 5.0, 50.0, 50.0, 50.0],
               'L_min': [5.0, 5.0, 5.0, 50.0, 50.0, 50.0],
-              'L_max': [400.0, 400.0, 400.0, 2000.0, 2000.0, 2000.0],
-              'gamma': [4000.0, 4000.0, 4000.0, 5000.0, 5000.0, 5000.0],
+              'L_max': [200.0, 200.0, 200.0, 2000.0, 2000.0, 2000.0],
+              'gamma': 3e5,
               'mu': [0.005, 0.005, 0.005, 0.02, 0.02, 0.02],
-              'kappa': 2.0},
+              'kappa': 20.0},
     'ndo': {'l': 0.2},
     'eso': {'w_o': [15.0, 15.0, 15.0, 60.0, 60.0, 60.0]},
 }

@@ -92,8 +92,8 @@ class AFTDO(Observer):
 
     name = 'aftdo'
 
-    def __init__(self, L0=20.0, L_min=5.0, L_max=400.0, gamma=4000.0, mu=0.01,
-                 kappa=2.0, e_bl=None) -> None:
+    def __init__(self, L0=5.0, L_min=5.0, L_max=200.0, gamma=3e5, mu=0.005,
+                 kappa=20.0, e_bl=None) -> None:
         super().__init__()
         self.L_min = as6(L_min, 'L_min')
         self.L_max = as6(L_max, 'L_max')
