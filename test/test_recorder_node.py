@@ -20,7 +20,7 @@ from rosbags.rosbag2 import Reader
 from rosbags.typesys import get_typestore, Stores
 import yaml
 
-pytestmark = pytest.mark.timeout(120)
+pytestmark = [pytest.mark.ros, pytest.mark.timeout(120)]
 
 # Publisher process. Config JSON in argv[1]: topics to publish, N, period, etc.
 # Each data message carries its index i; prints one JSON line per event.
