@@ -75,24 +75,41 @@ def test_compare_offline_end_to_end(tmp_path, capsys):
     assert 'already exists' in capsys.readouterr().err
 
 
+def early_fault_scenario(folder, t_f=2.0):
+    """paper_b with its faults moved to t_f (file named paper_b.yaml: still a paper scenario)."""
+    import yaml
+
+    from aftdo_ros import paths
+    data = yaml.safe_load(paths.resolve('scenarios', 'paper_b').read_text())
+    for fault in data['faults']:
+        fault['start'] = t_f
+    path = folder / 'paper_b.yaml'
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
 @pytest.mark.ros
 @pytest.mark.slow
 def test_compare_graph_matches_offline(tmp_path, capsys):
-    """The bag of `aftdo run` (lockstep graph) and of the offline sim give the same metrics."""
+    """The bag of the lockstep node graph and the offline sim give the same metrics (1 %)."""
+    from aftdo_ros.core.scenario import load_scenario
+    from aftdo_ros.core.simulator import simulate
+
+    scen = early_fault_scenario(tmp_path, t_f=2.0)
     out = tmp_path / 'graph'
-    rc = cli.main(['compare', 'paper_b', '--controllers', 'aftdo', '--duration', '9.5',
-                   '--out', str(out), '--timeout', '240'])
-    err = capsys.readouterr().err
-    assert rc == 0, err
-    off = tmp_path / 'off'
-    assert cli.main(['compare', 'paper_b', '--controllers', 'aftdo', '--offline',
-                     '--duration', '9.5', '--out', str(off)]) == 0
+    rc = cli.main(['compare', str(scen), '--controllers', 'aftdo', '--duration', '4.0',
+                   '--out', str(out), '--timeout', '120'])
+    captured = capsys.readouterr()
+    assert rc == 0, captured.err
+    assert 'AFTDO-FTC' in captured.out and (out / 'report.md').is_file()
     g = json.loads((out / 'metrics.json').read_text())[0]
-    o = json.loads((off / 'metrics.json').read_text())[0]
+    res = simulate(load_scenario(str(scen), duration=4.0), 'aftdo')
+    o = compute_metrics(res.run_data())
     assert g['controller'] == o['controller'] == 'aftdo'
-    assert g['fault_time_s'] == pytest.approx(8.5)
+    assert g['fault_time_s'] == pytest.approx(2.0)
+    assert g['estimation_error_pct'] is not None
     assert_metrics_close(g, o, rel=0.01, abs_=1e-3)
-    # And `aftdo analyze` on the graph's bag gives the same as the offline bag.
+    # `aftdo analyze` on the graph's bag agrees too (its run/info may be missing).
     a = compute_metrics(load_run(out / 'aftdo' / 'bag'))
     for key in ('overshoot_pct', 'estimation_error_pct', 'recovery_time_s', 'rms_error_m'):
         assert (a[key] is None and o[key] is None) or math.isclose(
