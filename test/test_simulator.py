@@ -1,0 +1,154 @@
+"""Offline closed loop: tick order, determinism, loss of control, scenario A/B numbers."""
+import json
+
+import numpy as np
+import pytest
+
+from aftdo_ros import cli
+from aftdo_ros.core.pipeline import (AttitudeStage, InjectorStage, ObserverStage, PlantStage,
+                                     PositionStage)
+from aftdo_ros.core.scenario import load_scenario
+from aftdo_ros.core.simulator import simulate
+
+
+class ListSink:
+    def __init__(self):
+        self.records = []
+        self.closed = False
+
+    def tick(self, rec):
+        self.records.append(rec)
+
+    def close(self):
+        self.closed = True
+
+
+def test_tick_order_matches_internals_loop():
+    """simulate() equals a hand-written loop in the docs/internals.md order."""
+    sc = load_scenario('paper_b', duration=9.0)   # crosses the 8.5 s fault
+    res = simulate(sc, 'aftdo')
+    plant, inj = PlantStage(sc), InjectorStage(sc)
+    obs, pos, att = ObserverStage(sc, 'aftdo'), PositionStage(sc, 'aftdo'), AttitudeStage(
+        sc, 'aftdo')
+    cmd_prev = np.full(4, sc.params.hover_speed)
+    for k in range(sc.n_ticks):
+        t = k / 250.0
+        y = inj.measure(t, plant.state[:13])
+        d_hat = obs.update(t, y, cmd_prev)
+        if k % 5 == 0:
+            q_d, f = pos.update(t, y, d_hat)
+        cmd = att.update(t, y, d_hat, q_d, f)
+        app = inj.actuate(t, cmd)
+        w = inj.wind(t)
+        if k in (0, 1000, 2125, 2200, sc.n_ticks - 1):
+            np.testing.assert_array_equal(res.state[k], plant.state)
+            np.testing.assert_array_equal(res.omega_cmd[k], cmd)
+            np.testing.assert_array_equal(res.d_hat[k], d_hat)
+            np.testing.assert_array_equal(res.omega_applied[k], app)
+        plant.advance(app, cmd, w)
+        cmd_prev = cmd
+    assert res.n == sc.n_ticks
+
+
+def test_deterministic_and_sink():
+    """Same seed -> identical run (Dryden turbulence is random); records reach the sink."""
+    sc = load_scenario('circle_gusts', duration=2.0)
+    sink = ListSink()
+    r1 = simulate(sc, 'aftdo', sink=sink)
+    r2 = simulate(sc, 'aftdo')
+    np.testing.assert_array_equal(r1.state, r2.state)
+    np.testing.assert_array_equal(r1.wind, r2.wind)
+    r3 = simulate(load_scenario('circle_gusts', duration=2.0, seed=99), 'aftdo')
+    assert not np.array_equal(r1.wind, r3.wind)
+    assert sink.closed and len(sink.records) == r1.n == 500
+    assert [r.position_tick for r in sink.records[:6]] == [True] + [False] * 4 + [True]
+    assert sink.records[0].fault_active is not None
+    np.testing.assert_array_equal(sink.records[123].state, r1.state[123])
+    assert np.linalg.norm(r1.wind[-1]) > 0.0
+
+
+@pytest.mark.parametrize('controller,observer', [('smc', None), ('pid', None), ('adrc', None),
+                                                 ('aftdo', 'ndo'), ('smc_robust', None)])
+def test_families_hover_through_scenario_b(controller, observer):
+    """Every family keeps scenario B (realistic preset) within 0.1 m."""
+    sc = load_scenario('paper_b', duration=12.0)
+    r = simulate(sc, controller, observer=observer)
+    assert not r.loss_of_control['lost']
+    err = np.abs(r.state[:, 2] - 5.0)
+    assert err.max() < 0.1
+    assert (r.d_hat is None) == (controller in ('smc', 'smc_robust', 'pid')
+                                 and observer is None)
+
+
+def test_scenario_b_aftdo_meets_targets():
+    """Scenario B, realistic preset, AFTDO-FTC: overshoot < 8 %, estimation error < 2 %,
+    recovery (0.05 m band) within 1.9 s of the fault (CONTROL.md section 8 metrics)."""
+    sc = load_scenario('paper_b', duration=15.0)
+    m = simulate(sc, 'aftdo').metrics()
+    assert m['fault_time_s'] == pytest.approx(8.5)
+    assert m['overshoot_pct'] < 8.0
+    assert m['estimation_error_pct'] is not None and m['estimation_error_pct'] < 2.0
+    assert set(m['estimation_channels']) >= {'z', 'roll', 'pitch'}
+    assert m['recovery_time_s'] is not None and m['recovery_time_s'] <= 1.9
+    assert m['loss_of_control'] is False
+
+
+def test_scenario_a_reports_loss_of_control():
+    """Scenario A (motor 1 fails): loss of control is reported, after the fault, with a
+    reason; the run stops there."""
+    sc = load_scenario('paper_a')
+    r = simulate(sc, 'aftdo')
+    loc = r.loss_of_control
+    assert loc['lost'] is True
+    assert 8.5 < loc['time_s'] < 12.0
+    assert loc['reason'] in ('tilt > 90 deg', 'altitude below ground (z < 0 m)') or \
+        loc['reason'].startswith('rotor saturation')
+    assert r.stopped_early and r.t[-1] == pytest.approx(loc['time_s'])
+    m = r.metrics()
+    assert m['loss_of_control'] is True and m['loss_of_control_time_s'] == loc['time_s']
+    assert m['recovery_time_s'] is None
+
+
+def test_sensor_bias_is_shown_honestly():
+    """An altitude-measurement bias of +0.2 m: the true altitude settles 0.2 m low
+    (the observer cannot see an output bias)."""
+    sc = load_scenario('sensor_bias', duration=12.0)
+    r = simulate(sc, 'aftdo')
+    assert r.state[-1, 2] == pytest.approx(4.8, abs=0.01)
+    assert r.y[-1, 2] == pytest.approx(5.0, abs=0.01)
+
+
+def test_cli_sim_json(capsys):
+    rc = cli.main(['sim', 'paper_b', '--duration', '10', '--json', '--no-progress'])
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    for key in ('overshoot_pct', 'estimation_error_pct', 'recovery_time_s', 'loss_of_control',
+                'loss_of_control_time_s'):
+        assert key in out
+    assert out['controller'] == 'aftdo' and out['loss_of_control'] is False
+    rc = cli.main(['sim', 'paper_b', '--duration', '2', '--controller', 'smc', '--json',
+                   '--no-progress'])
+    out = json.loads(capsys.readouterr().out)
+    assert out['estimation_error_pct'] is None and out['observer'] == 'none'
+
+
+def test_cli_sim_summary_and_errors(capsys):
+    assert cli.main(['sim', 'paper_a', '--no-progress']) == 0
+    text = capsys.readouterr().out
+    assert 'LOSS OF CONTROL' in text
+    assert cli.main(['sim', 'nope', '--no-progress']) == 2
+    assert 'not found' in capsys.readouterr().err
+
+
+def test_cli_sim_out_bag_matches_json(tmp_path, capsys):
+    """--out writes a bag whose analysis gives the same metrics as --json."""
+    from aftdo_ros.analysis.metrics import compute_metrics
+    from aftdo_ros.analysis.rundata import load_run
+    bag = tmp_path / 'run_b'
+    rc = cli.main(['sim', 'paper_b', '--duration', '10', '--json', '--no-progress',
+                   '--out', str(bag)])
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    m = compute_metrics(load_run(bag))
+    for key in ('overshoot_pct', 'estimation_error_pct', 'recovery_time_s', 'n_ticks'):
+        assert m[key] == pytest.approx(out[key], rel=1e-6, abs=1e-9)
