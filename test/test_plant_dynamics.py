@@ -285,3 +285,31 @@ def test_state_copy_safe_and_validation(realistic):
         Quadrotor(realistic, dt=0.0)
     with pytest.raises(ValueError, match='x0'):
         Quadrotor(realistic, x0=np.zeros(13))
+
+
+@pytest.mark.parametrize('layout', ['plus', 'x'])
+def test_gyroscopic_sign_conserves_total_angular_momentum(layout):
+    """Rotors at unequal constant speeds (CCW pair faster), k_m = 0, no drag: no net torque,
+    so the world-frame total momentum R (I w + I_r Omega_r e3), Omega_r = sum s_i Omega_i,
+    is conserved. With the opposite sign of Omega_r in Gamma it is not."""
+    over = dict(NO_DRAG, k_m=0.0, layout=layout, rotor_inertia=3e-5)
+    p = load_preset('realistic', overrides=over)
+    I = np.array(p.inertia)  # noqa: E741
+    x0 = hover_state(p)
+    x0[13:] = [700.0, 500.0, 700.0, 500.0]
+    x0[10:13] = [0.8, -0.5, 0.3]
+    om_r = 2 * 700.0 - 2 * 500.0
+
+    def h_world(x):
+        return rotation.quat_to_rot(x[6:10]) @ (I * x[10:13]
+                                                + [0.0, 0.0, p.rotor_inertia * om_r])
+
+    plant = Quadrotor(p, x0=x0)
+    H0 = h_world(x0)
+    plant.advance(x0[13:], np.zeros(3), 3000)
+    H = h_world(plant.x)
+    np.testing.assert_allclose(H, H0, atol=1e-10 * np.linalg.norm(H0))
+    # the rotor momentum matters here: body momentum alone is not conserved
+    L_body_only = rotation.quat_to_rot(plant.x[6:10]) @ (I * plant.x[10:13])
+    L0_body_only = rotation.quat_to_rot(x0[6:10]) @ (I * x0[10:13])
+    assert np.linalg.norm(L_body_only - L0_body_only) > 1e-3

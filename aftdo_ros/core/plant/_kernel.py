@@ -4,6 +4,10 @@ Imported only by :mod:`aftdo_ros.core.plant.quadrotor` on first use so that
 importing the plant does not import numba. The equations are exactly those of
 ``quadrotor.derivative`` (the numpy reference, which is the tested oracle);
 the packed parameter vector is built by ``quadrotor.pack_params``.
+
+Stable API (used by ``core/observers/model.py``): the ``P_*`` indices,
+``_deriv(x, cmd, wind, P, out)`` (state derivative into ``out``) and
+``rk4_n(x, cmd, wind, P, dt, n)`` (in place).
 """
 import math
 
