@@ -166,6 +166,11 @@ class GraphNode(Node):
         self.declare_parameter('stale_periods', 5, _desc(
             'realtime: an input whose stamp lags the current tick by more than this many '
             'control periods is stale', imin=1, imax=10000))
+        self.declare_parameter('realtime_depth', 5, _desc(
+            'realtime: history depth (messages) of the stream subscriptions, so a consumer '
+            'that falls behind skips to the newest inputs (lockstep: the table depth)',
+            read_only=True, imin=1, imax=10000))
+        self.realtime_depth = int(self.get_parameter('realtime_depth').value)
         self._validators: Dict[str, Callable] = {}
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
@@ -253,12 +258,16 @@ class GraphNode(Node):
     def subscribe(self, topic: topics.Topic, callback: Callable) -> None:
         """Subscribe to ``topic`` (table QoS) with a one-argument callback, counting receptions."""
         self.sub_counts[topic.name] = 0
+        qos = topics.qos_profile(topic)
+        if not self.lockstep and topic.qos == topics.QOS_STREAM:
+            # realtime: a consumer that falls behind skips to the newest inputs
+            qos.depth = self.realtime_depth
 
         def _cb(msg, _name=topic.name, _cb=callback):
             self.sub_counts[_name] += 1
             _cb(msg)
         self._subs.append(self.create_subscription(
-            topics.message_class(topic), topic.name, _cb, topics.qos_profile(topic)))
+            topics.message_class(topic), topic.name, _cb, qos))
 
     def reject(self, topic: topics.Topic, why: str) -> None:
         """Count and log (throttled to the first few) an input rejected from ``topic``."""

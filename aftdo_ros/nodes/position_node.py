@@ -76,11 +76,11 @@ class PositionNode(DhatMixin, TickNode):
             self.publisher(t)
 
     def _on_y(self, msg) -> None:
-        t_ns = m.from_time(msg.header.stamp)
-        if self.tick_of(t_ns) % self.position_every:
-            return
         y = m.state_from_odometry(msg)
-        if self.finite_or_reject(tp.SENSORS_ODOM, y):
+        if not self.finite_or_reject(tp.SENSORS_ODOM, y):
+            return
+        t_ns = m.from_time(msg.header.stamp)
+        if self.tick_of(t_ns) % self.position_every == 0:
             self.trigger(t_ns, y)
 
     def missing(self, t_ns: int) -> list:

@@ -1,0 +1,213 @@
+"""Whole-graph tests: runtime faults, bad inputs, NaN rejection, SIGTERM; realtime rates.
+
+A lockstep run of the five node processes (no recorder) on a calm hover
+scenario; a probe node in this process watches the topics and publishes
+commands; ``aftdo fault`` runs as a subprocess against the live graph. Lockstep
+makes the closed loop immune to the load of the shared 2-core machine (in
+realtime the control quality depends on it). Then a short realtime run for
+the achieved rates.
+"""
+import json
+import math
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from aftdo_ros import launcher
+from aftdo_ros import messages as m
+from aftdo_ros.bench.graph import Probe
+
+pytestmark = pytest.mark.timeout(150)
+
+SCENARIO = """name: calm_hover
+preset: realistic
+duration: 60.0
+seed: 1
+rates: {plant_dt: 0.001, control_hz: 250.0, position_hz: 50.0}
+reference: {kind: hover, position: [0.0, 0.0, 5.0], yaw: 0.0}
+wind: []
+faults: []
+"""
+
+BAD_COMMANDS = [
+    'this is not json',
+    '[1, 2, 3]',
+    '{"op": "add", "fault": {"kind": "warp_drive", "motor": 1, "efficiency": 0.5}}',
+    '{"op": "add", "fault": {"kind": "loe", "motor": 5, "efficiency": 0.5}}',
+    '{"op": "add", "fault": {"kind": "loe", "motor": 0, "efficiency": 0.5}}',
+    '{"op": "add", "fault": {"kind": "loe", "motor": 1, "efficiency": 1.5}}',
+    '{"op": "add", "fault": {"kind": "loe", "motor": 1, "efficiency": -0.1}}',
+    '{"op": "add", "fault": {"kind": "loe", "motor": 1, "efficiency": NaN}}',
+    '{"op": "add", "fault": {"kind": "loe", "motor": 1, "efficiency": Infinity}}',
+    '{"op": "add", "fault": {"kind": "sensor_bias", "channel": "z", "value": NaN}}',
+    '{"op": "add", "fault": {"kind": "loe", "motor": 1, "efficiency": 0.5}, "at": -Infinity}',
+    '{"op": "explode"}',
+    '{"op": "clear", "id": "no_such_fault"}',
+]
+
+
+def _aftdo(*argv, timeout=30):
+    exe = Path(sys.executable).parent / 'aftdo'
+    return subprocess.run([str(exe), *argv], capture_output=True, text=True, timeout=timeout,
+                          env=dict(os.environ))
+
+
+def _ratio(probe, motor, since_ns):
+    """Mean actual/nominal rotor speed of ``motor`` (0-based) over ticks stamped >= since_ns."""
+    cmd = {s: v for _r, s, v in probe.snapshot('control/motor_cmd') if s >= since_ns}
+    act = [(v[motor], cmd[s][motor]) for _r, s, v in probe.snapshot('sim/rotor_speed')
+           if s in cmd]
+    assert len(act) > 50
+    a = np.array(act)
+    return float(np.mean(a[:, 0] / a[:, 1]))
+
+
+def _wait_sim_time(probe, t_s, timeout=60.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        s = probe.latest_stamp('sim/odom')
+        if s is not None and s >= t_s * 1e9:
+            return s
+        time.sleep(0.05)
+    raise AssertionError(f'sim time {t_s} s not reached')
+
+
+def _status_for(probe, text, timeout=10.0):
+    rec = probe.wait_for('fault/status', lambda v: isinstance(v, dict)
+                         and v.get('request') == text, timeout)
+    assert rec is not None, f'no fault/status reply to {text!r}'
+    return rec[2]
+
+
+def test_faults_bad_inputs_and_sigterm(tmp_path):
+    sc = tmp_path / 'calm_hover.yaml'
+    sc.write_text(SCENARIO)
+    cfg = launcher.GraphConfig(scenario=str(sc), controller='aftdo', mode='lockstep',
+                               out=str(tmp_path / 'run'),
+                               domain_id=int(os.environ['ROS_DOMAIN_ID']), record=False)
+    probe = Probe(['sim/odom', 'sim/rotor_speed', 'control/motor_cmd', 'fault/status',
+                   'fault/active'])
+    graph = launcher.Graph(cfg)
+    graph.start()
+    try:
+        probe.publish_prepare('fault/command')
+        probe.publish_prepare('control/motor_cmd')
+        probe.publish_prepare('sensors/odom')
+        _wait_sim_time(probe, 3.0)
+        assert not graph.early_exits()
+        assert probe.wait_subscribers('fault/command', 1)
+        active0 = probe.wait_for('fault/active', lambda v: True, 5.0)
+        assert active0 is not None and active0[2]['faults'] == []
+        n_active = probe.count('fault/active')
+        t_ns = probe.latest_stamp('sim/odom')
+        assert abs(_ratio(probe, 0, t_ns - 500_000_000) - 1.0) < 0.02
+
+        # --- every bad command is refused, the state is kept
+        from std_msgs.msg import String
+        for text in BAD_COMMANDS:
+            probe.publish('fault/command', String(data=text))
+            status = _status_for(probe, text)
+            assert status['ok'] is False, (text, status)
+            assert status['message']
+        time.sleep(0.3)
+        assert probe.count('fault/active') == n_active
+        # --- NaN / inf in control messages: rejected by every consumer
+        bad_cmd = m.joint_state([400.0, float('nan'), 400.0, 400.0], t_ns)
+        inf_odom = m.odometry(np.r_[np.zeros(6), 0, 0, 0, 1, math.inf, 0, 0], t_ns)
+        for _ in range(3):
+            probe.publish('control/motor_cmd', bad_cmd)
+            probe.publish('sensors/odom', inf_odom)
+        t_ns = _wait_sim_time(probe, t_ns * 1e-9 + 1.0)
+        z = [v[2] for _r, s, v in probe.snapshot('sim/odom') if s > t_ns - 500_000_000]
+        assert abs(np.mean(z) - 5.0) < 0.05
+        assert abs(_ratio(probe, 1, t_ns - 500_000_000) - 1.0) < 0.02
+
+        # --- a motor fault through the CLI changes the plant's rotor speed
+        # (0.8 speed = 64 % thrust on motor 1: the controller holds the hover, offline
+        # max position error 0.3 mm; 0.5 would flip the vehicle)
+        res = _aftdo('fault', 'motor', '--index', '1', '--efficiency', '0.8', '--id', 't1')
+        assert res.returncode == 0, res.stderr
+        reply = json.loads(res.stdout)
+        assert reply['ok'] is True and reply['id'] == 't1'
+        rec = probe.wait_for('fault/active', lambda v: len(v['faults']) == 1, 5.0, n_active)
+        assert rec is not None
+        t_ns = _wait_sim_time(probe, rec[2]['t'] + 1.5)
+        assert abs(_ratio(probe, 0, t_ns - 500_000_000) - 0.8) < 0.02
+        assert abs(_ratio(probe, 1, t_ns - 500_000_000) - 1.0) < 0.02
+
+        # --- clear removes it
+        res = _aftdo('fault', 'clear', '--id', 't1')
+        assert res.returncode == 0, res.stderr
+        n_active = probe.count('fault/active')
+        t_ns = _wait_sim_time(probe, json.loads(res.stdout)['t'] + 1.5)
+        assert abs(_ratio(probe, 0, t_ns - 500_000_000) - 1.0) < 0.02
+
+        # --- a refused command through the CLI: exit 1, nothing changes
+        res = _aftdo('fault', 'motor', '--index', '7', '--efficiency', '0.5')
+        assert res.returncode == 1 and json.loads(res.stdout)['ok'] is False
+        # --- a fault effective at a given time
+        t_at = round(json.loads(res.stdout)['t'] + 6.0, 3)
+        res = _aftdo('fault', 'motor', '--index', '2', '--efficiency', '0.9', '--at', str(t_at))
+        assert res.returncode == 0, res.stderr
+        assert json.loads(res.stdout)['t'] < t_at - 0.6   # accepted before it is due
+        _wait_sim_time(probe, t_at - 0.1)
+        assert abs(_ratio(probe, 1, int((t_at - 0.6) * 1e9)) - 1.0) < 0.02
+        t_ns = _wait_sim_time(probe, t_at + 1.5)
+        assert abs(_ratio(probe, 1, t_ns - 500_000_000) - 0.9) < 0.02
+        rec = probe.wait_for('fault/active', lambda v: len(v['faults']) == 1, 1.0, n_active)
+        assert rec is not None and t_at <= rec[2]['t'] < t_at + 0.01
+        assert not graph.early_exits()
+    finally:
+        # --- SIGTERM stops every node with exit code 0
+        for p in graph.procs.values():
+            if p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+        codes = {n: p.wait(timeout=20) for n, p in graph.procs.items()}
+        probe.close()
+        for log in graph._logs.values():
+            log.close()
+    assert codes == {n: 0 for n in launcher.GRAPH_NODES}
+    stats = graph.stats()
+    assert set(stats) == set(launcher.GRAPH_NODES)
+    for node in ('sim_node', 'fault_injector_node', 'observer_node'):
+        assert stats[node]['rejected'].get('control/motor_cmd', 0) >= 1, node
+    for node in ('observer_node', 'position_node', 'attitude_node'):
+        assert stats[node]['rejected'].get('sensors/odom', 0) >= 1, node
+    assert stats['fault_injector_node']['rejected']['fault/command'] == len(BAD_COMMANDS) + 1
+    for node in launcher.GRAPH_NODES:
+        log = (tmp_path / 'run' / 'logs' / f'{node}.log').read_text()
+        assert 'Traceback' not in log, log
+
+
+def test_realtime_rates_and_clean_stop(tmp_path):
+    sc = tmp_path / 'calm_hover.yaml'
+    sc.write_text(SCENARIO.replace('duration: 60.0', 'duration: 6.0'))
+    cfg = launcher.GraphConfig(scenario=str(sc), controller='aftdo', mode='realtime',
+                               out=str(tmp_path / 'rt'),
+                               domain_id=int(os.environ['ROS_DOMAIN_ID']), record=False)
+    streams = ['sim/odom', 'sensors/odom', 'observer/disturbance', 'control/motor_cmd',
+               'sim/motor_cmd', 'disturbance/wind', 'control/attitude_setpoint',
+               'control/thrust_setpoint', 'control/reference']
+    probe = Probe(streams)
+    try:
+        res = launcher.run_graph(cfg, timeout=120.0)
+    finally:
+        probe.close()
+    assert res.ok, (res.codes, res.failed)
+    sim = res.stats['sim_node']
+    assert sim['ticks'] == 1500
+    # the plant's tick schedule is the steady clock: 250 Hz on average
+    assert sim['wall_tick_rate_hz'] == pytest.approx(250.0, rel=0.02)
+    from aftdo_ros.bench.graph import rate_table
+    for row in rate_table(probe, streams, 250.0, 50.0):
+        # stamps: every stream covers the run at its nominal rate
+        assert row['stamp_rate_hz'] == pytest.approx(row['nominal_hz'], rel=0.02), row
+        # receive side: at least 90 % of the ticks reach the probe (realtime
+        # consumers skip to the newest input when the shared machine stalls them)
+        assert row['count'] >= 0.9 * 6.0 * row['nominal_hz'], row
