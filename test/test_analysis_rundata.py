@@ -178,7 +178,9 @@ def test_stamps_not_on_ticks_are_held(tmp_path):
     back = load_run(bag)
     # Tick k sees the last message stamped <= t_k: the one of tick k - 2 (k - 1 if odd),
     # and the first message (tick 0, 1 ms late) back-filled on tick 0.
-    expected = [0.0] + [float(2 * ((k - 1) // 2)) for k in range(1, run.n)]
+    # The last tick (k = n - 1 = 25) comes after the last motor_cmd (k = 24, +1 ms): trimmed.
+    assert back.n == run.n - 1
+    expected = [0.0] + [float(2 * ((k - 1) // 2)) for k in range(1, run.n - 1)]
     np.testing.assert_array_equal(back.motor_cmd[:, 0], expected)
 
 

@@ -12,7 +12,8 @@ hold on its header stamps: tick ``k`` takes the last message stamped
 ``<= t_k`` (exact stamp match in lockstep runs; the latest earlier sample in
 real-time runs or for the 50 Hz ``control/reference``). Ticks before a topic's
 first message take its first message (back-fill), except ``d_hat`` which stays
-NaN there (no estimate yet).
+NaN there (no estimate yet). Trailing ticks stamped after the last message of
+any per-tick topic (:data:`PER_TICK_TOPICS`; a bag cut by a crash) are dropped.
 
 Conventions: SI units, world frame ENU (z up), ZYX Euler angles
 ``[roll, pitch, yaw]`` in rad, quaternions ``[x, y, z, w]``, times in s.
@@ -36,6 +37,9 @@ WIND_KINDS = frozenset({'constant', 'gust', 'dryden', 'wind'})
 #: Topics (relative names) without which a bag cannot be analysed.
 REQUIRED_TOPICS = ('sim/odom', 'sim/disturbance_true', 'sim/rotor_speed', 'sensors/odom',
                    'control/reference', 'control/motor_cmd')
+#: Required topics published on every control tick (the end of a cut bag is trimmed to them).
+PER_TICK_TOPICS = ('sim/odom', 'sim/disturbance_true', 'sim/rotor_speed', 'sensors/odom',
+                   'control/motor_cmd')
 #: Topics that may be absent (no estimator, older bags, no faults published).
 OPTIONAL_TOPICS = ('observer/disturbance', 'control/attitude_setpoint',
                    'control/thrust_setpoint', 'sim/motor_cmd', 'disturbance/wind',
@@ -519,6 +523,13 @@ def load_run(bag_path: 'str | Path', namespace: Optional[str] = None) -> RunData
     order = np.argsort(st_odom, kind='stable')
     st_odom, odom = st_odom[order], odom[order]
     keep = np.concatenate([[True], np.diff(st_odom) > 0])  # one row per tick stamp
+    # A cut bag (crash, recovery) may end inside a tick: drop trailing ticks stamped after
+    # the last message of any per-tick required topic rather than hold stale values there.
+    last = min(max(s for s, _ in raw[w]) for w in PER_TICK_TOPICS)
+    keep &= st_odom <= last
+    if not np.any(keep):
+        raise BagContentError(f'bag {str(bag_path)!r}: no control tick has every per-tick '
+                              f'topic ({", ".join(PER_TICK_TOPICS)})')
     grid, odom = st_odom[keep], odom[keep]
     t = grid / 1e9
 

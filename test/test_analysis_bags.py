@@ -1,0 +1,62 @@
+"""load_run on the product's own bags: `aftdo sim --out` and a recovered truncated bag."""
+import json
+
+import numpy as np
+
+from aftdo_ros import cli
+from aftdo_ros.analysis.metrics import compute_metrics
+from aftdo_ros.analysis.rundata import bag_files, load_run
+
+
+def test_analyze_equals_sim_json(tmp_path, capsys):
+    """`aftdo analyze` of the bag of `aftdo sim --out` gives `aftdo sim --json`'s metrics."""
+    bag = tmp_path / 'bag'
+    assert cli.main(['sim', 'paper_b', '--duration', '9.2', '--out', str(bag), '--json',
+                     '--no-progress']) == 0
+    sim = json.loads(capsys.readouterr().out)
+    assert cli.main(['analyze', str(bag), '--json']) == 0
+    ana = json.loads(capsys.readouterr().out)
+    assert ana['fault_time_s'] == 8.5 and ana['controller'] == 'aftdo'
+    for key, value in ana.items():
+        if key in ('source', 'loss_of_control', 'loss_of_control_time_s',
+                   'loss_of_control_reason'):
+            continue  # sim --json reports the simulator's own loss-of-control verdict
+        assert sim[key] == value, key
+    assert sim['loss_of_control'] == ana['loss_of_control']
+
+
+def test_recovered_bag(tmp_path):
+    """A bag cut by a crash, then `aftdo bag recover`ed, loads as a prefix of the run."""
+    from aftdo_ros.bagexport import OfflineBagRecorder
+    from aftdo_ros.core.scenario import load_scenario
+    from aftdo_ros.core.simulator import run_info, simulate
+
+    scn = load_scenario('paper_b', duration=4.0)  # 3 chunks of 768 KiB
+    bag = tmp_path / 'bag'
+    res = simulate(scn, 'aftdo', sink=OfflineBagRecorder(str(bag),
+                                                         info=run_info(scn, 'aftdo', 'aftdo')))
+    full = load_run(bag)
+    assert full.n == res.n
+    np.testing.assert_array_equal(full.pos_true, res.state[:, :3])
+    # Simulate a crash: drop the summary and the tail of the file.
+    mcap = bag_files(bag)[0]
+    data = mcap.read_bytes()
+    mcap.write_bytes(data[:int(len(data) * 0.7)])
+    (bag / 'metadata.yaml').unlink()
+    out = tmp_path / 'recovered'
+    assert cli.main(['bag', 'recover', str(bag), '--out', str(out)]) == 0
+    rec = load_run(out)
+    assert 0 < rec.n < full.n
+    np.testing.assert_array_equal(rec.t, full.t[:rec.n])
+    np.testing.assert_array_equal(rec.pos_true, full.pos_true[:rec.n])
+    for name in ('pos_true', 'd_true', 'motor_cmd', 'rotor_speed', 'pos_meas'):
+        np.testing.assert_array_equal(getattr(rec, name), getattr(full, name)[:rec.n])
+    # observer/disturbance is optional: on the last tick it may be cut off (then held).
+    np.testing.assert_array_equal(rec.d_hat[:-1], full.d_hat[:rec.n - 1])
+    assert rec.info == full.info
+    m = compute_metrics(rec)
+    assert m['n_ticks'] == rec.n and m['fault_time_s'] is None  # cut before 8.5 s
+    # The truncated bag itself is readable up to the damage.
+    cut = load_run(bag)
+    assert 0 < cut.n <= full.n
+    np.testing.assert_array_equal(cut.pos_true, full.pos_true[:cut.n])
