@@ -35,7 +35,6 @@ import math
 from typing import Optional, Sequence
 
 import numpy as np
-from scipy.linalg import expm, solve_continuous_lyapunov
 
 from aftdo_ros.core.faults.actuator import ramp_fraction
 from aftdo_ros.core.faults.schedule import FaultSpec
@@ -89,6 +88,8 @@ def discretize_filter(A: np.ndarray, B: np.ndarray, C: np.ndarray, sigma: float,
     Returns ``(Ad, Ld, P)``: ``x_{k+1} = Ad x_k + Ld n_k`` (``n_k ~ N(0, I)``),
     stationary state covariance ``P``; ``C P C^T = sigma^2``.
     """
+    from scipy.linalg import expm, solve_continuous_lyapunov  # lazy: slow import
+
     n = A.shape[0]
     BBt = B @ B.T
     P = solve_continuous_lyapunov(A, -BBt)
