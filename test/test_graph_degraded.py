@@ -1,0 +1,90 @@
+"""Whole-graph test: the observer process dies mid-flight (SIGKILL).
+
+Policy under test (docs/nodes.md "Stale inputs"): position_node and
+attitude_node wait at most ``optional_timeout_s`` (1 s wall) for the
+disturbance estimate of the tick, then mark it stale and run without
+compensation (``d_hat = None``) without waiting again. The vehicle must stay
+within the bound: position error below 0.1 m and tilt below 10 deg for the rest
+of the flight (in a 2.2 m/s constant wind; the uncompensated offline flight
+settles at 1.2 cm).
+"""
+import os
+import signal
+import time
+
+import numpy as np
+import pytest
+
+from aftdo_ros import launcher
+from aftdo_ros.bench.graph import Probe
+
+pytestmark = pytest.mark.timeout(150)
+
+SCENARIO = """name: windy_hover
+preset: realistic
+duration: 10.0
+seed: 1
+rates: {plant_dt: 0.001, control_hz: 250.0, position_hz: 50.0}
+reference: {kind: hover, position: [0.0, 0.0, 5.0], yaw: 0.0}
+wind:
+  - {kind: constant, velocity: [2.0, 1.0, 0.0]}
+faults: []
+"""
+KILL_AT = 4.0
+BOUND_M = 0.1
+TILT_DEG = 10.0
+
+
+def _tilt_deg(q):
+    x, y = q[:, 0], q[:, 1]
+    cos_tilt = 1.0 - 2.0 * (x * x + y * y)
+    return np.degrees(np.arccos(np.clip(cos_tilt, -1.0, 1.0)))
+
+
+def test_observer_killed_mid_flight_vehicle_stays_within_bound(tmp_path):
+    sc = tmp_path / 'windy_hover.yaml'
+    sc.write_text(SCENARIO)
+    cfg = launcher.GraphConfig(scenario=str(sc), controller='aftdo', observer='aftdo',
+                               mode='lockstep', out=str(tmp_path / 'run'),
+                               domain_id=int(os.environ['ROS_DOMAIN_ID']), record=False)
+    probe = Probe(['sim/odom', 'observer/disturbance', 'control/motor_cmd'])
+    graph = launcher.Graph(cfg)
+    graph.start()
+    try:
+        deadline = time.monotonic() + 90.0
+        while time.monotonic() < deadline:
+            s = probe.latest_stamp('sim/odom')
+            if s is not None and s >= KILL_AT * 1e9:
+                break
+            assert not graph.early_exits()
+            time.sleep(0.02)
+        graph.kill('observer_node', signal.SIGKILL)
+        t_kill = probe.latest_stamp('sim/odom')
+        deadline = time.monotonic() + 90.0
+        while not graph.sim_done() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert graph.sim_done()
+    finally:
+        codes = graph.stop()
+        probe.close()
+    assert codes['observer_node'] == -signal.SIGKILL
+    assert {n: c for n, c in codes.items() if n != 'observer_node'} == {
+        n: 0 for n in launcher.GRAPH_NODES if n != 'observer_node'}
+    recs = sorted(probe.snapshot('sim/odom'), key=lambda r: r[1])
+    stamps = np.array([r[1] for r in recs])
+    x = np.array([r[2] for r in recs])
+    assert len(stamps) == 2500 and stamps[-1] == 2499 * 4_000_000
+    after = stamps >= t_kill
+    err = np.linalg.norm(x[after, :3] - [0.0, 0.0, 5.0], axis=1)
+    print(f'after the observer died at {t_kill * 1e-9:.2f} s: max position error '
+          f'{err.max() * 1e3:.1f} mm, final {err[-1] * 1e3:.1f} mm, max tilt '
+          f'{_tilt_deg(x[after, 6:10]).max():.2f} deg')
+    assert err.max() < BOUND_M
+    assert _tilt_deg(x[after, 6:10]).max() < TILT_DEG
+    # the estimate stopped, the controllers noticed and ran uncompensated
+    assert probe.latest_stamp('observer/disturbance') <= t_kill + 4_000_000
+    stats = graph.stats()
+    for node in ('position_node', 'attitude_node'):
+        assert stats[node]['events'].get('dhat_stale', 0) >= 1, stats[node]['events']
+    # every control tick still produced a motor command
+    assert stats['attitude_node']['published']['control/motor_cmd'] == 2500
