@@ -150,8 +150,12 @@ def test_one_motor_at_half_speed_initial_accelerations(layout, motor):
     p = load_preset('realistic', overrides={'layout': layout})
     fh = p.hover_thrust
     arm = p.arm_length if layout == 'plus' else p.arm_length / math.sqrt(2.0)
+    from aftdo_ros.core.faults import FaultInjector
+    inj = FaultInjector(p, [{'kind': 'loe', 'motor': motor, 'efficiency': 0.5}])
     x = hover_state(p)
-    x[13 + motor - 1] *= 0.5
+    x[13:] = inj.actuate(0.0, x[13:])  # rotors already at the faulted speed (lag settled)
+    np.testing.assert_allclose(x[13:] / p.hover_speed, np.where(np.arange(4) == motor - 1,
+                                                                0.5, 1.0))
     cmd = x[13:].copy()
     hx, hy, hz = HAND[(layout, motor)]
     expect_w = np.array([hx * fh * arm / p.inertia[0], hy * fh * arm / p.inertia[1],
