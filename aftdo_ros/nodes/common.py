@@ -329,6 +329,7 @@ class GraphNode(Node):
               file=sys.stderr, flush=True)
         path = str(self.get_parameter('stats_file').value)
         if path:
+            os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
             tmp = f'{path}.tmp'
             with open(tmp, 'w') as fh:
                 json.dump(st, fh, indent=1, sort_keys=True)
