@@ -293,9 +293,12 @@ def test_state_copy_safe_and_validation(realistic):
 
 @pytest.mark.parametrize('layout', ['plus', 'x'])
 def test_gyroscopic_sign_conserves_total_angular_momentum(layout):
-    """Rotors at unequal constant speeds (CCW pair faster), k_m = 0, no drag: no net torque,
-    so the world-frame total momentum R (I w + I_r Omega_r e3), Omega_r = sum s_i Omega_i,
-    is conserved. With the opposite sign of Omega_r in Gamma it is not."""
+    """Gyroscopic sign: total momentum R (I w + I_r Omega_r e3) is conserved.
+
+    Rotors at unequal constant speeds (CCW pair faster), k_m = 0, no drag: no net
+    torque, so the world-frame total momentum with Omega_r = sum s_i Omega_i is
+    conserved. With the opposite sign of Omega_r in Gamma it is not.
+    """
     over = dict(NO_DRAG, k_m=0.0, layout=layout, rotor_inertia=3e-5)
     p = load_preset('realistic', overrides=over)
     I = np.array(p.inertia)  # noqa: E741
