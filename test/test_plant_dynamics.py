@@ -289,6 +289,10 @@ def test_state_copy_safe_and_validation(realistic):
         Quadrotor(realistic, dt=0.0)
     with pytest.raises(ValueError, match='x0'):
         Quadrotor(realistic, x0=np.zeros(13))
+    with pytest.raises(ValueError, match='n_steps'):
+        plant.advance(np.zeros(4), np.zeros(3), -1)
+    plant.advance(np.zeros(4), np.zeros(3), 0)
+    assert plant.t == 0.0
 
 
 @pytest.mark.parametrize('layout', ['plus', 'x'])

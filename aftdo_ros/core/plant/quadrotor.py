@@ -292,6 +292,8 @@ class Quadrotor:
         cmd = np.array(omega_cmd, dtype=float).reshape(4)
         wnd = np.array(wind, dtype=float).reshape(3)
         n = int(n_steps)
+        if n < 0:
+            raise ValueError(f'n_steps: must be >= 0, got {n_steps!r}')
         if self.backend == 'numba':
             if self._kernel is None:
                 from aftdo_ros.core.plant import _kernel
