@@ -19,8 +19,8 @@ from aftdo_ros.nodes.position_node import DhatMixin
 class AttitudeNode(DhatMixin, TickNode):
     """The attitude controller node (see module docstring)."""
 
-    def __init__(self) -> None:
-        super().__init__('attitude_node')
+    def __init__(self, **kwargs) -> None:
+        super().__init__('attitude_node', **kwargs)
         from aftdo_ros.core.pipeline import AttitudeStage
         self.stage = AttitudeStage(self.scenario, self.controller)
         self.warm_up(lambda x0: AttitudeStage(self.scenario, self.controller).update(

@@ -25,8 +25,8 @@ from aftdo_ros.nodes.common import GraphNode, run
 class FaultInjectorNode(GraphNode):
     """The fault injector node (see module docstring)."""
 
-    def __init__(self) -> None:
-        super().__init__('fault_injector_node')
+    def __init__(self, **kwargs) -> None:
+        super().__init__('fault_injector_node', **kwargs)
         from aftdo_ros.core.pipeline import InjectorStage
         self.stage = InjectorStage(self.scenario)
 

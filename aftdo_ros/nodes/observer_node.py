@@ -17,8 +17,8 @@ from aftdo_ros.nodes.common import Inbox, TickNode, run
 class ObserverNode(TickNode):
     """The observer node (see module docstring)."""
 
-    def __init__(self) -> None:
-        super().__init__('observer_node')
+    def __init__(self, **kwargs) -> None:
+        super().__init__('observer_node', **kwargs)
         from aftdo_ros.core.pipeline import ObserverStage
         self.stage = ObserverStage(self.scenario, self.observer)
         hover = np.full(4, float(self.scenario.params.hover_speed))

@@ -63,8 +63,8 @@ class DhatMixin:
 class PositionNode(DhatMixin, TickNode):
     """The position controller node (see module docstring)."""
 
-    def __init__(self) -> None:
-        super().__init__('position_node')
+    def __init__(self, **kwargs) -> None:
+        super().__init__('position_node', **kwargs)
         from aftdo_ros.core.pipeline import PositionStage
         self.stage = PositionStage(self.scenario, self.controller)
         self.warm_up(lambda x0: PositionStage(self.scenario, self.controller).update(

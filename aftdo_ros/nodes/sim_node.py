@@ -38,8 +38,8 @@ from aftdo_ros.nodes.common import GraphNode, Inbox, _desc, run
 class SimNode(GraphNode):
     """The plant node (see module docstring)."""
 
-    def __init__(self) -> None:
-        super().__init__('sim_node')
+    def __init__(self, **kwargs) -> None:
+        super().__init__('sim_node', **kwargs)
         self.declare_parameter('hold_s', 0.5, _desc(
             'sim seconds the plant holds the last motor command when none arrives; '
             'after that the motors are cut', fmin=0.0, fmax=60.0))

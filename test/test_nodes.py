@@ -1,0 +1,245 @@
+"""Node adapters in-process: parameters, runtime validation, message -> stage -> message.
+
+The nodes are constructed in this process (no spinning); their callbacks are
+called directly with messages and their publishes captured, and the outputs
+are compared with the pipeline stages called independently on the same inputs.
+"""
+import json
+import math
+
+import numpy as np
+import pytest
+import rclpy
+from rclpy.parameter import Parameter
+
+from aftdo_ros import messages as m
+from aftdo_ros.core.errors import ConfigError
+from aftdo_ros.core.scenario import load_scenario
+from aftdo_ros.nodes.attitude_node import AttitudeNode
+from aftdo_ros.nodes.common import Inbox
+from aftdo_ros.nodes.fault_injector_node import FaultInjectorNode
+from aftdo_ros.nodes.observer_node import ObserverNode
+from aftdo_ros.nodes.position_node import PositionNode
+from aftdo_ros.nodes.sim_node import SimNode
+
+NODE_CLASSES = [SimNode, FaultInjectorNode, ObserverNode, PositionNode, AttitudeNode]
+STRUCTURAL = ('scenario', 'mode', 'controller', 'observer', 'seed', 'duration', 'executor',
+              'stats_file')
+
+
+@pytest.fixture(scope='module')
+def ctx():
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    yield context
+    rclpy.shutdown(context=context)
+
+
+def _make(cls, ctx, **params):
+    values = {'scenario': 'paper_b', 'mode': 'lockstep', 'controller': 'aftdo'}
+    values.update(params)
+    node = cls(context=ctx, parameter_overrides=[Parameter(k, value=v)
+                                                 for k, v in values.items()])
+    sent = []
+    node.publish = lambda topic, msg, t_ns=None: sent.append((topic.name, msg))
+    return node, sent
+
+
+@pytest.fixture(scope='module')
+def scenario():
+    return load_scenario('paper_b')
+
+
+@pytest.mark.parametrize('cls', NODE_CLASSES, ids=lambda c: c.__name__)
+def test_parameters_have_descriptors_and_structure_is_read_only(ctx, cls):
+    node, _sent = _make(cls, ctx)
+    try:
+        for name in STRUCTURAL + ('input_timeout_s', 'optional_timeout_s', 'stale_periods'):
+            desc = node.describe_parameter(name)
+            assert desc.description, name
+            assert desc.read_only == (name in STRUCTURAL), name
+        assert node.describe_parameter('input_timeout_s').floating_point_range[0].to_value > 0
+        assert node.describe_parameter('stale_periods').integer_range[0].from_value == 1
+        # read-only parameters refuse runtime changes
+        res = node.set_parameters([Parameter('scenario', value='paper_a')])[0]
+        assert not res.successful
+        assert node.get_parameter('scenario').value == 'paper_b'
+        # runtime tunables: validated (range, finiteness), applied when valid
+        for bad in (float('nan'), -1.0, 1e9):
+            res = node.set_parameters([Parameter('input_timeout_s', value=bad)])[0]
+            assert not res.successful and res.reason, bad
+        assert node.input_timeout_s == 2.0
+        res = node.set_parameters([Parameter('input_timeout_s', value=0.5)])[0]
+        assert res.successful and node.input_timeout_s == 0.5
+    finally:
+        node.destroy_node()
+
+
+def test_sim_node_hold_s_validated(ctx):
+    node, _sent = _make(SimNode, ctx)
+    try:
+        assert not node.set_parameters([Parameter('hold_s', value=-0.5)])[0].successful
+        assert node.set_parameters([Parameter('hold_s', value=1.0)])[0].successful
+        assert node.n_ticks == 5000 and node.tc_ns == 4_000_000
+    finally:
+        node.destroy_node()
+
+
+@pytest.mark.parametrize('key,value', [('mode', 'warp'), ('controller', 'lqr'),
+                                       ('observer', 'kalman')])
+def test_bad_structural_parameter_raises_config_error_naming_it(ctx, key, value):
+    with pytest.raises(ConfigError, match=key):
+        _make(ObserverNode, ctx, **{key: value})
+
+
+def test_empty_scenario_refused(ctx):
+    with pytest.raises(ConfigError, match='scenario'):
+        _make(PositionNode, ctx, scenario='')
+
+
+def test_injector_adapter_matches_stage_and_rejects_bad_input(ctx, scenario):
+    from aftdo_ros.core.pipeline import InjectorStage
+    node, sent = _make(FaultInjectorNode, ctx)
+    ref = InjectorStage(scenario)
+    try:
+        x = scenario.initial_state()
+        for k in (0, 2125, 2126):        # 2125 * 4 ms = 8.5 s: the scheduled faults start
+            t = k * 0.004
+            sent.clear()
+            node._on_odom(m.odometry(x, k * 4_000_000))
+            y_ref = ref.measure(t, x[:13])
+            (name, msg), *rest = sent
+            assert name == 'sensors/odom'
+            np.testing.assert_allclose(m.state_from_odometry(msg), y_ref, rtol=0, atol=1e-12)
+            cmd = np.array([600.0, 610.0, 620.0, 630.0])
+            sent.clear()
+            node._on_cmd(m.joint_state(cmd, k * 4_000_000))
+            assert [s[0] for s in sent] == ['sim/motor_cmd', 'disturbance/wind']
+            np.testing.assert_array_equal(m.speeds_from_joint_state(sent[0][1]),
+                                          ref.actuate(t, cmd))
+            np.testing.assert_array_equal(m.vector_from_msg(sent[1][1]), ref.wind(t))
+        # the roll-rate bias of scenario B is on after 8.5 s, motors 2, 3 at 90 %
+        assert y_ref[10] - x[10] == pytest.approx(0.05)
+        np.testing.assert_allclose(m.speeds_from_joint_state(sent[0][1]) / cmd,
+                                   [1.0, 0.9, 0.9, 1.0])
+        # NaN/inf in a control message: dropped, counted, nothing published
+        sent.clear()
+        node._on_cmd(m.joint_state([600.0, math.nan, 600.0, 600.0], 0))
+        node._on_odom(m.odometry(np.r_[x[:12], math.inf], 0))
+        assert sent == []
+        assert node.rejected == {'control/motor_cmd': 1, 'sim/odom': 1}
+        # bad fault commands: refused on fault/status, active set unchanged
+        before = node.stage.active(node.t)
+        from std_msgs.msg import String
+        for text in ('{', '{"op": "add", "fault": {"kind": "loe", "motor": 9, '
+                     '"efficiency": 0.5}}', '{"op": "add", "fault": {"kind": "loe", '
+                     '"motor": 1, "efficiency": NaN}}'):
+            sent.clear()
+            node._on_command(String(data=text))
+            assert [s[0] for s in sent] == ['fault/status']
+            status = json.loads(sent[0][1].data)
+            assert status['ok'] is False and status['request'] == text
+        assert node.stage.active(node.t) == before
+        sent.clear()
+        node._on_command(String(data='{"op": "add", "id": "user1", "fault": {"kind": "loe", '
+                                     '"motor": 4, "efficiency": 0.5}}'))
+        assert [s[0] for s in sent] == ['fault/status', 'fault/active']
+        assert json.loads(sent[0][1].data)['ok'] is True
+        assert json.loads(sent[0][1].data)['id'] == 'user1'
+    finally:
+        node.destroy_node()
+
+
+def test_observer_position_attitude_adapters_match_stages(ctx, scenario):
+    from aftdo_ros.core.pipeline import AttitudeStage, ObserverStage, PositionStage
+    obs, obs_sent = _make(ObserverNode, ctx)
+    pos, pos_sent = _make(PositionNode, ctx)
+    att, att_sent = _make(AttitudeNode, ctx)
+    r_obs = ObserverStage(scenario, 'aftdo')
+    r_pos = PositionStage(scenario, 'aftdo')
+    r_att = AttitudeStage(scenario, 'aftdo')
+    try:
+        x = scenario.initial_state()
+        x[2] += 0.1
+        y = x[:13]
+        hover = np.full(4, scenario.params.hover_speed)
+        cmd_prev = hover
+        for k in range(3):
+            t_ns = k * 4_000_000
+            t = k * 0.004
+            odom = m.odometry(y, t_ns)
+            y_msg = m.state_from_odometry(odom)
+            # observer: tick k uses the command of tick k-1 (hover before tick 0)
+            obs._on_y(odom)
+            if k == 0:
+                assert [s[0] for s in obs_sent] == ['observer/disturbance']
+            d_ref = r_obs.update(t, y_msg, cmd_prev)
+            d_msg = obs_sent[-1][1]
+            np.testing.assert_array_equal(m.disturbance_from_accel(d_msg), d_ref)
+            # position (tick 0 only is a position tick here) waits for d_hat(t_k)
+            pos._on_y(odom)
+            if k == 0:
+                assert pos_sent == [] and pos.pending
+                pos._on_dhat(d_msg)
+                names = [s[0] for s in pos_sent]
+                assert names == ['control/reference', 'control/attitude_setpoint',
+                                 'control/thrust_setpoint']
+                q_ref, f_ref = r_pos.update(t, y_msg, d_ref)
+                np.testing.assert_array_equal(m.quaternion_from_msg(pos_sent[1][1]), q_ref)
+                assert m.thrust_from_msg(pos_sent[2][1]) == f_ref
+            else:
+                assert len(pos_sent) == 3
+            # attitude: needs y, d_hat(t_k) and, on position ticks, the setpoints
+            att._on_y(odom)
+            att._on_dhat(d_msg)
+            if k == 0:
+                assert att_sent == []
+                att._on_q(pos_sent[1][1])
+                att._on_f(pos_sent[2][1])
+            cmd_ref = r_att.update(t, y_msg, d_ref, q_ref, f_ref)
+            assert att_sent[-1][0] == 'control/motor_cmd'
+            cmd = m.speeds_from_joint_state(att_sent[-1][1])
+            np.testing.assert_array_equal(cmd, cmd_ref)
+            assert len(att_sent) == k + 1
+            obs._on_cmd(att_sent[-1][1])
+            cmd_prev = cmd
+    finally:
+        for n in (obs, pos, att):
+            n.destroy_node()
+
+
+def test_attitude_lockstep_timeouts_degrade(ctx, scenario):
+    att, sent = _make(AttitudeNode, ctx, optional_timeout_s=0.0, input_timeout_s=0.01)
+    try:
+        y = scenario.initial_state()[:13]
+        att._on_y(m.odometry(y, 0))
+        assert sent == [] and att.missing(0)
+        import time
+        time.sleep(0.02)
+        att.poll()          # setpoints of the position tick timed out: no setpoint yet
+        assert sent == [] and att.events.get('no_setpoint') == 1
+        att._on_q(m.quaternion([0.0, 0.0, 0.0, 1.0], 4_000_000 * 5))
+        att._on_f(m.thrust(scenario.params.weight, 4_000_000 * 5))
+        att._on_y(m.odometry(y, 4_000_000 * 5))
+        time.sleep(0.001)
+        att.poll()          # d_hat missing -> proceeds without compensation, marks it stale
+        assert [s[0] for s in sent] == ['control/motor_cmd']
+        assert att.dhat_stale and att.events.get('dhat_stale') == 1
+        att._on_y(m.odometry(y, 4_000_000 * 6))   # stale: no waiting any more
+        assert len(sent) == 2
+        att._on_dhat(m.accel(np.zeros(6), 4_000_000 * 7))
+        assert not att.dhat_stale
+    finally:
+        att.destroy_node()
+
+
+def test_inbox():
+    box = Inbox(keep=3)
+    for t in (10, 20, 30, 40):
+        box.put(t, t * 2)
+    assert not box.has(10) and box.get(40) == 80 and box.latest_ns == 40
+    box.put(35, 1)
+    assert box.latest_ns == 40
+    box.drop_before(35)
+    assert not box.has(30) and box.has(35)
+    assert box.fresh(50, 10) and not box.fresh(51, 10)
