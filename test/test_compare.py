@@ -39,13 +39,27 @@ def test_parse_controllers():
         parse_controllers(' , ')
 
 
+def early_fault_scenario(folder, t_f=2.0):
+    """paper_b with its faults moved to t_f (file named paper_b.yaml: still a paper scenario)."""
+    import yaml
+
+    from aftdo_ros import paths
+    data = yaml.safe_load(paths.resolve('scenarios', 'paper_b').read_text())
+    for fault in data['faults']:
+        fault['start'] = t_f
+    path = folder / 'paper_b.yaml'
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
 def test_compare_offline_end_to_end(tmp_path, capsys):
     from aftdo_ros.core.scenario import load_scenario
     from aftdo_ros.core.simulator import simulate
 
+    scen = early_fault_scenario(tmp_path, t_f=2.0)
     out = tmp_path / 'cmp'
-    rc = cli.main(['compare', 'paper_b', '--controllers', 'aftdo,smc', '--offline',
-                   '--duration', '9.5', '--seed', '3', '--out', str(out)])
+    rc = cli.main(['compare', str(scen), '--controllers', 'aftdo,smc', '--offline',
+                   '--duration', '4.0', '--seed', '3', '--out', str(out)])
     captured = capsys.readouterr()
     assert rc == 0, captured.err
     # Progress on stderr, table + report path on stdout.
@@ -61,11 +75,12 @@ def test_compare_offline_end_to_end(tmp_path, capsys):
         assert (bag / 'metadata.yaml').is_file()
         run = load_run(bag)
         assert run.info['controller'] == ctrl and run.info['seed'] == 3
-        assert run.t[-1] == pytest.approx(9.5, abs=0.01) or m['loss_of_control']
+        assert run.t[-1] == pytest.approx(4.0, abs=0.01) or m['loss_of_control']
         assert compute_metrics(run) == m
-        assert m['fault_time_s'] == pytest.approx(8.5)
+        assert m['fault_time_s'] == pytest.approx(2.0)
+        assert m['scenario'] == 'paper_b'
         # The bag holds the same run as the simulator's own arrays.
-        res = simulate(load_scenario('paper_b', seed=3, duration=9.5), ctrl)
+        res = simulate(load_scenario(str(scen), seed=3, duration=4.0), ctrl)
         assert_metrics_close(compute_metrics(res.run_data()), m, rel=1e-6)
     assert saved[1]['estimation_error_pct'] is None  # SMC: no estimator
     assert PAPER_TABLE3['smc']['name'] in md
@@ -73,19 +88,6 @@ def test_compare_offline_end_to_end(tmp_path, capsys):
     assert cli.main(['compare', 'paper_b', '--controllers', 'smc', '--offline',
                      '--duration', '0.2', '--out', str(out)]) == 2
     assert 'already exists' in capsys.readouterr().err
-
-
-def early_fault_scenario(folder, t_f=2.0):
-    """paper_b with its faults moved to t_f (file named paper_b.yaml: still a paper scenario)."""
-    import yaml
-
-    from aftdo_ros import paths
-    data = yaml.safe_load(paths.resolve('scenarios', 'paper_b').read_text())
-    for fault in data['faults']:
-        fault['start'] = t_f
-    path = folder / 'paper_b.yaml'
-    path.write_text(yaml.safe_dump(data))
-    return path
 
 
 @pytest.mark.ros
