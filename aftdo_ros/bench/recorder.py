@@ -1,7 +1,8 @@
 """Recorder benchmark: how many messages/s recorder_node sustains with zero loss, and its CPU.
 
 For each rate (increasing) and repeat, a fresh ``recorder_node`` process records
-one topic (``geometry_msgs/Vector3Stamped``, reliable, depth 1000) while a
+one topic (``geometry_msgs/Vector3Stamped``, reliable, keep last ``--depth``,
+default 1000 as the graph's streams) while a
 publisher process sends at that rate for ``--duration`` seconds. Figures per
 rate (medians over repeats): the rate the publisher achieved, messages lost
 (sent minus recorded, from the bag's metadata.yaml), the recorder's CPU (user +
@@ -34,10 +35,10 @@ import json, sys, time
 import rclpy
 from rclpy.qos import QoSProfile
 from geometry_msgs.msg import Vector3Stamped
-rate, duration = float(sys.argv[1]), float(sys.argv[2])
+rate, duration, depth = float(sys.argv[1]), float(sys.argv[2]), int(sys.argv[4])
 rclpy.init()
 node = rclpy.create_node('bench_pub')
-pub = node.create_publisher(Vector3Stamped, sys.argv[3], QoSProfile(depth=1000))
+pub = node.create_publisher(Vector3Stamped, sys.argv[3], QoSProfile(depth=depth))
 t0 = time.monotonic()
 while pub.get_subscription_count() < 1:
     if time.monotonic() - t0 > 30:
@@ -86,15 +87,18 @@ def _env() -> dict:
     return env
 
 
-def trial(rate: float, duration: float, workdir: str, executor: str, env: dict) -> dict:
+def trial(rate: float, duration: float, workdir: str, executor: str, env: dict,
+          depth: int = 1000) -> dict:
     """Run one publisher/recorder pair at ``rate`` msg/s; return its figures."""
     bag = os.path.join(workdir, f'bag_{int(rate)}_{time.monotonic_ns()}')
     rec = subprocess.Popen(
         [sys.executable, '-m', 'aftdo_ros.nodes.recorder_node', '--ros-args',
          '-p', f'output:={bag}', '-p', f"include:=['^{TOPIC}$']",
-         '-p', 'discovery_period:=0.2', '-p', f'executor:={executor}'],
+         '-p', 'discovery_period:=0.2', '-p', f'executor:={executor}',
+         '-p', f'history_depth:={depth}'],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
-    pub = subprocess.Popen([sys.executable, '-c', PUBLISHER, str(rate), str(duration), TOPIC],
+    pub = subprocess.Popen([sys.executable, '-c', PUBLISHER, str(rate), str(duration), TOPIC,
+                            str(depth)],
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     cpu0 = cpu1 = None
     end = None
@@ -143,6 +147,9 @@ def main(argv=None) -> int:
                         help='seconds of publishing per trial')
     parser.add_argument('--executor', choices=['events', 'single'], default='events',
                         help="recorder executor (default events)")
+    parser.add_argument('--depth', type=int, default=1000,
+                        help='history depth of the publisher and of the recorder (keep last; '
+                             'default 1000 as the graph streams)')
     parser.add_argument('--json', action='store_true', help='print results as JSON')
     args = parser.parse_args(argv)
     rates = [float(r) for r in args.rates.split(',') if r.strip()]
@@ -151,7 +158,7 @@ def main(argv=None) -> int:
     rows = []
     try:
         for rate in rates:
-            trials = [trial(rate, args.duration, workdir, args.executor, env)
+            trials = [trial(rate, args.duration, workdir, args.executor, env, args.depth)
                       for _ in range(args.repeats)]
             row = {
                 'rate': rate,
@@ -176,7 +183,7 @@ def main(argv=None) -> int:
         shutil.rmtree(workdir, ignore_errors=True)
     sustained = max((r['achieved'] for r in rows if r['lost_median'] == 0), default=0.0)
     strict = max((r['achieved'] for r in rows if r['lost_max'] == 0), default=0.0)
-    result = {'executor': args.executor, 'repeats': args.repeats,
+    result = {'executor': args.executor, 'repeats': args.repeats, 'depth': args.depth,
               'duration_s': args.duration, 'rows': rows,
               'sustained_zero_loss_msg_per_s': sustained,
               'sustained_zero_loss_all_repeats_msg_per_s': strict}
@@ -184,6 +191,7 @@ def main(argv=None) -> int:
         print(json.dumps(result, indent=2))
     else:
         print(f'sustained with zero loss (median of {args.repeats} repeats): {sustained:.0f} '
-              f'msg/s; in every repeat: {strict:.0f} msg/s (executor {args.executor}; '
+              f'msg/s; in every repeat: {strict:.0f} msg/s (executor {args.executor}, depth '
+              f'{args.depth}; '
               f'target >= 15000; the machine is shared, so loss under outside load counts)')
     return 0
