@@ -152,3 +152,17 @@ def test_cli_sim_out_bag_matches_json(tmp_path, capsys):
     m = compute_metrics(load_run(bag))
     for key in ('overshoot_pct', 'estimation_error_pct', 'recovery_time_s', 'n_ticks'):
         assert m[key] == pytest.approx(out[key], rel=1e-6, abs=1e-9)
+
+
+def test_run_data_from_arrays_equals_from_records():
+    """SimResult.run_data() (arrays) equals RunData.from_records (the records path)."""
+    from aftdo_ros.analysis.metrics import compute_metrics
+    from aftdo_ros.analysis.rundata import RunData
+    r = simulate(load_scenario('paper_b', duration=9.5), 'aftdo')
+    a = r.run_data()
+    b = RunData.from_records(r.records(), info=r.info, source='offline')
+    for name in ('t', 'pos_true', 'euler_true', 'euler_meas', 'pos_ref', 'd_true', 'd_hat',
+                 'motor_cmd', 'rotor_speed', 'euler_des', 'thrust_sp', 'motor_applied', 'wind'):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    assert a.fault_events == b.fault_events
+    assert compute_metrics(a) == compute_metrics(b)

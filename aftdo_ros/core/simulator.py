@@ -115,9 +115,20 @@ class SimResult:
                 omega_applied=self.omega_applied[k], wind=self.wind[k], fault_active=ev)
 
     def run_data(self):
-        """This run as an ``analysis.rundata.RunData``."""
-        from aftdo_ros.analysis.rundata import RunData
-        return RunData.from_records(self.records(), info=self.info, source='offline')
+        """This run as an ``analysis.rundata.RunData`` (same content as
+        ``RunData.from_records(self.records(), ...)``, built from the arrays)."""
+        from aftdo_ros.analysis.rundata import RunData, quat_to_euler
+        events = [dict(ev) for ev in self.fault_events]
+        return RunData(
+            t=self.t.copy(), pos_true=self.state[:, 0:3].copy(),
+            vel_true=self.state[:, 3:6].copy(), euler_true=quat_to_euler(self.state[:, 6:10]),
+            pos_meas=self.y[:, 0:3].copy(), euler_meas=quat_to_euler(self.y[:, 6:10]),
+            pos_ref=self.p_ref.copy(), d_true=self.d_true.copy(),
+            d_hat=None if self.d_hat is None else self.d_hat.copy(),
+            motor_cmd=self.omega_cmd.copy(), rotor_speed=self.state[:, 13:17].copy(),
+            fault_events=events, info=dict(self.info), yaw_ref=self.yaw_ref.copy(),
+            euler_des=quat_to_euler(self.q_d), thrust_sp=self.thrust.copy(),
+            motor_applied=self.omega_applied.copy(), wind=self.wind.copy(), source='offline')
 
     def metrics(self) -> dict:
         """``analysis.metrics.compute_metrics`` of this run, plus the simulator's
