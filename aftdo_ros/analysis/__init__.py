@@ -1,1 +1,14 @@
-"""See the package docstring of aftdo_ros for the layout."""
+"""Analysis of recorded runs: bag loading, metrics, report with figures, comparisons.
+
+Modules
+-------
+rundata    RunData (signals on the control ticks) and load_run(bag) (mcap + mcap_ros2)
+metrics    compute_metrics(RunData) -> dict: CONTROL.md section 8 (the ``--json`` schema)
+paper      the paper's Table 3 rows
+plots      PNG figures like the paper's Figs. 5-16
+report     write_report(runs, out_dir): report.md + metrics.json + figures
+compare    compare(scenario, controllers, out_dir): run each controller, keep bags, report
+bagwrite   write_bag(path, RunData): a RunData back to a bag (tests, exports)
+
+None of them needs rclpy.
+"""

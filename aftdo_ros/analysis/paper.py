@@ -22,7 +22,8 @@ PAPER_FAULT_TIME_S = 8.5
 PAPER_SCENARIOS = ('paper_a', 'paper_b')
 
 #: Display names of the controller families.
-CONTROLLER_NAMES = {'aftdo': 'AFTDO-FTC', 'smc': 'SMC', 'adrc': 'ADRC', 'pid': 'PID'}
+CONTROLLER_NAMES = {'aftdo': 'AFTDO-FTC', 'smc': 'SMC', 'smc_robust': 'SMC (robust eta)',
+                    'adrc': 'ADRC', 'pid': 'PID'}
 
 #: Table 3 of the paper: overshoot %, fault estimation error %, recovery time (absolute, s).
 PAPER_TABLE3 = {
