@@ -48,6 +48,7 @@ flush_period : float
 executor : str
     ``events`` or ``single`` (default from ``$AFTDO_RECORDER_EXECUTOR``, else events).
 """
+import gc
 import importlib
 import json
 import os
@@ -306,6 +307,7 @@ def main(args=None) -> int:
         node = RecorderNode()
         executor = _make_executor(node.executor_kind)
         executor.add_node(node)
+        gc.freeze()  # start-up objects out of the collector's way: shorter GC pauses
         writer = node.writer
         next_discovery = 0.0
         while not stop['flag'] and rclpy.ok():
