@@ -198,3 +198,19 @@ def test_reference_bag_left_untouched(tmp_path):
     load_run(bag)
     assert sorted(p.name for p in bag.iterdir()) == before
     shutil.rmtree(bag)
+
+
+def test_loading_needs_no_rclpy(tmp_path):
+    """The analysis reads bags with mcap + mcap_ros2 only: rclpy is never imported."""
+    import subprocess
+    import sys
+
+    bag = write_bag(tmp_path / 'bag', synthetic_run(duration=0.2))
+    code = ('import sys; from aftdo_ros.analysis.rundata import load_run; '
+            'from aftdo_ros.analysis.metrics import compute_metrics; '
+            'from aftdo_ros.analysis.report import write_report; '
+            f'compute_metrics(load_run({str(bag)!r})); '
+            'print(sorted(m for m in sys.modules if m.split(".")[0] == "rclpy"))')
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         check=True, timeout=60)
+    assert out.stdout.strip() == '[]'

@@ -10,5 +10,6 @@ report     write_report(runs, out_dir): report.md + metrics.json + figures
 compare    compare(scenario, controllers, out_dir): run each controller, keep bags, report
 bagwrite   write_bag(path, RunData): a RunData back to a bag (tests, exports)
 
-None of them needs rclpy.
+All but compare (which runs the graph or the offline simulator and its bag
+exporter) work without rclpy.
 """
