@@ -230,6 +230,9 @@ class Graph:
         last_print = 0.0
         while True:
             if self.sim_done():
+                t = self.progress() if progress else None
+                if t is not None:
+                    print(f'\rsim time {t:.1f} s', end='', file=sys.stderr, flush=True)
                 return self.procs['sim_node'].returncode == 0
             early = self.early_exits()
             if early:

@@ -248,3 +248,26 @@ def markdown_table() -> str:
             f'| `{t.name}` | {t.type_name} | {t.unit} | {t.frame} | {_rate_text(t)} | '
             f'{_qos_text(t)} | {t.source} -> {", ".join(t.sinks)} | {t.content} |\n')
     return header + ''.join(rows)
+
+
+TABLE_BEGIN = '<!-- topics.markdown_table() begin -->\n'
+TABLE_END = '<!-- topics.markdown_table() end -->\n'
+
+
+def update_markdown(text: str) -> str:
+    """Return ``text`` with the table between the two markers regenerated.
+
+    ``python -c "from aftdo_ros import topics; topics.update_file('docs/nodes.md')"``
+    refreshes the documentation after a change of the table.
+    """
+    i = text.index(TABLE_BEGIN) + len(TABLE_BEGIN)
+    j = text.index(TABLE_END, i)
+    return text[:i] + markdown_table() + text[j:]
+
+
+def update_file(path: str) -> None:
+    """Regenerate the topic table inside the Markdown file ``path``."""
+    with open(path) as fh:
+        text = fh.read()
+    with open(path, 'w') as fh:
+        fh.write(update_markdown(text))

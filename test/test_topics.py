@@ -59,3 +59,10 @@ def test_markdown_table_shape_and_docs_copy():
     assert all(line.count('|') == 9 for line in lines)
     doc = (ROOT / 'docs' / 'nodes.md').read_text()
     assert table in doc
+
+
+def test_docs_table_is_current():
+    doc = (ROOT / 'docs' / 'nodes.md').read_text()
+    assert topics.update_markdown(doc) == doc
+    stale = doc.replace('`sim/odom` |', '`sim/odometry` |', 1)
+    assert topics.update_markdown(stale) == doc

@@ -1,0 +1,143 @@
+"""Launcher and CLI: configuration checks, node command lines, launch file, `aftdo fault`."""
+import json
+import os
+from pathlib import Path
+import py_compile
+import shlex
+import subprocess
+import sys
+
+import pytest
+import yaml
+
+from aftdo_ros import launcher
+from aftdo_ros.cli import build_parser
+from aftdo_ros.commands import fault as fault_cmd
+from aftdo_ros.core.errors import ConfigError
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.mark.parametrize('field,value', [('mode', 'fast'), ('controller', 'lqr'),
+                                         ('observer', 'kalman'), ('domain_id', 300),
+                                         ('seed', -3), ('duration', 0.0)])
+def test_config_errors_name_the_field(field, value):
+    cfg = launcher.GraphConfig(scenario='paper_b', **{field: value})
+    with pytest.raises(ConfigError, match=field):
+        launcher.Graph(cfg)
+
+
+def test_unknown_scenario_refused():
+    with pytest.raises(FileNotFoundError, match='no_such_scenario'):
+        launcher.Graph(launcher.GraphConfig(scenario='no_such_scenario'))
+
+
+def test_node_command_lines(tmp_path):
+    cfg = launcher.GraphConfig(scenario='paper_b', controller='smc', mode='lockstep',
+                               out=str(tmp_path / 'o'), seed=7, duration=3.5, domain_id=42,
+                               namespace='uav2', params={'sim_node': {'hold_s': 1.0}})
+    g = launcher.Graph(cfg)
+    assert cfg.observer == 'none'          # smc's default observer
+    assert g.names == list(launcher.GRAPH_NODES) + ['recorder_node']
+    env = g.environment()
+    assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST' and env['ROS_DOMAIN_ID'] == '42'
+    argv = g.node_argv('sim_node')
+    assert argv[0].endswith('sim_node') or argv[:2] == [sys.executable, '-c']
+    i = argv.index('--ros-args')
+    rest = argv[i + 1:]
+    assert rest[0] == '--params-file' and rest[1].endswith('config/nodes/sim_node.yaml')
+    params = dict(rest[k + 1].split(':=', 1) for k in range(len(rest)) if rest[k] == '-p')
+    assert params['scenario'].endswith('config/scenarios/paper_b.yaml')
+    assert params['controller'] == 'smc' and params['observer'] == 'none'
+    assert params['mode'] == 'lockstep' and params['use_sim_time'] == 'true'
+    assert params['seed'] == '7' and params['duration'] == '3.5'
+    assert params['hold_s'] == '1.0' and params['expect_recorder'] == 'true'
+    assert params['stats_file'] == str(tmp_path / 'o' / 'stats' / 'sim_node.json')
+    assert rest[-2:] == ['-r', '__ns:=/uav2']
+    rec = g.node_argv('recorder_node')
+    assert f'output:={tmp_path / "o" / "bag"}' in rec
+    # every params file is valid ROS 2 parameter YAML, doubles written as doubles
+    for f in (ROOT / 'config' / 'nodes').glob('*.yaml'):
+        data = yaml.safe_load(f.read_text())
+        assert list(data) == ['/**'] and 'ros__parameters' in data['/**'], f
+        for key, value in data['/**']['ros__parameters'].items():
+            if key.endswith('_s'):
+                assert isinstance(value, float), (f, key)
+
+
+def test_realtime_no_sim_time(tmp_path):
+    g = launcher.Graph(launcher.GraphConfig(scenario='paper_a', mode='realtime',
+                                            out=str(tmp_path), record=False))
+    assert 'use_sim_time:=false' in g.node_argv('observer_node')
+    assert 5 <= g.domain_id <= 95
+    assert g.names == list(launcher.GRAPH_NODES)
+
+
+def test_launch_file_compiles(tmp_path):
+    py_compile.compile(str(ROOT / 'launch' / 'aftdo.launch.py'),
+                       cfile=str(tmp_path / 'l.pyc'), doraise=True)
+
+
+def test_run_and_fault_parsers():
+    p = build_parser()
+    a = p.parse_args(['run', 'paper_b', '--controller', 'aftdo', '--mode', 'realtime',
+                      '--seed', '3', '--duration', '2', '--domain-id', '50', '--no-record'])
+    assert (a.mode, a.seed, a.duration, a.domain_id, a.no_record) == (
+        'realtime', 3, 2.0, 50, True)
+    with pytest.raises(SystemExit):
+        p.parse_args(['run', 'paper_b'])           # --controller is required
+    cases = [
+        (['motor', '--index', '1', '--efficiency', '0.0'],
+         {'op': 'add', 'fault': {'kind': 'loe', 'motor': 1, 'efficiency': 0.0}}),
+        (['motor', '--index', '2', '--efficiency', '0.9', '--at', '4.5', '--id', 'm2'],
+         {'op': 'add', 'fault': {'kind': 'loe', 'motor': 2, 'efficiency': 0.9},
+          'id': 'm2', 'at': 4.5}),
+        (['sensor', '--channel', 'z', '--bias', '0.5'],
+         {'op': 'add', 'fault': {'kind': 'sensor_bias', 'channel': 'z', 'value': 0.5}}),
+        (['clear', '--all'], {'op': 'clear', 'id': 'all'}),
+        (['clear', '--id', 'm2'], {'op': 'clear', 'id': 'm2'}),
+    ]
+    for argv, expected in cases:
+        assert fault_cmd.build_command(p.parse_args(['fault'] + argv)) == expected
+
+
+def test_docs_ros2_topic_pub_line_is_the_cli_json():
+    doc = (ROOT / 'docs' / 'nodes.md').read_text()
+    line = next(s.strip() for s in doc.splitlines()
+                if s.strip().startswith('ros2 topic pub --once fault/command'))
+    argv = shlex.split(line)
+    assert argv[:6] == ['ros2', 'topic', 'pub', '--once', 'fault/command',
+                        'std_msgs/msg/String']
+    data = yaml.safe_load(argv[6])['data']
+    args = build_parser().parse_args(['fault', 'motor', '--index', '1', '--efficiency', '0.0'])
+    assert json.loads(data) == fault_cmd.build_command(args)
+    assert 'aftdo fault motor --index 1 --efficiency 0.0' in doc
+
+
+def test_fault_cli_without_injector_exits_2():
+    exe = Path(sys.executable).parent / 'aftdo'
+    env = dict(os.environ)
+    env['ROS_DOMAIN_ID'] = str((int(os.environ['ROS_DOMAIN_ID']) + 1) % 96 or 5)
+    res = subprocess.run([str(exe), 'fault', '--timeout', '1.0', 'clear', '--all'],
+                         capture_output=True, text=True, timeout=60, env=env)
+    assert res.returncode == 2
+    assert 'no fault_injector_node answered' in res.stderr
+
+
+def test_aftdo_run_end_to_end(tmp_path):
+    exe = Path(sys.executable).parent / 'aftdo'
+    out = tmp_path / 'r'
+    res = subprocess.run([str(exe), 'run', 'paper_b', '--controller', 'aftdo', '--duration',
+                          '1.0', '--out', str(out), '--domain-id', os.environ['ROS_DOMAIN_ID'],
+                          '--json', '--timeout', '100'],
+                         capture_output=True, text=True, timeout=150)
+    assert res.returncode == 0, res.stderr
+    summary = json.loads(res.stdout)
+    assert summary['ok'] and summary['sim_time_s'] == pytest.approx(1.0)
+    assert set(summary['exit_codes'].values()) == {0}
+    assert (out / 'bag' / 'metadata.yaml').is_file()
+    assert 'sim time' in res.stderr
+    stats = {f.stem: json.loads(f.read_text()) for f in (out / 'stats').glob('*.json')}
+    assert stats['attitude_node']['published']['control/motor_cmd'] == 250
+    launch = json.loads((out / 'launch.json').read_text())
+    assert launch['sigkilled'] == [] and launch['failed'] == []
