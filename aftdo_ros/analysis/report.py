@@ -221,7 +221,8 @@ def write_report(runs: Sequence[RunData], out_dir: 'str | Path', *,
               'largest), d_pre the mean of d_true over the second before t_f; the figure is '
               'the RMS over the faulted channels; n/a without an estimator.',
               '- Recovery: first time after which |z - z_ref| stays within the band for the '
-              'rest of the run, minus t_f; "not recovered" if the run ends outside it.',
+              'rest of the run, minus t_f (0 = never left the band); "not recovered" if the run '
+              'ends outside it.',
               '- Loss of control: tilt > 90 deg, altitude below ground, or rotor saturation '
               'for over 2 s.',
               '- All errors use the true state (not the measurement).', '']
