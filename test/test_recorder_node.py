@@ -297,23 +297,29 @@ def test_sim_time_waits_for_first_clock(tmp_path, base):
     n = 100
     rec = _start_recorder(str(bag), 'use_sim_time:=true', "include:=['^/c/', '^/clock$']")
     try:
-        _run_publisher({'topics': {'/c/a': 'string'}, 'n': n, 'period': 0.003,
+        _run_publisher({'topics': {'/c/a': 'string', '/c/latched': 'latched'}, 'n': n,
+                        'period': 0.003,
                         'clock': True, 'before_clock': ['/c/a'], 'clock_base': base})
         time.sleep(0.3)
     finally:
         rc, _, err = _stop(rec)
     assert rc == 0, err
     meta, msgs = _bag_messages(bag)
-    data = [m.data for _, m in msgs['/c/a']]
-    assert data == [f'string {i} ' for i in range(n)]  # the pre-clock message is absent
     clocks = [m.clock.sec * 10**9 + m.clock.nanosec for _, m in msgs['/clock']]
     assert clocks == [base + i * 10**6 for i in range(n)]
     assert [t for t, _ in msgs['/clock']] == clocks  # /clock stamped with its own time
+    # The message sent before any /clock (and the latched one) is held and stamped with
+    # the first /clock's time; nothing is stamped earlier.
+    data = [m.data for _, m in msgs['/c/a']]
+    assert data == ['string -1 '] + [f'string {i} ' for i in range(n)]
+    assert msgs['/c/a'][0][0] == clocks[0]
+    assert [(t, m.data) for t, m in msgs['/c/latched']] == [(clocks[0], 'latched 0 ')]
     # Data log times are sim times of a /clock already received (a sim time of 0 s
     # included), never wall-clock times.
     logs = [t for t, _ in msgs['/c/a']]
     assert set(logs) <= set(clocks) and logs == sorted(logs)
-    assert json.loads(meta['custom_data']['aftdo.dropped_before_clock']) == 1
+    assert json.loads(meta['custom_data']['aftdo.held_until_first_clock']) == 2
+    assert 'aftdo.dropped_before_clock' not in meta['custom_data']
 
 
 @pytest.mark.parametrize('param, key', [('compression:=gzip', 'compression'),

@@ -9,9 +9,11 @@ is, keep-last ``history_depth``), and writes the CDR bytes through
 :class:`aftdo_ros.recording.bag.BagWriter`.
 
 Times: log time = receive time: wall clock, or with ``use_sim_time`` the latest
-``/clock`` the recorder received (its own /clock subscription; nothing is
-recorded before the first ``/clock``, a recorded ``/clock`` message is stamped
-with its own time); publish time = the publisher's source timestamp when the
+``/clock`` the recorder received (its own /clock subscription). Under sim time
+nothing is stamped before the first ``/clock``: messages that arrive earlier
+(the latched ``run/info``, ``fault/active``) are held (up to ``MAX_HELD``) and
+written with the first ``/clock``'s time; a recorded ``/clock`` message is
+stamped with its own time. Publish time = the publisher's source timestamp when the
 executor delivers message info (the ``single`` executor), else the log time.
 
 Executor: ``rclpy.experimental.EventsExecutor`` driven by a
@@ -71,6 +73,8 @@ from aftdo_ros.recording import qos as qosmod
 from aftdo_ros.recording.bag import DEFAULT_CHUNK_SIZE, BagWriter
 
 EXECUTOR_ENV = 'AFTDO_RECORDER_EXECUTOR'
+# Messages held (sim time) until the first /clock; beyond this they are dropped.
+MAX_HELD = 10000
 
 
 _CLOCK_LE = struct.Struct('<iI').unpack_from
@@ -152,6 +156,8 @@ class RecorderNode(Node):
                                 flush_period=float(gp('flush_period').value))
         self.received: Dict[str, int] = {}
         self.dropped_before_clock = 0
+        self.held_before_clock = 0
+        self._held = []  # (topic, cdr) received before the first /clock
         self._subs = {}
         self._skipped = set()
         # Sim time: log times come from our own /clock subscription, so "no /clock yet"
@@ -222,7 +228,20 @@ class RecorderNode(Node):
                 f'{request.durability.name.lower()}')
 
     def _on_clock(self, data: bytes) -> None:
-        self._sim_ns = _clock_ns(data)
+        self._set_sim_time(_clock_ns(data))
+
+    def _set_sim_time(self, now: int) -> None:
+        """Advance the recorder's sim time; at the first /clock write what was held."""
+        first = self._sim_ns is None
+        self._sim_ns = now
+        if first and self._held:
+            # Latched messages (run/info, fault/active) typically arrive before the first
+            # /clock: they are recorded with the first /clock's time, never earlier.
+            for topic, data in self._held:
+                self.received[topic] += 1
+                self.writer.write(topic, data, now, now)
+            self.held_before_clock = len(self._held)
+            self._held = []
 
     def _callback(self, topic: str):
         write = self.writer.write
@@ -231,7 +250,8 @@ class RecorderNode(Node):
         if self.use_sim_time and topic == '/clock':
             # Stamp a recorded /clock message with its own time (what the clock becomes).
             def clock_cb(data):
-                now = node._sim_ns = _clock_ns(data)
+                now = _clock_ns(data)
+                node._set_sim_time(now)
                 received[topic] += 1
                 write(topic, data, now, now)
             if self.executor_kind == 'single':
@@ -241,7 +261,10 @@ class RecorderNode(Node):
             def sim_cb(data):
                 now = node._sim_ns
                 if now is None:
-                    node.dropped_before_clock += 1
+                    if len(node._held) < MAX_HELD:
+                        node._held.append((topic, data))
+                    else:
+                        node.dropped_before_clock += 1
                     return
                 received[topic] += 1
                 write(topic, data, now, now)
@@ -269,6 +292,12 @@ class RecorderNode(Node):
         if self.writer.closed:
             return
         self.writer.custom_data['aftdo.received'] = json.dumps(self.received, sort_keys=True)
+        if self._held:  # no /clock ever came: nothing can be stamped, nothing recorded
+            self.dropped_before_clock += len(self._held)
+            self._held = []
+        if self.held_before_clock:
+            self.writer.custom_data['aftdo.held_until_first_clock'] = str(
+                self.held_before_clock)
         if self.dropped_before_clock:
             self.writer.custom_data['aftdo.dropped_before_clock'] = str(
                 self.dropped_before_clock)
@@ -277,7 +306,9 @@ class RecorderNode(Node):
         self.get_logger().info(
             f'closed {self.writer.folder}: {self.writer.message_count} messages '
             f'({lines or "no topics"})'
-            + (f'; {self.dropped_before_clock} dropped before the first /clock'
+            + (f'; {self.held_before_clock} held until the first /clock'
+               if self.held_before_clock else '')
+            + (f'; {self.dropped_before_clock} dropped (no /clock for them)'
                if self.dropped_before_clock else ''))
 
 
