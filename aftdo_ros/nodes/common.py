@@ -133,6 +133,8 @@ class GraphNode(Node):
         self._cpu_start = time.process_time()
         self._first_ns: Dict[str, int] = {}
         self._last_ns: Dict[str, int] = {}
+        self._first_wall: Dict[str, float] = {}
+        self._last_wall: Dict[str, float] = {}
         self._warned = set()
 
         self.declare_parameter('scenario', '', _desc(
@@ -254,6 +256,9 @@ class GraphNode(Node):
         if t_ns is not None:
             self._first_ns.setdefault(topic.name, t_ns)
             self._last_ns[topic.name] = t_ns
+            now = time.monotonic()
+            self._first_wall.setdefault(topic.name, now)
+            self._last_wall[topic.name] = now
 
     def subscribe(self, topic: topics.Topic, callback: Callable) -> None:
         """Subscribe to ``topic`` (table QoS) with a one-argument callback, counting receptions."""
@@ -313,7 +318,13 @@ class GraphNode(Node):
             span = (self._last_ns[name] - first) * 1e-9
             if span > 0:
                 rates[name] = (self.pub_counts[name] - 1) / span
-        return {'node': self.get_name(), 'namespace': self.get_namespace(),
+        wall_rates = {}
+        for name, first in self._first_wall.items():
+            span = self._last_wall[name] - first
+            if span > 0:
+                wall_rates[name] = (self.pub_counts[name] - 1) / span
+        return {'node': self.get_name(), 'wall_rates_hz': wall_rates,
+                'namespace': self.get_namespace(),
                 'mode': self.mode, 'published': dict(self.pub_counts),
                 'received': dict(self.sub_counts), 'rejected': dict(self.rejected),
                 'events': dict(self.events), 'stamp_rates_hz': rates,
@@ -323,7 +334,9 @@ class GraphNode(Node):
     def write_stats(self) -> None:
         """Log the publish counts and write ``stats_file`` if set."""
         st = self.stats()
-        counts = ', '.join(f'{k}={v}' for k, v in sorted(st['published'].items()))
+        rates = st['wall_rates_hz']
+        counts = ', '.join(f'{k}={v}' + (f' ({rates[k]:.1f} Hz)' if k in rates else '')
+                           for k, v in sorted(st['published'].items()))
         print(f'[{self.get_name()}] published: {counts or "nothing"}; '
               f'rejected: {st["rejected"] or 0}; events: {st["events"] or 0}',
               file=sys.stderr, flush=True)
