@@ -425,3 +425,31 @@ def test_cli_recover_and_info(tmp_path, capsys):
     assert f'recovered {n} messages' in printed
     assert cli.main(['bag', 'info', str(out)]) == 0
     assert f'/z  std_msgs/msg/String  {n}' in capsys.readouterr().out
+
+
+def test_recover_split_bag_with_truncated_last_file(tmp_path):
+    folder = tmp_path / 'sp'
+    cdr = [rclpy_ser.serialize_message(String(data=f'{i:05d}' + 'y' * 300))
+           for i in range(1500)]
+    with BagWriter(folder, chunk_size=8 * 1024, split_size=100 * 1024) as w:
+        w.add_topic('/s', 'std_msgs/msg/String')
+        for i, c in enumerate(cdr):
+            w.write('/s', c, 1 + i, 1 + i)
+        paths = w.paths
+    assert len(paths) >= 4
+    last = Path(paths[-1])
+    with open(last, 'rb') as fh:
+        summary = make_reader(fh).get_summary()
+    data = last.read_bytes()
+    cut = len(data) // 2
+    lost = sum(ci.message_end_time - ci.message_start_time + 1
+               for ci in summary.chunk_indexes
+               if ci.chunk_start_offset + ci.chunk_length > cut)
+    last.write_bytes(data[:cut])
+    (folder / 'metadata.yaml').unlink()
+    report = recover_bag(str(folder))
+    assert report.complete_inputs == [True] * (len(paths) - 1) + [False]
+    assert report.message_count == len(cdr) - lost
+    with Reader(folder) as rd:
+        got = [raw for _, _, raw in rd.messages()]
+    assert got == cdr[:len(cdr) - lost]
