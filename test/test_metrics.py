@@ -230,6 +230,12 @@ def test_loss_of_control_saturation():
     assert 'saturation' in m['loss_of_control_reason']
     assert m['loss_of_control_time_s'] == pytest.approx(11.0, abs=1.5 * DT)
     assert m['saturation_time_s'] == pytest.approx(1.0 + 11.0, abs=3 * DT)
+    # The limit comes from run/info when given there: 1.5 s -> lost at 9 + 1.5 s; 20 s -> never.
+    run.info = {'controller': 'aftdo', 'omega_max': 800.0, 'limits': {'saturation_limit_s': 1.5}}
+    m = compute_metrics(run)
+    assert m['loss_of_control_time_s'] == pytest.approx(10.5, abs=1.5 * DT)
+    run.info['limits']['saturation_limit_s'] = 20.0
+    assert compute_metrics(run)['loss_of_control'] is False
     # Unknown limits: no saturation figures, no saturation loss.
     run.info = {'controller': 'smc'}
     m = compute_metrics(run)

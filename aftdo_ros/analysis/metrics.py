@@ -36,7 +36,8 @@ file; z = true altitude, z_ref = reference altitude, both per tick):
 - ``loss_of_control`` (bool), ``loss_of_control_time_s``, ``loss_of_control_reason``:
   the earliest of tilt > 90 deg, altitude below ground (z < ``ground_z``,
   default 0 m) and continuous saturation for more than ``saturation_limit_s``
-  (default 2 s; its time is when the limit is exceeded).
+  (run/info ``limits.saturation_limit_s``, default 2 s; its time is when the
+  limit is exceeded).
 
 Without any fault event, t_f is replaced by the first tick for the windows,
 ``fault_time_s`` is None and ``estimation_error_pct`` is None.
@@ -92,6 +93,19 @@ def omega_limits(info: dict) -> Optional[tuple]:
             if math.isfinite(hi) and math.isfinite(lo) and hi > lo:
                 return lo, hi
     return None
+
+
+def _saturation_limit(info: dict, default: float = 2.0) -> float:
+    """``limits.saturation_limit_s`` (or top-level ``saturation_limit_s``) of run/info, s."""
+    for d in (info.get('limits'), info):
+        if isinstance(d, dict) and d.get('saturation_limit_s') is not None:
+            try:
+                value = float(d['saturation_limit_s'])
+            except (TypeError, ValueError):
+                continue
+            if math.isfinite(value) and value > 0:
+                return value
+    return default
 
 
 def tilt_deg(euler: np.ndarray) -> np.ndarray:
@@ -205,7 +219,8 @@ def loss_of_control(run: RunData, *, limits: Optional[tuple] = None, ground_z: f
 
 
 def compute_metrics(run: RunData, *, band: float = 0.05, band2: float = 0.1,
-                    overshoot_window_s: float = 10.0, saturation_limit_s: float = 2.0,
+                    overshoot_window_s: float = 10.0,
+                    saturation_limit_s: Optional[float] = None,
                     ground_z: float = 0.0) -> dict:
     """Compute the Table 3 metrics and the extra figures of one run.
 
@@ -218,8 +233,9 @@ def compute_metrics(run: RunData, *, band: float = 0.05, band2: float = 0.1,
         Recovery bands, m (0.05 and 0.1).
     overshoot_window_s : float
         Length of the overshoot window after t_f, s.
-    saturation_limit_s : float
-        Continuous saturation longer than this is a loss of control, s.
+    saturation_limit_s : float, optional
+        Continuous saturation longer than this is a loss of control, s; default
+        run/info ``limits.saturation_limit_s``, else 2 s.
     ground_z : float
         Ground altitude, m (world z).
 
@@ -231,6 +247,8 @@ def compute_metrics(run: RunData, *, band: float = 0.05, band2: float = 0.1,
     """
     t = run.t
     info = run.info
+    if saturation_limit_s is None:
+        saturation_limit_s = _saturation_limit(info)
     t_f = run.fault_time
     t_ref = t_f if t_f is not None else float(t[0])
 
