@@ -251,6 +251,7 @@ class PositionStage:
         self._dt = scenario.position_dt
         self._last = None
         self._t_last = None
+        self.last_reference = scenario.reference_at(0.0)[0], scenario.reference_at(0.0)[3]
 
     def reference(self, t: float):
         """Position reference (3,) world m and yaw reference (rad) at ``t``."""
@@ -262,6 +263,7 @@ class PositionStage:
         if self._t_last is not None and t <= self._t_last:
             return self._last[0].copy(), self._last[1]
         p, v, a, yaw = self.scenario.reference_at(t)
+        self.last_reference = (p, yaw)
         q_d, f = self.ctrl.update(self._dt, np.asarray(y13, dtype=float), p, v, a, yaw,
                                   None if d_hat6 is None else np.asarray(d_hat6, float))
         self._last = (q_d, f)

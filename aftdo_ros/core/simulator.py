@@ -36,6 +36,7 @@ import math
 import time
 from typing import Callable, Optional
 
+from numba import njit
 import numpy as np
 
 from aftdo_ros.core.pipeline import (AttitudeStage, InjectorStage, ObserverStage, PlantStage,
@@ -146,6 +147,24 @@ class SimResult:
         return out
 
 
+@njit(cache=True)
+def tick_check(x, cmd, w_lo, w_hi, tol, ground_z):
+    """Per-tick state checks: 3 non-finite state, 1 tilt > 90 deg, 2 below ground,
+    plus 10 if a command sits at a speed limit (e.g. 10 = only saturated)."""
+    code = 0
+    for i in range(x.shape[0]):
+        if not np.isfinite(x[i]):
+            return 3
+    if 1.0 - 2.0 * (x[6] * x[6] + x[7] * x[7]) < 0.0:
+        code = 1
+    elif x[2] < ground_z:
+        code = 2
+    for i in range(4):
+        if cmd[i] >= w_hi - tol or cmd[i] <= w_lo + tol:
+            return code + 10
+    return code
+
+
 def tilt_deg(q) -> float:
     """Tilt (deg) of a body->world quaternion [x, y, z, w]: angle of body z from world z."""
     c = 1.0 - 2.0 * (q[0] * q[0] + q[1] * q[1])
@@ -220,16 +239,12 @@ def simulate(scenario, controller: str = 'aftdo', observer: Optional[str] = None
     for k in range(N):
         t = k * Tc
         x = plant.state
-        if not math.isfinite(x.sum()):
-            loc_events.append((t, 'non-finite state'))
-            stopped = True
-            break
         y = inj.measure(t, x[:13])
         d_hat = obs.update(t, y, cmd_prev)
         is_pos = (k % every) == 0
         if is_pos:
             q_d, f_T = pos.update(t, y, d_hat)
-            p_ref, yaw_ref = pos.reference(t)
+            p_ref, yaw_ref = pos.last_reference
         cmd = att.update(t, y, d_hat, q_d, f_T)
         app = inj.actuate(t, cmd)
         wind = inj.wind(t)
@@ -257,17 +272,15 @@ def simulate(scenario, controller: str = 'aftdo', observer: Optional[str] = None
                                  position_tick=is_pos, omega_cmd=cmd, omega_applied=app,
                                  wind=wind, fault_active=fa))
         # loss-of-control checks on the true state at t_k
-        crash = None
-        if 1.0 - 2.0 * (x[6] * x[6] + x[7] * x[7]) < 0.0:   # tilt > 90 deg
-            crash = 'tilt > 90 deg'
-        elif x[2] < ground_z:
-            crash = f'altitude below ground (z < {ground_z:g} m)'
-        if crash is not None:
-            loc_events.append((t, crash))
-            if stop_on_loss:
+        code = tick_check(x, cmd, w_lo, w_hi, tol, ground_z)
+        crash = code % 10
+        if crash:
+            loc_events.append((t, ('tilt > 90 deg', f'altitude below ground (z < {ground_z:g} m)',
+                                   'non-finite state')[crash - 1]))
+            if stop_on_loss or crash == 3:
                 stopped = True
                 break
-        if cmd.max() >= w_hi - tol or cmd.min() <= w_lo + tol:
+        if code >= 10:
             if sat_since is None:
                 sat_since = t
             elif not sat_reported and t - sat_since > sat_limit:
