@@ -250,6 +250,12 @@ def test_round_trip_three_readers(tmp_path, compression):
             n[conn.topic] += 1
         assert n == counts
 
+    # 2b) rosbags Reader on the bare .mcap file (no metadata.yaml involved).
+    with Reader(folder / 'run1_0.mcap') as rd:
+        assert rd.message_count == total
+        assert [ts for c, ts, _ in rd.messages() if c.topic == '/odom'] == [
+            log for log, _, _ in data['/odom'][1]]
+
     # 3) AnyReader with an empty typestore: types only from the bag.
     with AnyReader([Path(folder)], default_typestore=get_typestore(Stores.EMPTY)) as ar:
         n = {k: 0 for k in data}
