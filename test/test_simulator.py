@@ -166,3 +166,21 @@ def test_run_data_from_arrays_equals_from_records():
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
     assert a.fault_events == b.fault_events
     assert compute_metrics(a) == compute_metrics(b)
+
+
+def test_loe_sweep_threshold():
+    """Single-motor LOE: recoverable above the headroom limit lambda_min = 1 / r in
+    thrust (speed efficiency sqrt(1 / r) ~ 0.71 for the realistic preset), loss of
+    control below it (CONTROL.md section 7)."""
+    from aftdo_ros.core.scenario import sweep_scenarios
+    base = load_scenario('loe_sweep', duration=12.0)
+    eff_min = (1.0 / base.params.thrust_headroom) ** 0.5
+    runs = {sc.faults[-1]['efficiency']: sc for sc in sweep_scenarios(base)}
+    for eff, sc in runs.items():
+        if eff in (0.8, 0.75, 0.6):
+            r = simulate(sc, 'aftdo')
+            if eff > eff_min + 0.03:
+                assert not r.loss_of_control['lost'], eff
+                assert np.max(np.abs(r.state[:, 2] - 5.0)) < 0.05
+            else:
+                assert r.loss_of_control['lost'], eff
