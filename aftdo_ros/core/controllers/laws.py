@@ -67,12 +67,14 @@ DEFAULT_GAINS = {
 # 2.5 kg m^2 with 2x thrust headroom: at most ~1.5 rad/s^2 roll/pitch and
 # ~0.12 rad/s^2 yaw acceleration) the Table 2 gains saturate the rotors from
 # the first second and every family loses control; there the attitude loop
-# uses k = 5, delta = 2, sigma = 1 (poles -5.2 and -6.2 rad/s). Table 2 is
+# uses k = 5, delta = 2, sigma = 1 (poles -5.2 and -6.2 rad/s) and a robust
+# eta of 0.5 rad/s^2 (above scenario B's ~0.16 rad/s^2 attitude disturbance,
+# inside the ~1.5 rad/s^2 the motors can produce). Table 2 is
 # restored with scenario `gains: {<family>: {attitude: {k: 60.0, delta: 15.0,
 # sigma: 10.0}}}`.
 PRESET_GAINS = {
     'realistic': {'attitude': {'delta': 5.0, 'k': 20.0, 'sigma': 2.0}},
-    'paper': {'attitude': {'delta': 2.0, 'k': 5.0, 'sigma': 1.0}},
+    'paper': {'attitude': {'delta': 2.0, 'k': 5.0, 'sigma': 1.0, 'eta_robust': 0.5}},
 }
 
 
