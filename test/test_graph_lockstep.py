@@ -106,7 +106,7 @@ def test_publish_counts_match_nominal_rates_and_recorder(run_a):
     assert rates['sim/odom'] == pytest.approx(250.0, rel=1e-9)
     assert res.stats['position_node']['stamp_rates_hz']['control/reference'] == pytest.approx(
         50.0, rel=1e-9)
-    # the recorder got every message the nodes published (tick 0 aside: see below)
+    # the recorder got every message the nodes published
     from mcap.reader import make_reader
     counts = {}
     for f in sorted(res.bag.glob('*.mcap')):
@@ -117,6 +117,6 @@ def test_publish_counts_match_nominal_rates_and_recorder(run_a):
             counts[chans[cid]] = counts.get(chans[cid], 0) + n
     for t in topics.TOPICS:
         if t.rate in (topics.RATE_CONTROL, topics.RATE_POSITION) and t.name != '/clock':
-            got = counts.get('/' + t.name, 0)
-            # recorder_node drops what arrives while sim time is still 0 (tick 0)
-            assert pub[t.name] - 1 <= got <= pub[t.name], (t.name, got, pub[t.name])
+            assert counts.get('/' + t.name, 0) == pub[t.name], t.name
+    assert counts['/run/info'] == 1
+    assert counts['/fault/active'] == pub['fault/active']
