@@ -5,6 +5,9 @@
 # realistic preset's 2x thrust headroom the largest recoverable LOE is about
 # lambda_min = 1 / r = 0.5 in thrust, i.e. efficiency ~ 0.71 in speed
 # (CONTROL.md section 7).
+# Measured (aftdo, 14 s runs): efficiency 0.95..0.75 recover (max |z error|
+# <= 0.016 m, overshoot 0.03..0.31 %); 0.7: loss of control (rotor saturation
+# over 2 s at 10.56 s); 0.6: below ground at 10.16 s; 0.5: tilt > 90 deg at 9.85 s.
 name: loe_sweep
 description: "Single-motor LOE sweep on motor 1 at 8.5 s, hover 5 m"
 preset: realistic

@@ -5,6 +5,9 @@
 # zero roll/pitch torque forces motor 3 off and motors 2 and 4 to m g / 2
 # each, leaving an unbalanced yaw torque c m g. The simulator reports the
 # loss of control (time and reason); it is never hidden.
+# Measured (aftdo sim paper_a): realistic preset: every family loses control,
+# tilt > 90 deg at 8.83 s (aftdo), 8.82 s (smc), 8.94 s (adrc), 8.91 s (pid);
+# paper preset: altitude below ground at 9.74 s (aftdo) .. 9.83 s (smc).
 name: paper_a
 description: "Scenario A: motor 1 fails completely + roll-gyro bias at 8.5 s, hover 5 m, constant wind"
 preset: realistic

@@ -6,7 +6,13 @@
 # gyro p. The attitude is measured separately (from the quaternion), so this
 # is a rate-sensor bias: it shifts the roll equilibrium by about b / delta_eff
 # (~1 mrad) and the observers see it as a velocity step at t_f.
-# Measured results: see the engineer's report / `aftdo sim paper_b --json`.
+# Measured (aftdo sim paper_b --json, CONTROL.md section 8 metrics, deterministic):
+#   realistic preset: aftdo 0.11 % overshoot / 0.18 % estimation error / recovery
+#   0.00 s (never leaves the 0.05 m band); smc (eta 0.1) 1.22 % / n/a / not
+#   recovered in 0.05 m (0.00 s in 0.1 m); smc_robust 0.48 % / n/a / 0.00 s;
+#   adrc 0.39 % / 0.85 % / 0.00 s; pid 0.73 % / n/a / 0.00 s.
+#   paper preset: aftdo 0.20 % / 13.7 % / 0.00 s; smc 1.28 % / n/a / not
+#   recovered (0.1 m: 0.00 s); adrc 0.44 % / 15.1 % / 0.00 s; pid 0.84 % / n/a / 0.00 s.
 name: paper_b
 description: "Scenario B: motors 2 and 3 at 90 % speed + roll-gyro bias at 8.5 s, hover 5 m, constant wind"
 preset: realistic
