@@ -88,3 +88,43 @@ def test_observer_killed_mid_flight_vehicle_stays_within_bound(tmp_path):
         assert stats[node]['events'].get('dhat_stale', 0) >= 1, stats[node]['events']
     # every control tick still produced a motor command
     assert stats['attitude_node']['published']['control/motor_cmd'] == 2500
+
+
+def test_attitude_killed_plant_holds_then_cuts_motors(tmp_path):
+    """No motor commands: the plant holds the last one for hold_s (0.5 s), then cuts."""
+    sc = tmp_path / 'hover.yaml'
+    sc.write_text(SCENARIO.replace('duration: 10.0', 'duration: 4.0'))
+    cfg = launcher.GraphConfig(scenario=str(sc), controller='aftdo', mode='lockstep',
+                               out=str(tmp_path / 'run'), record=False,
+                               domain_id=int(os.environ['ROS_DOMAIN_ID']),
+                               params={'sim_node': {'input_timeout_s': 1.0}})
+    probe = Probe(['sim/odom', 'sim/rotor_speed', 'control/motor_cmd'])
+    graph = launcher.Graph(cfg)
+    graph.start()
+    try:
+        deadline = time.monotonic() + 90.0
+        while time.monotonic() < deadline:
+            s = probe.latest_stamp('sim/odom')
+            if s is not None and s >= 2.0e9:
+                break
+            time.sleep(0.02)
+        graph.kill('attitude_node', signal.SIGKILL)
+        deadline = time.monotonic() + 90.0
+        while not graph.sim_done() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert graph.sim_done()
+    finally:
+        codes = graph.stop()
+        probe.close()
+    assert codes['sim_node'] == 0 and codes['attitude_node'] == -signal.SIGKILL
+    last_cmd = max(s for _r, s, _v in probe.snapshot('control/motor_cmd'))
+    speeds = {s: v for _r, s, v in probe.snapshot('sim/rotor_speed')}
+    assert len(speeds) == 1000
+    held = [speeds[s] for s in speeds if last_cmd < s <= last_cmd + 400_000_000]
+    cut = [speeds[s] for s in speeds if s >= last_cmd + 1_000_000_000]
+    # held: the rotors keep spinning near hover speed; cut: they spin down (motor lag)
+    assert min(np.min(v) for v in held) > 500.0
+    assert max(np.max(v) for v in cut) < 0.05 * 640.0
+    stats = graph.stats()['sim_node']
+    assert stats['events']['input_timeout'] == 1 and stats['events']['motor_cut'] >= 1
+    assert stats['ticks'] == 1000

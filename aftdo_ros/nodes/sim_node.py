@@ -9,7 +9,9 @@ Time
 ----
 ``lockstep``: the plant advances from ``t_k`` to ``t_{k+1}`` only when the
 three inputs stamped ``t_k`` have arrived; after ``input_timeout_s`` of wall
-time it logs a timeout and advances with the last inputs it has.
+time it logs a timeout, advances with the last inputs it has and stops
+waiting (one control period of wall time per tick) until a complete tick of
+commands arrives again.
 ``realtime``: a steady wall-clock timer at the control rate advances the plant
 with the newest inputs (``Tc / dt`` fixed RK4 substeps inside the stage, never
 the measured period).
@@ -67,6 +69,7 @@ class SimNode(GraphNode):
         self.last_cmd_k = 0
         self.started = False
         self.wait_since = None
+        self.inputs_stale = False
         self._t_graph = time.monotonic()
         self._graph_ok_at = None
         self._timer = None
@@ -153,11 +156,15 @@ class SimNode(GraphNode):
                 self._start()
             return
         if self.lockstep and self.wait_since is not None and not self.done:
-            if now - self.wait_since > self.input_timeout_s:
+            limit = self.tc if self.inputs_stale else self.input_timeout_s
+            if now - self.wait_since > limit:
                 t_ns = self.k * self.tc_ns
                 missing = [k for k, box in self.inbox.items() if not box.has(t_ns)]
-                self.event('input_timeout', f'tick {self.k}: no {", ".join(missing)} after '
-                           f'{self.input_timeout_s:.2f} s: holding the last command')
+                if not self.inputs_stale:
+                    self.event('input_timeout', f'tick {self.k}: no {", ".join(missing)} '
+                               f'after {self.input_timeout_s:.2f} s: holding the last command '
+                               'and no longer waiting')
+                self.inputs_stale = True
                 self._advance()
 
     # ---------------------------------------------------------------- ticks
@@ -180,6 +187,9 @@ class SimNode(GraphNode):
             return
         t_ns = self.k * self.tc_ns
         if all(box.has(t_ns) for box in self.inbox.values()):
+            if self.inputs_stale:
+                self.get_logger().info(f'tick {self.k}: commands back: waiting for them again')
+                self.inputs_stale = False
             self._advance()
 
     def _inputs(self):
