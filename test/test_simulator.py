@@ -141,16 +141,27 @@ def test_cli_sim_summary_and_errors(capsys):
 
 
 def test_cli_sim_out_bag_matches_json(tmp_path, capsys):
-    """--out writes a bag whose analysis gives the same metrics as --json."""
+    """--out writes a bag whose analysis gives the same metrics as --json
+    (scenario B with the faults moved to 1 s, 3 s long, to keep the test short)."""
+    import yaml
+
     from aftdo_ros.analysis.metrics import compute_metrics
     from aftdo_ros.analysis.rundata import load_run
+    from aftdo_ros.paths import resolve
+    data = yaml.safe_load(resolve('scenarios', 'paper_b').read_text())
+    for f in data['faults']:
+        f['start'] = 1.0
+    data['duration'] = 3.0
+    scen = tmp_path / 'short_b.yaml'
+    scen.write_text(yaml.safe_dump(data))
     bag = tmp_path / 'run_b'
-    rc = cli.main(['sim', 'paper_b', '--duration', '10', '--json', '--no-progress',
-                   '--out', str(bag)])
+    rc = cli.main(['sim', str(scen), '--json', '--no-progress', '--out', str(bag)])
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
+    assert out['fault_time_s'] == pytest.approx(1.0)
     m = compute_metrics(load_run(bag))
-    for key in ('overshoot_pct', 'estimation_error_pct', 'recovery_time_s', 'n_ticks'):
+    for key in ('overshoot_pct', 'estimation_error_pct', 'recovery_time_s', 'n_ticks',
+                'fault_time_s'):
         assert m[key] == pytest.approx(out[key], rel=1e-6, abs=1e-9)
 
 

@@ -13,7 +13,8 @@ seed gives the same 200 runs on any machine and any worker count::
 
 Each run goes through :func:`aftdo_ros.core.simulator.simulate` (the stages)
 and :func:`aftdo_ros.analysis.metrics.compute_metrics`. Uses the ``fork``
-start method where available so the workers inherit the compiled kernels.
+start method when the process is single-threaded, so the workers inherit the
+compiled kernels (else ``spawn``; they load them from numba's disk cache).
 """
 from dataclasses import dataclass, field
 import copy
@@ -120,6 +121,19 @@ def _one(args):
     return row
 
 
+def _start_method() -> str:
+    """``fork`` (workers inherit the compiled kernels) when this process has a single
+    OS thread, else ``spawn`` (forking a multi-threaded process can deadlock)."""
+    if 'fork' not in mp.get_all_start_methods():
+        return 'spawn'
+    try:
+        import os
+        threads = len(os.listdir('/proc/self/task'))
+    except OSError:
+        threads = 2
+    return 'fork' if threads == 1 else 'spawn'
+
+
 def run_montecarlo(n_runs: int = 200, seed: int = 0, workers: int = 2,
                    spec: Optional[MonteCarloSpec] = None, progress: bool = True
                    ) -> MonteCarloResult:
@@ -159,8 +173,7 @@ def run_montecarlo(n_runs: int = 200, seed: int = 0, workers: int = 2,
             if bar is not None:
                 bar.update(1)
     else:
-        methods = mp.get_all_start_methods()
-        ctx = mp.get_context('fork' if 'fork' in methods else 'spawn')
+        ctx = mp.get_context(_start_method())
         with ctx.Pool(int(workers), initializer=_init, initargs=(base, spec)) as pool:
             for row in pool.imap_unordered(_one, jobs, chunksize=2):
                 rows.append(row)
