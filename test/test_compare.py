@@ -116,3 +116,19 @@ def test_compare_graph_matches_offline(tmp_path, capsys):
     for key in ('overshoot_pct', 'estimation_error_pct', 'recovery_time_s', 'rms_error_m'):
         assert (a[key] is None and o[key] is None) or math.isclose(
             a[key], o[key], rel_tol=0.01, abs_tol=1e-3), (key, a[key], o[key])
+
+
+def test_compare_preset_override(tmp_path, capsys):
+    out = tmp_path / 'cmp'
+    assert cli.main(['compare', 'paper_b', '--controllers', 'pid', '--offline', '--preset',
+                     'paper', '--duration', '0.5', '--out', str(out)]) == 0
+    assert 'report:' in capsys.readouterr().out
+    run = load_run(out / 'pid' / 'bag')
+    assert run.info['preset'] == 'paper' and run.info['scenario'] == 'paper_b'
+    assert (out / 'paper_b.yaml').is_file()
+    with pytest.raises(ConfigError, match='preset'):
+        from aftdo_ros.analysis.compare import compare
+        compare('paper_b', 'pid', tmp_path / 'bad', offline=True, preset='nope')
+    with pytest.raises(ConfigError, match='mode'):
+        from aftdo_ros.analysis.compare import compare
+        compare('paper_b', 'pid', tmp_path / 'bad', mode='fast')
