@@ -141,3 +141,18 @@ def test_aftdo_run_end_to_end(tmp_path):
     assert stats['attitude_node']['published']['control/motor_cmd'] == 250
     launch = json.loads((out / 'launch.json').read_text())
     assert launch['sigkilled'] == [] and launch['failed'] == []
+
+
+def test_failing_node_fails_the_run(tmp_path):
+    # stale_periods=0 is outside the parameter's integer range: observer_node exits non-zero
+    cfg = launcher.GraphConfig(scenario='paper_b', duration=1.0, out=str(tmp_path / 'f'),
+                               domain_id=int(os.environ['ROS_DOMAIN_ID']), record=False,
+                               params={'observer_node': {'stale_periods': 0}})
+    res = launcher.run_graph(cfg, timeout=100.0)
+    assert not res.ok
+    assert res.codes['observer_node'] not in (0, None)
+    assert 'observer_node' in res.failed
+    assert all(c is not None for c in res.codes.values())
+    log = (tmp_path / 'f' / 'logs' / 'observer_node.log').read_text()
+    assert 'stale_periods' in log and 'Traceback' not in log
+    assert res.codes['observer_node'] == 2

@@ -38,6 +38,7 @@ import numpy as np
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
 import rclpy
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -485,7 +486,7 @@ def run(node_factory: Callable[[], GraphNode], args=None) -> int:
         code = node.exit_code
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except ValueError as exc:  # ConfigError and bad parameters: no traceback
+    except (ValueError, ParameterException) as exc:  # ConfigError, bad parameters
         print(f'error: {exc}', file=sys.stderr, flush=True)
         code = 2
     finally:
