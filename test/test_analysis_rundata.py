@@ -214,3 +214,16 @@ def test_loading_needs_no_rclpy(tmp_path):
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          check=True, timeout=60)
     assert out.stdout.strip() == '[]'
+
+
+def test_two_vehicles_need_a_namespace(tmp_path):
+    """A split bag holding /uav1/... and /uav2/...: ambiguous without a namespace."""
+    run1, run2 = synthetic_run(duration=0.2, seed=1), synthetic_run(duration=0.2, seed=2)
+    bag = tmp_path / 'bag'
+    bag.mkdir()
+    write_bag(bag / 'bag_0.mcap', run1, namespace='uav1', folder=False)
+    write_bag(bag / 'bag_1.mcap', run2, namespace='uav2', folder=False)
+    with pytest.raises(BagContentError, match='several vehicles'):
+        load_run(bag)
+    np.testing.assert_array_equal(load_run(bag, namespace='uav1').d_true, run1.d_true)
+    np.testing.assert_array_equal(load_run(bag, namespace='/uav2').d_true, run2.d_true)

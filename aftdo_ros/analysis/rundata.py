@@ -513,6 +513,13 @@ def load_run(bag_path: 'str | Path', namespace: Optional[str] = None) -> RunData
     """
     files = bag_files(bag_path)
     raw, seen, truncated = _read_messages(files, namespace)
+    if namespace is None:
+        for w in REQUIRED_TOPICS:
+            hits = sorted(tp for tp in seen if _match(tp, w, None))
+            if len(hits) > 1:
+                raise BagContentError(
+                    f'bag {str(bag_path)!r} holds several vehicles ({", ".join(hits)}): '
+                    f'choose one with namespace= (--namespace)')
     for topic in REQUIRED_TOPICS:
         if not raw[topic]:
             raise BagContentError(

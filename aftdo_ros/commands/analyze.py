@@ -60,7 +60,11 @@ def run(args) -> int:
     for i, bag in enumerate(args.bags):
         if len(args.bags) > 1:
             print(f'aftdo analyze: reading {bag} ({i + 1}/{len(args.bags)})', file=sys.stderr)
-        results.append(compute_metrics(load_run(bag, namespace=args.namespace)))
+        run = load_run(bag, namespace=args.namespace)
+        for note in run.info.get('_truncated', []):
+            print(f'aftdo analyze: warning: {bag}: truncated file read up to the damage '
+                  f'({note}); `aftdo bag recover` makes it complete', file=sys.stderr)
+        results.append(compute_metrics(run))
     if args.json:
         print(json.dumps(results[0] if len(results) == 1 else results, indent=2))
     else:

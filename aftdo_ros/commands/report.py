@@ -32,6 +32,9 @@ def run(args) -> int:
     for i, bag in enumerate(args.bags):
         print(f'aftdo report: reading {bag} ({i + 1}/{len(args.bags)})', file=sys.stderr)
         runs.append(load_run(bag, namespace=args.namespace))
+        for note in runs[-1].info.get('_truncated', []):
+            print(f'aftdo report: warning: {bag}: truncated file read up to the damage '
+                  f'({note})', file=sys.stderr)
     path = write_report(runs, args.out, title=args.title)
     print(f'report: {path}')
     return 0
