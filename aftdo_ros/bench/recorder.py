@@ -1,8 +1,8 @@
 """Recorder benchmark: how many messages/s recorder_node sustains with zero loss, and its CPU.
 
 For each rate (increasing) and repeat, a fresh ``recorder_node`` process records
-one topic (``geometry_msgs/Vector3Stamped``, reliable, keep last ``--depth``,
-default 1000 as the graph's streams) while a
+one topic (``geometry_msgs/Vector3Stamped``, reliable, publisher keep last
+``--depth``, default 1000 as the graph's streams) while a
 publisher process sends at that rate for ``--duration`` seconds. Figures per
 rate (medians over repeats): the rate the publisher achieved, messages lost
 (sent minus recorded, from the bag's metadata.yaml), the recorder's CPU (user +
@@ -25,6 +25,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from typing import Optional
 
 import yaml
 
@@ -88,14 +89,14 @@ def _env() -> dict:
 
 
 def trial(rate: float, duration: float, workdir: str, executor: str, env: dict,
-          depth: int = 1000) -> dict:
+          depth: int = 1000, rec_depth: Optional[int] = None) -> dict:
     """Run one publisher/recorder pair at ``rate`` msg/s; return its figures."""
     bag = os.path.join(workdir, f'bag_{int(rate)}_{time.monotonic_ns()}')
     rec = subprocess.Popen(
         [sys.executable, '-m', 'aftdo_ros.nodes.recorder_node', '--ros-args',
          '-p', f'output:={bag}', '-p', f"include:=['^{TOPIC}$']",
-         '-p', 'discovery_period:=0.2', '-p', f'executor:={executor}',
-         '-p', f'history_depth:={depth}'],
+         '-p', 'discovery_period:=0.2', '-p', f'executor:={executor}']
+        + (['-p', f'history_depth:={rec_depth}'] if rec_depth else []),
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
     pub = subprocess.Popen([sys.executable, '-c', PUBLISHER, str(rate), str(duration), TOPIC,
                             str(depth)],
@@ -148,8 +149,10 @@ def main(argv=None) -> int:
     parser.add_argument('--executor', choices=['events', 'single'], default='events',
                         help="recorder executor (default events)")
     parser.add_argument('--depth', type=int, default=1000,
-                        help='history depth of the publisher and of the recorder (keep last; '
-                             'default 1000 as the graph streams)')
+                        help='history depth of the publisher (keep last; default 1000 as the '
+                             'graph streams)')
+    parser.add_argument('--rec-depth', type=int, default=None,
+                        help="recorder history_depth (default: the node's default)")
     parser.add_argument('--json', action='store_true', help='print results as JSON')
     args = parser.parse_args(argv)
     rates = [float(r) for r in args.rates.split(',') if r.strip()]
@@ -158,7 +161,8 @@ def main(argv=None) -> int:
     rows = []
     try:
         for rate in rates:
-            trials = [trial(rate, args.duration, workdir, args.executor, env, args.depth)
+            trials = [trial(rate, args.duration, workdir, args.executor, env, args.depth,
+                            args.rec_depth)
                       for _ in range(args.repeats)]
             row = {
                 'rate': rate,
@@ -184,6 +188,7 @@ def main(argv=None) -> int:
     sustained = max((r['achieved'] for r in rows if r['lost_median'] == 0), default=0.0)
     strict = max((r['achieved'] for r in rows if r['lost_max'] == 0), default=0.0)
     result = {'executor': args.executor, 'repeats': args.repeats, 'depth': args.depth,
+              'rec_depth': args.rec_depth,
               'duration_s': args.duration, 'rows': rows,
               'sustained_zero_loss_msg_per_s': sustained,
               'sustained_zero_loss_all_repeats_msg_per_s': strict}
@@ -191,7 +196,7 @@ def main(argv=None) -> int:
         print(json.dumps(result, indent=2))
     else:
         print(f'sustained with zero loss (median of {args.repeats} repeats): {sustained:.0f} '
-              f'msg/s; in every repeat: {strict:.0f} msg/s (executor {args.executor}, depth '
-              f'{args.depth}; '
+              f'msg/s; in every repeat: {strict:.0f} msg/s (executor {args.executor}, publisher '
+              f'depth {args.depth}, recorder depth {args.rec_depth or "default"}; '
               f'target >= 15000; the machine is shared, so loss under outside load counts)')
     return 0

@@ -44,7 +44,7 @@ split_duration : float
 discovery_period : float
     Seconds (steady clock) between topic discoveries.
 history_depth : int
-    Subscription history depth (keep last).
+    Subscription history depth (keep last), default 10000.
 flush_period : float
     Seconds (steady clock) between chunk flushes: bounds what a crash loses.
 executor : str
@@ -73,6 +73,9 @@ from aftdo_ros.recording import qos as qosmod
 from aftdo_ros.recording.bag import DEFAULT_CHUNK_SIZE, BagWriter
 
 EXECUTOR_ENV = 'AFTDO_RECORDER_EXECUTOR'
+# Subscription history (keep last). 1000 lost messages at 15k msg/s on a loaded 2-core
+# machine (a 67 ms stall); 10000 did not. Memory is only used while a backlog exists.
+DEFAULT_DEPTH = 10000
 # Messages held (sim time) until the first /clock; beyond this they are dropped.
 MAX_HELD = 10000
 
@@ -128,7 +131,7 @@ class RecorderNode(Node):
         self.declare_parameter('discovery_period', 0.5, ParameterDescriptor(
             type=d, description='topic discovery period, steady clock [s]', **ro,
             floating_point_range=[FloatingPointRange(from_value=0.01, to_value=3600.0)]))
-        self.declare_parameter('history_depth', 1000, ParameterDescriptor(
+        self.declare_parameter('history_depth', DEFAULT_DEPTH, ParameterDescriptor(
             type=i, description='subscription history depth (keep last) [messages]', **ro,
             integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)]))
         self.declare_parameter('flush_period', 1.0, ParameterDescriptor(
