@@ -151,6 +151,21 @@ def test_estimation_error_known_offset():
     assert m['estimation_error_pct'] == pytest.approx(math.sqrt((2.0 ** 2 + 10.0 ** 2) / 2))
 
 
+def test_faulted_channels_per_group_and_floor():
+    # roll changes by 0.08 rad/s^2 (8 % of the 1.0 m/s^2 change of z): compared within
+    # the rotational group it is the largest change, and above the 0.05 floor.
+    d_true = step_d([0.0, 0.0, -1.0, 0.08, 0.0, 0.0])
+    offset = np.array([0.0, 0.0, 0.03, 0.004, 0.0, 0.0])
+    est = estimation_error(make_run(d_true=d_true, d_hat=lambda t: d_true(t) + offset), T_F)
+    assert est['channels'] == ['z', 'roll']
+    assert est['per_channel']['z'] == pytest.approx(3.0)
+    assert est['per_channel']['roll'] == pytest.approx(5.0)
+    # Changes below the floor (0.05) are not faults: no figure at all.
+    d_small = step_d([0.0, 0.0, -0.04, 0.03, 0.0, 0.0])
+    est = estimation_error(make_run(d_true=d_small, d_hat=d_small), T_F)
+    assert est['pct'] is None and est['channels'] == []
+
+
 def test_estimation_error_window_and_nan():
     # The estimate is wrong before T_F + 0.5 s (outside the window) and NaN before T_F.
     d_true = step_d([0.0, 0.0, -2.0, 0.0, 0.0, 0.0])

@@ -10,9 +10,12 @@ file; z = true altitude, z_ref = reference altitude, both per tick):
   the 3-D position error norm ``|p - p_ref|`` over the same window.
 - ``estimation_error_pct``: over [t_f + 0.5 s, t_f + 5 s], with ``d_pre`` the
   mean of the true disturbance over [t_f - 1 s, t_f) (zero if the run has no
-  tick before t_f), channel c is *faulted* when
-  ``RMS(d_true_c - d_pre_c) > 10 %`` of the largest such RMS over the six
-  channels (and above 1e-9). Per faulted channel
+  tick before t_f), channel c is *faulted* when its change
+  ``RMS(d_true_c - d_pre_c)`` exceeds 10 % of the largest change in its group
+  (translational x, y, z in m/s^2, or rotational roll, pitch, yaw in rad/s^2:
+  the groups are compared separately because their units differ) and the
+  absolute floor 0.05 (m/s^2 or rad/s^2; smaller changes are noise, e.g. the
+  drag change after a sensor fault). Per faulted channel
   ``e_c = RMS(d_hat_c - d_true_c) / RMS(d_true_c - d_pre_c) * 100``; the
   reported figure is the RMS of the ``e_c`` (unit-free, since the channels
   mix m/s^2 and rad/s^2; it equals the plain ratio with one channel). Ticks
@@ -143,7 +146,8 @@ def recovery_time(t: np.ndarray, err: np.ndarray, t_f: float, band: float) -> Op
 
 
 def estimation_error(run: RunData, t_f: float, *, start: float = 0.5, end: float = 5.0,
-                     pre: float = 1.0, significance: float = 0.1) -> dict:
+                     pre: float = 1.0, significance: float = 0.1,
+                     floor: float = 0.05) -> dict:
     """Fault estimation error of CONTROL.md section 8 (see the module docstring).
 
     Returns
@@ -165,10 +169,14 @@ def estimation_error(run: RunData, t_f: float, *, start: float = 0.5, end: float
     err = run.d_hat[win] - run.d_true[win]
     rms_dev = np.sqrt(np.mean(dev ** 2, axis=0))
     rms_err = np.sqrt(np.mean(err ** 2, axis=0))
-    top = float(np.max(rms_dev))
-    if not top > 1e-9:
+    faulted = []
+    for group in (slice(0, 3), slice(3, 6)):
+        top = float(np.max(rms_dev[group]))
+        idx = np.arange(6)[group]
+        faulted += [int(c) for c in idx
+                    if rms_dev[c] > significance * top and rms_dev[c] > floor]
+    if not faulted:
         return empty
-    faulted = np.flatnonzero((rms_dev > significance * top) & (rms_dev > 1e-9))
     per = {CHANNELS[c]: float(rms_err[c] / rms_dev[c] * 100.0) for c in faulted}
     pct = float(np.sqrt(np.mean(np.square(list(per.values())))))
     return {'pct': pct, 'channels': [CHANNELS[c] for c in faulted], 'per_channel': per}

@@ -42,8 +42,10 @@ def fmt(value, decimals: int = 2, none: str = 'n/a') -> str:
         return none
     if isinstance(value, bool):
         return 'yes' if value else 'no'
-    if isinstance(value, (int, float)):
-        return f'{float(value):.{decimals}f}'
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return f'{value:.{decimals}f}'
     return str(value)
 
 
@@ -218,7 +220,8 @@ def write_report(runs: Sequence[RunData], out_dir: 'str | Path', *,
               '- Overshoot: max over [t_f, t_f + 10 s] of |z - z_ref| / z_ref x 100 (and in m).',
               '- Estimation error: RMS(d_hat - d_true) / RMS(d_true - d_pre) x 100 over '
               '[t_f + 0.5 s, t_f + 5 s] per faulted channel (RMS change above 10 % of the '
-              'largest), d_pre the mean of d_true over the second before t_f; the figure is '
+              'largest of its group, translational or rotational, and above 0.05 m/s^2 or '
+              'rad/s^2), d_pre the mean of d_true over the second before t_f; the figure is '
               'the RMS over the faulted channels; n/a without an estimator.',
               '- Recovery: first time after which |z - z_ref| stays within the band for the '
               'rest of the run, minus t_f (0 = never left the band); "not recovered" if the run '
