@@ -49,8 +49,9 @@ DEFAULT_OBSERVER_PARAMS = {
               'mu': [0.005, 0.005, 0.005, 0.02, 0.02, 0.02],
               'kappa': 20.0},
     'ndo': {'l': 0.2},
-    'eso': {'w_o': [15.0, 15.0, 15.0, 60.0, 60.0, 60.0]},
+    'eso': {},   # w_o from the loop bandwidths, see observer_params()
 }
+ESO_BANDWIDTH_RATIO = 4.0
 
 
 def check_controller(name: str) -> str:
@@ -70,8 +71,22 @@ def check_observer(name, controller: str | None = None) -> str:
 
 
 def observer_params(scenario, name: str) -> dict:
-    """Defaults of ``DEFAULT_OBSERVER_PARAMS`` updated by ``scenario.observers[name]``."""
+    """Defaults of ``DEFAULT_OBSERVER_PARAMS`` updated by ``scenario.observers[name]``.
+
+    The ESO's default bandwidth is ``ESO_BANDWIDTH_RATIO`` (4) times the linear
+    bandwidth of the loop it serves (``controllers.loop_bandwidth`` of the
+    preset's gains: position for x y z, attitude for the Euler channels), inside
+    the ``w_o = 3..5 w_c`` rule of CONTROL.md section 5.
+    """
     params = dict(DEFAULT_OBSERVER_PARAMS.get(name, {}))
+    if name == 'eso':
+        from aftdo_ros.core.controllers.laws import G, gain_array
+        preset = getattr(scenario.params, 'name', None)
+        w = []
+        for loop in ('position', 'attitude'):
+            g = gain_array(loop, 'adrc', family_gains(scenario, 'adrc', loop), preset=preset)
+            w += [ESO_BANDWIDTH_RATIO * float(g[0, G['w_c']])] * 3
+        params['w_o'] = w
     params.update(dict((scenario.observers or {}).get(name, {}) or {}))
     return params
 

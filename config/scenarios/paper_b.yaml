@@ -10,9 +10,10 @@
 #   realistic preset: aftdo 0.11 % overshoot / 0.18 % estimation error / recovery
 #   0.00 s (never leaves the 0.05 m band); smc (eta 0.1) 1.22 % / n/a / not
 #   recovered in 0.05 m (0.00 s in 0.1 m); smc_robust 0.48 % / n/a / 0.00 s;
-#   adrc 0.39 % / 0.85 % / 0.00 s; pid 0.73 % / n/a / 0.00 s.
+#   adrc 0.34 % / 0.73 % / 0.00 s; pid 0.73 % / n/a / 0.00 s.
 #   paper preset: aftdo 0.20 % / 13.7 % / 0.00 s; smc 1.28 % / n/a / not
-#   recovered (0.1 m: 0.00 s); adrc 0.44 % / 15.1 % / 0.00 s; pid 0.84 % / n/a / 0.00 s.
+#   recovered (0.1 m: 0.00 s); smc_robust 0.48 % / n/a / 0.00 s; adrc 0.40 % /
+#   19.2 % / 0.00 s; pid 0.84 % / n/a / 0.00 s.
 name: paper_b
 description: "Scenario B: motors 2 and 3 at 90 % speed + roll-gyro bias at 8.5 s, hover 5 m, constant wind"
 preset: realistic
