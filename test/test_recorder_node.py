@@ -329,3 +329,13 @@ def test_bad_parameter_exits_2_naming_it(tmp_path, param, key):
     out, err = rec.communicate(timeout=60)
     assert rec.returncode == 2
     assert 'Traceback' not in err and f'error: {key}' in err
+
+
+def test_existing_bag_is_not_overwritten(tmp_path):
+    bag = tmp_path / 'taken'
+    bag.mkdir()
+    (bag / 'metadata.yaml').write_text('x')
+    rec = _start_recorder(str(bag))
+    _, err = rec.communicate(timeout=60)
+    assert rec.returncode == 2 and 'already holds a bag' in err and 'Traceback' not in err
+    assert (bag / 'metadata.yaml').read_text() == 'x'

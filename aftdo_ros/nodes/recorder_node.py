@@ -357,7 +357,7 @@ def main(args=None) -> int:
             executor.spin_once(timeout_sec=0.01)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except ConfigError as exc:
+    except (ConfigError, OSError) as exc:  # bad parameter, output already a bag, ...
         print(f'recorder_node: error: {exc}', file=sys.stderr)
         rc = 2
     finally:
