@@ -287,12 +287,23 @@ def scenario_from_dict(data: dict, source: str = 'scenario', preset: Optional[st
         for loop in _mapping(g, f'gains.{fam}'):
             if loop not in ('position', 'attitude'):
                 raise ConfigError(f'gains.{fam}.{loop}: unknown loop (position, attitude)')
+    from aftdo_ros.core.controllers.laws import gain_array
+    for fam, g in gains.items():
+        for loop, values in _mapping(g, f'gains.{fam}').items():
+            gain_array(loop, fam, _mapping(values, f'gains.{fam}.{loop}'),
+                       where=f'gains.{fam}.{loop}', preset=params.name)
     observers = _mapping(data.get('observers'), 'observers')
+    from aftdo_ros.core.observers import make_observer
     for obs in observers:
         if obs not in OBSERVER_KEYS:
             raise ConfigError(f'observers.{obs}: unknown observer (one of '
                               f'{", ".join(OBSERVER_KEYS)})')
-        _mapping(observers[obs], f'observers.{obs}')
+        try:
+            make_observer(obs, _mapping(observers[obs], f'observers.{obs}'))
+        except ConfigError as exc:
+            msg = str(exc)
+            raise ConfigError(msg if msg.startswith('observers.') else
+                              f'observers.{obs}: {msg}') from None
     faults = _parse_specs(data.get('faults'), 'faults')
     wind = _parse_specs(data.get('wind'), 'wind')
     for i, f in enumerate(faults):

@@ -72,6 +72,8 @@ DEFAULT_GAINS = {
 # inside the ~1.5 rad/s^2 the motors can produce). Table 2 is
 # restored with scenario `gains: {<family>: {attitude: {k: 60.0, delta: 15.0,
 # sigma: 10.0}}}`.
+# Presets are matched by name (VehicleParams.name): a custom preset file gets the
+# Table 2 defaults unless its scenario sets `gains`.
 PRESET_GAINS = {
     'realistic': {'attitude': {'delta': 5.0, 'k': 20.0, 'sigma': 2.0}},
     'paper': {'attitude': {'delta': 2.0, 'k': 5.0, 'sigma': 1.0, 'eta_robust': 0.5}},
