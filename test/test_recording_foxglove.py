@@ -1,0 +1,93 @@
+"""Optional: Foxglove's TypeScript stack (@mcap/core, @foxglove/rosmsg,
+@foxglove/rosmsg2-serialization) reads a BagWriter bag.
+
+Skipped unless ``AFTDO_FOXGLOVE_NODE_MODULES`` names a ``node_modules`` folder
+holding those npm packages (``npm install @mcap/core @foxglove/rosmsg
+@foxglove/rosmsg2-serialization`` in any scratch folder) and ``node`` is on PATH.
+"""
+import json
+import os
+import shutil
+import subprocess
+
+import pytest
+
+from aftdo_ros.recording.bag import BagWriter
+from aftdo_ros.recording.cdr import serialize
+
+MODULES = os.environ.get('AFTDO_FOXGLOVE_NODE_MODULES', '')
+pytestmark = pytest.mark.skipif(
+    not (MODULES and os.path.isdir(os.path.join(MODULES, '@mcap', 'core'))
+         and shutil.which('node')),
+    reason='set AFTDO_FOXGLOVE_NODE_MODULES to a node_modules with @mcap/core etc.')
+
+READ_JS = r'''
+const fs = require('fs');
+const { McapIndexedReader } = require('@mcap/core');
+const { parse } = require('@foxglove/rosmsg');
+const { MessageReader } = require('@foxglove/rosmsg2-serialization');
+async function main() {
+  const buf = fs.readFileSync(process.argv[2]);
+  const readable = {
+    size: async () => BigInt(buf.length),
+    read: async (offset, size) =>
+      new Uint8Array(buf.buffer, buf.byteOffset + Number(offset), Number(size)),
+  };
+  const reader = await McapIndexedReader.Initialize({ readable });
+  const readers = new Map();
+  const out = { profile: reader.header.profile,
+                count: Number(reader.statistics.messageCount), topics: {} };
+  for (const [id, ch] of reader.channelsById) {
+    const schema = reader.schemasById.get(ch.schemaId);
+    const text = new TextDecoder().decode(schema.data);
+    readers.set(id, new MessageReader(parse(text, { ros2: true })));
+    out.topics[ch.topic] = { type: schema.name, n: 0, first: null };
+  }
+  for await (const msg of reader.readMessages()) {
+    const ch = reader.channelsById.get(msg.channelId);
+    const dec = readers.get(msg.channelId).readMessage(msg.data);
+    const t = out.topics[ch.topic];
+    if (t.n === 0) t.first = { log: msg.logTime.toString(), msg: dec };
+    t.n += 1;
+  }
+  const plain = (k, v) => (typeof v === 'bigint' ? v.toString()
+    : (ArrayBuffer.isView(v) ? Array.from(v) : v));
+  console.log(JSON.stringify(out, plain));
+}
+main().catch((e) => { console.error(e); process.exit(1); });
+'''
+
+
+def test_foxglove_reads_bag(tmp_path):
+    from nav_msgs.msg import Odometry
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import String
+    bag = tmp_path / 'fox'
+    with BagWriter(bag) as w:
+        w.add_topic('/odom', 'nav_msgs/msg/Odometry')
+        w.add_topic('/j', 'sensor_msgs/msg/JointState')
+        w.add_topic('/s', 'std_msgs/msg/String')
+        for i in range(20):
+            o = Odometry()
+            o.header.frame_id = 'odom'
+            o.pose.pose.position.x = 0.5 * i
+            w.write('/odom', serialize(o), 1000 + i, 1000 + i)
+            w.write('/j', serialize(JointState(name=['motor1'], velocity=[float(i)])),
+                    2000 + i, 2000 + i)
+            w.write('/s', serialize(String(data=f'hi {i}')), 3000 + i, 3000 + i)
+    script = tmp_path / 'read.js'
+    script.write_text(READ_JS)
+    env = dict(os.environ, NODE_PATH=MODULES)
+    res = subprocess.run(['node', str(script), str(bag / 'fox_0.mcap')], capture_output=True,
+                         text=True, env=env, timeout=60)
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert out['profile'] == 'ros2' and out['count'] == 60
+    topics = out['topics']
+    assert {k: (v['type'], v['n']) for k, v in topics.items()} == {
+        '/odom': ('nav_msgs/msg/Odometry', 20), '/j': ('sensor_msgs/msg/JointState', 20),
+        '/s': ('std_msgs/msg/String', 20)}
+    assert topics['/odom']['first']['log'] == '1000'
+    assert topics['/odom']['first']['msg']['header']['frame_id'] == 'odom'
+    assert topics['/j']['first']['msg']['name'] == ['motor1']
+    assert topics['/s']['first']['msg']['data'] == 'hi 0'
