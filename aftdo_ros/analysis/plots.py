@@ -52,11 +52,22 @@ def _colors(n: int) -> list:
 
 
 def _mark_faults(axes, runs: Sequence[RunData]) -> None:
+    """Fault time (black dashed) and each run's loss of control (its colour, dash-dot)."""
+    from aftdo_ros.analysis.metrics import _saturation_limit, loss_of_control, omega_limits
+
     times = sorted({r.fault_time for r in runs if r.fault_time is not None})
+    losses = []
+    for run, lab, col in zip(runs, run_labels(runs), _colors(len(runs))):
+        lost, t_loc, _ = loss_of_control(run, limits=omega_limits(run.info),
+                                         saturation_limit_s=_saturation_limit(run.info))
+        if lost:
+            losses.append((t_loc, lab, col))
     for ax in np.ravel(axes):
         for i, tf in enumerate(times):
             ax.axvline(tf, color='k', lw=0.8, ls='--',
                        label='fault' if i == 0 else None)
+        for t_loc, lab, col in losses:
+            ax.axvline(t_loc, color=col, lw=0.9, ls='-.', label=f'{lab} loss of control')
 
 
 def _finish(fig, axes, runs, path: Path, title: str) -> Path:
