@@ -45,9 +45,14 @@ def from_time(stamp: Time) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
-def tick_index(t_ns: int, control_period_ns: int) -> int:
-    """Return the control-tick index k of a stamp (nearest tick)."""
-    return int((int(t_ns) + control_period_ns // 2) // control_period_ns)
+def tick_index(t_ns: int, control_period_s: float) -> int:
+    """Return the control-tick index k of a stamp (ns): the nearest ``t_ns / Tc``."""
+    return int(round(int(t_ns) * 1e-9 / control_period_s))
+
+
+def tick_stamp(k: int, control_period_s: float) -> int:
+    """Return the stamp (ns) of control tick k: ``stamp_ns(k * Tc)`` (as the offline bags)."""
+    return stamp_ns(tick_time(k, control_period_s))
 
 
 def tick_time(k: int, control_period_s: float) -> float:

@@ -29,8 +29,14 @@ def test_stamp_round_trip_and_tick_index():
         ns = m.stamp_ns(t)
         assert ns == k * 4_000_000
         assert m.from_time(m.to_time(ns)) == ns
-        assert m.tick_index(ns, 4_000_000) == k
-        assert m.tick_index(ns + 1, 4_000_000) == k
+        assert m.tick_index(ns, 0.004) == k
+        assert m.tick_index(ns + 1, 0.004) == k
+        assert m.tick_stamp(k, 0.004) == ns
+    # a period that is not a whole number of ns: stamps round k * Tc, indices invert them
+    tc = 1.0 / 300.0
+    for k in (0, 1, 299, 300, 10 ** 6 + 7):
+        assert m.tick_stamp(k, tc) == round(k * tc * 1e9)
+        assert m.tick_index(m.tick_stamp(k, tc), tc) == k
     assert m.to_time(1_500_000_001).sec == 1 and m.to_time(1_500_000_001).nanosec == 500_000_001
     assert m.from_time(m.clock(7_000).clock) == 7_000
 

@@ -296,6 +296,18 @@ class GraphNode(Node):
         self.reject(topic, 'non-finite value (NaN or inf)')
         return False
 
+    def tick_stamp(self, k: int) -> int:
+        """Return the stamp (ns) of control tick ``k`` (``round(k * Tc * 1e9)``)."""
+        return messages.tick_stamp(k, self.tc)
+
+    def tick_of(self, t_ns: int) -> int:
+        """Return the control-tick index of stamp ``t_ns``."""
+        return messages.tick_index(t_ns, self.tc)
+
+    def t_of(self, t_ns: int) -> float:
+        """Return ``t_k`` (s) of stamp ``t_ns`` exactly as the plant stage computes it."""
+        return messages.tick_time(self.tick_of(t_ns), self.tc)
+
     def warm_up(self, call: Callable) -> None:
         """Run ``call(x0)`` on a scratch stage so JIT compilation happens before tick 0.
 
@@ -410,18 +422,10 @@ class TickNode(GraphNode):
             self._head_since = None
             names = ', '.join(n for n, _r in miss)
             self.event('timeout_' + '_'.join(n for n, _r in miss),
-                       f'tick {t_ns // self.tc_ns}: no {names} after {limit:.2f} s: '
+                       f'tick {self.tick_of(t_ns)}: no {names} after {limit:.2f} s: '
                        'proceeding without it')
             self.process(t_ns, y, miss)
             self.pump()
-
-    def tick_of(self, t_ns: int) -> int:
-        """Return the control-tick index of stamp ``t_ns``."""
-        return messages.tick_index(t_ns, self.tc_ns)
-
-    def t_of(self, t_ns: int) -> float:
-        """Return ``t_k`` (s) of stamp ``t_ns`` exactly as the plant stage computes it."""
-        return messages.tick_time(self.tick_of(t_ns), self.tc)
 
 
 def load_scenario_with_overrides(load_scenario: Callable, path: str,

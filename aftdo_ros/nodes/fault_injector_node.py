@@ -48,7 +48,7 @@ class FaultInjectorNode(GraphNode):
 
     def _time(self, msg) -> tuple:
         t_ns = m.from_time(msg.header.stamp)
-        k = m.tick_index(t_ns, self.tc_ns)
+        k = m.tick_index(t_ns, self.tc)
         return t_ns, m.tick_time(k, self.tc)
 
     def _publish_active(self) -> None:

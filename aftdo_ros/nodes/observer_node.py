@@ -49,17 +49,20 @@ class ObserverNode(TickNode):
 
     def missing(self, t_ns: int) -> list:
         """The previous tick's command is required (none at tick 0)."""
-        if t_ns < self.tc_ns or self.cmds.has(t_ns - self.tc_ns):
+        k = self.tick_of(t_ns)
+        if k == 0 or self.cmds.has(self.tick_stamp(k - 1)):
             return []
         return [('control/motor_cmd', True)]
 
     def process(self, t_ns: int, y: np.ndarray, missing: list) -> None:
         """Run the observer for tick ``t_ns`` and publish d_hat."""
         if self.lockstep:
-            prev = self.cmds.get(t_ns - self.tc_ns) if t_ns >= self.tc_ns else None
+            k = self.tick_of(t_ns)
+            prev = self.cmds.get(self.tick_stamp(k - 1)) if k > 0 else None
             if prev is not None:
                 self.cmd_prev = prev
-            self.cmds.drop_before(t_ns - self.tc_ns)
+            if k > 0:
+                self.cmds.drop_before(self.tick_stamp(k - 1))
         elif self.cmds.latest is not None:
             self.cmd_prev = self.cmds.latest
         d_hat = self.stage.update(self.t_of(t_ns), y, self.cmd_prev)

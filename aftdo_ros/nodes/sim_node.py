@@ -158,7 +158,7 @@ class SimNode(GraphNode):
         if self.lockstep and self.wait_since is not None and not self.done:
             limit = self.tc if self.inputs_stale else self.input_timeout_s
             if now - self.wait_since > limit:
-                t_ns = self.k * self.tc_ns
+                t_ns = self.tick_stamp(self.k)
                 missing = [k for k, box in self.inbox.items() if not box.has(t_ns)]
                 if not self.inputs_stale:
                     self.event('input_timeout', f'tick {self.k}: no {", ".join(missing)} '
@@ -170,7 +170,7 @@ class SimNode(GraphNode):
     # ---------------------------------------------------------------- ticks
 
     def _publish_tick(self) -> None:
-        t_ns = self.k * self.tc_ns
+        t_ns = self.tick_stamp(self.k)
         x = np.asarray(self.plant.state, dtype=np.float64)
         if self.lockstep:
             self.publish(tp.CLOCK, m.clock(t_ns), t_ns)
@@ -185,7 +185,7 @@ class SimNode(GraphNode):
     def _try_advance(self) -> None:
         if not self.started or self.done:
             return
-        t_ns = self.k * self.tc_ns
+        t_ns = self.tick_stamp(self.k)
         if all(box.has(t_ns) for box in self.inbox.values()):
             if self.inputs_stale:
                 self.get_logger().info(f'tick {self.k}: commands back: waiting for them again')
@@ -194,7 +194,7 @@ class SimNode(GraphNode):
 
     def _inputs(self):
         """Return (applied, nominal, wind) for tick k by the hold/cut policy."""
-        t_ns = self.k * self.tc_ns
+        t_ns = self.tick_stamp(self.k)
         vals = {}
         for key, box in self.inbox.items():
             if self.lockstep:
@@ -204,7 +204,7 @@ class SimNode(GraphNode):
             if v is not None:
                 self.last[key] = v
                 if key == 'cmd':
-                    self.last_cmd_k = (box.latest_ns // self.tc_ns if not self.lockstep
+                    self.last_cmd_k = (self.tick_of(box.latest_ns) if not self.lockstep
                                        else self.k)
             vals[key] = self.last[key]
             box.drop_before(t_ns)
