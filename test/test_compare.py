@@ -132,3 +132,28 @@ def test_compare_preset_override(tmp_path, capsys):
     with pytest.raises(ConfigError, match='mode'):
         from aftdo_ros.analysis.compare import compare
         compare('paper_b', 'pid', tmp_path / 'bad', mode='fast')
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_analyze_run_bag_equals_sim_bag(tmp_path, capsys):
+    """`aftdo analyze` on the bags of `aftdo run` and of `aftdo sim --out`: same within 1 %."""
+    scen = early_fault_scenario(tmp_path, t_f=2.0)
+    run_dir = tmp_path / 'run'
+    rc = cli.main(['run', str(scen), '--controller', 'adrc', '--duration', '4.0',
+                   '--out', str(run_dir), '--timeout', '120'])
+    assert rc == 0, capsys.readouterr().err
+    sim_bag = tmp_path / 'simbag'
+    assert cli.main(['sim', str(scen), '--controller', 'adrc', '--duration', '4.0',
+                     '--out', str(sim_bag), '--no-progress']) == 0
+    capsys.readouterr()
+    assert cli.main(['analyze', str(run_dir / 'bag'), str(sim_bag), '--json']) == 0
+    graph, offline = json.loads(capsys.readouterr().out)
+    assert graph['fault_time_s'] == offline['fault_time_s'] == pytest.approx(2.0)
+    assert offline['estimation_error_pct'] is not None  # adrc: ESO estimate
+    keys = ('overshoot_pct', 'estimation_error_pct', 'recovery_time_s', 'recovery_time_0p1_s',
+            'rms_error_m', 'max_tilt_deg', 'control_effort_rad2_s2')
+    for key in keys:
+        a, b = graph[key], offline[key]
+        assert (a is None and b is None) or math.isclose(a, b, rel_tol=0.01, abs_tol=1e-3), \
+            (key, a, b)
