@@ -4,9 +4,9 @@ Starts the five nodes and the recorder (``aftdo_ros.launcher``) in realtime
 mode for ``--duration`` s (default 20) on a private ROS domain, with a probe
 node in this process that subscribes to every stream topic. Prints:
 
-* achieved rate per topic (messages / stamp span, and messages / receive-time
-  span at the probe) vs the nominal rate, with the deviation in % (target
-  within 2 %);
+* achieved publish rate per topic (the publishing node's counter over the
+  wall-clock span of its publishes) vs the nominal rate, with the deviation
+  in % (target within 2 %), and the number of messages the recorder wrote;
 * state-to-motor-command latency: receive time at the probe of
   ``control/motor_cmd`` stamped t_k minus that of ``sim/odom`` stamped t_k,
   p50 / p99 (ms);
@@ -202,6 +202,40 @@ def rate_table(probe: Probe, names: List[str], control_hz: float,
     return rows
 
 
+def publisher_rates(stats: Dict[str, dict], names: List[str], control_hz: float,
+                    position_hz: float, recorded: Optional[Dict[str, int]] = None) -> List[dict]:
+    """Achieved publish rate of each topic from the nodes' stats (wall-clock span)."""
+    from aftdo_ros import topics
+    rows = []
+    for name in names:
+        nominal = topics.nominal_rate_hz(topics.get(name), control_hz, position_hz)
+        row = {'topic': name, 'nominal_hz': nominal, 'count': 0}
+        for st in stats.values():
+            if name in st.get('published', {}):
+                row['count'] = st['published'][name]
+                rate = st.get('wall_rates_hz', {}).get(name)
+                if rate is not None:
+                    row['rate_hz'] = rate
+                    if nominal:
+                        row['deviation_pct'] = 100.0 * (rate - nominal) / nominal
+        if recorded is not None and recorded:
+            row['recorded'] = int(recorded.get('/' + name, 0))
+        rows.append(row)
+    return rows
+
+
+def recorded_counts(bag: Path) -> Dict[str, int]:
+    """Message count per topic of a bag folder (its metadata.yaml), {} if absent."""
+    import yaml
+    try:
+        info = yaml.safe_load((Path(bag) / 'metadata.yaml').read_text())
+    except OSError:
+        return {}
+    info = info.get('rosbag2_bagfile_information', {})
+    return {t['topic_metadata']['name']: int(t['message_count'])
+            for t in info.get('topics_with_message_count', [])}
+
+
 def latency_ms(probe: Probe) -> np.ndarray:
     """State-to-command latencies (ms): recv(control/motor_cmd, t_k) - recv(sim/odom, t_k)."""
     odom = {s: r for r, s, _v in probe.snapshot('sim/odom')}
@@ -219,6 +253,8 @@ def main(argv=None) -> int:
     ap.add_argument('--no-record', action='store_true')
     ap.add_argument('--out', default=None, help='run folder (default: a temporary one)')
     ap.add_argument('--json', default=None, help='also write the figures to this JSON file')
+    ap.add_argument('--probe-all', action='store_true',
+                    help='the probe subscribes to every stream (costs CPU), not just two')
     args = ap.parse_args(argv)
 
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
@@ -237,7 +273,9 @@ def main(argv=None) -> int:
                                domain_id=domain, record=not args.no_record)
     streams = [t.name for t in topics.TOPICS
                if t.rate in (topics.RATE_CONTROL, topics.RATE_POSITION) and t.name != '/clock']
-    probe = Probe(streams)
+    # The probe only takes what the latency needs (its own CPU competes with the graph);
+    # rates come from the publishers' counters and the recorder's bag.
+    probe = Probe(streams if args.probe_all else ['sim/odom', 'control/motor_cmd'])
     graph = launcher.Graph(cfg)
     graph.start()
     cpu0 = {}
@@ -269,17 +307,22 @@ def main(argv=None) -> int:
     finally:
         codes = graph.stop()
         probe.close()
-    rows = rate_table(probe, streams, sc.control_hz, sc.position_hz)
+    rows = publisher_rates(graph.stats(), streams, sc.control_hz, sc.position_hz,
+                           recorded_counts(graph.out / 'bag') if cfg.record else {})
     lat = latency_ms(probe)
     cpu = {n: (100.0 * (cpu1[n] - cpu0[n]) / (t_end[n] - t_first)
                if cpu0.get(n) is not None and t_end[n] > t_first else None)
            for n in graph.procs}
     print(f'aftdo bench graph: {args.scenario}/{args.controller}, realtime, '
           f'{args.duration:g} s, domain {domain}, exit codes {codes}')
-    print(f'{"topic":28s} {"nominal":>8s} {"count":>6s} {"recv Hz":>9s} {"dev %":>7s}')
+    print('achieved publish rate per topic (publisher counters, wall clock) vs nominal;')
+    print('"recorded" = messages in the bag (recorder_node):')
+    print(f'{"topic":28s} {"nominal":>8s} {"published":>9s} {"Hz":>8s} {"dev %":>7s} '
+          f'{"recorded":>8s}')
     for r in rows:
-        print(f'{r["topic"]:28s} {r["nominal_hz"] or 0:8.1f} {r["count"]:6d} '
-              f'{r.get("recv_rate_hz", 0.0):9.2f} {r.get("deviation_pct", float("nan")):7.2f}')
+        print(f'{r["topic"]:28s} {r["nominal_hz"] or 0:8.1f} {r["count"]:9d} '
+              f'{r.get("rate_hz", 0.0):8.2f} {r.get("deviation_pct", float("nan")):7.2f} '
+              f'{r.get("recorded", -1):8d}')
     if lat.size:
         print(f'state -> motor command latency: p50 {np.percentile(lat, 50):.2f} ms, '
               f'p99 {np.percentile(lat, 99):.2f} ms, max {lat.max():.2f} ms (n={lat.size})')
