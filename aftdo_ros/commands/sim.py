@@ -79,8 +79,11 @@ def summary(m: dict) -> str:
     ]
     if m.get('loss_of_control'):
         lines.append(f"LOSS OF CONTROL at {_fmt(m.get('loss_of_control_time_s'), ' s', 3)}: "
-                     f"{m.get('loss_of_control_reason')}"
-                     + ('  (run stopped there)' if m.get('stopped_early') else ''))
+                     f"{m.get('loss_of_control_reason')}")
+        for t_ev, why in (m.get('loss_of_control_events') or [])[1:]:
+            lines.append(f'  then at {t_ev:.3f} s: {why}')
+        if m.get('stopped_early'):
+            lines.append(f"  run stopped at {_fmt(m.get('stopped_at_s'), ' s', 3)}")
     else:
         lines.append('loss of control     no')
     return '\n'.join(lines)

@@ -143,7 +143,9 @@ class SimResult:
         out['loss_of_control'] = bool(loc.get('lost'))
         out['loss_of_control_time_s'] = loc.get('time_s')
         out['loss_of_control_reason'] = loc.get('reason')
+        out['loss_of_control_events'] = [[float(a), str(b)] for a, b in loc.get('events', [])]
         out['stopped_early'] = bool(self.stopped_early)
+        out['stopped_at_s'] = float(self.t[-1]) if self.stopped_early and self.n else None
         return out
 
 
