@@ -78,7 +78,8 @@ def test_aftdo_finite_time_constant_disturbance():
 NOISY = dict(L0=5.0, L_min=5.0, L_max=200.0, gamma=3e5, mu=0.005, kappa=20.0)
 
 
-def test_aftdo_adaptive_beats_ndo_with_same_noise():
+@pytest.mark.parametrize('seed', [3, 7])
+def test_aftdo_adaptive_beats_ndo_with_same_noise(seed):
     """Step of 2 m/s^2 at 1 s, velocity noise 1 mm/s on the same samples for both.
     (a) The NDO gain chosen so that its steady estimate noise equals the AFTDO's
     reaches the 5 % band (0.1 m/s^2) later than the AFTDO. (b) The fastest NDO of
@@ -86,7 +87,7 @@ def test_aftdo_adaptive_beats_ndo_with_same_noise():
     step = 2.0
     n = 1000
     X1, X2, A, D = double_integrator(lambda t: step if t >= 1.0 else 0.0, n, noise=0.001,
-                                     seed=3)
+                                     seed=seed)
     e_a = run_obs(AFTDO(**NOISY), X1, X2, A)
     std_a = np.std(e_a[-250:] - step)
     lo, hi = 1e-3, 1.0
