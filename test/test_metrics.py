@@ -115,6 +115,17 @@ def test_not_recovered_and_partial_band():
     assert m['recovery_time_0p1_s'] == pytest.approx(3.0, abs=1e-9)
 
 
+def test_output_bias_shows_as_true_vs_measured():
+    """An altitude sensor bias of +0.3 m from T_F: the controller holds the measurement at
+    the reference, so the true altitude ends 0.3 m low; both are reported."""
+    run = make_run(z_err=lambda t: np.where(t >= T_F + 1.0, -0.3, 0.0))
+    run.pos_meas[:, 2] = run.pos_true[:, 2] + np.where(run.t >= T_F, 0.3, 0.0)
+    m = compute_metrics(run)
+    assert m['final_error_z_m'] == pytest.approx(-0.3)
+    assert m['final_meas_error_z_m'] == pytest.approx(0.0)
+    assert m['recovery_time_s'] is None  # judged on the true state
+
+
 def test_never_leaves_band_is_zero():
     m = compute_metrics(make_run(z_err=lambda t: 0.01 * np.sin(t)))
     assert m['recovery_time_s'] == 0.0

@@ -130,12 +130,17 @@ def test_report_figures_are_pngs(paper_report):
 
 
 def test_report_without_paper_scenario(tmp_path):
-    bag = write_bag(tmp_path / 'b', hover_run('pid', 'sensor_bias', 0.1, 0.3, False, 3))
+    run = hover_run('pid', 'sensor_bias', 0.1, 0.3, False, 3)
+    run.pos_meas = run.pos_true.copy()
+    run.pos_meas[run.t >= T_F, 2] += 0.2   # altitude sensor bias: measured 0.2 m high
+    bag = write_bag(tmp_path / 'b', run)
     out = tmp_path / 'rep'
     assert cli.main(['report', str(bag), '--out', str(out), '--title', 'PID']) == 0
     md = (out / 'report.md').read_text()
     assert md.startswith('# PID')
     assert 'Table 3' not in md
+    assert 'measured and true altitude disagree' in md
+    assert 'sees z - z_ref = +0.200 m, the true error is +0.000 m' in md
     assert (out / 'disturbance.png').is_file()
 
 

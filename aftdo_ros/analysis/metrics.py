@@ -27,6 +27,11 @@ file; z = true altitude, z_ref = reference altitude, both per tick):
   recovered") if the last tick is outside the band.
 - ``rms_error_m`` (3-D, whole run), ``rms_error_z_m``, ``rms_error_post_fault_m``
   (3-D, [t_f, end]); all against the true position.
+- ``final_error_z_m``: mean of ``z - z_ref`` (true altitude) over the last
+  second of the run; ``final_meas_error_z_m``: the same with the *measured*
+  altitude, i.e. what the controller sees. They differ under an altitude
+  sensor fault: a disturbance observer cannot see an output bias, the
+  controller holds the measurement and the true altitude is off.
 - ``max_tilt_deg``: max over the run of the tilt ``acos(cos(roll) cos(pitch))``
   (angle between body z and world z).
 - ``control_effort_rad2_s2``: mean over ticks of ``sum_i omega_cmd_i^2`` (is
@@ -67,7 +72,8 @@ METRIC_KEYS = (
     'overshoot_pct', 'overshoot_m', 'overshoot_3d_m',
     'estimation_error_pct', 'estimation_channels', 'estimation_error_pct_per_channel',
     'recovery_time_s', 'recovery_time_0p1_s',
-    'rms_error_m', 'rms_error_z_m', 'rms_error_post_fault_m', 'max_tilt_deg',
+    'rms_error_m', 'rms_error_z_m', 'rms_error_post_fault_m',
+    'final_error_z_m', 'final_meas_error_z_m', 'max_tilt_deg',
     'control_effort_rad2_s2', 'control_variation_rad_s', 'saturation_time_s',
     'loss_of_control', 'loss_of_control_time_s', 'loss_of_control_reason')
 
@@ -278,6 +284,7 @@ def compute_metrics(run: RunData, *, band: float = 0.05, band2: float = 0.1,
            else {'pct': None, 'channels': [], 'per_channel': {}})
 
     post = t >= t_ref
+    last = t >= t[-1] - 1.0
     limits = omega_limits(info)
     sat = _saturated(run, limits)
     dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
@@ -311,6 +318,8 @@ def compute_metrics(run: RunData, *, band: float = 0.05, band2: float = 0.1,
         'rms_error_z_m': _num(np.sqrt(np.mean(err_z ** 2))),
         'rms_error_post_fault_m': _num(np.sqrt(np.mean(err_3d[post] ** 2))
                                        if np.any(post) else None),
+        'final_error_z_m': _num(np.mean((z - z_ref)[last])),
+        'final_meas_error_z_m': _num(np.mean((run.pos_meas[:, 2] - z_ref)[last])),
         'max_tilt_deg': _num(np.max(tilt_deg(run.euler_true))),
         'control_effort_rad2_s2': _num(np.mean(np.sum(cmd ** 2, axis=1))),
         'control_variation_rad_s': _num(variation),

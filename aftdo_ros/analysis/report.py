@@ -171,6 +171,13 @@ def write_report(runs: Sequence[RunData], out_dir: 'str | Path', *,
             fmt(m.get('controller')), fmt(m.get('observer')), fmt(m.get('seed')),
             fmt(m.get('duration_s'), 2), fmt(m.get('fault_time_s'), 3, 'no fault')]) + ' |')
     lines += ['', '## Metrics', '', metrics_table(metrics, labels), '']
+    for lab, m in zip(labels, metrics):
+        ez, em = m.get('final_error_z_m'), m.get('final_meas_error_z_m')
+        if ez is not None and em is not None and abs(ez - em) > 0.01:
+            lines.append(f'- **{lab}: measured and true altitude disagree** at the end of the '
+                         f'run: the controller sees z - z_ref = {em:+.3f} m, the true error is '
+                         f'{ez:+.3f} m (a sensor fault on the output: a disturbance observer '
+                         'cannot see it; errors in this report use the true state).')
     lost = [(lab, m) for lab, m in zip(labels, metrics) if m.get('loss_of_control')]
     for lab, m in lost:
         lines.append(f'- **{lab}: loss of control** at {fmt(m["loss_of_control_time_s"], 2)} s'
