@@ -97,7 +97,8 @@ def test_attitude_killed_plant_holds_then_cuts_motors(tmp_path):
     cfg = launcher.GraphConfig(scenario=str(sc), controller='aftdo', mode='lockstep',
                                out=str(tmp_path / 'run'), record=False,
                                domain_id=int(os.environ['ROS_DOMAIN_ID']),
-                               params={'sim_node': {'input_timeout_s': 1.0}})
+                               params={'sim_node': {'input_timeout_s': 1.0,
+                                                    'stop_on_loss': False}})
     probe = Probe(['sim/odom', 'sim/rotor_speed', 'control/motor_cmd'])
     graph = launcher.Graph(cfg)
     graph.start()
@@ -128,3 +129,26 @@ def test_attitude_killed_plant_holds_then_cuts_motors(tmp_path):
     stats = graph.stats()['sim_node']
     assert stats['events']['input_timeout'] == 1 and stats['events']['motor_cut'] >= 1
     assert stats['ticks'] == 1000
+
+
+def test_loss_of_control_ends_the_run_like_the_offline_simulator(tmp_path):
+    """Scenario A with SMC loses control offline; the lockstep graph stops at the same tick."""
+    from aftdo_ros.core.scenario import load_scenario
+    from aftdo_ros.core.simulator import simulate
+    off = simulate(load_scenario('paper_a', duration=9.0), 'smc')
+    assert off.loss_of_control['lost'] and off.stopped_early
+    probe = Probe(['sim/odom'])
+    try:
+        res = launcher.run_graph(launcher.GraphConfig(
+            scenario='paper_a', controller='smc', mode='lockstep', duration=9.0,
+            out=str(tmp_path / 'run'), domain_id=int(os.environ['ROS_DOMAIN_ID']),
+            record=False), timeout=120.0)
+    finally:
+        probe.close()
+    assert res.ok, (res.codes, res.failed)
+    loc = res.stats['sim_node']['loss_of_control']
+    assert loc['reason'] == off.loss_of_control['reason']
+    assert loc['time_s'] == pytest.approx(off.loss_of_control['time_s'], abs=1e-9)
+    z = np.array([r[2][2] for r in sorted(probe.snapshot('sim/odom'), key=lambda r: r[1])])
+    assert z.shape == off.t.shape
+    assert float(np.sqrt(np.mean((z - off.state[:, 2]) ** 2))) < 1e-3

@@ -21,6 +21,11 @@ tick, the plant holds the last command; when the newest command is older than
 ``hold_s`` of sim time, the motors are cut (commanded and applied speeds 0)
 until commands resume.
 
+Loss of control (``stop_on_loss``, default true, as ``core.simulator``): when
+the state of tick k has tilt > 90 deg or altitude below ``ground_z``, the
+tick is still published and its commands awaited, then the run ends (exit 0,
+``loss_of_control`` in the stats).
+
 Start: the node waits (``wait_for_graph_s``) until the graph's other nodes
 are discovered (publishers/subscribers on the topics it needs, the recorder
 when ``expect_recorder``), waits ``start_delay_s`` more for endpoint matching,
@@ -53,7 +58,15 @@ class SimNode(GraphNode):
             fmin=0.0, fmax=60.0))
         self.declare_parameter('expect_recorder', False, _desc(
             'wait for recorder_node\'s subscriptions before starting', read_only=True))
+        self.declare_parameter('stop_on_loss', True, _desc(
+            'end the run (exit 0) at a loss of control, as the offline simulator: tilt > 90 '
+            'deg or true altitude below ground_z; the crash tick is still published',
+            read_only=True))
+        self.declare_parameter('ground_z', 0.0, _desc(
+            'ground altitude for stop_on_loss, m (world z)', read_only=True,
+            fmin=-1e6, fmax=1e6))
         self.hold_s = float(self.get_parameter('hold_s').value)
+        self.loss_of_control = None
         self.add_validator('hold_s', lambda v: None if v >= 0.0 else 'must be >= 0 s')
 
         from aftdo_ros.core.pipeline import PlantStage
@@ -215,7 +228,28 @@ class SimNode(GraphNode):
             return zero, zero, vals['wind']
         return vals['app'], vals['cmd'], vals['wind']
 
+    def _crashed(self):
+        """Return the loss-of-control reason of the current state, or None."""
+        if not bool(self.get_parameter('stop_on_loss').value):
+            return None
+        from aftdo_ros.core.simulator import tilt_deg
+        x = self.plant.state
+        ground = float(self.get_parameter('ground_z').value)
+        if tilt_deg(x[6:10]) > 90.0:
+            return 'tilt > 90 deg'
+        if x[2] < ground:
+            return f'altitude below ground (z < {ground:g} m)'
+        return None
+
     def _advance(self) -> None:
+        reason = self._crashed()
+        if reason is not None:
+            self.loss_of_control = {'time_s': self.k * self.tc, 'reason': reason}
+            self.get_logger().warning(f'loss of control at t={self.k * self.tc:.3f} s '
+                                      f'({reason}): ending the run')
+            self.k += 1
+            self._finish()
+            return
         app, cmd, wind = self._inputs()
         self.plant.advance(app, cmd, wind)
         self.k += 1
@@ -257,6 +291,7 @@ class SimNode(GraphNode):
         """Add the tick count and wall-clock tick rate to the common stats."""
         st = super().stats()
         st['ticks'] = self.k
+        st['loss_of_control'] = self.loss_of_control
         st['sim_time_s'] = self.k * self.tc
         if len(self.tick_walls) > 1:
             span = self.tick_walls[-1] - self.tick_walls[0]
