@@ -73,6 +73,7 @@ def test_exponential_overshoot_recovery_rms():
     assert m['loss_of_control'] is False
     assert m['loss_of_control_time_s'] is None
     assert m['estimation_error_pct'] is None  # no estimator
+    assert m['estimation_note'] == 'no estimator'
     assert set(METRIC_KEYS) == set(m)
     json.dumps(m)  # JSON-able
 
@@ -175,6 +176,7 @@ def test_faulted_channels_per_group_and_floor():
     d_small = step_d([0.0, 0.0, -0.04, 0.03, 0.0, 0.0])
     est = estimation_error(make_run(d_true=d_small, d_hat=d_small), T_F)
     assert est['pct'] is None and est['channels'] == []
+    assert est['note'].startswith('no disturbance change')
 
 
 def test_estimation_error_window_and_nan():
@@ -214,7 +216,7 @@ def test_no_fault_uses_start():
     m = compute_metrics(run)
     assert m['fault_time_s'] is None
     assert m['recovery_time_s'] == pytest.approx(1.0, abs=1e-9)
-    assert m['estimation_error_pct'] is None
+    assert m['estimation_error_pct'] is None and m['estimation_note'] == 'no fault'
 
 
 def test_loss_of_control_tilt():

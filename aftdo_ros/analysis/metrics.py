@@ -20,7 +20,8 @@ file; z = true altitude, z_ref = reference altitude, both per tick):
   reported figure is the RMS of the ``e_c`` (unit-free, since the channels
   mix m/s^2 and rad/s^2; it equals the plain ratio with one channel). Ticks
   where ``d_hat`` is NaN (no estimate yet) are left out. None when the run has
-  no estimator (``d_hat is None``), no fault, or no disturbance change.
+  no estimator (``d_hat is None``), no fault, or no disturbance change;
+  ``estimation_note`` says which.
 - ``recovery_time_s`` (0.05 m band) and ``recovery_time_0p1_s`` (0.1 m band):
   the first tick time t >= t_f after which ``|z - z_ref| <= band`` for the
   rest of the run, minus t_f (0 if it never leaves the band); None ("not
@@ -71,6 +72,7 @@ METRIC_KEYS = (
     'duration_s', 'n_ticks', 'fault_time_s', 'z_ref_m',
     'overshoot_pct', 'overshoot_m', 'overshoot_3d_m',
     'estimation_error_pct', 'estimation_channels', 'estimation_error_pct_per_channel',
+    'estimation_note',
     'recovery_time_s', 'recovery_time_0p1_s',
     'rms_error_m', 'rms_error_z_m', 'rms_error_post_fault_m',
     'final_error_z_m', 'final_meas_error_z_m', 'max_tilt_deg',
@@ -159,18 +161,21 @@ def estimation_error(run: RunData, t_f: float, *, start: float = 0.5, end: float
     Returns
     -------
     dict
-        ``{'pct': float | None, 'channels': [names], 'per_channel': {name: pct}}``.
+        ``{'pct': float | None, 'channels': [names], 'per_channel': {name: pct},
+        'note': why pct is None, or None}``.
     """
-    empty = {'pct': None, 'channels': [], 'per_channel': {}}
+    def empty(note):
+        return {'pct': None, 'channels': [], 'per_channel': {}, 'note': note}
+
     if run.d_hat is None:
-        return empty
+        return empty('no estimator')
     t = run.t
     pre_sel = (t >= t_f - pre) & (t < t_f)
     d_pre = run.d_true[pre_sel].mean(axis=0) if np.any(pre_sel) else np.zeros(6)
     win = (t >= t_f + start) & (t <= t_f + end)
     win &= np.all(np.isfinite(run.d_hat), axis=1)
     if not np.any(win):
-        return empty
+        return empty('no estimate in the window (run ended before it?)')
     dev = run.d_true[win] - d_pre
     err = run.d_hat[win] - run.d_true[win]
     rms_dev = np.sqrt(np.mean(dev ** 2, axis=0))
@@ -182,10 +187,11 @@ def estimation_error(run: RunData, t_f: float, *, start: float = 0.5, end: float
         faulted += [int(c) for c in idx
                     if rms_dev[c] > significance * top and rms_dev[c] > floor]
     if not faulted:
-        return empty
+        return empty(f'no disturbance change above {floor:g} (m/s^2, rad/s^2)')
     per = {CHANNELS[c]: float(rms_err[c] / rms_dev[c] * 100.0) for c in faulted}
     pct = float(np.sqrt(np.mean(np.square(list(per.values())))))
-    return {'pct': pct, 'channels': [CHANNELS[c] for c in faulted], 'per_channel': per}
+    return {'pct': pct, 'channels': [CHANNELS[c] for c in faulted], 'per_channel': per,
+            'note': None}
 
 
 def _saturated(run: RunData, limits: Optional[tuple]) -> Optional[np.ndarray]:
@@ -281,7 +287,7 @@ def compute_metrics(run: RunData, *, band: float = 0.05, band2: float = 0.1,
             overshoot_pct = float(np.max(err_z[win] / zr) * 100.0)
 
     est = (estimation_error(run, t_f) if t_f is not None
-           else {'pct': None, 'channels': [], 'per_channel': {}})
+           else {'pct': None, 'channels': [], 'per_channel': {}, 'note': 'no fault'})
 
     post = t >= t_ref
     last = t >= t[-1] - 1.0
@@ -312,6 +318,7 @@ def compute_metrics(run: RunData, *, band: float = 0.05, band2: float = 0.1,
         'estimation_error_pct': _num(est['pct']),
         'estimation_channels': list(est['channels']),
         'estimation_error_pct_per_channel': {k: _num(v) for k, v in est['per_channel'].items()},
+        'estimation_note': est['note'],
         'recovery_time_s': _num(recovery_time(t, err_z, t_ref, band)),
         'recovery_time_0p1_s': _num(recovery_time(t, err_z, t_ref, band2)),
         'rms_error_m': _num(np.sqrt(np.mean(err_3d ** 2))),

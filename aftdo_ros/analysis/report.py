@@ -184,6 +184,12 @@ def write_report(runs: Sequence[RunData], out_dir: 'str | Path', *,
                      f' ({m.get("loss_of_control_reason")}).')
     if lost:
         lines.append('')
+    notes = [(lab, m['estimation_note']) for lab, m in zip(labels, metrics)
+             if m.get('estimation_note')]
+    if notes:
+        lines.append('Estimation error n/a: ' + '; '.join(f'{lab}: {n}' for lab, n in notes)
+                     + '.')
+        lines.append('')
     per = [(lab, m) for lab, m in zip(labels, metrics)
            if m.get('estimation_error_pct_per_channel')]
     if per:

@@ -30,7 +30,8 @@ def format_metrics(metrics: list) -> str:
     from aftdo_ros.analysis.metrics import METRIC_KEYS
     from aftdo_ros.analysis.report import fmt
 
-    skip = {'label', 'source', 'estimation_error_pct_per_channel', 'estimation_channels'}
+    skip = {'label', 'source', 'estimation_error_pct_per_channel', 'estimation_channels',
+            'estimation_note'}
     rows = [('', [m.get('label') or '?' for m in metrics])]
     for key in METRIC_KEYS:
         if key in skip:
@@ -43,6 +44,7 @@ def format_metrics(metrics: list) -> str:
         rows.append((key, cells))
     rows.append(('estimation_channels',
                  [','.join(m.get('estimation_channels') or []) or '-' for m in metrics]))
+    rows.append(('estimation_note', [m.get('estimation_note') or '-' for m in metrics]))
     rows.append(('source', [m.get('source') or '-' for m in metrics]))
     width = max(len(k) for k, _ in rows)
     cols = [max(len(r[1][i]) for r in rows) for i in range(len(metrics))]
