@@ -187,7 +187,9 @@ def test_faults_bad_inputs_and_sigterm(tmp_path):
 
 def test_realtime_rates_and_clean_stop(tmp_path):
     sc = tmp_path / 'calm_hover.yaml'
-    sc.write_text(SCENARIO.replace('duration: 60.0', 'duration: 6.0'))
+    # a 2.2 m/s constant wind, so the closed loop has something to reject
+    sc.write_text(SCENARIO.replace('duration: 60.0', 'duration: 6.0').replace(
+        'wind: []', 'wind:\n  - {kind: constant, velocity: [2.0, 1.0, 0.0]}'))
     cfg = launcher.GraphConfig(scenario=str(sc), controller='aftdo', mode='realtime',
                                out=str(tmp_path / 'rt'),
                                domain_id=int(os.environ['ROS_DOMAIN_ID']), record=False)
@@ -201,7 +203,12 @@ def test_realtime_rates_and_clean_stop(tmp_path):
         probe.close()
     assert res.ok, (res.codes, res.failed)
     sim = res.stats['sim_node']
-    assert sim['ticks'] == 1500
+    assert sim['ticks'] == 1500 and sim['loss_of_control'] is None
+    # closed loop over wall-clock DDS still holds the hover (bound: 0.2 m)
+    odom = probe.snapshot('sim/odom')
+    err = max(float(np.linalg.norm(v[:3] - [0.0, 0.0, 5.0])) for _r, _s, v in odom)
+    print(f'realtime hover: max position error {err * 1e3:.1f} mm')
+    assert err < 0.2
     # the plant's tick schedule is the steady clock: 250 Hz on average
     assert sim['wall_tick_rate_hz'] == pytest.approx(250.0, rel=0.02)
     from aftdo_ros.bench.graph import rate_table

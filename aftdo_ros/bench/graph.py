@@ -326,11 +326,20 @@ def main(argv=None) -> int:
     if lat.size:
         print(f'state -> motor command latency: p50 {np.percentile(lat, 50):.2f} ms, '
               f'p99 {np.percentile(lat, 99):.2f} ms, max {lat.max():.2f} ms (n={lat.size})')
+    sim_stats = graph.stats().get('sim_node', {})
+    loc = sim_stats.get('loss_of_control')
+    odom = probe.snapshot('sim/odom')
+    err = [float(np.linalg.norm(v[:3] - sc.reference_at(st * 1e-9)[0])) for _r, st, v in odom]
+    print(f'flight: {sim_stats.get("ticks")} ticks, loss of control: '
+          f'{"none" if not loc else loc}, max position error '
+          f'{max(err) if err else float("nan"):.3f} m; plant overruns '
+          f'{sim_stats.get("events", {}).get("overrun", 0)}')
     print('CPU per node (% of one core, over the run):')
     for n, c in cpu.items():
         print(f'  {n:22s} {c if c is not None else float("nan"):6.1f}')
     print(f'  {"total":22s} {sum(c for c in cpu.values() if c is not None):6.1f}')
     figures = {'rates': rows, 'cpu_pct': cpu, 'exit_codes': codes, 'ok': ok,
+               'loss_of_control': loc, 'max_position_error_m': max(err) if err else None,
                'latency_ms': {'p50': float(np.percentile(lat, 50)) if lat.size else None,
                               'p99': float(np.percentile(lat, 99)) if lat.size else None,
                               'n': int(lat.size)}}

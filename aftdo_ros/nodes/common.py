@@ -169,7 +169,7 @@ class GraphNode(Node):
         self.declare_parameter('stale_periods', 5, _desc(
             'realtime: an input whose stamp lags the current tick by more than this many '
             'control periods is stale', imin=1, imax=10000))
-        self.declare_parameter('realtime_depth', 20, _desc(
+        self.declare_parameter('realtime_depth', 1, _desc(
             'realtime: history depth (messages) of the stream subscriptions, so a consumer '
             'that falls behind skips to the newest inputs (lockstep: the table depth)',
             read_only=True, imin=1, imax=10000))
