@@ -40,14 +40,16 @@ REL = QoSProfile(depth=1000)
 BE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
 TL = QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 kinds = {'string': (String, REL), 'vector_be': (Vector3Stamped, BE),
-         'joints': (JointState, REL), 'latched': (String, TL)}
+         'joints': (JointState, REL), 'latched': (String, TL), 'string_be': (String, BE)}
 pubs = {name: node.create_publisher(kinds[k][0], name, kinds[k][1])
         for name, k in cfg['topics'].items()}
+# A second publisher (other QoS) on an existing topic: [name, kind].
+second = {n: node.create_publisher(kinds[k][0], n, kinds[k][1]) for n, k in cfg.get('second', [])}
 clock_pub = node.create_publisher(Clock, '/clock', REL) if cfg.get('clock') else None
 pad = 'p' * cfg.get('pad', 0)
 
 def make(kind, i, stamp_ns):
-    if kind in ('string', 'latched'):
+    if kind in ('string', 'latched', 'string_be'):
         return String(data=f'{kind} {i} {pad}')
     if kind == 'vector_be':
         m = Vector3Stamped()
@@ -65,7 +67,7 @@ for name, k in cfg['topics'].items():
         pubs[name].publish(make(k, 0, 0))  # before anyone subscribed: needs transient local
 wait = [n for n in cfg['topics'] if n not in cfg.get('unwatched', [])]
 t0 = time.monotonic()
-while any(pubs[n].get_subscription_count() < 1 for n in wait):
+while any(p.get_subscription_count() < 1 for p in [pubs[n] for n in wait] + list(second.values())):
     if time.monotonic() - t0 > 30:
         print(json.dumps({'event': 'no_subscriber'}), flush=True)
         sys.exit(3)
@@ -88,6 +90,8 @@ for i in range(cfg['n']):
     for name, k in cfg['topics'].items():
         if k != 'latched':
             pubs[name].publish(make(k, i, stamp))
+    for name, k in cfg.get('second', []):
+        second[name].publish(make(k, i, stamp))
     if cfg.get('progress') and i % 20 == 0:
         print(json.dumps({'event': 'sent', 'i': i, 'time': time.time()}), flush=True)
     time.sleep(period)
@@ -339,3 +343,25 @@ def test_existing_bag_is_not_overwritten(tmp_path):
     _, err = rec.communicate(timeout=60)
     assert rec.returncode == 2 and 'already holds a bag' in err and 'Traceback' not in err
     assert (bag / 'metadata.yaml').read_text() == 'x'
+
+
+def test_mixed_qos_publishers_are_both_recorded(tmp_path):
+    # rosbag2's rule: one best-effort publisher makes the request best effort, so the
+    # recorder hears both publishers; both offers are stored.
+    bag = tmp_path / 'mixed'
+    n = 100
+    rec = _start_recorder(str(bag), "include:=['^/m/']")
+    try:
+        _run_publisher({'topics': {'/m/x': 'string'}, 'second': [['/m/x', 'string_be']],
+                        'n': n, 'period': 0.004})
+        time.sleep(0.3)
+    finally:
+        rc, out, err = _stop(rec)
+    assert rc == 0, err
+    assert 'recording /m/x [std_msgs/msg/String] best_effort volatile' in err + out
+    meta, msgs = _bag_messages(bag)
+    data = sorted(m.data for _, m in msgs['/m/x'])
+    assert data == sorted([f'string {i} ' for i in range(n)]
+                          + [f'string_be {i} ' for i in range(n)])
+    offers = meta['topics_with_message_count'][0]['topic_metadata']['offered_qos_profiles']
+    assert sorted(o['reliability'] for o in offers) == ['best_effort', 'reliable']
