@@ -166,7 +166,7 @@ class GraphNode(Node):
         self.declare_parameter('optional_timeout_s', 1.0, _desc(
             'lockstep: wall-clock seconds to wait for the disturbance estimate of the current '
             'tick before running without compensation (logged)', fmin=0.0, fmax=60.0))
-        self.declare_parameter('stale_periods', 5, _desc(
+        self.declare_parameter('stale_periods', 10, _desc(
             'realtime: an input whose stamp lags the current tick by more than this many '
             'control periods is stale', imin=1, imax=10000))
         self.declare_parameter('realtime_depth', 1, _desc(

@@ -3,4 +3,4 @@
   ros__parameters:
     input_timeout_s: 2.0     # lockstep: wall s to wait for a required input (setpoints)
     optional_timeout_s: 1.0  # lockstep: wall s to wait for observer/disturbance, then none
-    stale_periods: 5         # realtime: d_hat older than this many control periods is stale
+    stale_periods: 10        # realtime: d_hat older than this many control periods is stale

@@ -2,4 +2,4 @@
 /**:
   ros__parameters:
     input_timeout_s: 2.0
-    stale_periods: 5
+    stale_periods: 10

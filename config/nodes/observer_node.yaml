@@ -2,4 +2,4 @@
 /**:
   ros__parameters:
     input_timeout_s: 2.0     # lockstep: wall s to wait for the previous tick's motor command
-    stale_periods: 5
+    stale_periods: 10

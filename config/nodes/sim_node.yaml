@@ -7,4 +7,4 @@
     wait_for_graph_s: 60.0   # wall s to wait for the other nodes before exiting with code 3
     start_delay_s: 1.0       # wall s after discovery before tick 0 (endpoint matching)
     input_timeout_s: 2.0     # lockstep: wall s to wait for a tick's commands, then hold
-    stale_periods: 5         # realtime: control periods before an input counts as stale
+    stale_periods: 10        # realtime: control periods before an input counts as stale
