@@ -2,8 +2,10 @@
 import os
 from pathlib import Path
 import shutil
+import signal
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -36,6 +38,7 @@ def test_package_xml_declares_ament_python_and_deps():
 
 
 @pytest.mark.slow
+@pytest.mark.ros
 def test_colcon_build_installs_executables(tmp_path):
     colcon = BIN / 'colcon'
     if not colcon.exists():
@@ -70,3 +73,22 @@ def test_colcon_build_installs_executables(tmp_path):
     module_file, config = run.stdout.split()
     assert module_file.startswith(str(ws / 'install'))
     assert config.startswith(str(share / 'aftdo_ros'))
+    assert (share / 'aftdo_ros' / 'config' / 'scenarios' / 'paper_b.yaml').is_file()
+    assert (share / 'aftdo_ros' / 'launch' / 'aftdo.launch.py').is_file()
+    # The installed node executables start (what `ros2 run aftdo_ros <node>` runs),
+    # stay up, and stop cleanly on SIGTERM.
+    for name, params in [('fault_injector_node', ['-p', 'scenario:=paper_b']),
+                         ('recorder_node', ['-p', f'output:={tmp_path / "bag"}'])]:
+        cmd = f'source {ws}/install/setup.bash && exec {lib}/{name} --ros-args ' + ' '.join(params)
+        proc = subprocess.Popen(['bash', '-c', cmd], env=env, cwd=tmp_path,
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        try:
+            time.sleep(4.0)
+            assert proc.poll() is None, f'{name} exited early: {proc.stdout.read()}'
+            proc.send_signal(signal.SIGTERM)
+            out, _ = proc.communicate(timeout=30)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        assert proc.returncode == 0, f'{name} exit {proc.returncode}: {out}'
+        assert 'Traceback' not in out, out
