@@ -66,3 +66,9 @@ def test_docs_table_is_current():
     assert topics.update_markdown(doc) == doc
     stale = doc.replace('`sim/odom` |', '`sim/odometry` |', 1)
     assert topics.update_markdown(stale) == doc
+
+
+def test_readme_table_is_current():
+    readme = (ROOT / 'README.md').read_text()
+    assert topics.markdown_table() in readme
+    assert topics.update_markdown(readme) == readme
