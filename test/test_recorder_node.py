@@ -13,12 +13,12 @@ import time
 
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
-from mcap_ros2.decoder import DecoderFactory
 import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import get_typestore, Stores
-import yaml
+
+from graph_util import bag_messages as _bag_messages
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(120)]
 
@@ -129,18 +129,6 @@ def _stop(rec, sig=signal.SIGTERM):
     rec.send_signal(sig)
     out, err = rec.communicate(timeout=30)
     return rec.returncode, out, err
-
-
-def _bag_messages(folder):
-    """Decode every message of a bag folder with mcap + mcap_ros2 -> {topic: [(log, msg)]}."""
-    meta = yaml.safe_load((folder / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
-    out = {}
-    for rel in meta['relative_file_paths']:
-        with open(folder / rel, 'rb') as fh:
-            reader = make_reader(fh, decoder_factories=[DecoderFactory()])
-            for _s, ch, msg, dec in reader.iter_decoded_messages(log_time_order=True):
-                out.setdefault(ch.topic, []).append((msg.log_time, dec))
-    return meta, out
 
 
 def test_sigterm_gives_complete_bag_with_every_message(tmp_path):

@@ -1,0 +1,168 @@
+"""Helpers shared by the whole-graph and recorder tests (not a test module).
+
+Bag readers: two independent decoders of a recorded bag folder, each
+deserializing every message:
+
+* :func:`bag_messages` - ``mcap`` + ``mcap_ros2.decoder.DecoderFactory``
+  (types from the MCAP schemas);
+* :func:`bag_messages_rosbags` - ``rosbags.highlevel.AnyReader`` with an EMPTY
+  typestore, so every type comes only from the bag's own schemas.
+
+Scenario: :func:`hover_scenario` writes the calm/windy hover scenario the
+graph tests fly.
+"""
+import dataclasses
+from pathlib import Path
+from typing import Dict, Iterator, List, Optional, Sequence, Tuple
+
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+import numpy as np
+import yaml
+
+
+def iter_mcap(folder: Path) -> Iterator[Tuple[str, str, int, object]]:
+    """Yield ``(topic, schema name, log_time_ns, decoded message)`` of every message.
+
+    Reader: ``mcap`` + ``mcap_ros2.decoder.DecoderFactory``, each file of
+    ``metadata.yaml``'s ``relative_file_paths`` in log-time order.
+    """
+    folder = Path(folder)
+    meta = bag_metadata(folder)
+    for rel in meta['relative_file_paths']:
+        with open(folder / rel, 'rb') as fh:
+            reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+            for schema, ch, msg, dec in reader.iter_decoded_messages(log_time_order=True):
+                yield ch.topic, schema.name, msg.log_time, dec
+
+
+def bag_metadata(folder: Path) -> dict:
+    """Return ``rosbag2_bagfile_information`` of a bag folder's ``metadata.yaml``."""
+    text = (Path(folder) / 'metadata.yaml').read_text()
+    return yaml.safe_load(text)['rosbag2_bagfile_information']
+
+
+def bag_messages(folder: Path) -> Tuple[dict, Dict[str, list]]:
+    """Decode every message of a bag folder with mcap + mcap_ros2.
+
+    Returns
+    -------
+    meta : dict
+        ``rosbag2_bagfile_information`` of ``metadata.yaml``.
+    messages : dict
+        ``{topic: [(log_time_ns, decoded message), ...]}`` in log-time order.
+    """
+    out = {}
+    for topic, _schema, log_ns, dec in iter_mcap(folder):
+        out.setdefault(topic, []).append((log_ns, dec))
+    return bag_metadata(folder), out
+
+
+def bag_schemas(folder: Path) -> Dict[str, str]:
+    """Return ``{topic: schema name}`` of every channel of a bag folder (MCAP summaries)."""
+    folder = Path(folder)
+    out = {}
+    for f in sorted(folder.glob('*.mcap')):
+        with open(f, 'rb') as fh:
+            summary = make_reader(fh).get_summary()
+        for ch in summary.channels.values():
+            out[ch.topic] = summary.schemas[ch.schema_id].name
+    return out
+
+
+def iter_rosbags(folder: Path, types: Optional[Dict[str, str]] = None
+                 ) -> Iterator[Tuple[str, str, int, object]]:
+    """Yield ``(topic, type, log_time_ns, message)`` of every message, deserialized by rosbags.
+
+    Reader: ``rosbags.highlevel.AnyReader`` with an EMPTY typestore, so every
+    type definition comes from the bag's own schemas. ``types`` (if given) is
+    filled with ``{topic: 'pkg/msg/Type'}`` of every connection.
+    """
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+    with AnyReader([Path(folder)], default_typestore=get_typestore(Stores.EMPTY)) as reader:
+        if types is not None:
+            types.update({conn.topic: conn.msgtype for conn in reader.connections})
+        for conn, log_ns, raw in reader.messages():
+            yield conn.topic, conn.msgtype, log_ns, reader.deserialize(raw, conn.msgtype)
+
+
+def bag_messages_rosbags(folder: Path) -> Tuple[Dict[str, str], Dict[str, list]]:
+    """Decode every message of a bag folder with rosbags' AnyReader and an EMPTY typestore.
+
+    Returns
+    -------
+    types : dict
+        ``{topic: 'pkg/msg/Type'}`` of every connection.
+    messages : dict
+        ``{topic: [(log_time_ns, deserialized message), ...]}`` in bag order.
+    """
+    types, out = {}, {}
+    for topic, _type, log_ns, msg in iter_rosbags(folder, types):
+        out.setdefault(topic, []).append((log_ns, msg))
+    return types, out
+
+
+def plain(obj):
+    """Return a message of either reader as nested dicts/lists of Python scalars.
+
+    rosbags gives dataclasses (with ``__msgtype__``) and numpy arrays, mcap_ros2
+    gives slotted objects and lists; both become the same structure, so the two
+    readers' decodings of one message compare equal with ``==``.
+    """
+    if obj is None or isinstance(obj, (str, bytes, bool, int, float)):
+        return obj
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, (list, tuple)):
+        return [plain(x) for x in obj]
+    if dataclasses.is_dataclass(obj):
+        return {f.name: plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)
+                if f.name != '__msgtype__'}
+    slots = getattr(type(obj), '__slots__', None)
+    if slots:
+        return {k: plain(getattr(obj, k)) for k in slots}
+    return {k: plain(v) for k, v in vars(obj).items()}
+
+
+def hover_scenario(path: Path, name: str, duration: float,
+                   wind: Optional[Sequence[float]] = None) -> Path:
+    """Write a hover-at-5-m scenario (realistic preset, seed 1) to ``path``; return ``path``.
+
+    Parameters
+    ----------
+    path : Path
+        YAML file to write.
+    name : str
+        Scenario name.
+    duration : float
+        Duration, s.
+    wind : sequence of 3 floats or None
+        Constant wind velocity, world frame, m/s (None: no wind).
+    """
+    wind_text = ('wind: []\n' if wind is None else
+                 f'wind:\n  - {{kind: constant, velocity: [{", ".join(map(str, wind))}]}}\n')
+    path = Path(path)
+    path.write_text(f'name: {name}\npreset: realistic\nduration: {duration}\nseed: 1\n'
+                    'rates: {plant_dt: 0.001, control_hz: 250.0, position_hz: 50.0}\n'
+                    'reference: {kind: hover, position: [0.0, 0.0, 5.0], yaw: 0.0}\n'
+                    f'{wind_text}faults: []\n')
+    return path
+
+
+def published_counts(stats: Dict[str, dict]) -> Dict[str, Tuple[str, int]]:
+    """Return ``{fully qualified topic: (publishing node, count)}`` from the nodes' stats."""
+    out = {}
+    for node, st in stats.items():
+        for name, n in st.get('published', {}).items():
+            fq = name if name.startswith('/') else '/' + name
+            assert fq not in out, f'{fq} published by {out[fq][0]} and {node}'
+            out[fq] = (node, int(n))
+    return out
+
+
+def stamps_ns(records: List[tuple]) -> List[int]:
+    """Header stamps (ns) of ``[(log, msg), ...]`` (works for both readers' messages)."""
+    return [m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for _l, m in records]

@@ -1,0 +1,201 @@
+"""Whole-graph recording: every topic in the bag, zero loss, read by two independent readers.
+
+The real graph (``aftdo_ros.launcher.run_graph``: five nodes + recorder_node)
+on the private domain of conftest.py:
+
+* lockstep, scenario B shortened to 4 s (1000 control ticks);
+* realtime, 60 s of a hover in a 2.2 m/s constant wind at the nominal rates.
+
+Each bag folder is read back by (a) ``rosbags.highlevel.AnyReader`` with an
+EMPTY typestore (types only from the bag's schemas) and (b) ``mcap`` +
+``mcap_ros2``, both deserializing every message. Per topic, the count each
+publishing node reports (``DIR/stats/<node>.json``) must equal the recorder's
+own received count (``metadata.yaml`` custom_data ``aftdo.received``), the
+metadata count and what each reader decodes: zero loss.
+"""
+import json
+import os
+
+import pytest
+
+from aftdo_ros import launcher, topics
+from aftdo_ros.bench.graph import publisher_rates
+from graph_util import (bag_metadata, bag_schemas, hover_scenario, iter_mcap, iter_rosbags,
+                        plain, published_counts, stamps_ns)
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.timeout(240)]
+
+LOCK_DURATION = 4.0
+LOCK_TICKS = 1000           # 4.0 s * 250 Hz
+TC_NS = 4_000_000           # control period, ns
+TP_NS = 20_000_000          # position period, ns
+RT_DURATION = 60.0
+
+
+def fq(name: str) -> str:
+    """Fully qualified topic name (root namespace)."""
+    return name if name.startswith('/') else '/' + name
+
+
+def graph_topics(mode: str):
+    """Topics of aftdo_ros.topics.TOPICS the graph publishes in ``mode``.
+
+    ``fault/command`` comes from the user (nobody in these runs); ``/clock``
+    only exists in lockstep.
+    """
+    return [t for t in topics.TOPICS
+            if t.source != 'user' and not (t.name == '/clock' and mode != 'lockstep')]
+
+
+def read_both(bag, keep: bool):
+    """Read a bag with both readers; return per reader ``(types, counts, messages)``.
+
+    ``messages`` ({topic: [plain message, ...]}) only for the graph's topics and
+    only when ``keep`` (the realtime bag is too big to hold twice).
+    """
+    wanted = {fq(t.name) for t in topics.TOPICS}
+    out = {}
+    for name, it in (('rosbags', iter_rosbags), ('mcap', iter_mcap)):
+        types, counts, msgs = {}, {}, {}
+        gen = it(bag, types) if name == 'rosbags' else it(bag)
+        for topic, type_name, _log, msg in gen:
+            counts[topic] = counts.get(topic, 0) + 1
+            if name == 'mcap':
+                types.setdefault(topic, type_name)
+            if keep and topic in wanted:
+                msgs.setdefault(topic, []).append(msg)
+        if name == 'mcap':
+            types.update(bag_schemas(bag))     # channels without messages too
+        out[name] = (types, counts, msgs)
+    return out
+
+
+def check_zero_loss(res, mode: str, readers) -> dict:
+    """Assert every graph topic is in the bag with its type and no message lost.
+
+    Returns ``{topic: published count}``.
+    """
+    pub = published_counts(res.stats)
+    meta = bag_metadata(res.bag)
+    meta_counts = {t['topic_metadata']['name']: int(t['message_count'])
+                   for t in meta['topics_with_message_count']}
+    meta_types = {t['topic_metadata']['name']: t['topic_metadata']['type']
+                  for t in meta['topics_with_message_count']}
+    received = json.loads(meta['custom_data']['aftdo.received'])
+    assert '/fault/command' not in pub     # nobody publishes it in these runs
+    counts = {}
+    for t in graph_topics(mode):
+        name = fq(t.name)
+        assert name in pub, f'{name}: no node reports publishing it'
+        node, n_pub = pub[name]
+        assert node == t.source, (name, node)
+        assert meta_types.get(name) == t.type_name, (name, meta_types.get(name))
+        for reader, (types, got, _msgs) in readers.items():
+            assert types.get(name) == t.type_name, (reader, name, types.get(name))
+            assert got.get(name, 0) == n_pub, (reader, name, got.get(name, 0), n_pub)
+        assert meta_counts[name] == n_pub, (name, meta_counts[name], n_pub)
+        assert received[name] == n_pub, (name, received[name], n_pub)
+        counts[name] = n_pub
+    if mode == 'realtime':
+        assert '/clock' not in pub and '/clock' not in meta_counts
+    return counts
+
+
+# ---------------------------------------------------------------- lockstep
+
+
+@pytest.fixture(scope='module')
+def lockstep(tmp_path_factory):
+    out = tmp_path_factory.mktemp('rec_lockstep') / 'run'
+    cfg = launcher.GraphConfig(scenario='paper_b', controller='aftdo', mode='lockstep',
+                               out=str(out), duration=LOCK_DURATION,
+                               domain_id=int(os.environ['ROS_DOMAIN_ID']), record=True)
+    res = launcher.run_graph(cfg, timeout=150.0)
+    assert res.ok, (res.codes, res.failed)
+    return res, read_both(res.bag, keep=True)
+
+
+def test_lockstep_every_topic_recorded_with_zero_loss(lockstep):
+    res, readers = lockstep
+    assert res.stats['sim_node']['ticks'] == LOCK_TICKS
+    counts = check_zero_loss(res, 'lockstep', readers)
+    # lockstep: every tick's message exists, so the counts are the tick counts
+    for t in graph_topics('lockstep'):
+        n = counts[fq(t.name)]
+        if t.rate == topics.RATE_CONTROL:
+            assert n == LOCK_TICKS, t.name
+        elif t.rate == topics.RATE_POSITION:
+            assert n == LOCK_TICKS // 5, t.name
+    assert counts['/run/info'] == 1
+    assert counts['/fault/status'] == 0
+    assert counts['/fault/active'] >= 1      # the initial (empty or wind) state
+    print('lockstep recording, 4 s of paper_b: messages per topic (published = recorded = '
+          'decoded by rosbags and mcap):')
+    for name, n in counts.items():
+        print(f'  {name:28s} {n:6d}')
+
+
+def test_lockstep_both_readers_decode_identical_messages(lockstep):
+    _res, readers = lockstep
+    rb, mc = readers['rosbags'][2], readers['mcap'][2]
+    for t in graph_topics('lockstep'):
+        name = fq(t.name)
+        a = [plain(m) for m in rb.get(name, [])]
+        b = [plain(m) for m in mc.get(name, [])]
+        assert a == b, name
+    # content: the stamps of tick k are round(k * Tc) (position topics every 5th tick)
+    for t in graph_topics('lockstep'):
+        name = fq(t.name)
+        if t.rate == topics.RATE_CONTROL and name != '/clock':
+            got = stamps_ns([(None, m) for m in mc[name]])
+            assert got == [k * TC_NS for k in range(LOCK_TICKS)], name
+        elif t.rate == topics.RATE_POSITION:
+            got = stamps_ns([(None, m) for m in mc[name]])
+            assert got == [k * TP_NS for k in range(LOCK_TICKS // 5)], name
+    clock = [m.clock.sec * 1_000_000_000 + m.clock.nanosec for m in rb['/clock']]
+    assert clock == [k * TC_NS for k in range(LOCK_TICKS)]
+    info = json.loads(rb['/run/info'][0].data)
+    assert info['controller'] == 'aftdo' and 'paper_b' in str(info['scenario'])
+    for m in rb['/fault/active']:
+        assert isinstance(json.loads(m.data)['faults'], list)
+    # JointState layout and the odometry frames survive the round trip
+    for name in ('/sim/rotor_speed', '/control/motor_cmd', '/sim/motor_cmd'):
+        assert all(list(m.name) == list(topics.MOTOR_NAMES) and len(m.velocity) == 4
+                   for m in rb[name]), name
+    assert all(m.header.frame_id == 'odom' and m.child_frame_id == 'base_link'
+               for m in rb['/sim/odom'])
+
+
+# ---------------------------------------------------------------- realtime
+
+
+def test_realtime_60s_zero_loss_rates_and_complete_bag(tmp_path):
+    sc = hover_scenario(tmp_path / 'windy_hover.yaml', 'windy_hover', RT_DURATION,
+                        wind=[2.0, 1.0, 0.0])
+    cfg = launcher.GraphConfig(scenario=str(sc), controller='aftdo', mode='realtime',
+                               out=str(tmp_path / 'rt'),
+                               domain_id=int(os.environ['ROS_DOMAIN_ID']), record=True)
+    res = launcher.run_graph(cfg, timeout=180.0)
+    assert res.ok, (res.codes, res.failed)
+    sim = res.stats['sim_node']
+    assert sim['ticks'] == int(RT_DURATION * 250)
+    # the bag is complete after the clean stop: both readers decode every message
+    readers = read_both(res.bag, keep=False)
+    counts = check_zero_loss(res, 'realtime', readers)
+    streams = [t.name for t in graph_topics('realtime')
+               if t.rate in (topics.RATE_CONTROL, topics.RATE_POSITION)]
+    rows = publisher_rates(res.stats, streams, 250.0, 50.0,
+                           {name: counts[name] for name in counts})
+    print(f'realtime recording, {RT_DURATION:g} s windy hover: plant '
+          f'{sim["wall_tick_rate_hz"]:.2f} Hz; per topic: nominal Hz, published, achieved Hz '
+          '(publisher counter over its wall-clock span), deviation %, recorded')
+    for r in rows:
+        print(f'  {r["topic"]:28s} {r["nominal_hz"]:6.1f} {r["count"]:6d} '
+              f'{r["rate_hz"]:8.2f} {r["deviation_pct"]:+7.2f} {r["recorded"]:6d}')
+    print(f'  run/info {counts["/run/info"]}, fault/active {counts["/fault/active"]}, '
+          f'fault/status {counts["/fault/status"]}')
+    assert sim['wall_tick_rate_hz'] == pytest.approx(250.0, rel=0.10)
+    for r in rows:
+        assert r['recorded'] == r['count'], r
+        assert abs(r['deviation_pct']) <= 10.0, r
+        assert r['count'] >= 0.9 * RT_DURATION * r['nominal_hz'], r
