@@ -13,6 +13,11 @@ def test_flake8_clean():
 
 
 def test_core_never_imports_rclpy():
-    offenders = [str(p.relative_to(ROOT)) for p in (ROOT / 'aftdo_ros' / 'core').rglob('*.py')
-                 if 'import rclpy' in p.read_text() or 'from rclpy' in p.read_text()]
-    assert offenders == []
+    code = ('import pkgutil, importlib, sys, aftdo_ros.core as c\n'
+            'for m in pkgutil.walk_packages(c.__path__, "aftdo_ros.core."):\n'
+            '    importlib.import_module(m.name)\n'
+            'print(sorted(k for k in sys.modules if k.split(".")[0] == "rclpy"))')
+    run = subprocess.run([sys.executable, '-c', code], cwd=ROOT, capture_output=True,
+                         text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.strip() == '[]'
