@@ -101,6 +101,19 @@ def check_zero_loss(res, mode: str, readers) -> dict:
     return counts
 
 
+def assert_closed(bag) -> None:
+    """Assert the bag was closed: every MCAP file has its summary, counts match metadata."""
+    from mcap.reader import make_reader
+    meta = bag_metadata(bag)
+    total = 0
+    for rel in meta['relative_file_paths']:
+        with open(bag / rel, 'rb') as fh:
+            summary = make_reader(fh).get_summary()
+        assert summary is not None and summary.statistics is not None, rel
+        total += summary.statistics.message_count
+    assert total == meta['message_count'] > 0
+
+
 # ---------------------------------------------------------------- lockstep
 
 
@@ -118,6 +131,7 @@ def lockstep(tmp_path_factory):
 def test_lockstep_every_topic_recorded_with_zero_loss(lockstep):
     res, readers = lockstep
     assert res.stats['sim_node']['ticks'] == LOCK_TICKS
+    assert_closed(res.bag)
     counts = check_zero_loss(res, 'lockstep', readers)
     # lockstep: every tick's message exists, so the counts are the tick counts
     for t in graph_topics('lockstep'):
@@ -181,6 +195,7 @@ def test_realtime_60s_zero_loss_rates_and_complete_bag(tmp_path):
     assert sim['ticks'] == int(RT_DURATION * 250)
     # the bag is complete after the clean stop: both readers decode every message
     readers = read_both(res.bag, keep=False)
+    assert_closed(res.bag)
     counts = check_zero_loss(res, 'realtime', readers)
     streams = [t.name for t in graph_topics('realtime')
                if t.rate in (topics.RATE_CONTROL, topics.RATE_POSITION)]
