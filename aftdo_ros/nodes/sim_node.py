@@ -138,7 +138,24 @@ class SimNode(GraphNode):
         ]
         if self.observer != 'none':
             need.append((self.count_publishers(tp.OBSERVER_DISTURBANCE.name), 1))
-        return all(have >= want for have, want in need)
+        return all(have >= want for have, want in need) and (not rec or self._recorder_ready())
+
+    def _recorder_ready(self) -> bool:
+        """True once the recorder subscribes to every topic that has a publisher.
+
+        Without this, a recorder stalled in discovery could miss the first ticks
+        of a topic; the expected subscriber count is the topic's graph sinks
+        (topics.py) plus the recorder.
+        """
+        for t in tp.TOPICS:
+            if 'recorder_node' not in t.sinks or t.name == tp.CLOCK.name:
+                continue
+            if self.count_publishers(t.name) == 0:
+                continue  # nothing to record yet (fault/command, observer: none)
+            want = 1 + sum(1 for s in t.sinks if s.endswith('_node') and s != 'recorder_node')
+            if self.count_subscribers(t.name) < want:
+                return False
+        return True
 
     def _start(self) -> None:
         self.started = True
