@@ -6,11 +6,10 @@ cd "$(dirname "$0")/.."
 
 pick_python() {
   if command -v python3.12 >/dev/null 2>&1; then command -v python3.12; return; fi
-  if command -v pyenv >/dev/null 2>&1; then
-    local p
-    p=$(ls -d "$(pyenv root)"/versions/3.12.*/bin/python3 2>/dev/null | sort -V | tail -n 1 || true)
-    if [ -n "$p" ]; then echo "$p"; return; fi
-  fi
+  local root p
+  if command -v pyenv >/dev/null 2>&1; then root=$(pyenv root); else root=${PYENV_ROOT:-$HOME/.pyenv}; fi
+  p=$(ls -d "$root"/versions/3.12.*/bin/python3 2>/dev/null | sort -V | tail -n 1 || true)
+  if [ -n "$p" ]; then echo "$p"; return; fi
   command -v python3
 }
 
