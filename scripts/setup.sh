@@ -5,12 +5,17 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 pick_python() {
-  if command -v python3.12 >/dev/null 2>&1; then command -v python3.12; return; fi
+  # pyenv's 3.12 first (a bare python3.12 may be a pyenv shim that refuses to run),
+  # then any python3.12 that runs, then python3.
   local root p
   if command -v pyenv >/dev/null 2>&1; then root=$(pyenv root); else root=${PYENV_ROOT:-$HOME/.pyenv}; fi
-  p=$(ls -d "$root"/versions/3.12.*/bin/python3 2>/dev/null | sort -V | tail -n 1 || true)
-  if [ -n "$p" ]; then echo "$p"; return; fi
-  command -v python3
+  for p in $(ls -d "$root"/versions/3.12.*/bin/python3 2>/dev/null | sort -rV) python3.12 python3; do
+    if "$p" -c 'import sys, venv; assert sys.version_info >= (3, 10)' >/dev/null 2>&1; then
+      command -v "$p"; return
+    fi
+  done
+  echo "setup: no Python >= 3.10 with venv found" >&2
+  return 1
 }
 
 if [ ! -x .venv/bin/python ]; then
