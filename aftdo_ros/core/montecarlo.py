@@ -9,7 +9,7 @@ seed gives the same 200 runs on any machine and any worker count::
     efficiency  ~ U(eff_range), per LOE      speed effectiveness of each LOE motor
     bias        ~ U(-bias_max, bias_max)     value of each sensor-bias fault
     wind        : speed ~ U(0, wind_max) m/s, heading ~ U(0, 2 pi), horizontal
-    duration    = t_f + post_fault_s         (the metric windows end by t_f + 5 s)
+    duration    = t_f + post_fault_s         (default 10 s: the whole overshoot window)
 
 Each run goes through :func:`aftdo_ros.core.simulator.simulate` (the stages)
 and :func:`aftdo_ros.analysis.metrics.compute_metrics`. Uses the ``fork``
@@ -35,11 +35,11 @@ class MonteCarloSpec:
     controller: str = 'aftdo'
     observer: Optional[str] = None
     preset: Optional[str] = None
-    t_f_range: tuple = (3.0, 6.0)
+    t_f_range: tuple = (7.0, 10.0)
     eff_range: tuple = (0.85, 0.95)
     bias_max: float = 0.05
     wind_max: float = 4.0
-    post_fault_s: float = 6.0
+    post_fault_s: float = 10.0
 
 
 @dataclass
