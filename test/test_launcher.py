@@ -101,8 +101,9 @@ def test_run_and_fault_parsers():
         assert fault_cmd.build_command(p.parse_args(['fault'] + argv)) == expected
 
 
-def test_docs_ros2_topic_pub_line_is_the_cli_json():
-    doc = (ROOT / 'docs' / 'nodes.md').read_text()
+@pytest.mark.parametrize('doc_path', ['docs/nodes.md', 'README.md'])
+def test_docs_ros2_topic_pub_line_is_the_cli_json(doc_path):
+    doc = (ROOT / doc_path).read_text()
     line = next(s.strip() for s in doc.splitlines()
                 if s.strip().startswith('ros2 topic pub --once fault/command'))
     argv = shlex.split(line)
