@@ -26,4 +26,9 @@ fi
 .venv/bin/python -m pip install --quiet --upgrade pip
 .venv/bin/python -m pip install --quiet -r requirements.txt -c constraints.txt
 .venv/bin/python -m pip install --quiet --no-deps --no-build-isolation -e .
+# Optional third bag reader for the tests: Foxglove's TypeScript stack (npm).
+if command -v npm >/dev/null 2>&1; then
+  npm ci --prefix test/js --no-audit --no-fund --loglevel=error >/dev/null \
+    || echo "setup: warning: npm ci in test/js failed; the Foxglove reader test will be skipped" >&2
+fi
 echo "setup: done ($(.venv/bin/python --version), $(.venv/bin/aftdo --version))"

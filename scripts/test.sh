@@ -6,6 +6,9 @@ cd "$(dirname "$0")/.."
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( ($$ % 90) + 5 ))}"
 export MPLBACKEND=Agg
+if [ -d test/js/node_modules/@mcap/core ]; then
+  export AFTDO_FOXGLOVE_NODE_MODULES="${AFTDO_FOXGLOVE_NODE_MODULES:-$PWD/test/js/node_modules}"
+fi
 .venv/bin/python -m pytest "$@"
 rc=$?
 if [ "$rc" -eq 5 ]; then
