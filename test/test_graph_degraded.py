@@ -17,19 +17,11 @@ import pytest
 
 from aftdo_ros import launcher
 from aftdo_ros.bench.graph import Probe
+from graph_util import hover_scenario
 
 pytestmark = pytest.mark.timeout(150)
 
-SCENARIO = """name: windy_hover
-preset: realistic
-duration: 10.0
-seed: 1
-rates: {plant_dt: 0.001, control_hz: 250.0, position_hz: 50.0}
-reference: {kind: hover, position: [0.0, 0.0, 5.0], yaw: 0.0}
-wind:
-  - {kind: constant, velocity: [2.0, 1.0, 0.0]}
-faults: []
-"""
+WIND = (2.0, 1.0, 0.0)   # m/s, world: constant wind the loop must reject
 KILL_AT = 4.0
 BOUND_M = 0.1
 TILT_DEG = 10.0
@@ -42,8 +34,7 @@ def _tilt_deg(q):
 
 
 def test_observer_killed_mid_flight_vehicle_stays_within_bound(tmp_path):
-    sc = tmp_path / 'windy_hover.yaml'
-    sc.write_text(SCENARIO)
+    sc = hover_scenario(tmp_path / 'windy_hover.yaml', 'windy_hover', 10.0, WIND)
     cfg = launcher.GraphConfig(scenario=str(sc), controller='aftdo', observer='aftdo',
                                mode='lockstep', out=str(tmp_path / 'run'),
                                domain_id=int(os.environ['ROS_DOMAIN_ID']), record=False)
@@ -92,8 +83,7 @@ def test_observer_killed_mid_flight_vehicle_stays_within_bound(tmp_path):
 
 def test_attitude_killed_plant_holds_then_cuts_motors(tmp_path):
     """No motor commands: the plant holds the last one for hold_s (0.5 s), then cuts."""
-    sc = tmp_path / 'hover.yaml'
-    sc.write_text(SCENARIO.replace('duration: 10.0', 'duration: 4.0'))
+    sc = hover_scenario(tmp_path / 'hover.yaml', 'windy_hover', 4.0, WIND)
     cfg = launcher.GraphConfig(scenario=str(sc), controller='aftdo', mode='lockstep',
                                out=str(tmp_path / 'run'), record=False,
                                domain_id=int(os.environ['ROS_DOMAIN_ID']),

@@ -22,18 +22,9 @@ import pytest
 from aftdo_ros import launcher
 from aftdo_ros import messages as m
 from aftdo_ros.bench.graph import Probe
+from graph_util import hover_scenario
 
 pytestmark = pytest.mark.timeout(150)
-
-SCENARIO = """name: calm_hover
-preset: realistic
-duration: 60.0
-seed: 1
-rates: {plant_dt: 0.001, control_hz: 250.0, position_hz: 50.0}
-reference: {kind: hover, position: [0.0, 0.0, 5.0], yaw: 0.0}
-wind: []
-faults: []
-"""
 
 BAD_COMMANDS = [
     'this is not json',
@@ -86,8 +77,7 @@ def _status_for(probe, text, timeout=10.0):
 
 
 def test_faults_bad_inputs_and_sigterm(tmp_path):
-    sc = tmp_path / 'calm_hover.yaml'
-    sc.write_text(SCENARIO)
+    sc = hover_scenario(tmp_path / 'calm_hover.yaml', 'calm_hover', 60.0)
     cfg = launcher.GraphConfig(scenario=str(sc), controller='aftdo', mode='lockstep',
                                out=str(tmp_path / 'run'),
                                domain_id=int(os.environ['ROS_DOMAIN_ID']), record=False)
@@ -186,10 +176,8 @@ def test_faults_bad_inputs_and_sigterm(tmp_path):
 
 
 def test_realtime_rates_and_clean_stop(tmp_path):
-    sc = tmp_path / 'calm_hover.yaml'
     # a 2.2 m/s constant wind, so the closed loop has something to reject
-    sc.write_text(SCENARIO.replace('duration: 60.0', 'duration: 6.0').replace(
-        'wind: []', 'wind:\n  - {kind: constant, velocity: [2.0, 1.0, 0.0]}'))
+    sc = hover_scenario(tmp_path / 'calm_hover.yaml', 'calm_hover', 6.0, (2.0, 1.0, 0.0))
     cfg = launcher.GraphConfig(scenario=str(sc), controller='aftdo', mode='realtime',
                                out=str(tmp_path / 'rt'),
                                domain_id=int(os.environ['ROS_DOMAIN_ID']), record=False)

@@ -296,6 +296,19 @@ class GraphNode(Node):
         self.reject(topic, 'non-finite value (NaN or inf)')
         return False
 
+    def speeds_or_reject(self, topic: topics.Topic, msg) -> Optional[np.ndarray]:
+        """Return the rotor speeds (4,) rad/s of a JointState, or None after rejecting it.
+
+        Rejected (counted and logged): a message without exactly motor1..motor4,
+        or with a NaN/inf speed.
+        """
+        try:
+            w = messages.speeds_from_joint_state(msg)
+        except ValueError as exc:
+            self.reject(topic, str(exc))
+            return None
+        return w if self.finite_or_reject(topic, w) else None
+
     def tick_stamp(self, k: int) -> int:
         """Return the stamp (ns) of control tick ``k`` (``round(k * Tc * 1e9)``)."""
         return messages.tick_stamp(k, self.tc)

@@ -66,12 +66,8 @@ class FaultInjectorNode(GraphNode):
             self._publish_active()
 
     def _on_cmd(self, msg) -> None:
-        try:
-            cmd = m.speeds_from_joint_state(msg)
-        except ValueError as exc:
-            self.reject(tp.CONTROL_MOTOR_CMD, str(exc))
-            return
-        if not self.finite_or_reject(tp.CONTROL_MOTOR_CMD, cmd):
+        cmd = self.speeds_or_reject(tp.CONTROL_MOTOR_CMD, msg)
+        if cmd is None:
             return
         t_ns, t = self._time(msg)
         app = self.stage.actuate(t, cmd)

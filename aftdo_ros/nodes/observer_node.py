@@ -37,12 +37,8 @@ class ObserverNode(TickNode):
             self.trigger(m.from_time(msg.header.stamp), y)
 
     def _on_cmd(self, msg) -> None:
-        try:
-            cmd = m.speeds_from_joint_state(msg)
-        except ValueError as exc:
-            self.reject(tp.CONTROL_MOTOR_CMD, str(exc))
-            return
-        if self.finite_or_reject(tp.CONTROL_MOTOR_CMD, cmd):
+        cmd = self.speeds_or_reject(tp.CONTROL_MOTOR_CMD, msg)
+        if cmd is not None:
             self.cmds.put(m.from_time(msg.header.stamp), cmd)
             if self.lockstep:
                 self.pump()

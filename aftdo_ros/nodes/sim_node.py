@@ -104,12 +104,8 @@ class SimNode(GraphNode):
     # ------------------------------------------------------------- inputs
 
     def _on_js(self, key: str, topic, msg) -> None:
-        try:
-            w = m.speeds_from_joint_state(msg)
-        except ValueError as exc:
-            self.reject(topic, str(exc))
-            return
-        if not self.finite_or_reject(topic, w):
+        w = self.speeds_or_reject(topic, msg)
+        if w is None:
             return
         self.inbox[key].put(m.from_time(msg.header.stamp), w)
         if self.lockstep:
