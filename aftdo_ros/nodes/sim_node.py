@@ -39,6 +39,7 @@ import numpy as np
 
 from aftdo_ros import messages as m
 from aftdo_ros import topics as tp
+from aftdo_ros.core.simulator import tilt_deg
 from aftdo_ros.nodes.common import GraphNode, Inbox, _desc, run
 
 
@@ -66,6 +67,9 @@ class SimNode(GraphNode):
             'ground altitude for stop_on_loss, m (world z)', read_only=True,
             fmin=-1e6, fmax=1e6))
         self.hold_s = float(self.get_parameter('hold_s').value)
+        # read-only: read once, not on every tick
+        self.stop_on_loss = bool(self.get_parameter('stop_on_loss').value)
+        self.ground_z = float(self.get_parameter('ground_z').value)
         self.loss_of_control = None
         self.add_validator('hold_s', lambda v: None if v >= 0.0 else 'must be >= 0 s')
 
@@ -243,11 +247,10 @@ class SimNode(GraphNode):
 
     def _crashed(self):
         """Return the loss-of-control reason of the current state, or None."""
-        if not bool(self.get_parameter('stop_on_loss').value):
+        if not self.stop_on_loss:
             return None
-        from aftdo_ros.core.simulator import tilt_deg
         x = self.plant.state
-        ground = float(self.get_parameter('ground_z').value)
+        ground = self.ground_z
         if tilt_deg(x[6:10]) > 90.0:
             return 'tilt > 90 deg'
         if x[2] < ground:
