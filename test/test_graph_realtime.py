@@ -192,6 +192,11 @@ def test_realtime_rates_and_clean_stop(tmp_path):
     assert res.ok, (res.codes, res.failed)
     sim = res.stats['sim_node']
     assert sim['ticks'] == 1500 and sim['loss_of_control'] is None
+    # the loop is closed before the steady clock starts: tick 0's command came
+    # back (no start timeout), so the first motor command is stamped t_0 however
+    # slowly the machine started the controllers
+    assert 'start_timeout' not in sim['events'], sim['events']
+    assert min(r[1] for r in probe.snapshot('control/motor_cmd')) == 0
     # closed loop over wall-clock DDS still holds the hover (bound: 0.2 m)
     odom = probe.snapshot('sim/odom')
     err = max(float(np.linalg.norm(v[:3] - [0.0, 0.0, 5.0])) for _r, _s, v in odom)

@@ -6,7 +6,10 @@ and ``control/thrust_setpoint`` (required on position ticks: lockstep waits
 ``input_timeout_s`` wall, then reuses the last setpoints; between position
 ticks the last setpoints hold) and ``observer/disturbance`` (optional: handled
 as in position_node, see :class:`aftdo_ros.nodes.position_node.DhatMixin`).
-Non-finite setpoints are rejected and the previous ones kept.
+Non-finite setpoints are rejected and the previous ones kept. Realtime: a
+measurement that arrives before the first setpoints is kept and processed as
+soon as they arrive (the setpoints of a tick always arrive after its
+measurement, one hop later), so tick 0 gets its command.
 """
 import numpy as np
 
@@ -31,6 +34,7 @@ class AttitudeNode(DhatMixin, TickNode):
         self.f_sp = Inbox()
         self.q_d = None
         self.thrust = None
+        self.deferred = None  # realtime: (t_ns, y) waiting for the first setpoints
         self.subscribe(tp.SENSORS_ODOM, self._on_y)
         self.subscribe(tp.CONTROL_ATTITUDE_SETPOINT, self._on_q)
         self.subscribe(tp.CONTROL_THRUST_SETPOINT, self._on_f)
@@ -45,15 +49,22 @@ class AttitudeNode(DhatMixin, TickNode):
         q = m.quaternion_from_msg(msg)
         if self.finite_or_reject(tp.CONTROL_ATTITUDE_SETPOINT, q):
             self.q_sp.put(m.from_time(msg.header.stamp), q)
-            if self.lockstep:
-                self.pump()
+            self._setpoint_in()
 
     def _on_f(self, msg) -> None:
         f = np.array([m.thrust_from_msg(msg)])
         if self.finite_or_reject(tp.CONTROL_THRUST_SETPOINT, f):
             self.f_sp.put(m.from_time(msg.header.stamp), float(f[0]))
-            if self.lockstep:
-                self.pump()
+            self._setpoint_in()
+
+    def _setpoint_in(self) -> None:
+        if self.lockstep:
+            self.pump()
+        elif (self.deferred is not None and self.q_sp.latest is not None
+              and self.f_sp.latest is not None):
+            t_ns, y = self.deferred
+            self.deferred = None
+            self.process(t_ns, y, [])
 
     def missing(self, t_ns: int) -> list:
         """Setpoints of a position tick (required) and d_hat (optional)."""
@@ -79,6 +90,8 @@ class AttitudeNode(DhatMixin, TickNode):
             self.thrust = f
         if self.q_d is None or self.thrust is None:
             self.event('no_setpoint', 'no attitude/thrust setpoint yet: no command')
+            if not self.lockstep:
+                self.deferred = (t_ns, y)
             return
         d_hat = self._dhat_for(t_ns, missing)
         cmd = self.stage.update(self.t_of(t_ns), y, d_hat, self.q_d, self.thrust)

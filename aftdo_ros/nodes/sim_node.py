@@ -14,7 +14,11 @@ waiting (one control period of wall time per tick) until a complete tick of
 commands arrives again.
 ``realtime``: a steady wall-clock timer at the control rate advances the plant
 with the newest inputs (``Tc / dt`` fixed RK4 substeps inside the stage, never
-the measured period).
+the measured period). The loop is closed before the clock starts: tick 0 is
+published and the plant waits (at most ``input_timeout_s`` wall, then it
+starts anyway and logs ``start_timeout``) for the three inputs stamped
+``t_0``; the steady schedule starts when they arrived, so no tick runs open
+loop however slowly the machine starts the controllers.
 
 Stale-command policy (both modes): when no fresh command has arrived for a
 tick, the plant holds the last command; when the newest command is older than
@@ -90,6 +94,7 @@ class SimNode(GraphNode):
         self._t_graph = time.monotonic()
         self._graph_ok_at = None
         self._timer = None
+        self.handshake = False  # realtime: waiting for tick 0's inputs
         self.tick_walls = []
         self.max_catch_up = 50
 
@@ -112,16 +117,22 @@ class SimNode(GraphNode):
         if w is None:
             return
         self.inbox[key].put(m.from_time(msg.header.stamp), w)
+        self._on_input()
+
+    def _on_input(self) -> None:
         if self.lockstep:
             self._try_advance()
+        elif self.handshake:
+            t_ns = self.tick_stamp(0)
+            if all(box.has(t_ns) for box in self.inbox.values()):
+                self._begin_realtime()
 
     def _on_wind(self, msg) -> None:
         w = m.vector_from_msg(msg)
         if not self.finite_or_reject(tp.DISTURBANCE_WIND, w):
             return
         self.inbox['wind'].put(m.from_time(msg.header.stamp), w)
-        if self.lockstep:
-            self._try_advance()
+        self._on_input()
 
     # --------------------------------------------------------------- start
 
@@ -163,11 +174,22 @@ class SimNode(GraphNode):
         self.publish(tp.RUN_INFO, m.json_string(info))
         self.get_logger().info('graph ready: starting tick 0')
         self.t0_wall = time.monotonic()
-        if self.lockstep:
-            self._publish_tick()
-        else:
-            from rclpy.clock import Clock, ClockType
-            self._publish_tick()
+        self._publish_tick()
+        if not self.lockstep:
+            self.handshake = True
+
+    def _begin_realtime(self) -> None:
+        """Realtime: tick 0's inputs are in (or timed out); start the steady schedule.
+
+        Tick 0 is advanced now and tick 1 published now, so the schedule is
+        ``t0_wall + k Tc`` with ``t0_wall`` one period back.
+        """
+        from rclpy.clock import Clock, ClockType
+        self.handshake = False
+        self.tick_walls = []
+        self._advance()
+        self.t0_wall = time.monotonic() - self.tc
+        if not self.done:
             self._timer = self.create_timer(0.5 * self.tc, self._on_timer,
                                             clock=Clock(clock_type=ClockType.STEADY_TIME))
 
@@ -184,6 +206,12 @@ class SimNode(GraphNode):
                     self.done = True
             elif now - self._graph_ok_at >= float(self.get_parameter('start_delay_s').value):
                 self._start()
+            return
+        if self.handshake and now - self.wait_since > self.input_timeout_s:
+            missing = [k for k, box in self.inbox.items() if not box.has(self.tick_stamp(0))]
+            self.event('start_timeout', f'tick 0: no {", ".join(missing)} after '
+                       f'{self.input_timeout_s:.2f} s: starting the clock without them')
+            self._begin_realtime()
             return
         if self.lockstep and self.wait_since is not None and not self.done:
             limit = self.tc if self.inputs_stale else self.input_timeout_s
