@@ -9,9 +9,11 @@ deserializing every message:
   typestore, so every type comes only from the bag's own schemas.
 
 Scenario: :func:`hover_scenario` writes the calm/windy hover scenario the
-graph tests fly.
+graph tests fly. Waiting on a running graph: :func:`wait_sim_time`,
+:func:`wait_sim_done`.
 """
 import dataclasses
+import time
 from pathlib import Path
 from typing import Dict, Iterator, List, Optional, Sequence, Tuple
 
@@ -166,3 +168,29 @@ def published_counts(stats: Dict[str, dict]) -> Dict[str, Tuple[str, int]]:
 def stamps_ns(records: List[tuple]) -> List[int]:
     """Header stamps (ns) of ``[(log, msg), ...]`` (works for both readers' messages)."""
     return [m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for _l, m in records]
+
+
+def wait_sim_time(probe, t_s: float, timeout: float = 60.0, graph=None,
+                  poll_s: float = 0.05) -> int:
+    """Return the first ``sim/odom`` stamp (ns) at or past ``t_s`` seen by ``probe``.
+
+    Raises AssertionError after ``timeout`` wall seconds, or at once when
+    ``graph`` is given and one of its nodes exited early.
+    """
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        s = probe.latest_stamp('sim/odom')
+        if s is not None and s >= t_s * 1e9:
+            return s
+        if graph is not None:
+            assert not graph.early_exits()
+        time.sleep(poll_s)
+    raise AssertionError(f'sim time {t_s} s not reached')
+
+
+def wait_sim_done(graph, timeout: float = 90.0) -> None:
+    """Wait until the graph's sim_node finished its run (AssertionError after ``timeout``)."""
+    deadline = time.monotonic() + timeout
+    while not graph.sim_done() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert graph.sim_done()

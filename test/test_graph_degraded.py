@@ -10,14 +10,13 @@ settles at 1.2 cm).
 """
 import os
 import signal
-import time
 
 import numpy as np
 import pytest
 
 from aftdo_ros import launcher
 from aftdo_ros.bench.graph import Probe
-from graph_util import hover_scenario
+from graph_util import hover_scenario, wait_sim_done, wait_sim_time
 
 pytestmark = pytest.mark.timeout(150)
 
@@ -42,19 +41,10 @@ def test_observer_killed_mid_flight_vehicle_stays_within_bound(tmp_path):
     graph = launcher.Graph(cfg)
     graph.start()
     try:
-        deadline = time.monotonic() + 90.0
-        while time.monotonic() < deadline:
-            s = probe.latest_stamp('sim/odom')
-            if s is not None and s >= KILL_AT * 1e9:
-                break
-            assert not graph.early_exits()
-            time.sleep(0.02)
+        wait_sim_time(probe, KILL_AT, 90.0, graph, poll_s=0.02)
         graph.kill('observer_node', signal.SIGKILL)
         t_kill = probe.latest_stamp('sim/odom')
-        deadline = time.monotonic() + 90.0
-        while not graph.sim_done() and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert graph.sim_done()
+        wait_sim_done(graph)
     finally:
         codes = graph.stop()
         probe.close()
@@ -93,17 +83,9 @@ def test_attitude_killed_plant_holds_then_cuts_motors(tmp_path):
     graph = launcher.Graph(cfg)
     graph.start()
     try:
-        deadline = time.monotonic() + 90.0
-        while time.monotonic() < deadline:
-            s = probe.latest_stamp('sim/odom')
-            if s is not None and s >= 2.0e9:
-                break
-            time.sleep(0.02)
+        wait_sim_time(probe, 2.0, 90.0, poll_s=0.02)
         graph.kill('attitude_node', signal.SIGKILL)
-        deadline = time.monotonic() + 90.0
-        while not graph.sim_done() and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert graph.sim_done()
+        wait_sim_done(graph)
     finally:
         codes = graph.stop()
         probe.close()

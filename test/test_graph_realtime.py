@@ -22,7 +22,7 @@ import pytest
 from aftdo_ros import launcher
 from aftdo_ros import messages as m
 from aftdo_ros.bench.graph import Probe
-from graph_util import hover_scenario
+from graph_util import hover_scenario, wait_sim_time
 
 pytestmark = pytest.mark.timeout(150)
 
@@ -59,16 +59,6 @@ def _ratio(probe, motor, since_ns):
     return float(np.mean(a[:, 0] / a[:, 1]))
 
 
-def _wait_sim_time(probe, t_s, timeout=60.0):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        s = probe.latest_stamp('sim/odom')
-        if s is not None and s >= t_s * 1e9:
-            return s
-        time.sleep(0.05)
-    raise AssertionError(f'sim time {t_s} s not reached')
-
-
 def _status_for(probe, text, timeout=10.0):
     rec = probe.wait_for('fault/status', lambda v: isinstance(v, dict)
                          and v.get('request') == text, timeout)
@@ -89,7 +79,7 @@ def test_faults_bad_inputs_and_sigterm(tmp_path):
         probe.publish_prepare('fault/command')
         probe.publish_prepare('control/motor_cmd')
         probe.publish_prepare('sensors/odom')
-        _wait_sim_time(probe, 3.0)
+        wait_sim_time(probe, 3.0)
         assert not graph.early_exits()
         assert probe.wait_subscribers('fault/command', 1)
         active0 = probe.wait_for('fault/active', lambda v: True, 5.0)
@@ -113,7 +103,7 @@ def test_faults_bad_inputs_and_sigterm(tmp_path):
         for _ in range(3):
             probe.publish('control/motor_cmd', bad_cmd)
             probe.publish('sensors/odom', inf_odom)
-        t_ns = _wait_sim_time(probe, t_ns * 1e-9 + 1.0)
+        t_ns = wait_sim_time(probe, t_ns * 1e-9 + 1.0)
         z = [v[2] for _r, s, v in probe.snapshot('sim/odom') if s > t_ns - 500_000_000]
         assert abs(np.mean(z) - 5.0) < 0.05
         assert abs(_ratio(probe, 1, t_ns - 500_000_000) - 1.0) < 0.02
@@ -127,7 +117,7 @@ def test_faults_bad_inputs_and_sigterm(tmp_path):
         assert reply['ok'] is True and reply['id'] == 't1'
         rec = probe.wait_for('fault/active', lambda v: len(v['faults']) == 1, 5.0, n_active)
         assert rec is not None
-        t_ns = _wait_sim_time(probe, rec[2]['t'] + 1.5)
+        t_ns = wait_sim_time(probe, rec[2]['t'] + 1.5)
         assert abs(_ratio(probe, 0, t_ns - 500_000_000) - 0.8) < 0.02
         assert abs(_ratio(probe, 1, t_ns - 500_000_000) - 1.0) < 0.02
 
@@ -135,7 +125,7 @@ def test_faults_bad_inputs_and_sigterm(tmp_path):
         res = _aftdo('fault', 'clear', '--id', 't1')
         assert res.returncode == 0, res.stderr
         n_active = probe.count('fault/active')
-        t_ns = _wait_sim_time(probe, json.loads(res.stdout)['t'] + 1.5)
+        t_ns = wait_sim_time(probe, json.loads(res.stdout)['t'] + 1.5)
         assert abs(_ratio(probe, 0, t_ns - 500_000_000) - 1.0) < 0.02
 
         # --- a refused command through the CLI: exit 1, nothing changes
@@ -146,9 +136,9 @@ def test_faults_bad_inputs_and_sigterm(tmp_path):
         res = _aftdo('fault', 'motor', '--index', '2', '--efficiency', '0.9', '--at', str(t_at))
         assert res.returncode == 0, res.stderr
         assert json.loads(res.stdout)['t'] < t_at - 0.6   # accepted before it is due
-        _wait_sim_time(probe, t_at - 0.1)
+        wait_sim_time(probe, t_at - 0.1)
         assert abs(_ratio(probe, 1, int((t_at - 0.6) * 1e9)) - 1.0) < 0.02
-        t_ns = _wait_sim_time(probe, t_at + 1.5)
+        t_ns = wait_sim_time(probe, t_at + 1.5)
         assert abs(_ratio(probe, 1, t_ns - 500_000_000) - 0.9) < 0.02
         rec = probe.wait_for('fault/active', lambda v: len(v['faults']) == 1, 1.0, n_active)
         assert rec is not None and t_at <= rec[2]['t'] < t_at + 0.01
