@@ -175,8 +175,8 @@ class GraphConfig:
 #: and 0.20 s stalls of observer/disturbance and of the injector's sim/motor_cmd after
 #: the recorder was SIGKILLed (11 and 25 "commands arriving again" of the plant in the
 #: run), 0.045 s at most with UDPv4. A stall of the command path longer than the
-#: plant's hold_s cuts the motors (the likely cause of a 0.53 m drop before any
-#: command-path node was killed in a CI run of test_graph_chaos.py).
+#: plant's hold_s cuts the motors. UDP did not remove every such stall: a 1 s stall of
+#: the injector's output after a node's SIGKILL was still seen once (docs/nodes.md).
 NODE_TRANSPORTS = 'UDPv4'
 #: environment variables by which a user chose the Fast DDS transports (left alone)
 FASTDDS_TRANSPORT_VARS = ('FASTDDS_BUILTIN_TRANSPORTS', 'FASTRTPS_DEFAULT_PROFILES_FILE',

@@ -221,6 +221,7 @@ class GraphNode(RunHooks, WholeNumberDoubles, Node):
         self._input_subs = []
         self.done = False
         self.exit_code = 0
+        self._closed = False    # set by run_close once the final stats are being written
         self._t_start_wall = time.monotonic()
         self._cpu_start = time.process_time()
         self._first_ns: Dict[str, int] = {}
@@ -692,7 +693,7 @@ class GraphNode(RunHooks, WholeNumberDoubles, Node):
                 'received': dict(self.sub_counts), 'rejected': dict(self.rejected),
                 'events': dict(self.events), 'stamp_rates_hz': rates,
                 'wall_s': wall, 'cpu_s': time.process_time() - self._cpu_start,
-                'exit_code': self.exit_code, 'closed': bool(getattr(self, '_closed', False))}
+                'exit_code': self.exit_code, 'closed': self._closed}
 
     def write_stats(self) -> None:
         """Log the publish counts and write ``stats_file`` if set."""

@@ -385,10 +385,18 @@ class SimNode(GraphNode):
         if self.rt_start_wall is None:
             return None
         if self.done and len(self.tick_walls) > 1:
-            span = self.tick_walls[-1] - self.tick_walls[0]
-            return (len(self.tick_walls) - 1) * self.tc / span if span > 0 else None
+            rate = self.wall_tick_rate_hz()
+            return rate * self.tc if rate > 0 else None
         wall = time.monotonic() - self.rt_start_wall
         return (self.k * self.tc) / wall if wall > 0 else None
+
+    def wall_tick_rate_hz(self) -> float:
+        """Ticks per wall s between the first and the last published tick (0 when
+        fewer than two ticks or no wall time between them)."""
+        if len(self.tick_walls) < 2:
+            return 0.0
+        span = self.tick_walls[-1] - self.tick_walls[0]
+        return (len(self.tick_walls) - 1) / span if span > 0 else 0.0
 
     def _finish(self) -> None:
         self.done = True
@@ -429,8 +437,7 @@ class SimNode(GraphNode):
             # degraded: sim time ran measurably slower than the wall clock
             st['degraded'] = diagnostics.is_degraded(rtf, self.slowed_s)
         if len(self.tick_walls) > 1:
-            span = self.tick_walls[-1] - self.tick_walls[0]
-            st['wall_tick_rate_hz'] = (len(self.tick_walls) - 1) / span if span > 0 else 0.0
+            st['wall_tick_rate_hz'] = self.wall_tick_rate_hz()
         return st
 
 
