@@ -4,9 +4,13 @@ Kill order (s of sim time): observer 3, position 6, recorder 9, injector 12,
 attitude 15, in a 20 s calm hover at 5 m. The launcher must report every
 death and go on (respawning the graph nodes; the recorder is not respawned).
 The vehicle must stay within 0.2 m of the hover point, or the run must
-report why not: a loss of control after the death of a node on the command
-path (injector or attitude: the plant holds the last command for hold_s,
-then cuts the motors until the respawned node commands again).
+report why not: the plant's motor cut after the death of attitude_node, the
+one node the command path cannot do without (the plant holds its last
+command for hold_s, then cuts the motors until the respawned node commands
+again; the vehicle falls, and crashes unless the respawn comes in time).
+The fault injector's death must be flown through: the controllers run on
+sim/odom and the plant applies their nominal commands until the respawned
+injector is back (TruthFallbackMixin, sim_node's bypass), and the run says so.
 """
 import signal
 import threading
@@ -24,7 +28,7 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.timeout(900)]
 
 KILLS = [(3.0, 'observer_node'), (6.0, 'position_node'), (9.0, launcher.RECORDER),
          (12.0, 'fault_injector_node'), (15.0, 'attitude_node')]
-COMMAND_PATH = ('fault_injector_node', 'attitude_node')
+COMMAND_PATH = ('attitude_node',)
 
 
 def _reached(probe, t_s: float, waiter: threading.Thread, timeout: float) -> bool:
@@ -100,11 +104,21 @@ def test_every_node_killed_once_in_realtime(tmp_path):
     # every kill was seen and reported by the launcher
     assert [d['node'] for d in graph.deaths] == list(killed_at)
     assert all(graph.respawns.get(n) == 1 for n in killed_at if n != launcher.RECORDER)
-    if loss is None:
-        assert err.max() < 0.2, (err.max(), _why(graph, t, err))
-    else:
-        # why not: the loss follows the death of a node on the command path
-        dead_before = [n for n, tk in killed_at.items() if tk <= loss['time_s']]
-        assert any(n in COMMAND_PATH for n in dead_before), (loss, killed_at)
+    if 'fault_injector_node' in killed_at:
+        # flown through on the fallbacks, and reported
+        assert sim['events'].get('injector_bypass', 0) >= 1, sim['events']
+        assert sim['bypass_s'] > 0.0, sim
+    off = err >= 0.2
+    if off.any():
+        # why not: the vehicle left the bound only after attitude_node died, and the
+        # plant reported the motor cut that made it fall (a loss of control or not)
+        t_off = float(t[off][0])
+        dead_before = [n for n, tk in killed_at.items() if tk <= t_off]
+        assert any(n in COMMAND_PATH for n in dead_before), (t_off, killed_at,
+                                                             _why(graph, t, err))
+        assert sim['events'].get('motor_cut', 0) > 0, _why(graph, t, err)
         before = t < min(killed_at[n] for n in dead_before if n in COMMAND_PATH)
         assert err[before].max() < 0.2, (err[before].max(), _why(graph, t[before], err[before]))
+    if loss is not None:
+        assert any(n in COMMAND_PATH and tk <= loss['time_s'] for n, tk in killed_at.items()), \
+            (loss, killed_at)

@@ -95,6 +95,10 @@ def run(args) -> int:
         summary['real_time_factor'] = sim.get('real_time_factor')
         summary['degraded'] = sim.get('degraded')
         summary['sim_time_slowed_s'] = sim.get('slowed_s')
+        # fallbacks of a silent fault injector: faults not applied for that long
+        summary['injector_bypass_s'] = sim.get('bypass_s')
+        summary['truth_ticks'] = {n: st['truth_ticks'] for n, st in res.stats.items()
+                                  if st.get('truth_ticks')}
         summary['rates_hz'] = {t: round(r, 2) for st in res.stats.values()
                                for t, r in st.get('wall_rates_hz', {}).items()
                                if not t.endswith('diagnostics')}
@@ -114,6 +118,11 @@ def run(args) -> int:
             parts.append(f'real-time factor {summary["real_time_factor"]:.3f}'
                          + (f' (DEGRADED: sim time slowed {summary["sim_time_slowed_s"]:.2f} s)'
                             if summary.get('degraded') else ''))
+        if summary.get('injector_bypass_s') or summary.get('truth_ticks'):
+            ticks = ', '.join(f'{n} {k}' for n, k in sorted(summary['truth_ticks'].items()))
+            parts.append(f'FAULT INJECTOR SILENT: nominal commands applied without faults for '
+                         f'{summary["injector_bypass_s"] or 0.0:.2f} s, ticks run on the true '
+                         f'state: {ticks or "none"}')
         status = '; '.join(parts) or 'ok'
         print(f'aftdo run: {status}; sim time {sim.get("sim_time_s")} s in '
               f'{res.wall_s:.1f} s wall; domain {res.domain_id}; output {res.out}')

@@ -12,17 +12,20 @@ soon as they arrive (the setpoints of a tick always arrive after its
 measurement, one hop later), so tick 0 gets its command.
 ``fault/isolation`` (JSON decision of the observer node) switches AFTDO-FTC to
 the reduced-attitude mode from the tick after the detection time (as offline);
-the switch is published on ``control/mode``.
+the switch is published on ``control/mode``. Realtime, ``sensors/odom``
+silent for ``truth_fallback_s``: the ticks run on ``sim/odom`` until it is
+back (:class:`aftdo_ros.nodes.common.TruthFallbackMixin`).
 """
 import numpy as np
 
 from aftdo_ros import messages as m
 from aftdo_ros import topics as tp
 from aftdo_ros.core.pipeline import AttitudeStage
-from aftdo_ros.nodes.common import DhatMixin, Inbox, IsolationMixin, TickNode, run
+from aftdo_ros.nodes.common import (DhatMixin, Inbox, IsolationMixin, TickNode,
+                                    TruthFallbackMixin, run)
 
 
-class AttitudeNode(IsolationMixin, DhatMixin, TickNode):
+class AttitudeNode(TruthFallbackMixin, IsolationMixin, DhatMixin, TickNode):
     """The attitude controller node (see module docstring)."""
 
     def __init__(self, **kwargs) -> None:
@@ -38,16 +41,11 @@ class AttitudeNode(IsolationMixin, DhatMixin, TickNode):
         self.thrust = None
         self.deferred = None  # realtime: (t_ns, y) waiting for the first setpoints
         self._init_isolation()
-        self.subscribe(tp.SENSORS_ODOM, self._on_y)
+        self._init_truth_fallback(self.trigger)
         self.subscribe(tp.CONTROL_ATTITUDE_SETPOINT, self._on_q)
         self.subscribe(tp.CONTROL_THRUST_SETPOINT, self._on_f)
         self.publisher(tp.CONTROL_MOTOR_CMD)
         self.publisher(tp.CONTROL_MODE)
-
-    def _on_y(self, msg) -> None:
-        y = m.state_from_odometry(msg)
-        if self.finite_or_reject(tp.SENSORS_ODOM, y):
-            self.trigger(m.from_time(msg.header.stamp), y)
 
     def _on_q(self, msg) -> None:
         q = m.quaternion_from_msg(msg)

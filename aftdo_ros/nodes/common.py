@@ -200,7 +200,8 @@ class GraphNode(RunHooks, WholeNumberDoubles, Node):
     ``optional_timeout_s`` (wall s it waits for an optional one: the
     disturbance estimate) and ``stale_periods`` (control periods after which a
     realtime input counts as stale), and ``sensor_qos`` (reliability of the
-    stream subscriptions: ``reliable`` or ``best_effort``). Doubles take
+    stream subscriptions: ``auto``, the default: reliable in lockstep, best
+    effort in realtime; or ``reliable`` or ``best_effort``). Doubles take
     whole numbers (:class:`WholeNumberDoubles`).
 
     Diagnostics: every node publishes ``/diagnostics`` once per second of
@@ -271,10 +272,12 @@ class GraphNode(RunHooks, WholeNumberDoubles, Node):
             'realtime: history depth (messages) of the stream subscriptions, so a consumer '
             'that falls behind skips to the newest inputs (lockstep: the table depth)',
             read_only=True, imin=1, imax=10000))
-        self.declare_parameter('sensor_qos', 'reliable', _desc(
-            'reliability of the stream inputs (sensors/odom, commands, setpoints): reliable, '
-            'or best_effort to also take best-effort sources (PX4, MAVROS, Aerostack2 '
-            'odometry)', read_only=True))
+        self.declare_parameter('sensor_qos', 'auto', _desc(
+            'reliability of the stream inputs (sensors/odom, commands, setpoints): auto '
+            '(lockstep reliable, every tick counts; realtime best_effort, the newest input '
+            'counts: a reliable input that lost a packet delivers nothing newer until the '
+            'repair, measured 1.0-1.2 s), reliable, or best_effort (also takes best-effort '
+            'sources: PX4, MAVROS, Aerostack2 odometry)', read_only=True))
         self.realtime_depth = int(self.get_parameter('realtime_depth').value)
         self.declare_parameter('expect_recorder', False, _desc(
             'readiness handshake: the run records, so every publisher waits for the '
@@ -298,8 +301,10 @@ class GraphNode(RunHooks, WholeNumberDoubles, Node):
             from aftdo_ros.core.pipeline import check_observer
             self.observer = check_observer('default', self.controller)
         self.executor_kind = self._choice('executor', EXECUTORS)
-        self.sensor_qos = self._choice('sensor_qos', topics.SENSOR_QOS)
+        self.sensor_qos = self._choice('sensor_qos', ('auto',) + topics.SENSOR_QOS)
         self.lockstep = self.mode == 'lockstep'
+        if self.sensor_qos == 'auto':
+            self.sensor_qos = 'reliable' if self.lockstep else 'best_effort'
         self.input_timeout_s = float(self.get_parameter('input_timeout_s').value)
         self.optional_timeout_s = float(self.get_parameter('optional_timeout_s').value)
         self.stale_periods = int(self.get_parameter('stale_periods').value)
@@ -391,9 +396,14 @@ class GraphNode(RunHooks, WholeNumberDoubles, Node):
             self._first_wall.setdefault(topic.name, now)
             self._last_wall[topic.name] = now
 
-    def subscribe(self, topic: topics.Topic, callback: Callable) -> None:
-        """Subscribe to ``topic`` (table QoS) with a one-argument callback, counting receptions."""
-        self.sub_counts[topic.name] = 0
+    def subscribe(self, topic: topics.Topic, callback: Callable, ready_check: bool = True):
+        """Subscribe to ``topic`` (table QoS) with a one-argument callback, counting receptions.
+
+        ``ready_check``: the readiness handshake waits until the subscription has
+        a matched publisher (stream inputs); False for one made mid-flight (a
+        fallback). Returns the subscription.
+        """
+        self.sub_counts.setdefault(topic.name, 0)
         stream = topic.qos == topics.QOS_STREAM
         qos = topics.qos_profile(topic, self.sensor_qos if stream else None)
         if not self.lockstep and stream:
@@ -419,7 +429,16 @@ class GraphNode(RunHooks, WholeNumberDoubles, Node):
                 self.callback_failed(_topic, exc)
         sub = self.create_subscription(topics.message_class(topic), topic.name, _cb, qos)
         self._subs.append(sub)
-        self._input_subs.append((topic, sub))
+        if ready_check:
+            self._input_subs.append((topic, sub))
+        return sub
+
+    def unsubscribe(self, sub) -> None:
+        """Destroy a subscription made by :meth:`subscribe` (not from inside a callback)."""
+        if sub in self._subs:
+            self._subs.remove(sub)
+        self._input_subs = [(t, s) for t, s in self._input_subs if s is not sub]
+        self.destroy_subscription(sub)
 
     # ------------------------------------------------------------ readiness
 
@@ -851,6 +870,95 @@ class DhatMixin:
             return self.dhats.latest
         self.event('dhat_stale', 'disturbance estimate stale: running without compensation')
         return None
+
+
+class TruthFallbackMixin:
+    """Realtime: fly on the true state (``sim/odom``) while ``sensors/odom`` is silent.
+
+    The fault injector makes ``sensors/odom`` from ``sim/odom``, so a stalled or
+    dead injector would leave the controllers without a measurement and the
+    plant would cut the motors after ``hold_s``. When no ``sensors/odom`` came
+    for ``truth_fallback_s`` of wall time (default 0.1 s; 0 = never; lockstep
+    never), the node subscribes to ``sim/odom`` and runs its ticks on it, the
+    true state without sensor faults or noise (event ``truth_fallback``,
+    ``truth_ticks`` in the stats, reported by ``aftdo run``). The first
+    ``sensors/odom`` that arrives again ends it (the ``sim/odom`` subscription
+    is destroyed at the next poll). Either way a measurement stamped at or
+    before the newest one processed is dropped, so no tick runs twice.
+
+    The subclass calls :meth:`_init_truth_fallback` with its measurement
+    handler ``on_measurement(t_ns, y)`` instead of subscribing to
+    ``sensors/odom`` itself.
+    """
+
+    def _init_truth_fallback(self, on_measurement: Callable) -> None:
+        self.declare_parameter('truth_fallback_s', 0.1, _desc(
+            'realtime: wall seconds without sensors/odom after which the node runs on '
+            'sim/odom (the true state) until sensors/odom arrives again; 0 = never',
+            read_only=True, fmin=0.0, fmax=60.0))
+        self.truth_fallback_s = float(self.get_parameter('truth_fallback_s').value)
+        self._on_measurement = on_measurement
+        self._meas_wall: Optional[float] = None
+        self._truth_sub = None
+        self._truth_on = False     # sim/odom messages are used (sensors/odom silent)
+        self._truth_used = False   # ... and at least one was used since the switch
+        self._last_y_ns: Optional[int] = None
+        self.truth_ticks = 0
+        self.subscribe(topics.SENSORS_ODOM, self._on_y)
+
+    def _on_y(self, msg) -> None:
+        y = messages.state_from_odometry(msg)
+        if not self.finite_or_reject(topics.SENSORS_ODOM, y):
+            return
+        self._meas_wall = time.monotonic()
+        if self._truth_on:
+            self._truth_on = False
+            if self._truth_used:
+                self.get_logger().info(f'sensors/odom back: truth fallback over '
+                                       f'({self.truth_ticks} ticks on sim/odom so far)')
+        self._measurement(messages.from_time(msg.header.stamp), y, False)
+
+    def _on_truth(self, msg) -> None:
+        if not self._truth_on:
+            return
+        y = messages.state_from_odometry(msg)
+        if not self.finite_or_reject(topics.SIM_ODOM, y):
+            return
+        if not self._truth_used:
+            self._truth_used = True
+            self.event('truth_fallback', f'no sensors/odom for more than '
+                       f'{self.truth_fallback_s:.2f} s: running on sim/odom (true state, '
+                       'no sensor faults or noise)')
+        self._measurement(messages.from_time(msg.header.stamp), y, True)
+
+    def _measurement(self, t_ns: int, y: np.ndarray, truth: bool) -> None:
+        if not self.lockstep:
+            if self._last_y_ns is not None and t_ns <= self._last_y_ns:
+                return          # a tick already run (on the other source)
+            self._last_y_ns = t_ns
+        if truth:
+            self.truth_ticks += 1
+        self._on_measurement(t_ns, y)
+
+    def poll(self) -> None:
+        """Switch the ``sim/odom`` fallback on or off (realtime), then the base poll."""
+        super().poll()
+        if self.lockstep or self.truth_fallback_s <= 0.0:
+            return
+        if self._truth_sub is not None and not self._truth_on:
+            self.unsubscribe(self._truth_sub)
+            self._truth_sub = None
+        elif (self._truth_sub is None and self._meas_wall is not None and not self.done
+              and time.monotonic() - self._meas_wall > self.truth_fallback_s):
+            self._truth_on, self._truth_used = True, False
+            self._truth_sub = self.subscribe(topics.SIM_ODOM, self._on_truth,
+                                             ready_check=False)
+
+    def stats(self) -> dict:
+        """Add ``truth_ticks`` (ticks run on ``sim/odom``) to the stats."""
+        st = super().stats()
+        st['truth_ticks'] = self.truth_ticks
+        return st
 
 
 class IsolationMixin:

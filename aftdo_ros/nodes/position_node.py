@@ -11,16 +11,18 @@ t_k at most ``optional_timeout_s`` wall; on a timeout the observer is marked
 stale and the controller runs without compensation (``d_hat = None``) without
 waiting again until an estimate arrives. Realtime uses the newest estimate if
 its stamp lags t_k by at most ``stale_periods`` control periods, else None.
+Realtime, ``sensors/odom`` silent for ``truth_fallback_s``: the ticks run on
+``sim/odom`` until it is back (:class:`aftdo_ros.nodes.common.TruthFallbackMixin`).
 """
 import numpy as np
 
 from aftdo_ros import messages as m
 from aftdo_ros import topics as tp
 from aftdo_ros.core.pipeline import PositionStage
-from aftdo_ros.nodes.common import DhatMixin, IsolationMixin, TickNode, run
+from aftdo_ros.nodes.common import DhatMixin, IsolationMixin, TickNode, TruthFallbackMixin, run
 
 
-class PositionNode(IsolationMixin, DhatMixin, TickNode):
+class PositionNode(TruthFallbackMixin, IsolationMixin, DhatMixin, TickNode):
     """The position controller node (see module docstring)."""
 
     def __init__(self, **kwargs) -> None:
@@ -30,16 +32,12 @@ class PositionNode(IsolationMixin, DhatMixin, TickNode):
             0.0, x0[:13], np.zeros(6)))
         self._init_dhat()
         self._init_isolation()
-        self.subscribe(tp.SENSORS_ODOM, self._on_y)
+        self._init_truth_fallback(self._on_measure)
         for t in (tp.CONTROL_REFERENCE, tp.CONTROL_ATTITUDE_SETPOINT,
                   tp.CONTROL_THRUST_SETPOINT):
             self.publisher(t)
 
-    def _on_y(self, msg) -> None:
-        y = m.state_from_odometry(msg)
-        if not self.finite_or_reject(tp.SENSORS_ODOM, y):
-            return
-        t_ns = m.from_time(msg.header.stamp)
+    def _on_measure(self, t_ns: int, y: np.ndarray) -> None:
         if self.tick_of(t_ns) % self.position_every == 0:
             self.trigger(t_ns, y)
 

@@ -25,6 +25,17 @@ tick, the plant holds the last command; when the newest command is older than
 ``hold_s`` of sim time, the motors are cut (commanded and applied speeds 0)
 until commands resume.
 
+Injector bypass (realtime, ``bypass_s``, default 0.1 s): the fault injector
+sits on the command path, so a stalled or dead injector would cut the motors
+after ``hold_s`` although the controllers still command (they fly on the true
+state then, ``TruthFallbackMixin``). When the newest faulted command
+(``sim/motor_cmd``) lags the newest nominal one (``control/motor_cmd``) by more
+than ``bypass_s`` of sim time, the plant applies the nominal command, without
+actuator faults, and holds the last wind; it is counted (``bypass_s`` in the
+stats, event ``injector_bypass``) and reported by ``aftdo run``: the run's
+faults were not applied for that long. It ends when the injector's output is
+fresh again. 0 turns it off. Lockstep never bypasses (it waits for the tick).
+
 Loss of control (``stop_on_loss``, default true, as ``core.simulator``; the
 rule and its reasons are ``core.loss``): when the state of tick k has tilt >
 90 deg, altitude below ``ground_z`` or a non-finite entry, the tick is still
@@ -82,7 +93,15 @@ class SimNode(GraphNode):
         self.declare_parameter('ground_z', 0.0, _desc(
             'ground altitude for stop_on_loss, m (world z)', read_only=True,
             fmin=-1e6, fmax=1e6))
+        self.declare_parameter('bypass_s', 0.1, _desc(
+            'realtime: when the faulted command (sim/motor_cmd) lags the nominal one '
+            '(control/motor_cmd) by more than this many sim seconds, the fault injector is '
+            'silent and the nominal command is applied without faults (counted in the '
+            'stats as bypass_s); 0 = never', read_only=True, fmin=0.0, fmax=60.0))
         self.hold_s = float(self.get_parameter('hold_s').value)
+        self.bypass_ns = int(round(float(self.get_parameter('bypass_s').value) * 1e9))
+        self.bypassing = False
+        self.bypass_ticks = 0
         # read-only: read once, not on every tick
         self.stop_on_loss = bool(self.get_parameter('stop_on_loss').value)
         self.ground_z = float(self.get_parameter('ground_z').value)
@@ -270,9 +289,29 @@ class SimNode(GraphNode):
                 self.inputs_stale = False
             self._advance()
 
+    def _injector_silent(self) -> bool:
+        """Realtime: True when the newest faulted command lags the newest nominal one by
+        more than ``bypass_s`` (the injector stopped forwarding; never in lockstep)."""
+        if self.lockstep or self.bypass_ns <= 0:
+            return False
+        cmd, app = self.inbox['cmd'].latest_ns, self.inbox['app'].latest_ns
+        if cmd is None:
+            return False
+        return app is None or cmd - app > self.bypass_ns
+
     def _inputs(self):
-        """Return (applied, nominal, wind) for tick k by the hold/cut policy."""
+        """Return (applied, nominal, wind) for tick k by the hold/cut and bypass policies."""
         t_ns = self.tick_stamp(self.k)
+        silent = self._injector_silent()
+        if silent != self.bypassing:
+            self.bypassing = silent
+            if silent:
+                self.event('injector_bypass', f'tick {self.k}: no faulted command '
+                           f'(sim/motor_cmd) for more than {self.bypass_ns * 1e-9:.2f} s while '
+                           'nominal commands arrive: applying them without faults')
+            else:
+                self.get_logger().info(f'tick {self.k}: faulted commands back: bypass over '
+                                       f'({self.bypass_ticks * self.tc:.3f} s bypassed so far)')
         vals = {}
         for key, box in self.inbox.items():
             if self.lockstep:
@@ -291,6 +330,9 @@ class SimNode(GraphNode):
                        f'{self.hold_s:.2f} s: motors cut')
             zero = np.zeros(4)
             return zero, zero, vals['wind']
+        if silent:
+            self.bypass_ticks += 1
+            return vals['cmd'], vals['cmd'], vals['wind']
         return vals['app'], vals['cmd'], vals['wind']
 
     def _crashed(self):
@@ -320,10 +362,11 @@ class SimNode(GraphNode):
         self._publish_tick()
 
     def _fresh(self) -> bool:
-        """Realtime: True when every input of tick k (stamped at or after ``t_k``) is in."""
+        """Realtime: True when every input of tick k (stamped at or after ``t_k``) is in
+        (only the nominal command while the injector is bypassed)."""
         t_ns = self.tick_stamp(self.k)
-        return all(box.latest_ns is not None and box.latest_ns >= t_ns
-                   for box in self.inbox.values())
+        boxes = [self.inbox['cmd']] if self._injector_silent() else self.inbox.values()
+        return all(box.latest_ns is not None and box.latest_ns >= t_ns for box in boxes)
 
     def _on_timer(self) -> None:
         """Realtime: advance the ticks that are due, never ahead of the inputs.
@@ -436,6 +479,9 @@ class SimNode(GraphNode):
             st['late_wait_s'] = self.late_wait_s
             # degraded: sim time ran measurably slower than the wall clock
             st['degraded'] = diagnostics.is_degraded(rtf, self.slowed_s)
+        if not self.lockstep:
+            # sim seconds the nominal commands were applied without faults (injector silent)
+            st['bypass_s'] = self.bypass_ticks * self.tc
         if len(self.tick_walls) > 1:
             st['wall_tick_rate_hz'] = self.wall_tick_rate_hz()
         return st

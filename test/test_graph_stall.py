@@ -1,0 +1,92 @@
+"""A stalled fault injector in realtime: the flight survives on the fallback paths.
+
+The fault injector sits twice on the command path (sim/odom -> sensors/odom,
+control/motor_cmd -> sim/motor_cmd). A chaos run once saw its output stop for
+1.00 s, longer than the plant's hold_s (0.5 s), and the motors were cut. Here
+the stall is made on purpose: the injector is SIGSTOPped for 1.5 s of wall
+time in a calm realtime hover, then SIGCONTed. The controllers must fly on
+the true state (sim/odom) while sensors/odom is silent, the plant must apply
+the nominal commands (control/motor_cmd) while sim/motor_cmd is silent, both
+must be counted and reported, and the vehicle must stay within 0.2 m. With
+the fallbacks off (the parameters at 0) the same stall loses the vehicle,
+which shows the test measures the fallbacks and not an easy stall.
+"""
+import signal
+import time
+
+import numpy as np
+import pytest
+
+from aftdo_ros import launcher
+from aftdo_ros.bench.graph import Probe
+import graph_util
+from graph_util import hover_scenario
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.timeout(600)]
+
+STALL_AT_S = 3.0      # sim time of the SIGSTOP
+STALL_S = 1.5         # wall seconds the injector stays stopped
+
+
+def _stalled_flight(tmp_path, name: str, fallback: bool):
+    sc = hover_scenario(tmp_path / f'{name}.yaml', 'calm_hover', 7.0)
+    cfg = launcher.GraphConfig(scenario=str(sc), controller='aftdo', mode='realtime',
+                               out=str(tmp_path / name), record=False,
+                               domain_id=graph_util.fresh_domain())
+    if not fallback:
+        cfg.params = {'sim_node': {'bypass_s': 0.0},
+                      'position_node': {'truth_fallback_s': 0.0},
+                      'attitude_node': {'truth_fallback_s': 0.0}}
+    probe = Probe(['sim/odom'])
+    cfg.extra_subscribers = probe.names
+    graph = launcher.Graph(cfg)
+    graph.start()
+    try:
+        deadline = time.monotonic() + 300.0
+        while time.monotonic() < deadline:
+            s = probe.latest_stamp('sim/odom')
+            if s is not None and s >= STALL_AT_S * 1e9:
+                break
+            assert graph.procs['sim_node'].poll() is None, 'the run ended before the stall'
+            time.sleep(0.01)
+        graph.kill('fault_injector_node', signal.SIGSTOP)
+        time.sleep(STALL_S)
+        graph.kill('fault_injector_node', signal.SIGCONT)
+        graph.wait(timeout=300.0)
+    finally:
+        graph.stop()
+        probe.close()
+    recs = sorted(probe.snapshot('sim/odom'), key=lambda r: r[1])
+    x = np.array([r[2] for r in recs])
+    err = np.linalg.norm(x[:, :3] - [0.0, 0.0, 5.0], axis=1)
+    return graph.stats(), err
+
+
+def test_injector_stall_is_flown_through_on_the_fallbacks(tmp_path):
+    stats, err = _stalled_flight(tmp_path, 'on', fallback=True)
+    sim = stats['sim_node']
+    print(f'fallbacks on: max error {err.max() * 1e3:.1f} mm, sim events {sim["events"]}, '
+          f'bypass {sim.get("bypass_s")} s, truth ticks '
+          f'{[stats[n].get("truth_ticks") for n in ("position_node", "attitude_node")]}')
+    assert sim['loss_of_control'] is None, sim['loss_of_control']
+    assert err.max() < 0.2, err.max()
+    # the plant applied nominal commands for part of the stall, and said so
+    assert sim['bypass_s'] > 0.3, sim
+    assert sim['events'].get('injector_bypass', 0) >= 1, sim['events']
+    assert 'motor_cut' not in sim['events'], sim['events']
+    for node in ('position_node', 'attitude_node'):
+        st = stats[node]
+        assert st['truth_ticks'] > 0, (node, st)
+        assert st['events'].get('truth_fallback', 0) >= 1, (node, st['events'])
+    # the injector came back: its output was used again after the stall
+    assert sim['received']['sim/motor_cmd'] > 0.7 * sim['ticks'], sim['received']
+    # at 250 Hz, 1.5 s of stall are ~375 ticks: most of the flight ran on the injector
+    assert stats['attitude_node']['truth_ticks'] < 0.5 * sim['ticks'], stats['attitude_node']
+
+
+def test_without_the_fallbacks_the_same_stall_cuts_the_motors(tmp_path):
+    stats, err = _stalled_flight(tmp_path, 'off', fallback=False)
+    sim = stats['sim_node']
+    print(f'fallbacks off: max error {err.max() * 1e3:.1f} mm, sim events {sim["events"]}')
+    assert sim['events'].get('motor_cut', 0) > 0, sim['events']
+    assert err.max() > 0.2, err.max()
