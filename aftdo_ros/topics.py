@@ -40,9 +40,13 @@ recorder (and the offline bag writer) from the recorded odometry; nothing
 publishes it on the graph (``tf2_msgs`` has no pip wheel).
 
 Input QoS: the consumers' stream subscriptions take the ``sensor_qos``
-parameter (:data:`SENSOR_QOS`): ``reliable`` (default, the table) or
-``best_effort``, which also receives from best-effort publishers (PX4, MAVROS,
-Aerostack2 odometry).
+parameter: ``auto`` (default: ``reliable``, the table, in lockstep, where
+every tick counts; ``best_effort`` in realtime, where only the newest input
+counts and a reliable input that lost a packet delivers nothing newer until
+the repair), or one of :data:`SENSOR_QOS`: ``reliable``, or ``best_effort``,
+which also receives from best-effort publishers (PX4, MAVROS, Aerostack2
+odometry). Publishers always offer the table's QoS, so the recorder's
+reliable subscriptions still get every message.
 
 Readiness handshake
 -------------------
