@@ -144,3 +144,13 @@ def test_sensor_qos_auto_is_reliable_in_lockstep_and_best_effort_in_realtime(ctx
         assert rel['/sensors/odom'] == ReliabilityPolicy.RELIABLE
     finally:
         node.destroy_node()
+
+
+def test_run_summary_says_when_the_fallbacks_flew():
+    from aftdo_ros.commands.run import injector_silent_text
+    assert injector_silent_text({'injector_bypass_s': 0.0, 'truth_ticks': {}}) == ''
+    assert injector_silent_text({}) == ''       # a lockstep summary has neither key
+    text = injector_silent_text({'injector_bypass_s': 1.016,
+                                 'truth_ticks': {'position_node': 265, 'attitude_node': 266}})
+    assert text == ('FAULT INJECTOR SILENT: nominal commands applied without faults for '
+                    '1.02 s, ticks run on the true state: attitude_node 266, position_node 265')

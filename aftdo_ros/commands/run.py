@@ -57,6 +57,19 @@ def add_parser(subparsers) -> None:
     p.set_defaults(func=run)
 
 
+def injector_silent_text(summary: dict) -> str:
+    """The summary's note of a realtime run that flew on the silent-injector fallbacks
+    ('' when none was used): seconds of nominal commands applied without faults
+    (``injector_bypass_s``) and ticks run on the true state (``truth_ticks``)."""
+    bypass = summary.get('injector_bypass_s') or 0.0
+    truth = summary.get('truth_ticks') or {}
+    if not bypass and not truth:
+        return ''
+    ticks = ', '.join(f'{n} {k}' for n, k in sorted(truth.items()))
+    return (f'FAULT INJECTOR SILENT: nominal commands applied without faults for '
+            f'{bypass:.2f} s, ticks run on the true state: {ticks or "none"}')
+
+
 def run(args) -> int:
     """Run the graph; return 0 when every node exited cleanly."""
     from pathlib import Path
@@ -118,11 +131,9 @@ def run(args) -> int:
             parts.append(f'real-time factor {summary["real_time_factor"]:.3f}'
                          + (f' (DEGRADED: sim time slowed {summary["sim_time_slowed_s"]:.2f} s)'
                             if summary.get('degraded') else ''))
-        if summary.get('injector_bypass_s') or summary.get('truth_ticks'):
-            ticks = ', '.join(f'{n} {k}' for n, k in sorted(summary['truth_ticks'].items()))
-            parts.append(f'FAULT INJECTOR SILENT: nominal commands applied without faults for '
-                         f'{summary["injector_bypass_s"] or 0.0:.2f} s, ticks run on the true '
-                         f'state: {ticks or "none"}')
+        silent = injector_silent_text(summary)
+        if silent:
+            parts.append(silent)
         status = '; '.join(parts) or 'ok'
         print(f'aftdo run: {status}; sim time {sim.get("sim_time_s")} s in '
               f'{res.wall_s:.1f} s wall; domain {res.domain_id}; output {res.out}')
