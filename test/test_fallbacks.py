@@ -53,6 +53,9 @@ def test_truth_fallback_switches_on_and_off_and_never_runs_a_tick_twice(ctx, cls
         node._on_truth(_odom(3))
         assert ticks == [1, 2, 3]
         assert node.truth_ticks == 2 and node.events['truth_fallback'] == 1
+        # /diagnostics judges the node by its own inputs, not by the fallback's
+        assert 'sensors/odom' in node.diagnostic_inputs()
+        assert 'sim/odom' not in node.diagnostic_inputs()
         node._on_y(_odom(3))                        # back, but tick 3 ran: dropped
         node._on_truth(_odom(4))                          # fallback over: ignored
         node._on_y(_odom(4))

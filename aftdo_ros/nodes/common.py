@@ -666,9 +666,10 @@ class GraphNode(RunHooks, WholeNumberDoubles, Node):
 
         A consumer's output rate is judged against what its inputs delivered;
         a source node (sim_node) returns ``{}`` and is judged against nominal.
+        A fallback subscription made mid-flight (``sim/odom``) does not count.
         """
         out = {}
-        for name in self.sub_counts:
+        for name in dict.fromkeys(t.name for t, _sub in self._input_subs):
             rate = topics.nominal_rate_hz(topics.get(name), self.control_rate_hz,
                                           self.position_rate_hz)
             if rate is not None:
