@@ -193,7 +193,11 @@ def test_dead_position_node_does_not_end_the_lockstep_flight(tmp_path, respawn):
     ev = stats['attitude_node']['events']
     print(f'respawn={respawn}: attitude_node events {ev}, respawns {graph.respawns}')
     assert ev.get('stale_control_attitude_setpoint') == 1, ev
-    assert ev.get('timeout_control/attitude_setpoint_control/thrust_setpoint') == 1, ev
+    assert ev.get('stale_control_thrust_setpoint') == 1, ev
+    # one timeout on the setpoints in all, also when the kill fell between the two
+    # setpoint publishes of a tick (then only the thrust setpoint timed out)
+    timeouts = {k: n for k, n in ev.items() if k.startswith('timeout_') and 'setpoint' in k}
+    assert sum(timeouts.values()) == 1, ev
     if respawn:
         assert graph.respawns == {'position_node': 1}
         again = json.loads((tmp_path / 'run' / 'stats' / 'position_node.respawn1.json')

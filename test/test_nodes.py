@@ -226,6 +226,36 @@ def test_attitude_lockstep_timeouts_degrade(ctx, scenario):
         att.destroy_node()
 
 
+def test_attitude_one_timeout_when_position_node_died_between_its_two_setpoints(ctx, scenario):
+    """Both setpoints come from position_node: the thrust setpoint of a position tick
+    timing out marks the attitude setpoint stale too (``stale_groups``), so the next
+    position tick does not wait a second time (it did: two timeouts in a CI run)."""
+    att, sent = _make(AttitudeNode, ctx, observer='none', input_timeout_s=0.01)
+    try:
+        import time
+        y = scenario.initial_state()[:13]
+        q = [0.0, 0.0, 0.0, 1.0]
+        att._on_q(m.quaternion(q, 0))
+        att._on_f(m.thrust(scenario.params.weight, 0))
+        att._on_y(m.odometry(y, 0))
+        assert len(sent) == 1
+        t5 = 4_000_000 * 5
+        att._on_q(m.quaternion(q, t5))     # killed before the thrust setpoint of tick 5
+        att._on_y(m.odometry(y, t5))
+        assert len(sent) == 1
+        time.sleep(0.02)
+        att.poll()
+        assert len(sent) == 2
+        assert att.events.get('stale_control_attitude_setpoint') == 1, att.events
+        assert att.events.get('stale_control_thrust_setpoint') == 1, att.events
+        att._on_y(m.odometry(y, 4_000_000 * 10))   # next position tick: no wait at all
+        assert len(sent) == 3
+        timeouts = [k for k in att.events if k.startswith('timeout_')]
+        assert timeouts == ['timeout_control/thrust_setpoint'], att.events
+    finally:
+        att.destroy_node()
+
+
 def test_inbox():
     box = Inbox(keep=3)
     for t in (10, 20, 30, 40):

@@ -28,6 +28,9 @@ from aftdo_ros.nodes.common import (DhatMixin, Inbox, IsolationMixin, TickNode,
 class AttitudeNode(TruthFallbackMixin, IsolationMixin, DhatMixin, TickNode):
     """The attitude controller node (see module docstring)."""
 
+    # both setpoints come from position_node: one dead publisher, one timeout
+    stale_groups = ((tp.CONTROL_ATTITUDE_SETPOINT.name, tp.CONTROL_THRUST_SETPOINT.name),)
+
     def __init__(self, **kwargs) -> None:
         super().__init__('attitude_node', **kwargs)
         self.stage = AttitudeStage(self.scenario, self.controller)

@@ -759,7 +759,13 @@ class TickNode(GraphNode):
     value, as the stage allows), until a message of that topic arrives again
     (then it is waited for again, logged). So a dead ``position_node`` costs
     ``attitude_node`` one ``input_timeout_s``, not one per position tick.
+    Inputs listed together in :attr:`stale_groups` (topics of one publisher)
+    are marked stale together, so a publisher that died between two of its
+    publishes of a tick still costs one timeout.
     """
+
+    #: tuples of input topic names from one publisher, marked stale together
+    stale_groups: tuple = ()
 
     def __init__(self, name: str, **kwargs) -> None:
         super().__init__(name, **kwargs)
@@ -822,8 +828,13 @@ class TickNode(GraphNode):
             self.event('timeout_' + '_'.join(n for n, _r in miss),
                        f'tick {self.tick_of(t_ns)}: no {names} after {limit:.2f} s: '
                        'proceeding without it')
-            for n, req in miss:
-                if req:
+            stale = [n for n, req in miss if req]
+            # inputs of one publisher go stale together: a node killed between its two
+            # setpoint publishes of a tick cost one timeout per topic before (2 x 1 s)
+            stale += [m for group in self.stale_groups if set(group) & set(stale)
+                      for m in group if m not in stale]
+            for n in stale:
+                if n not in self.stale_inputs:
                     self.stale_inputs[n] = self.sub_counts.get(n, 0)
                     self.event('stale_' + n.replace('/', '_'),
                                f'{n}: publisher silent, no longer waiting for it')
