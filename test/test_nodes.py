@@ -6,6 +6,7 @@ are compared with the pipeline stages called independently on the same inputs.
 """
 import json
 import math
+import time
 
 import numpy as np
 import pytest
@@ -207,7 +208,6 @@ def test_attitude_lockstep_timeouts_degrade(ctx, scenario):
         y = scenario.initial_state()[:13]
         att._on_y(m.odometry(y, 0))
         assert sent == [] and att.missing(0)
-        import time
         time.sleep(0.02)
         att.poll()          # setpoints of the position tick timed out: no setpoint yet
         assert sent == [] and att.events.get('no_setpoint') == 1
@@ -232,7 +232,6 @@ def test_attitude_one_timeout_when_position_node_died_between_its_two_setpoints(
     position tick does not wait a second time (it did: two timeouts in a CI run)."""
     att, sent = _make(AttitudeNode, ctx, observer='none', input_timeout_s=0.01)
     try:
-        import time
         y = scenario.initial_state()[:13]
         q = [0.0, 0.0, 0.0, 1.0]
         att._on_q(m.quaternion(q, 0))

@@ -831,8 +831,9 @@ class TickNode(GraphNode):
             stale = [n for n, req in miss if req]
             # inputs of one publisher go stale together: a node killed between its two
             # setpoint publishes of a tick cost one timeout per topic before (2 x 1 s)
-            stale += [m for group in self.stale_groups if set(group) & set(stale)
-                      for m in group if m not in stale]
+            for group in self.stale_groups:
+                if any(n in group for n in stale):
+                    stale += [n for n in group if n not in stale]
             for n in stale:
                 if n not in self.stale_inputs:
                     self.stale_inputs[n] = self.sub_counts.get(n, 0)
