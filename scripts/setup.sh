@@ -26,6 +26,8 @@ fi
 .venv/bin/python -m pip install --quiet --upgrade pip
 .venv/bin/python -m pip install --quiet -r requirements.txt -c constraints.txt
 .venv/bin/python -m pip install --quiet --no-deps --no-build-isolation -e .
+# tf2_msgs (live /tf) has no pip wheel: built from vendor/tf2_msgs when missing
+bash scripts/build_tf2_msgs.sh
 # Optional third bag reader for the tests: Foxglove's TypeScript stack (npm).
 if command -v npm >/dev/null 2>&1; then
   npm ci --prefix test/js --no-audit --no-fund --loglevel=error >/dev/null \
