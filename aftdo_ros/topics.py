@@ -27,17 +27,22 @@ QoS classes
     ``/clock``: RELIABLE, KEEP_LAST depth 1000, VOLATILE offered; rclpy's own
     time source subscribes best effort, which a reliable offer satisfies.
 ``status``
-    ``/tf`` (in bags): RELIABLE, KEEP_LAST depth 100, VOLATILE, the profile of
+    ``/tf``: RELIABLE, KEEP_LAST depth 100, VOLATILE, the profile of
     tf2_ros' dynamic broadcaster.
 
-Global topics: ``/clock``, ``/tf`` and ``/diagnostics`` are absolute (one per
-graph, as every ROS 2 tool expects them); under a namespace the frames in
-``/tf`` carry it as a prefix (``uav2/odom``) and every diagnostic status names
-its node with the namespace.
+Global topics: ``/clock``, ``/tf``, ``/tf_static`` and ``/diagnostics`` are
+absolute (one per graph, as every ROS 2 tool expects them); under a namespace
+the frames in ``/tf`` carry it as a prefix (``uav2/odom``) and every
+diagnostic status names its node with the namespace.
 
-Bag-only topics (``live`` False): ``/tf`` is written into every bag by the
-recorder (and the offline bag writer) from the recorded odometry; nothing
-publishes it on the graph (``tf2_msgs`` has no pip wheel).
+Frames (REP 103, REP 105): ``odom`` is the world frame, ENU (x east, y north,
+z up); ``base_link`` the body, FLU (x forward, y left, z up). ``/tf`` carries
+the true pose (``odom -> base_link``, sim_node) and the measured one
+(``odom -> base_link_measured``, fault_injector_node), ``/tf_static`` and
+``robot_description`` the vehicle model (:mod:`aftdo_ros.vehicle_model`).
+The ``tf2_msgs`` interface has no pip wheel: ``scripts/build_tf2_msgs.sh``
+builds it into the venv; where it cannot be imported, nothing publishes
+``/tf`` and the recorder derives it from the odometry for the bag.
 
 Input QoS: the consumers' stream subscriptions take the ``sensor_qos``
 parameter: ``auto`` (default: ``reliable``, the table, in lockstep, where
@@ -200,10 +205,19 @@ TOPICS: Tuple[Topic, ...] = (
           '-', RATE_DIAGNOSTICS, QOS_LATCHED, 'every node', ('recorder_node', 'user'),
           'node health: rates vs nominal, rejected and stale inputs, active faults'),
     Topic('TF', '/tf', 'tf2_msgs/msg/TFMessage', 'm, -',
-          'odom -> base_link, base_link_measured', RATE_ODOMETRY, QOS_STATUS,
-          'recorder_node (bag only)', ('bag',),
-          'vehicle pose: true state (base_link) and measured state (base_link_measured)',
-          live=False),
+          'odom -> base_link, base_link_measured; arm_i -> rotor_i', RATE_CONTROL, QOS_STATUS,
+          'sim_node, fault_injector_node', ('user', 'recorder_node'),
+          'vehicle pose per tick: true state (sim_node: odom -> base_link and the rotor '
+          'joints) and measured state (fault_injector_node: odom -> base_link_measured)'),
+    Topic('TF_STATIC', '/tf_static', 'tf2_msgs/msg/TFMessage', 'm, -',
+          'base_link -> arm_i, rotor_i -> rotor_i_blade', RATE_ONCE, QOS_LATCHED, 'sim_node',
+          ('user', 'recorder_node'), 'fixed joints of the vehicle model (one message)'),
+    Topic('ROBOT_DESCRIPTION', 'robot_description', 'std_msgs/msg/String', 'm, kg', 'base_link',
+          RATE_ONCE, QOS_LATCHED, 'sim_node', ('user', 'recorder_node'),
+          'URDF of the quadrotor from the preset (arms, four rotors on continuous joints)'),
+    Topic('JOINT_STATES', 'joint_states', 'sensor_msgs/msg/JointState', 'rad, rad/s', '-',
+          RATE_CONTROL, QOS_STREAM, 'sim_node', ('user', 'recorder_node'),
+          'rotor joints rotor_1_joint..rotor_4_joint: integrated angle, speed of sim/rotor_speed'),
 )
 
 BY_NAME: Dict[str, Topic] = {t.name: t for t in TOPICS}
@@ -232,6 +246,9 @@ FAULT_ACTIVE = BY_KEY['FAULT_ACTIVE']
 FAULT_STATUS = BY_KEY['FAULT_STATUS']
 DIAGNOSTICS = BY_KEY['DIAGNOSTICS']
 TF = BY_KEY['TF']
+TF_STATIC = BY_KEY['TF_STATIC']
+ROBOT_DESCRIPTION = BY_KEY['ROBOT_DESCRIPTION']
+JOINT_STATES = BY_KEY['JOINT_STATES']
 
 # QoS parameters per class: (reliability, history depth, durability).
 QOS_TABLE: Dict[str, Tuple[str, int, str]] = {
@@ -293,7 +310,7 @@ def nominal_rate_hz(topic: Topic, control_rate_hz: float = 250.0,
 
 
 def live() -> Iterator[Topic]:
-    """Yield the topics published on the graph (every topic but the bag-only ``/tf``)."""
+    """Yield the topics published on the graph (those not marked bag-only)."""
     return (t for t in TOPICS if t.live)
 
 

@@ -23,8 +23,10 @@ def test_names_relative_except_the_global_ones_and_unique():
     names = topics.names()
     assert len(set(names)) == len(names)
     # one per graph, as ROS 2 tools expect them: the clock, the TF tree, diagnostics
-    assert [n for n in names if n.startswith('/')] == ['/clock', '/diagnostics', '/tf']
-    assert [t.name for t in topics.TOPICS if not t.live] == ['/tf']
+    assert [n for n in names if n.startswith('/')] == ['/clock', '/diagnostics', '/tf',
+                                                       '/tf_static']
+    # every topic is live: /tf and /tf_static come from sim_node and fault_injector_node
+    assert [t.name for t in topics.TOPICS if not t.live] == []
 
 
 @pytest.mark.parametrize('topic', topics.TOPICS, ids=lambda t: t.name)
@@ -35,22 +37,24 @@ def test_qos_profiles(topic):
     assert prof.history == HistoryPolicy.KEEP_LAST
     # /diagnostics too: the recorder subscribes when it discovers it (not in the handshake)
     if topic.name in ('fault/active', 'run/info', 'fault/isolation', 'control/mode',
-                      'sim/loss_of_control', '/diagnostics'):
+                      'sim/loss_of_control', '/diagnostics', '/tf_static',
+                      'robot_description'):
         assert prof.durability == DurabilityPolicy.TRANSIENT_LOCAL
     else:
         assert prof.durability == DurabilityPolicy.VOLATILE
     if topic.rate in (topics.RATE_CONTROL, topics.RATE_POSITION):
         assert prof.depth >= 100
-    if topic.live:   # /tf is bag-only: tf2_msgs has no pip wheel
-        cls = topics.message_class(topic)
-        assert cls.__name__ == topic.type_name.split('/')[-1]
+    # tf2_msgs included: scripts/build_tf2_msgs.sh builds it into the venv
+    cls = topics.message_class(topic)
+    assert cls.__name__ == topic.type_name.split('/')[-1]
 
 
 def test_nominal_rates():
     assert topics.nominal_rate_hz(topics.SIM_ODOM, 250.0, 50.0) == 250.0
     assert topics.nominal_rate_hz(topics.CONTROL_REFERENCE, 250.0, 50.0) == 50.0
     assert topics.nominal_rate_hz(topics.FAULT_ACTIVE) is None
-    assert topics.nominal_rate_hz(topics.TF, 250.0, 50.0) == 500.0
+    # /tf: once per tick from each of its two publishers (sim_node, fault_injector_node)
+    assert topics.nominal_rate_hz(topics.TF, 250.0, 50.0) == 250.0
     assert topics.nominal_rate_hz(topics.DIAGNOSTICS, 250.0, 50.0) == 1.0
 
 

@@ -1,7 +1,8 @@
 """fault_injector_node: faults on the wires (``core.pipeline.InjectorStage``).
 
 Between plant and controllers: ``sim/odom`` (true state, tick k) ->
-``InjectorStage.measure`` -> ``sensors/odom``. Between controllers and plant:
+``InjectorStage.measure`` -> ``sensors/odom`` (and ``odom -> base_link_measured``
+on ``/tf``). Between controllers and plant:
 ``control/motor_cmd`` -> ``InjectorStage.actuate`` -> ``sim/motor_cmd``, plus
 ``disturbance/wind`` (``InjectorStage.wind``) with the same stamp. The fault
 schedule comes from the scenario; runtime commands arrive as JSON on
@@ -22,6 +23,7 @@ from aftdo_ros import topics as tp
 from aftdo_ros.core.faults import injector as injmod
 from aftdo_ros.core.pipeline import InjectorStage
 from aftdo_ros.nodes.common import _desc, GraphNode, run
+from aftdo_ros.nodes.frames import MeasuredFrame
 
 
 MAX_ECHO_CHARS = 256   # characters of the request quoted in its fault/status reply
@@ -53,6 +55,7 @@ class FaultInjectorNode(GraphNode):
         for t in (tp.SENSORS_ODOM, tp.SIM_MOTOR_CMD, tp.DISTURBANCE_WIND, tp.FAULT_ACTIVE,
                   tp.FAULT_STATUS):
             self.publisher(t)
+        self.measured_frame = MeasuredFrame(self)
         self._publish_active()
 
     def _time(self, msg) -> tuple:
@@ -77,6 +80,7 @@ class FaultInjectorNode(GraphNode):
         self.t_ns, self.t = t_ns, t
         y = self.stage.measure(t, x)
         self.publish(tp.SENSORS_ODOM, m.odometry(y, t_ns), t_ns)
+        self.measured_frame.publish(y, t_ns)
         if self.stage.changed(t):
             self._publish_active()
 

@@ -59,11 +59,14 @@ metadata_version : int
     9 (Jazzy, default) or 8: the QoS profiles written as the integer-policy
     YAML string that Humble's and Iron's ``ros2 bag`` parse.
 tf : bool
-    Derive ``/tf`` (``tf2_msgs/msg/TFMessage``) from the recorded vehicle
+    When no node publishes ``/tf`` (``tf2_msgs`` not importable on the
+    graph), derive it (``tf2_msgs/msg/TFMessage``) from the recorded vehicle
     odometry (:mod:`aftdo_ros.recording.tf`): ``sim/odom`` gives ``odom ->
     base_link`` (true state), ``sensors/odom`` gives ``odom ->
     base_link_measured``, frames prefixed with the vehicle's namespace; each
-    transform has the odometry's stamp and log time. Default true.
+    transform has the odometry's stamp and log time. A live ``/tf`` is
+    recorded as published instead (decided at the first odometry message:
+    :meth:`RecorderNode.derive_tf`). Default true.
 
 Whole numbers are accepted for the double parameters (``split_duration:=60``).
 The node publishes ``/diagnostics`` at 1 Hz (:mod:`aftdo_ros.diagnostics`):
@@ -204,8 +207,9 @@ class RecorderNode(RunHooks, WholeNumberDoubles, Node):
             integer_range=[IntegerRange(from_value=8, to_value=9, step=1)]))
         self.declare_parameter('tf', True, ParameterDescriptor(
             type=ParameterType.PARAMETER_BOOL,
-            description='write /tf (odom -> base_link true, odom -> base_link_measured) '
-                        'derived from the recorded odometry', **ro))
+            description='when nobody publishes /tf: write it (odom -> base_link true, '
+                        'odom -> base_link_measured) derived from the recorded odometry',
+            **ro))
         self.declare_parameter('allowed_packages', list(STANDARD_PACKAGES), ParameterDescriptor(
             type=sa, description='interface packages whose message types are recorded (the '
                                  'graph\'s own types always are); any other type is skipped '
@@ -214,6 +218,7 @@ class RecorderNode(RunHooks, WholeNumberDoubles, Node):
         self.allowed_packages = tuple(p for p in gp('allowed_packages').value if p)
         self.tf = bool(gp('tf').value)
         self.tf_written = 0
+        self.tf_source = None   # 'live' or 'derived', decided at the first odometry message
         self.include = self._patterns('include', gp('include').value)
         self.exclude = self._patterns('exclude', gp('exclude').value)
         self.executor_kind = gp('executor').value
@@ -305,6 +310,11 @@ class RecorderNode(RunHooks, WholeNumberDoubles, Node):
             infos = self.get_publishers_info_by_topic(name)
             if not infos:
                 continue  # no publisher yet: QoS unknown, try again next time
+            if name == tfmod.TF_TOPIC and self.tf_source == 'derived':
+                self.get_logger().warning('/tf published live after the recorder began to '
+                                          'derive it from the odometry: not recorded')
+                self._skipped.add(name)
+                continue
             type_name = types[0]
             if len(types) > 1:
                 self.get_logger().warning(f'{name}: several types {types}; recording '
@@ -323,10 +333,6 @@ class RecorderNode(RunHooks, WholeNumberDoubles, Node):
                 self.get_logger().warning(f'{name}: not recorded: {exc}')
                 self._skipped.add(name)
                 continue
-            if (self.tf and type_name == 'nav_msgs/msg/Odometry'
-                    and tfmod.split_odometry_topic(name) is not None
-                    and not self.writer.has_topic(tfmod.TF_TOPIC)):
-                self.writer.add_topic(tfmod.TF_TOPIC, tfmod.TF_TYPE, tfmod.tf_qos_yaml())
             request = qosmod.adapt_request_to_offers(offers, self.history_depth)
             self.received[name] = 0
             self._subs[name] = self.create_subscription(
@@ -334,6 +340,24 @@ class RecorderNode(RunHooks, WholeNumberDoubles, Node):
             self.get_logger().info(
                 f'recording {name} [{type_name}] {request.reliability.name.lower()} '
                 f'{request.durability.name.lower()}')
+
+    def derive_tf(self) -> bool:
+        """At the first odometry message: derive ``/tf`` unless it is published live.
+
+        Decided once: ``tf_source`` becomes ``'live'`` when ``/tf`` is already
+        recorded from its publishers (the graph's nodes publish it before tick
+        0, and tick 0 waits for the recorder's subscription), else
+        ``'derived'`` (the ``/tf`` topic is added to the bag and written from
+        each odometry message). Returns True when derived.
+        """
+        if self.tf_source is None:
+            if tfmod.TF_TOPIC in self._subs:
+                self.tf_source = 'live'
+            else:
+                self.tf_source = 'derived'
+                self.writer.add_topic(tfmod.TF_TOPIC, tfmod.TF_TYPE, tfmod.tf_qos_yaml())
+                self.get_logger().info('no live /tf: deriving it from the odometry')
+        return self.tf_source == 'derived'
 
     def _on_clock(self, data: bytes) -> None:
         self._set_sim_time(_clock_ns(data))
@@ -355,14 +379,15 @@ class RecorderNode(RunHooks, WholeNumberDoubles, Node):
         write = self.writer.write
         received = self.received
         node = self
-        if self.tf and self.writer.has_topic(tfmod.TF_TOPIC) and \
-                tfmod.split_odometry_topic(topic) is not None:
+        if self.tf and tfmod.split_odometry_topic(topic) is not None:
             write_msg = write
             tf_topic = tfmod.TF_TOPIC
             tf_of = tfmod.tf_from_odometry_cdr
 
             def write(name, data, log_ns, pub_ns):  # noqa: F811 - odometry: + its /tf
                 write_msg(name, data, log_ns, pub_ns)
+                if node.tf_source != 'derived' and not node.derive_tf():
+                    return
                 tf = tf_of(name, data)
                 if tf is not None:
                     write_msg(tf_topic, tf, log_ns, pub_ns)

@@ -1,8 +1,10 @@
 """sim_node: the plant (``core.pipeline.PlantStage``) on the ROS graph.
 
 Publishes per control tick k (stamp ``t_k``): ``sim/odom`` (true state),
-``sim/rotor_speed``, ``sim/disturbance_true`` and, in lockstep mode, ``/clock``;
-``run/info`` once (transient local). Subscribes ``control/motor_cmd`` (nominal
+``sim/rotor_speed``, ``sim/disturbance_true``, ``/tf`` (``odom -> base_link``
+and the rotor joints), ``joint_states`` and, in lockstep mode, ``/clock``;
+``run/info``, ``robot_description`` and ``/tf_static`` once (transient local;
+:mod:`aftdo_ros.nodes.frames`). Subscribes ``control/motor_cmd`` (nominal
 command), ``sim/motor_cmd`` (after actuator faults) and ``disturbance/wind``.
 
 Time
@@ -67,6 +69,7 @@ from aftdo_ros import topics as tp
 from aftdo_ros.core.loss import crash_code, crash_reason
 from aftdo_ros.core.pipeline import PlantStage
 from aftdo_ros.nodes.common import GraphNode, Inbox, _desc, run
+from aftdo_ros.nodes.frames import VehicleFrames
 
 
 class SimNode(GraphNode):
@@ -153,6 +156,7 @@ class SimNode(GraphNode):
             self.publisher(t)
         if self.lockstep:
             self.publisher(tp.CLOCK)
+        self.frames = VehicleFrames(self, self.scenario.params, self.tc)
         self.get_logger().info(
             f'{self.mode} plant, scenario {self.get_parameter("scenario").value}, '
             f'{self.n_ticks} ticks of {self.tc * 1e3:.3f} ms')
@@ -205,6 +209,7 @@ class SimNode(GraphNode):
             self.set_epoch(self.get_clock().now().nanoseconds)
         info = run_info(self)
         self.publish(tp.RUN_INFO, m.json_string(info))
+        self.frames.publish_model(self.tick_stamp(0))
         self.get_logger().info('graph ready: starting tick 0')
         self.t0_wall = time.monotonic()
         self._publish_tick()
@@ -273,6 +278,7 @@ class SimNode(GraphNode):
         self.publish(tp.SIM_ODOM, m.odometry(x, t_ns), t_ns)
         self.publish(tp.SIM_ROTOR_SPEED, m.joint_state(x[13:17], t_ns), t_ns)
         self.publish(tp.SIM_DISTURBANCE_TRUE, m.accel(self.plant.d_true, t_ns), t_ns)
+        self.frames.publish_tick(x, t_ns)
         self.wait_since = time.monotonic()
         self.tick_walls.append(self.wait_since)
         if self.k % max(1, int(round(self.control_rate_hz))) == 0 and self.k:

@@ -1,0 +1,143 @@
+"""Live frames of a graph node: ``/tf``, ``/tf_static``, ``robot_description``, ``joint_states``.
+
+:class:`VehicleFrames` (sim_node) publishes the vehicle model once (the URDF
+of :mod:`aftdo_ros.vehicle_model` on ``robot_description`` and its fixed
+joints on ``/tf_static``, both transient local) and per tick ``odom ->
+base_link`` from the true state with the four rotor joints (``arm_i ->
+rotor_i``, angle integrated from ``sim/rotor_speed``) on ``/tf`` and the
+rotor joints on ``joint_states``. :class:`MeasuredFrame` (fault_injector_node)
+publishes ``odom -> base_link_measured`` from each ``sensors/odom``. Frames
+carry the node's namespace as a prefix (``uav2/odom``). Where ``tf2_msgs``
+cannot be imported (a pip-wheel venv without ``scripts/build_tf2_msgs.sh``)
+the ``/tf`` topics are not created, the node logs it once, and the recorder
+derives ``/tf`` from the odometry for the bag (:mod:`aftdo_ros.recording.tf`).
+"""
+from typing import Optional
+
+import numpy as np
+
+from aftdo_ros import messages as m
+from aftdo_ros import topics as tp
+from aftdo_ros import vehicle_model as vm
+
+
+def tf_available() -> bool:
+    """True when the ``tf2_msgs`` Python interface can be imported."""
+    try:
+        import tf2_msgs.msg  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def frame_prefix(namespace: str) -> str:
+    """Return the frame prefix of a node namespace: ``'/'`` -> ``''``, ``'/uav2'`` -> ``'uav2/'``."""
+    ns = str(namespace).strip('/')
+    return ns + '/' if ns else ''
+
+
+def transform(parent: str, child: str, t_ns: int, xyz, quat):
+    """Return a ``geometry_msgs/TransformStamped`` (translation m, rotation ``[x, y, z, w]``)."""
+    from geometry_msgs.msg import TransformStamped
+    tr = TransformStamped()
+    tr.header.stamp = m.to_time(t_ns)
+    tr.header.frame_id = parent
+    tr.child_frame_id = child
+    v = tr.transform.translation
+    v.x, v.y, v.z = float(xyz[0]), float(xyz[1]), float(xyz[2])
+    q = tr.transform.rotation
+    q.x, q.y, q.z, q.w = float(quat[0]), float(quat[1]), float(quat[2]), float(quat[3])
+    return tr
+
+
+class MeasuredFrame:
+    """``odom -> base_link_measured`` on ``/tf`` from the measured state (one node's part)."""
+
+    def __init__(self, node) -> None:
+        self.node = node
+        self.prefix = frame_prefix(node.get_namespace())
+        self.enabled = tf_available()
+        if self.enabled:
+            node.publisher(tp.TF)
+        else:
+            node.get_logger().warning('tf2_msgs cannot be imported: no live /tf (the recorder '
+                                      'derives it for the bag); scripts/build_tf2_msgs.sh '
+                                      'builds it')
+
+    def publish(self, y: np.ndarray, t_ns: int) -> None:
+        """Publish the measured pose ``y[0:3]`` (m, odom), ``y[6:10]`` (xyzw) stamped ``t_ns``."""
+        if not self.enabled:
+            return
+        from tf2_msgs.msg import TFMessage
+        tr = transform(self.prefix + tp.FRAME_WORLD, self.prefix + tp.FRAME_BODY_MEASURED,
+                       t_ns, y[0:3], y[6:10])
+        self.node.publish(tp.TF, TFMessage(transforms=[tr]), t_ns)
+
+
+class VehicleFrames:
+    """The vehicle model and its true pose on the graph (sim_node's part)."""
+
+    def __init__(self, node, params, tc: float) -> None:
+        from aftdo_ros.core.plant.rotors import rotor_positions
+        self.node = node
+        self.tc = float(tc)
+        self.prefix = frame_prefix(node.get_namespace())
+        self.rotors = rotor_positions(params)
+        self.spin = np.asarray(params.spin_array, dtype=float)
+        self.theta = np.zeros(4)
+        self.urdf = vm.quadrotor_urdf(self.rotors, params.mass, params.inertia_array,
+                                      prefix=self.prefix)
+        self.joints = vm.rotor_offsets(self.rotors, self.prefix)
+        self.enabled = tf_available()
+        node.publisher(tp.ROBOT_DESCRIPTION)
+        node.publisher(tp.JOINT_STATES)
+        if self.enabled:
+            node.publisher(tp.TF)
+            node.publisher(tp.TF_STATIC)
+        else:
+            node.get_logger().warning('tf2_msgs cannot be imported: no live /tf, /tf_static '
+                                      '(the recorder derives /tf for the bag); '
+                                      'scripts/build_tf2_msgs.sh builds it')
+        self._static_sent = False
+
+    def publish_model(self, t_ns: int) -> None:
+        """Publish ``robot_description`` and ``/tf_static`` (once, transient local)."""
+        from std_msgs.msg import String
+        self.node.publish(tp.ROBOT_DESCRIPTION, String(data=self.urdf))
+        if self.enabled and not self._static_sent:
+            from tf2_msgs.msg import TFMessage
+            trs = [transform(p, c, t_ns, xyz, q)
+                   for p, c, xyz, q in vm.static_transforms(self.rotors, self.prefix)]
+            self.node.publish(tp.TF_STATIC, TFMessage(transforms=trs))
+        self._static_sent = True
+
+    def publish_tick(self, x: np.ndarray, t_ns: int, dt: Optional[float] = None) -> None:
+        """Publish tick ``t_ns``'s true pose and rotor joints; advance the rotor angles.
+
+        Parameters
+        ----------
+        x : (17,) array
+            Plant state: ``x[0:3]`` position m (odom), ``x[6:10]`` attitude
+            body -> odom (xyzw), ``x[13:17]`` rotor speeds rad/s.
+        t_ns : int
+            Stamp of the tick, ns.
+        dt : float, optional
+            Time since the previous tick, s (default one control period).
+        """
+        omega = np.asarray(x[13:17], dtype=float)
+        from sensor_msgs.msg import JointState
+        js = JointState()
+        js.header.stamp = m.to_time(t_ns)
+        js.name = list(vm.ROTOR_JOINTS)
+        js.position = [float(a) for a in self.theta]
+        js.velocity = [float(s * w) for s, w in zip(self.spin, omega)]
+        self.node.publish(tp.JOINT_STATES, js, t_ns)
+        if self.enabled:
+            from tf2_msgs.msg import TFMessage
+            p = self.prefix
+            trs = [transform(p + tp.FRAME_WORLD, p + tp.FRAME_BODY, t_ns, x[0:3], x[6:10])]
+            for (parent, child, xyz, yaw0), a in zip(self.joints, self.theta):
+                trs.append(transform(parent, child, t_ns, xyz, vm.yaw_quaternion(yaw0 + a)))
+            self.node.publish(tp.TF, TFMessage(transforms=trs), t_ns)
+        self.theta = vm.advance_rotor_angles(self.theta, omega, self.spin,
+                                             self.tc if dt is None else dt)
