@@ -110,8 +110,8 @@ def quadrotor_urdf(rotors: np.ndarray, mass: float, inertia: Sequence[float],
     return ''.join(out)
 
 
-def static_transforms(rotors: np.ndarray, prefix: str = '') -> List[Tuple[str, str, tuple,
-                                                                         tuple]]:
+def static_transforms(rotors: np.ndarray,
+                      prefix: str = '') -> List[Tuple[str, str, tuple, tuple]]:
     """Return the fixed joints of :func:`quadrotor_urdf` as transforms (for ``/tf_static``).
 
     Returns

@@ -210,13 +210,14 @@ def hover_scenario(path: Path, name: str, duration: float,
 def published_counts(stats: Dict[str, dict]) -> Dict[str, Tuple[str, int]]:
     """Return ``{fully qualified topic: (publishing node, count)}`` from the nodes' stats.
 
-    ``/diagnostics`` (published by every node) is left out: see
-    :func:`diagnostics_counts`.
+    ``/diagnostics`` (published by every node) and ``/tf`` (by sim_node and
+    fault_injector_node) are left out: see :func:`diagnostics_counts` and
+    :func:`tf_counts`.
     """
     out = {}
     for node, st in stats.items():
         for name, n in st.get('published', {}).items():
-            if name == '/diagnostics':
+            if name in ('/diagnostics', '/tf'):
                 continue
             fq = name if name.startswith('/') else '/' + name
             assert fq not in out, f'{fq} published by {out[fq][0]} and {node}'
@@ -228,6 +229,12 @@ def diagnostics_counts(stats: Dict[str, dict]) -> Dict[str, int]:
     """Return ``{node: /diagnostics messages it published}`` from the nodes' stats."""
     return {node: int(st.get('published', {}).get('/diagnostics', 0))
             for node, st in stats.items()}
+
+
+def tf_counts(stats: Dict[str, dict]) -> Dict[str, int]:
+    """Return ``{node: /tf messages it published}`` of the nodes that published any."""
+    out = {node: int(st.get('published', {}).get('/tf', 0)) for node, st in stats.items()}
+    return {k: v for k, v in out.items() if v}
 
 
 def stamps_ns(records: List[tuple]) -> List[int]:

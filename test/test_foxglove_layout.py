@@ -2,7 +2,8 @@
 
 Here on an offline bag (``aftdo sim --out``, same topics and types as the
 graph); test_graph_recording.py checks the same on the lockstep graph bag,
-which also holds the graph-only topics (``/diagnostics``, ``fault/status``).
+which also holds the graph-only topics (``/diagnostics``, ``fault/status``,
+``robot_description``).
 """
 import json
 
@@ -11,7 +12,8 @@ import pytest
 from graph_util import (FOXGLOVE_LAYOUT, bag_messages, layout_references, offline_bag,
                         plain, resolve_path)
 
-GRAPH_ONLY = {'/diagnostics', '/fault/status'}
+# graph-only: the health reports, command replies and the vehicle model (sim_node's URDF)
+GRAPH_ONLY = {'/diagnostics', '/fault/status', '/robot_description'}
 
 
 def test_layout_is_a_foxglove_layout_with_the_panels():

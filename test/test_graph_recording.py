@@ -24,7 +24,8 @@ from aftdo_ros import launcher, topics
 from aftdo_ros.bench.graph import publisher_rates
 import graph_util
 from graph_util import (bag_metadata, bag_schemas, diagnostics_counts, hover_scenario,
-                        iter_mcap, iter_rosbags, plain, published_counts, stamps_ns)
+                        iter_mcap, iter_rosbags, plain, published_counts, stamps_ns,
+                        tf_counts)
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.timeout(240)]
 
@@ -45,26 +46,33 @@ def graph_topics(mode: str):
 
     ``fault/command`` comes from the user (nobody in these runs); ``/clock``
     only exists in lockstep; ``run/ready`` is a marker nobody publishes. Not
-    here: ``/tf`` (bag only, written by the recorder: :func:`check_tf`) and
-    ``/diagnostics`` (every node publishes it: :func:`check_diagnostics`).
+    here: ``/tf`` (two publishers, sim_node and fault_injector_node:
+    :func:`check_tf`) and ``/diagnostics`` (every node publishes it:
+    :func:`check_diagnostics`).
     """
     return [t for t in topics.live()
             if t.source != 'user' and t.rate != topics.RATE_NEVER
             and not (t.name == '/clock' and mode != 'lockstep')
-            and t.name != topics.DIAGNOSTICS.name]
+            and t.name not in (topics.DIAGNOSTICS.name, topics.TF.name)]
 
 
 def check_tf(res, readers, ticks=None) -> int:
-    """Assert /tf holds one transform per recorded odometry message, stamps and poses equal.
+    """Assert the live /tf is recorded whole: one message per odometry message, none lost.
 
-    Returns the number of /tf messages.
+    sim_node publishes one per ``sim/odom``, fault_injector_node one per
+    ``sensors/odom``; the recorder records them (it derives none). Returns
+    the number of /tf messages.
     """
     meta = bag_metadata(res.bag)
     counts = {t['topic_metadata']['name']: int(t['message_count'])
               for t in meta['topics_with_message_count']}
     n_tf = counts['/tf']
-    assert n_tf == counts['/sim/odom'] + counts['/sensors/odom']
-    assert n_tf == int(meta['custom_data']['aftdo.tf_written'])
+    pub = tf_counts(res.stats)
+    assert set(pub) == {'sim_node', 'fault_injector_node'}, pub
+    assert n_tf == sum(pub.values())
+    assert pub['sim_node'] == counts['/sim/odom'] and \
+        pub['fault_injector_node'] == counts['/sensors/odom']
+    assert 'aftdo.tf_written' not in meta['custom_data']
     if ticks is not None:
         assert n_tf == 2 * ticks
     for reader, (types, got, _msgs) in readers.items():
@@ -224,11 +232,13 @@ def test_lockstep_both_readers_decode_identical_messages(lockstep):
     a = [[status_dict(s) for s in m.status] for m in rb['/diagnostics']]
     b = [[status_dict(s) for s in m.status] for m in mc['/diagnostics']]
     assert a == b and len(a) >= 6
-    # /tf: odom -> base_link from sim/odom, odom -> base_link_measured from sensors/odom
+    # /tf: odom -> base_link (+ the rotor joints) from sim_node, odom -> base_link_measured
+    # from fault_injector_node, each the pose of its odometry message of the tick
     tf = {'base_link': [], 'base_link_measured': []}
     for m in mc['/tf']:
-        (tr,) = m.transforms
+        tr = m.transforms[0]
         assert tr.header.frame_id == 'odom'
+        assert len(m.transforms) == (5 if tr.child_frame_id == 'base_link' else 1)
         tf[tr.child_frame_id].append(tr)
     for child, odom in (('base_link', '/sim/odom'), ('base_link_measured', '/sensors/odom')):
         assert len(tf[child]) == len(mc[odom]) == LOCK_TICKS

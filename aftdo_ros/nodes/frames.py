@@ -31,7 +31,7 @@ def tf_available() -> bool:
 
 
 def frame_prefix(namespace: str) -> str:
-    """Return the frame prefix of a node namespace: ``'/'`` -> ``''``, ``'/uav2'`` -> ``'uav2/'``."""
+    """Return the frame prefix of a namespace: ``'/'`` -> ``''``, ``'/uav2'`` -> ``'uav2/'``."""
     ns = str(namespace).strip('/')
     return ns + '/' if ns else ''
 
