@@ -123,6 +123,14 @@ class GraphConfig:
     respawn : bool
         Restart a graph node that dies mid-flight (as ``respawn=True`` in ROS
         launch; at most 3 times per node; not sim_node, not the recorder).
+    without : list of str
+        Graph nodes not started (:data:`aftdo_ros.outside.REPLACEABLE`): outside
+        nodes replace them (docs/contract.md); tick 0 waits for their markers.
+    outside_nodes : int or None
+        Outside nodes tick 0 waits for (None: 1 when ``without`` is given).
+    controller_name : str
+        Controller name in ``run/info`` ('': the family, or ``external`` when
+        both controller nodes are outside).
     """
 
     scenario: str
@@ -142,6 +150,9 @@ class GraphConfig:
     extra_subscribers: List[str] = field(default_factory=list)
     respawn: bool = False
     force: bool = False
+    without: List[str] = field(default_factory=list)
+    outside_nodes: Optional[int] = None
+    controller_name: str = ''
 
     def validate(self) -> None:
         """Raise ConfigError naming the first bad field."""
@@ -161,6 +172,9 @@ class GraphConfig:
             raise ConfigError(f'duration: {self.duration} must be > 0 s')
         if self.noise_scale is not None and not float(self.noise_scale) >= 0.0:
             raise ConfigError(f'noise_scale: {self.noise_scale} must be >= 0')
+        from aftdo_ros import outside
+        self.without = list(outside.parse_without(self.without))
+        outside.outside_count(tuple(self.without), self.outside_nodes)
         if self.model not in (None, '', 'scenario', 'exact'):
             raise ConfigError(f"model: {self.model!r} is not 'scenario' or 'exact'")
         # the scenario itself, with the overrides, before any process starts
@@ -217,7 +231,8 @@ class Graph:
     @property
     def names(self) -> List[str]:
         """Node names of this run, start order."""
-        return list(GRAPH_NODES) + ([RECORDER] if self.cfg.record else [])
+        return ([n for n in GRAPH_NODES if n not in self.cfg.without]
+                + ([RECORDER] if self.cfg.record else []))
 
     def environment(self) -> Dict[str, str]:
         """Return the environment of the node processes.
@@ -263,6 +278,8 @@ class Graph:
             params['expect_recorder'] = bool(cfg.record)
             if cfg.extra_subscribers:
                 params['extra_subscribers'] = ','.join(cfg.extra_subscribers)
+            if cfg.without:
+                params.update(self.outside_params(name))
         params['use_sim_time'] = cfg.mode == 'lockstep'
         params.update(cfg.params.get(name, {}))
         for key, value in params.items():
@@ -270,6 +287,19 @@ class Graph:
         if cfg.namespace:
             argv += ['-r', f'__ns:=/{cfg.namespace.strip("/")}']
         return argv
+
+    def outside_params(self, name: str) -> dict:
+        """Parameters of graph node ``name`` in a run with nodes left out (aftdo_ros.outside)."""
+        from aftdo_ros import outside
+        without = tuple(self.cfg.without)
+        params = {'absent_nodes': ','.join(without)}
+        if name == 'sim_node':
+            params['ready_markers'] = outside.ready_markers(without, self.cfg.outside_nodes)
+            params['controller_name'] = outside.controller_name(
+                without, self.cfg.controller, self.cfg.controller_name)
+            # an outside node is started by hand: give it two minutes to appear
+            params['wait_for_graph_s'] = 120.0
+        return params
 
     def check_out(self) -> None:
         """Refuse an output folder that is a file or holds a run (unless ``force``).
@@ -300,7 +330,8 @@ class Graph:
         env = self.environment()
         self._env = env
         self.t_start = time.monotonic()
-        order = ([RECORDER] if self.cfg.record else []) + list(GRAPH_NODES)
+        order = ([RECORDER] if self.cfg.record else []) + [
+            n for n in GRAPH_NODES if n not in self.cfg.without]
         for name in order:
             argv = self.node_argv(name)
             log = open(self.out / LOGS_DIR / f'{name}.log', 'wb')
@@ -490,6 +521,7 @@ class Graph:
     def _write_summary(self, killed) -> None:
         wall = time.monotonic() - self.t_start if self.t_start else 0.0
         summary = {'domain_id': self.domain_id, 'mode': self.cfg.mode,
+                   'namespace': self.cfg.namespace, 'without': list(self.cfg.without),
                    'scenario': self.scenario_path, 'controller': self.cfg.controller,
                    'observer': self.cfg.observer, 'wall_s': wall, 'exit_codes': self.codes,
                    'sigkilled': sorted(killed), 'failed': self.failed, 'argv': self.argv,

@@ -278,14 +278,16 @@ def recorded() -> Iterator[Topic]:
     return iter(TOPICS)
 
 
-def graph_subscribers(topic: Topic) -> int:
+def graph_subscribers(topic: Topic, absent: Tuple[str, ...] = ()) -> int:
     """Return how many graph nodes subscribe to ``topic`` (its ``*_node`` sinks, no recorder).
 
     The readiness handshake expects this many matched subscriptions on a
     publisher of ``topic``, plus one for the recorder when the run records and
-    one per extra subscriber (``extra_subscribers`` parameter).
+    one per extra subscriber (``extra_subscribers`` parameter). ``absent``:
+    graph nodes the run leaves out (:mod:`aftdo_ros.outside`), not counted.
     """
-    return sum(1 for s in topic.sinks if s.endswith('_node') and s != 'recorder_node')
+    return sum(1 for s in topic.sinks
+               if s.endswith('_node') and s != 'recorder_node' and s not in absent)
 
 
 def nominal_rate_hz(topic: Topic, control_rate_hz: float = 250.0,

@@ -6,13 +6,16 @@ and the run's structural parameters. Arguments::
 
     scenario:=paper_b controller:=aftdo observer:=default mode:=lockstep
     seed:=-1 duration:=0.0 out:=aftdo_run record:=true namespace:=''
+    without:='' outside_nodes:=-1
 
 The run ends when sim_node exits 0 (sim time reached the duration): its
 ``OnProcessExit`` handler then shuts the launch down, which sends SIGINT to
 the other nodes (the recorder closes its bag). When any node exits non-zero
 (a bad argument, a crash), its handler raises
 (``aftdo_ros.launch_support.exit_verdict``): launch logs the node, code and
-reason, stops the graph and ``ros2 launch`` exits 1. Whole numbers work for
+reason, stops the graph and ``ros2 launch`` exits 1. ``without:=position_node,
+attitude_node`` leaves those nodes out and waits for outside nodes instead
+(docs/contract.md; ``aftdo_ros.outside``). Whole numbers work for
 ``duration`` (``duration:=3``). Set ROS_DOMAIN_ID and
 ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST in the calling shell.
 """
@@ -58,6 +61,13 @@ def generate_launch_description():
                               description='start recorder_node'),
         DeclareLaunchArgument('namespace', default_value='',
                               description='vehicle namespace'),
+        DeclareLaunchArgument('without', default_value='',
+                              description='comma-separated graph nodes not to start '
+                                          '(position_node, attitude_node, observer_node): '
+                                          'outside nodes replace them (docs/contract.md)'),
+        DeclareLaunchArgument('outside_nodes', default_value='-1',
+                              description='outside nodes tick 0 waits for (-1: 1 when '
+                                          'without is given, else 0)'),
     ]
     ns = LaunchConfiguration('namespace')
     out = LaunchConfiguration('out')
@@ -71,13 +81,34 @@ def generate_launch_description():
         'duration': ParameterValue(LaunchConfiguration('duration'), value_type=float),
         'use_sim_time': lockstep,
     }
+    # outside nodes (aftdo_ros/outside.py, the same rules as `aftdo run --without`)
+    without = LaunchConfiguration('without')
+    left_out = ["[n.strip() for n in '", without, "'.split(',') if n.strip()]"]
+    n_outside = ["(", LaunchConfiguration('outside_nodes'), " if ",
+                 LaunchConfiguration('outside_nodes'), " >= 0 else (1 if "] + left_out + [
+                 " else 0))"]
+    outside = {
+        'absent_nodes': without,
+        'ready_markers': ParameterValue(PythonExpression(
+            ['4 - len('] + left_out + [') + '] + n_outside), value_type=int),
+        'controller_name': PythonExpression(
+            ["'external' if {'position_node', 'attitude_node'} <= set("] + left_out
+            + [") else ''"]),
+    }
     nodes = {}
     for name in GRAPH_NODES:
         params = [os.path.join(params_dir, f'{name}.yaml'), dict(common),
                   {'stats_file': PathJoinSubstitution([out, STATS_DIR, f'{name}.json'])}]
         params.append({'expect_recorder': LaunchConfiguration('record')})
+        if name == 'sim_node':
+            params.append(outside)
+            started = None
+        else:
+            params.append({'absent_nodes': without})
+            started = IfCondition(PythonExpression(["'", name, "' not in "] + left_out))
         nodes[name] = Node(package='aftdo_ros', executable=name, name=name, namespace=ns,
-                           parameters=params, output='screen', emulate_tty=True)
+                           parameters=params, output='screen', emulate_tty=True,
+                           condition=started)
     recorder = Node(package='aftdo_ros', executable='recorder_node', name='recorder_node',
                     namespace=ns, output='screen',
                     parameters=[os.path.join(params_dir, 'recorder_node.yaml'),

@@ -15,6 +15,7 @@ import time
 from aftdo_ros.commands.sim import add_benchmark_args
 from aftdo_ros.commands.status import CODES, lost_control_text, outcome_code
 from aftdo_ros.commands.output import add_force_flag, add_json_flag, print_json
+from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.registry import MODES
 from aftdo_ros.launcher import GraphConfig, run_graph
 
@@ -29,8 +30,9 @@ def add_parser(subparsers) -> None:
                     'write the bag to DIR/bag, node logs to DIR/logs and node publish '
                     'counts to DIR/stats.')
     p.add_argument('scenario', help='scenario name (config/scenarios) or YAML path')
-    p.add_argument('--controller', required=True,
-                   help='controller family: aftdo, smc, smc_robust, adrc or pid')
+    p.add_argument('--controller', default=None,
+                   help='controller family: aftdo, smc, smc_robust, adrc or pid (required '
+                        'unless --without leaves out both controller nodes)')
     p.add_argument('--observer', default='default',
                    help='observer: aftdo, ndo, eso, none (default: the family default)')
     p.add_argument('--mode', choices=MODES, default='lockstep',
@@ -52,6 +54,15 @@ def add_parser(subparsers) -> None:
                    help='restart a node that dies mid-flight (as respawn=True in ROS launch; '
                         'at most 3 times, not sim_node or the recorder); without it the '
                         'flight goes on without the node')
+    p.add_argument('--without', default='', metavar='NODES',
+                   help='comma-separated graph nodes not to start (position_node, '
+                        'attitude_node, observer_node): your own nodes replace them and the '
+                        'run waits for them (docs/contract.md)')
+    p.add_argument('--outside-nodes', type=int, default=None, metavar='N',
+                   help='with --without: how many outside nodes tick 0 waits for (default 1)')
+    p.add_argument('--controller-name', default='', metavar='NAME',
+                   help='controller name recorded in run/info (default: the family, or '
+                        '"external" when both controller nodes are outside)')
     add_json_flag(p, 'the run summary')
     add_force_flag(p, 'an existing output folder DIR (its bag, logs and stats)')
     p.set_defaults(func=run)
@@ -73,11 +84,22 @@ def injector_silent_text(summary: dict) -> str:
 def run(args) -> int:
     """Run the graph; return 0 when every node exited cleanly."""
     from pathlib import Path
+    from aftdo_ros import outside
+    without = outside.parse_without(args.without)
+    label = outside.controller_name(without, args.controller or '', args.controller_name)
+    if args.controller is None:
+        if label != outside.EXTERNAL and not args.controller_name:
+            raise ConfigError('--controller is required (unless --without leaves out '
+                              'position_node and attitude_node)')
+        args.controller = 'aftdo'   # family of the nodes that still run (the observer)
     out = args.out
     if out is None:
         stem = Path(args.scenario).stem
-        out = str(Path('runs') / f'{stem}_{args.controller}_{time.strftime("%Y%m%dT%H%M%S")}')
+        out = str(Path('runs') / f'{stem}_{label or args.controller}_'
+                  f'{time.strftime("%Y%m%dT%H%M%S")}')
     cfg = GraphConfig(scenario=args.scenario, controller=args.controller,
+                      without=list(without), outside_nodes=args.outside_nodes,
+                      controller_name=args.controller_name,
                       observer=args.observer, mode=args.mode, out=out, seed=args.seed,
                       duration=args.duration, noise_scale=args.noise_scale,
                       model=args.model, domain_id=args.domain_id,
@@ -87,8 +109,15 @@ def run(args) -> int:
     graph = Graph(cfg)          # config and scenario checked: errors before any process starts
     if not args.force:
         graph.check_out()       # an existing run is refused (with --force: replaced at start)
-    print(f'aftdo run: {args.scenario} / {args.controller} ({args.mode}) -> {out}',
+    print(f'aftdo run: {args.scenario} / {label or args.controller} ({args.mode}) -> {out}',
           file=sys.stderr)
+    cfg.domain_id = graph.domain_id     # the domain printed is the one the run uses
+    if without:
+        n = outside.outside_count(without, args.outside_nodes)
+        print(f'aftdo run: without {", ".join(without)}: tick 0 waits (at most 120 s) for '
+              f'{n} outside node(s) on ROS_DOMAIN_ID={graph.domain_id}'
+              + (f', namespace /{args.namespace.strip("/")}' if args.namespace else '')
+              + ' (docs/contract.md)', file=sys.stderr)
     res = run_graph(cfg, timeout=args.timeout, progress=True)
     sim = res.stats.get('sim_node', {})
     from aftdo_ros.launcher import failure_reasons

@@ -285,6 +285,13 @@ class GraphNode(RunHooks, WholeNumberDoubles, Node):
         self.declare_parameter('extra_subscribers', '', _desc(
             'readiness handshake: comma-separated topic names, one more expected subscriber '
             'per occurrence (e.g. a test probe), waited for before tick 0', read_only=True))
+        self.declare_parameter('absent_nodes', '', _desc(
+            'readiness handshake: comma-separated graph nodes the run leaves out (outside '
+            'nodes replace them, docs/contract.md): their subscriptions are not waited for',
+            read_only=True))
+        self.absent_nodes = tuple(n.strip() for n in
+                                  str(self.get_parameter('absent_nodes').value).split(',')
+                                  if n.strip())
         self.expect_recorder = bool(self.get_parameter('expect_recorder').value)
         self.extra_subscribers = [n.strip() for n in
                                   str(self.get_parameter('extra_subscribers').value).split(',')
@@ -459,7 +466,8 @@ class GraphNode(RunHooks, WholeNumberDoubles, Node):
             if t.qos == topics.QOS_LATCHED or t.name in (topics.CLOCK.name,
                                                          topics.DIAGNOSTICS.name):
                 continue   # /diagnostics: health reports, no reason to hold the start
-            out[name] = topics.graph_subscribers(t) + rec + self.extra_subscribers.count(name)
+            out[name] = (topics.graph_subscribers(t, self.absent_nodes) + rec
+                         + self.extra_subscribers.count(name))
         return out
 
     def unmatched(self) -> list:

@@ -47,8 +47,10 @@ once on ``sim/loss_of_control`` (latched JSON ``{"time_s", "reason"}``, so
 the bag carries it) whether or not ``stop_on_loss`` ends the run.
 
 Start (readiness handshake, see :mod:`aftdo_ros.topics`): the node waits (at
-most ``wait_for_graph_s``) until each of the four other graph nodes has
-created its ``run/ready`` marker subscription, which a node does once every
+most ``wait_for_graph_s``) until ``ready_markers`` nodes (default: the four
+other graph nodes; with nodes left out, the rest plus the outside nodes,
+:mod:`aftdo_ros.outside`, docs/contract.md) have created their ``run/ready``
+marker subscription, which a node does once every
 one of its publishers is matched by the subscriptions the run expects (graph
 sinks, the recorder when ``expect_recorder``, ``extra_subscribers`` such as a
 test probe) and its stream inputs have a matched publisher, and until its
@@ -101,6 +103,16 @@ class SimNode(GraphNode):
             '(control/motor_cmd) by more than this many sim seconds, the fault injector is '
             'silent and the nominal command is applied without faults (counted in the '
             'stats as bypass_s); 0 = never', read_only=True, fmin=0.0, fmax=60.0))
+        self.declare_parameter('ready_markers', -1, _desc(
+            'readiness handshake: run/ready marker subscriptions to wait for before tick 0 '
+            '(-1: one per other graph node; with outside nodes, aftdo_ros.outside)',
+            read_only=True, imin=-1, imax=1000))
+        self.declare_parameter('controller_name', '', _desc(
+            'controller name in run/info ("": the controller family; "external" for an '
+            'outside controller, docs/contract.md)', read_only=True))
+        self.ready_markers = int(self.get_parameter('ready_markers').value)
+        if self.ready_markers < 0:
+            self.ready_markers = len(tp.RUN_READY.sinks)
         self.hold_s = float(self.get_parameter('hold_s').value)
         self.bypass_ns = int(round(float(self.get_parameter('bypass_s').value) * 1e9))
         self.bypassing = False
@@ -196,7 +208,7 @@ class SimNode(GraphNode):
         ``extra_subscribers``) and this node's own endpoints are matched the
         same way.
         """
-        want = len(tp.RUN_READY.sinks)
+        want = self.ready_markers
         return self.count_subscribers(tp.RUN_READY.name) >= want and not self.unmatched()
 
     def check_ready(self) -> None:
@@ -243,7 +255,7 @@ class SimNode(GraphNode):
                     have = self.count_subscribers(tp.RUN_READY.name)
                     miss = ', '.join(f'{t} {h}/{w}' for t, h, w in self.unmatched())
                     self.get_logger().error(
-                        f'graph not ready in time ({have}/{len(tp.RUN_READY.sinks)} nodes '
+                        f'graph not ready in time ({have}/{self.ready_markers} nodes '
                         f'ready; unmatched here: {miss or "none"}): giving up')
                     self.exit_code = 3
                     self.done = True
@@ -496,11 +508,21 @@ class SimNode(GraphNode):
 def run_info(node: GraphNode) -> dict:
     """Return the ``run/info`` JSON of the node's scenario and parameters."""
     info = dict(node.scenario.info())
-    info['controller'] = node.controller
+    name = str(node.get_parameter('controller_name').value) \
+        if node.has_parameter('controller_name') else ''
+    info['controller'] = name or node.controller
     info['observer'] = node.observer
     info['mode'] = node.mode
     info['source'] = 'graph'
     info['stamp_epoch_ns'] = int(node.epoch_ns or 0)
+    # the true plant's parameters, for an outside controller (docs/contract.md)
+    p = node.scenario.params
+    info['vehicle_model'] = {
+        'mass': p.mass, 'gravity': p.gravity, 'arm_length': p.arm_length,
+        'inertia': [float(v) for v in p.inertia_array], 'k_f': p.k_f, 'k_m': p.k_m,
+        'layout': p.layout, 'spin': [int(s) for s in p.spin],
+        'omega_min': p.omega_min, 'omega_max': p.omega_max,
+        'motor_time_constant': p.motor_time_constant}
     return info
 
 
