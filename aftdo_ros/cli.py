@@ -10,7 +10,8 @@ import importlib
 import sys
 
 # Order shown in --help.
-COMMANDS = ['sim', 'run', 'campaign', 'analyze', 'report', 'compare', 'fault', 'bag', 'bench']
+COMMANDS = ['sim', 'run', 'campaign', 'analyze', 'report', 'compare', 'fault', 'goto', 'bag',
+            'bench']
 
 
 def build_parser() -> argparse.ArgumentParser:

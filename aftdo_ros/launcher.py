@@ -330,6 +330,11 @@ class Graph:
         env = self.environment()
         self._env = env
         self.t_start = time.monotonic()
+        # where a second shell finds the run (aftdo goto --run DIR): rewritten at the end
+        (self.out / 'launch.json').write_text(json.dumps(
+            {'running': True, 'domain_id': self.domain_id, 'namespace': self.cfg.namespace,
+             'mode': self.cfg.mode, 'scenario': self.scenario_path,
+             'without': list(self.cfg.without)}, indent=1))
         order = ([RECORDER] if self.cfg.record else []) + [
             n for n in GRAPH_NODES if n not in self.cfg.without]
         for name in order:

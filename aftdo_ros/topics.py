@@ -201,6 +201,15 @@ TOPICS: Tuple[Topic, ...] = (
     Topic('FAULT_STATUS', 'fault/status', 'std_msgs/msg/String', '-', '-', RATE_EVENT,
           QOS_COMMAND, 'fault_injector_node', ('user', 'recorder_node'),
           'JSON result of each fault command'),
+    Topic('CONTROL_GOAL', 'control/goal', 'geometry_msgs/msg/PoseStamped', 'm, rad', 'odom',
+          RATE_EVENT, QOS_COMMAND, 'user', ('position_node', 'recorder_node'),
+          'position goal (orientation = yaw), the reference from its stamp on (0: now)'),
+    Topic('CONTROL_PATH', 'control/path', 'nav_msgs/msg/Path', 'm, rad', 'odom', RATE_EVENT,
+          QOS_COMMAND, 'user', ('position_node', 'recorder_node'),
+          'trajectory: each pose the reference from its stamp on'),
+    Topic('CONTROL_GOAL_STATUS', 'control/goal_status', 'std_msgs/msg/String', '-', '-',
+          RATE_EVENT, QOS_COMMAND, 'position_node', ('user', 'recorder_node'),
+          'JSON result of each goal and path {"ok", "message", "source", "apply_at_s", ...}'),
     Topic('DIAGNOSTICS', '/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', 'Hz, counts',
           '-', RATE_DIAGNOSTICS, QOS_LATCHED, 'every node', ('recorder_node', 'user'),
           'node health: rates vs nominal, rejected and stale inputs, active faults'),
@@ -245,6 +254,9 @@ FAULT_COMMAND = BY_KEY['FAULT_COMMAND']
 FAULT_ACTIVE = BY_KEY['FAULT_ACTIVE']
 FAULT_STATUS = BY_KEY['FAULT_STATUS']
 DIAGNOSTICS = BY_KEY['DIAGNOSTICS']
+CONTROL_GOAL = BY_KEY['CONTROL_GOAL']
+CONTROL_PATH = BY_KEY['CONTROL_PATH']
+CONTROL_GOAL_STATUS = BY_KEY['CONTROL_GOAL_STATUS']
 TF = BY_KEY['TF']
 TF_STATIC = BY_KEY['TF_STATIC']
 ROBOT_DESCRIPTION = BY_KEY['ROBOT_DESCRIPTION']

@@ -13,13 +13,18 @@ waiting again until an estimate arrives. Realtime uses the newest estimate if
 its stamp lags t_k by at most ``stale_periods`` control periods, else None.
 Realtime, ``sensors/odom`` silent for ``truth_fallback_s``: the ticks run on
 ``sim/odom`` until it is back (:class:`aftdo_ros.nodes.common.TruthFallbackMixin`).
+Setpoints from ROS (``control/goal``, ``control/path``, answered on
+``control/goal_status``) replace the scenario's reference from their stamps on
+(:mod:`aftdo_ros.nodes.setpoint_input`).
 """
 import numpy as np
 
 from aftdo_ros import messages as m
 from aftdo_ros import topics as tp
 from aftdo_ros.core.pipeline import PositionStage
-from aftdo_ros.nodes.common import DhatMixin, IsolationMixin, TickNode, TruthFallbackMixin, run
+from aftdo_ros.nodes.common import (_desc, DhatMixin, IsolationMixin, TickNode,
+                                    TruthFallbackMixin, run)
+from aftdo_ros.nodes.setpoint_input import SetpointInput
 
 
 class PositionNode(TruthFallbackMixin, IsolationMixin, DhatMixin, TickNode):
@@ -36,6 +41,9 @@ class PositionNode(TruthFallbackMixin, IsolationMixin, DhatMixin, TickNode):
         for t in (tp.CONTROL_REFERENCE, tp.CONTROL_ATTITUDE_SETPOINT,
                   tp.CONTROL_THRUST_SETPOINT):
             self.publisher(t)
+        # setpoints from ROS (control/goal, control/path): the stage's reference follows them
+        self.setpoints = SetpointInput(self, _desc)
+        self.stage.scenario = self.setpoints.reference
 
     def _on_measure(self, t_ns: int, y: np.ndarray) -> None:
         if self.tick_of(t_ns) % self.position_every == 0:
@@ -54,6 +62,12 @@ class PositionNode(TruthFallbackMixin, IsolationMixin, DhatMixin, TickNode):
         self.publish(tp.CONTROL_REFERENCE, m.reference(p_ref, yaw_ref, t_ns), t_ns)
         self.publish(tp.CONTROL_ATTITUDE_SETPOINT, m.quaternion(q_d, t_ns), t_ns)
         self.publish(tp.CONTROL_THRUST_SETPOINT, m.thrust(thrust, t_ns), t_ns)
+
+    def stats(self) -> dict:
+        """Add the setpoint counts to the common stats."""
+        st = super().stats()
+        st.update(self.setpoints.stats())
+        return st
 
 
 def main(args=None) -> int:

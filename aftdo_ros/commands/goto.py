@@ -1,0 +1,174 @@
+"""``aftdo goto X Y Z``: send a position goal to a running graph (publishes ``control/goal``).
+
+Publishes one ``geometry_msgs/PoseStamped`` (frame ``odom``, ENU, m; yaw
+``--yaw`` deg about +z; stamp 0 = the next position tick, or ``--at`` s of
+sim time) from a short-lived rclpy node once position_node's subscription is
+matched, waits for its reply on ``control/goal_status`` and prints it (JSON).
+Equivalent to::
+
+    ros2 topic pub --once control/goal geometry_msgs/msg/PoseStamped \\
+        "{header: {frame_id: odom}, pose: {position: {x: 1.0, y: 0.0, z: 5.0}}}"
+
+The graph is found by ``--run DIR`` (the folder of a running ``aftdo run``:
+its ``launch.json`` gives the domain and namespace), or ``--domain-id`` /
+``$ROS_DOMAIN_ID`` and ``--namespace``. Exit code 0 when the goal was
+accepted, 1 when it was refused (the reason is printed), 2 on bad input or
+when no position_node answered within ``--timeout``.
+"""
+import json
+import math
+import os
+from pathlib import Path
+import sys
+import time
+
+
+def add_parser(subparsers) -> None:
+    """Register ``aftdo goto``."""
+    p = subparsers.add_parser(
+        'goto', help='send a position goal (control/goal) to a running node graph',
+        description='Publish a goal on control/goal (odom, ENU, m), wait for position_node\'s '
+                    'reply on control/goal_status and print it.')
+    p.add_argument('x', type=float, help='x, m (odom, east)')
+    p.add_argument('y', type=float, help='y, m (odom, north)')
+    p.add_argument('z', type=float, help='z, m (odom, up)')
+    p.add_argument('--yaw', type=float, default=0.0, help='yaw, deg about +z (default 0)')
+    p.add_argument('--at', type=float, default=None,
+                   help='sim time (s) from which the goal is the reference (default: at once)')
+    g = p.add_mutually_exclusive_group()
+    g.add_argument('--run', default=None, metavar='DIR',
+                   help='folder of a running `aftdo run` (its domain and namespace)')
+    g.add_argument('--namespace', default=None, help='vehicle namespace (default: none)')
+    p.add_argument('--domain-id', type=int, default=None,
+                   help='ROS_DOMAIN_ID of the graph (default: --run\'s, else $ROS_DOMAIN_ID)')
+    p.add_argument('--timeout', type=float, default=10.0,
+                   help='wall seconds to wait for position_node (default 10)')
+    p.set_defaults(func=run)
+
+
+def run_target(folder: 'str | Path'):
+    """Return ``(domain_id, namespace)`` of the run in ``folder`` (its ``launch.json``)."""
+    from aftdo_ros.commands.status import CommandError
+    path = Path(folder) / 'launch.json'
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise CommandError(f'--run: {path}: not a run folder ({exc})') from None
+    if doc.get('running') is not True and 'exit_codes' in doc:
+        raise CommandError(f'--run: the run in {folder} has ended')
+    return int(doc['domain_id']), str(doc.get('namespace') or '')
+
+
+def goal_matched(node, pub) -> bool:
+    """True once position_node's subscription of ``control/goal`` is matched."""
+    from aftdo_ros import topics
+    infos = node.get_subscriptions_info_by_topic(
+        node.resolve_topic_name(topics.CONTROL_GOAL.name))
+    return pub.get_subscription_count() >= 1 and any(
+        i.node_name == 'position_node' for i in infos)
+
+
+def send(position, yaw_rad: float, at_s, namespace: str, timeout: float):
+    """Publish the goal; return position_node's reply (dict) or None after ``timeout``.
+
+    ``at_s`` (sim s) or None (at once: stamp 0). With a time, the stamp is
+    ``run/info``'s ``stamp_epoch_ns`` + ``at_s`` (the epoch is 0 in lockstep).
+    """
+    import rclpy
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from std_msgs.msg import String
+
+    from aftdo_ros import messages as m
+    from aftdo_ros import topics
+    msg = PoseStamped()
+    msg.header.frame_id = topics.FRAME_WORLD
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = position
+    msg.pose.orientation.z = math.sin(0.5 * yaw_rad)
+    msg.pose.orientation.w = math.cos(0.5 * yaw_rad)
+    want = [msg.pose.position.x, msg.pose.position.y, msg.pose.position.z]
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = Node(f'aftdo_goto_cli_{os.getpid()}', namespace=namespace or '/', context=ctx)
+    replies, infos = [], []
+    stamp = [0]
+
+    def on_info(info):
+        try:
+            infos.append(json.loads(info.data))
+        except ValueError:
+            pass
+
+    def on_status(reply):
+        try:
+            data = json.loads(reply.data)
+        except ValueError:
+            return
+        req = data.get('request') if isinstance(data, dict) else None
+        if data.get('source') == 'goal' and isinstance(req, dict) \
+                and req.get('position') == want and req.get('stamp_ns') == stamp[0]:
+            replies.append(data)
+
+    try:
+        node.create_subscription(String, topics.CONTROL_GOAL_STATUS.name, on_status,
+                                 topics.qos_profile(topics.CONTROL_GOAL_STATUS))
+        pub = node.create_publisher(PoseStamped, topics.CONTROL_GOAL.name,
+                                    topics.qos_profile(topics.CONTROL_GOAL))
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+        deadline = time.monotonic() + timeout
+        if at_s is not None:
+            node.create_subscription(String, topics.RUN_INFO.name, on_info,
+                                     topics.qos_profile(topics.RUN_INFO))
+            while not infos and time.monotonic() < deadline:
+                ex.spin_once(timeout_sec=0.05)
+            if not infos:
+                return None
+            stamp[0] = int(infos[0].get('stamp_epoch_ns') or 0) + int(round(at_s * 1e9))
+            msg.header.stamp = m.to_time(stamp[0])
+        while not goal_matched(node, pub) and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.05)
+        if not goal_matched(node, pub):
+            return None
+        # the reply comes back on our subscription: wait until position_node matched it too
+        while node.count_publishers(topics.CONTROL_GOAL_STATUS.name) < 1 and \
+                time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.05)
+        pub.publish(msg)
+        while not replies and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.05)
+        return replies[0] if replies else None
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+
+
+def run(args) -> int:
+    """Send the goal and print position_node's reply."""
+    from aftdo_ros.commands.status import CommandError, check_domain_id, env_domain_id
+    for name in ('x', 'y', 'z', 'yaw'):
+        if not math.isfinite(getattr(args, name)):
+            raise CommandError(f'{name}: {getattr(args, name)} is not a finite number')
+    if args.at is not None and not (math.isfinite(args.at) and args.at >= 0.0):
+        raise CommandError(f'--at: {args.at} must be a sim time >= 0 s')
+    namespace = args.namespace or ''
+    domain = args.domain_id
+    if args.run:
+        run_domain, namespace = run_target(args.run)
+        domain = run_domain if domain is None else domain
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    if domain is not None:
+        os.environ['ROS_DOMAIN_ID'] = str(check_domain_id(domain, '--domain-id'))
+    env_domain_id()
+    reply = send((args.x, args.y, args.z), math.radians(args.yaw), args.at, namespace,
+                 args.timeout)
+    if reply is None:
+        print(f'aftdo goto: no position_node answered on control/goal_status within '
+              f'{args.timeout:g} s (domain {os.environ.get("ROS_DOMAIN_ID", "0")}, '
+              f'namespace {namespace or "/"})', file=sys.stderr)
+        return 2
+    print(json.dumps(reply))
+    if not reply.get('ok'):
+        print(f'aftdo goto: refused: {reply.get("message")}', file=sys.stderr)
+    return 0 if reply.get('ok') else 1
