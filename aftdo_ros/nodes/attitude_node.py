@@ -15,6 +15,8 @@ the reduced-attitude mode from the tick after the detection time (as offline);
 the switch is published on ``control/mode``. Realtime, ``sensors/odom``
 silent for ``truth_fallback_s``: the ticks run on ``sim/odom`` until it is
 back (:class:`aftdo_ros.nodes.common.TruthFallbackMixin`).
+The law's gains are runtime parameters ``gains.<key>`` with ranges, applied from
+the next tick (:mod:`aftdo_ros.nodes.gain_params`).
 """
 import numpy as np
 
@@ -23,6 +25,7 @@ from aftdo_ros import topics as tp
 from aftdo_ros.core.pipeline import AttitudeStage
 from aftdo_ros.nodes.common import (DhatMixin, Inbox, IsolationMixin, TickNode,
                                     TruthFallbackMixin, run)
+from aftdo_ros.nodes.gain_params import GainParameters
 
 
 class AttitudeNode(TruthFallbackMixin, IsolationMixin, DhatMixin, TickNode):
@@ -34,6 +37,7 @@ class AttitudeNode(TruthFallbackMixin, IsolationMixin, DhatMixin, TickNode):
     def __init__(self, **kwargs) -> None:
         super().__init__('attitude_node', **kwargs)
         self.stage = AttitudeStage(self.scenario, self.controller)
+        self.gain_params = GainParameters(self, self.stage.ctrl, 'attitude')  # gains.*
         self.warm_up(lambda x0: AttitudeStage(self.scenario, self.controller).update(
             0.0, x0[:13], np.zeros(6), np.array([0.0, 0.0, 0.0, 1.0]),
             float(self.scenario.params.mass) * 9.81))

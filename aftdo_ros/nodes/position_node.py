@@ -16,6 +16,8 @@ Realtime, ``sensors/odom`` silent for ``truth_fallback_s``: the ticks run on
 Setpoints from ROS (``control/goal``, ``control/path``, answered on
 ``control/goal_status``) replace the scenario's reference from their stamps on
 (:mod:`aftdo_ros.nodes.setpoint_input`).
+The law's gains are runtime parameters ``gains.<key>`` with ranges, applied from
+the next tick (:mod:`aftdo_ros.nodes.gain_params`).
 """
 import numpy as np
 
@@ -24,6 +26,7 @@ from aftdo_ros import topics as tp
 from aftdo_ros.core.pipeline import PositionStage
 from aftdo_ros.nodes.common import (_desc, DhatMixin, IsolationMixin, TickNode,
                                     TruthFallbackMixin, run)
+from aftdo_ros.nodes.gain_params import GainParameters
 from aftdo_ros.nodes.setpoint_input import SetpointInput
 
 
@@ -33,6 +36,7 @@ class PositionNode(TruthFallbackMixin, IsolationMixin, DhatMixin, TickNode):
     def __init__(self, **kwargs) -> None:
         super().__init__('position_node', **kwargs)
         self.stage = PositionStage(self.scenario, self.controller)
+        self.gain_params = GainParameters(self, self.stage.ctrl, 'position')  # gains.*
         self.warm_up(lambda x0: PositionStage(self.scenario, self.controller).update(
             0.0, x0[:13], np.zeros(6)))
         self._init_dhat()
