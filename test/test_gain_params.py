@@ -70,3 +70,13 @@ def test_set_applies_from_the_next_tick_and_bad_values_change_nothing(ctx):
         assert node.get_parameter('gains.a').value == pytest.approx(0.7)
     finally:
         node.destroy_node()
+
+
+def test_an_override_at_start_applies_from_tick_0(ctx):
+    node = _make(ctx, 'attitude', controller='smc', **{'gains.k': 12, 'gains.eta': 0.3})
+    try:
+        assert np.all(node.stage.ctrl.gains[:, G['k']] == 12.0)      # whole number taken
+        assert np.all(node.stage.ctrl.gains[:, G['eta']] == 0.3)
+        assert node.get_parameter('gains.k').value == 12.0
+    finally:
+        node.destroy_node()

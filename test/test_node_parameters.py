@@ -28,17 +28,31 @@ def _double_names(node):
             if p.type_ == Parameter.Type.DOUBLE]
 
 
+def _whole_number_in_range(node, name, wanted=3):
+    """``wanted``, or the whole number of the declared range nearest to it (None: none)."""
+    import math
+    rng = node.describe_parameter(name).floating_point_range
+    if not rng:
+        return wanted
+    lo, hi = math.ceil(rng[0].from_value), math.floor(rng[0].to_value)
+    return None if lo > hi else min(max(wanted, lo), hi)
+
+
 @pytest.mark.parametrize('cls', NODE_CLASSES, ids=lambda c: c.__name__)
 def test_every_double_parameter_takes_a_whole_number(ctx, cls):
     probe, _ = _make(cls, ctx, scenario='paper_b')
-    doubles = [n for n in _double_names(probe) if n != 'use_sim_time']
+    # 3, or a whole number inside the declared range (gains.a: 0.01..0.99 holds none)
+    doubles = {n: _whole_number_in_range(probe, n) for n in _double_names(probe)
+               if n != 'use_sim_time'}
+    doubles = {n: v for n, v in doubles.items() if v is not None}
     probe.destroy_node()
     assert 'duration' in doubles and 'input_timeout_s' in doubles
-    node, _ = _make(cls, ctx, scenario='paper_b', **{n: 3 for n in doubles})
+    assert doubles['duration'] == 3
+    node, _ = _make(cls, ctx, scenario='paper_b', **doubles)
     try:
-        for name in doubles:
+        for name, value in doubles.items():
             p = node.get_parameter(name)
-            assert p.type_ == Parameter.Type.DOUBLE and p.value == 3.0, name
+            assert p.type_ == Parameter.Type.DOUBLE and p.value == float(value), name
         assert node.scenario.duration == 3.0
         # at runtime too (ros2 param set /node input_timeout_s 1), ranges still enforced
         res = node.set_parameters([Parameter('input_timeout_s', value=1)])[0]

@@ -7,7 +7,8 @@ family's law uses (:data:`FAMILY_KEYS`), each a double with a range
 then the whole loop rebuilt with ``gain_array``: a refused combination
 changes nothing and says why) and applied after the set succeeded by
 replacing the controller's gain array in place, so the next tick computes
-with it. A gain the scenario gives per channel (three different values) is
+with it. Overrides at start (``-p gains.k:=9``, a params file) apply from
+tick 0. A gain the scenario gives per channel (three different values) is
 not declared.
 """
 from typing import Dict
@@ -57,7 +58,14 @@ class GainParameters:
                 description=f'{loop} loop gain {key} of the {self.family} law (all three '
                             'channels), applied from the next tick',
                 floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)]))
-            self.values[key] = value
+            # an override (-p gains.k:=9, a params file) is the value from the first tick
+            self.values[key] = float(node.get_parameter(PREFIX + key).value)
+        if any(self.values[k] != float(ctrl.gains[0, G[k]]) for k in self.values):
+            try:
+                ctrl.gains[:] = self._build(self.values)
+            except ConfigError as exc:
+                raise ConfigError(f'parameters {PREFIX}*: {exc}') from None
+            ctrl.reset()
         self.applied = 0
         node.add_on_set_parameters_callback(self._check)
         node.add_post_set_parameters_callback(self._apply)
