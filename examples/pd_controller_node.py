@@ -1,8 +1,8 @@
 """A cascaded PD controller in the loop of an aftdo_ros graph (docs/contract.md).
 
 Pure rclpy + numpy, nothing from aftdo_ros. Start the graph without its controller,
-then this node on the same domain (``aftdo run paper_b --without position_node,
-attitude_node --domain-id 42``; ``ROS_DOMAIN_ID=42 python3 examples/pd_controller_node.py``).
+then this node on the same domain (``aftdo run paper_b --controller aftdo --without
+position_node,attitude_node --domain-id 42``; ``ROS_DOMAIN_ID=42 python3 pd_controller_node.py``).
 Per ``sensors/odom``: position PD -> thrust vector -> attitude PD on SO(3) -> torques ->
 rotor speeds (allocation from ``run/info``) on ``control/motor_cmd``, the same stamp.
 """

@@ -15,7 +15,6 @@ import time
 from aftdo_ros.commands.sim import add_benchmark_args
 from aftdo_ros.commands.status import CODES, lost_control_text, outcome_code
 from aftdo_ros.commands.output import add_force_flag, add_json_flag, print_json
-from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.registry import MODES
 from aftdo_ros.launcher import GraphConfig, run_graph
 
@@ -30,9 +29,9 @@ def add_parser(subparsers) -> None:
                     'write the bag to DIR/bag, node logs to DIR/logs and node publish '
                     'counts to DIR/stats.')
     p.add_argument('scenario', help='scenario name (config/scenarios) or YAML path')
-    p.add_argument('--controller', default=None,
-                   help='controller family: aftdo, smc, smc_robust, adrc or pid (required '
-                        'unless --without leaves out both controller nodes)')
+    p.add_argument('--controller', required=True,
+                   help='controller family: aftdo, smc, smc_robust, adrc or pid (with '
+                        '--without: the family whose defaults the nodes left running use)')
     p.add_argument('--observer', default='default',
                    help='observer: aftdo, ndo, eso, none (default: the family default)')
     p.add_argument('--mode', choices=MODES, default='lockstep',
@@ -86,16 +85,11 @@ def run(args) -> int:
     from pathlib import Path
     from aftdo_ros import outside
     without = outside.parse_without(args.without)
-    label = outside.controller_name(without, args.controller or '', args.controller_name)
-    if args.controller is None:
-        if label != outside.EXTERNAL and not args.controller_name:
-            raise ConfigError('--controller is required (unless --without leaves out '
-                              'position_node and attitude_node)')
-        args.controller = 'aftdo'   # family of the nodes that still run (the observer)
+    label = outside.controller_name(without, args.controller, args.controller_name)
     out = args.out
     if out is None:
         stem = Path(args.scenario).stem
-        out = str(Path('runs') / f'{stem}_{label or args.controller}_'
+        out = str(Path('runs') / f'{stem}_{label}_'
                   f'{time.strftime("%Y%m%dT%H%M%S")}')
     cfg = GraphConfig(scenario=args.scenario, controller=args.controller,
                       without=list(without), outside_nodes=args.outside_nodes,
@@ -109,7 +103,7 @@ def run(args) -> int:
     graph = Graph(cfg)          # config and scenario checked: errors before any process starts
     if not args.force:
         graph.check_out()       # an existing run is refused (with --force: replaced at start)
-    print(f'aftdo run: {args.scenario} / {label or args.controller} ({args.mode}) -> {out}',
+    print(f'aftdo run: {args.scenario} / {label} ({args.mode}) -> {out}',
           file=sys.stderr)
     cfg.domain_id = graph.domain_id     # the domain printed is the one the run uses
     if without:
