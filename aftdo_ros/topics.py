@@ -216,8 +216,9 @@ TOPICS: Tuple[Topic, ...] = (
     Topic('TF', '/tf', 'tf2_msgs/msg/TFMessage', 'm, -',
           'odom -> base_link, base_link_measured; arm_i -> rotor_i', RATE_CONTROL, QOS_STATUS,
           'sim_node, fault_injector_node', ('user', 'recorder_node'),
-          'vehicle pose per tick: true state (sim_node: odom -> base_link and the rotor '
-          'joints) and measured state (fault_injector_node: odom -> base_link_measured)'),
+          'vehicle pose per tick: true state (sim_node: odom -> base_link, with the rotor '
+          'joints on position ticks) and measured state (fault_injector_node: odom -> '
+          'base_link_measured)'),
     Topic('TF_STATIC', '/tf_static', 'tf2_msgs/msg/TFMessage', 'm, -',
           'base_link -> arm_i, rotor_i -> rotor_i_blade', RATE_ONCE, QOS_LATCHED, 'sim_node',
           ('user', 'recorder_node'), 'fixed joints of the vehicle model (one message)'),
@@ -225,7 +226,7 @@ TOPICS: Tuple[Topic, ...] = (
           RATE_ONCE, QOS_LATCHED, 'sim_node', ('user', 'recorder_node'),
           'URDF of the quadrotor from the preset (arms, four rotors on continuous joints)'),
     Topic('JOINT_STATES', 'joint_states', 'sensor_msgs/msg/JointState', 'rad, rad/s', '-',
-          RATE_CONTROL, QOS_STREAM, 'sim_node', ('user', 'recorder_node'),
+          RATE_POSITION, QOS_STREAM, 'sim_node', ('user', 'recorder_node'),
           'rotor joints rotor_1_joint..rotor_4_joint: integrated angle, speed of sim/rotor_speed'),
 )
 

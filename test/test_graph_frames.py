@@ -121,7 +121,7 @@ def test_running_graph_publishes_frames_and_the_bag_holds_them(tmp_path):
               for t in meta['topics_with_message_count']}
     assert counts['/tf'] == 2 * TICKS          # sim_node + fault_injector_node per tick
     assert counts['/tf_static'] == 1 and counts['/robot_description'] == 1
-    assert counts['/joint_states'] == TICKS
+    assert counts['/joint_states'] == TICKS // 5                # on position ticks
     # recorded as published, not derived from the odometry by the recorder
     assert 'aftdo.tf_written' not in meta.get('custom_data', {})
     true_tf, measured, static, joint_states, speeds = [], [], [], [], []
@@ -129,7 +129,10 @@ def test_running_graph_publishes_frames_and_the_bag_holds_them(tmp_path):
         if name == '/tf':
             children = [t.child_frame_id for t in msg.transforms]
             if children[0] == 'base_link':
-                assert children[1:] == [f'rotor_{i}' for i in range(1, 5)]
+                # the rotor joints ride along on position ticks (every 5th)
+                k = len(true_tf)
+                assert children[1:] == ([f'rotor_{i}' for i in range(1, 5)] if k % 5 == 0
+                                        else []), k
                 true_tf.append(msg)
             else:
                 assert children == ['base_link_measured']
@@ -145,11 +148,15 @@ def test_running_graph_publishes_frames_and_the_bag_holds_them(tmp_path):
     assert len(true_tf) == len(measured) == TICKS
     assert {t.child_frame_id for t in static[0].transforms} == \
         {f'arm_{i}' for i in range(1, 5)} | {f'rotor_{i}_blade' for i in range(1, 5)}
-    # rotor angles: theta_{k+1} = theta_k + s_i omega_k Tc (wrapped), speeds of sim/rotor_speed
+    # rotor angles: theta advances by s_i omega_k Tc every tick (wrapped), the speeds of
+    # sim/rotor_speed; joint_states samples it on position ticks k = 5 j
     theta = np.array([list(m.position) for m in joint_states])
     omega = np.array(speeds)
     spin = np.array([1, -1, 1, -1])
     step = np.angle(np.exp(1j * (theta[1:] - theta[:-1])))
-    expect = np.angle(np.exp(1j * spin * omega[:-1] * TC))
+    per_tick = spin * omega * TC
+    sums = np.array([per_tick[5 * j:5 * j + 5].sum(axis=0) for j in range(len(theta) - 1)])
+    expect = np.angle(np.exp(1j * sums))
     assert np.allclose(step, expect, atol=1e-9)
+    assert np.allclose([list(m.velocity) for m in joint_states], (spin * omega)[::5])
     assert np.all(np.abs(theta[-1]) > 0)

@@ -238,7 +238,10 @@ def test_lockstep_both_readers_decode_identical_messages(lockstep):
     for m in mc['/tf']:
         tr = m.transforms[0]
         assert tr.header.frame_id == 'odom'
-        assert len(m.transforms) == (5 if tr.child_frame_id == 'base_link' else 1)
+        if tr.child_frame_id == 'base_link':   # + the rotor joints on position ticks
+            assert len(m.transforms) == (5 if len(tf['base_link']) % 5 == 0 else 1)
+        else:
+            assert len(m.transforms) == 1
         tf[tr.child_frame_id].append(tr)
     for child, odom in (('base_link', '/sim/odom'), ('base_link_measured', '/sensors/odom')):
         assert len(tf[child]) == len(mc[odom]) == LOCK_TICKS

@@ -2,11 +2,12 @@
 
 :class:`VehicleFrames` (sim_node) publishes the vehicle model once (the URDF
 of :mod:`aftdo_ros.vehicle_model` on ``robot_description`` and its fixed
-joints on ``/tf_static``, both transient local) and per tick ``odom ->
-base_link`` from the true state with the four rotor joints (``arm_i ->
-rotor_i``, angle integrated from ``sim/rotor_speed``) on ``/tf`` and the
-rotor joints on ``joint_states``. :class:`MeasuredFrame` (fault_injector_node)
-publishes ``odom -> base_link_measured`` from each ``sensors/odom``. Frames
+joints on ``/tf_static``, both transient local), per tick ``odom ->
+base_link`` from the true state on ``/tf`` and, on position ticks, the four
+rotor joints (``arm_i -> rotor_i`` in the same ``/tf`` message, angle
+integrated from ``sim/rotor_speed`` every tick) and ``joint_states``.
+:class:`MeasuredFrame` (fault_injector_node) publishes ``odom ->
+base_link_measured`` from each ``sensors/odom``. Frames
 carry the node's namespace as a prefix (``uav2/odom``). Where ``tf2_msgs``
 cannot be imported (a pip-wheel venv without ``scripts/build_tf2_msgs.sh``)
 the ``/tf`` topics are not created, the node logs it once, and the recorder
@@ -111,8 +112,9 @@ class VehicleFrames:
             self.node.publish(tp.TF_STATIC, TFMessage(transforms=trs))
         self._static_sent = True
 
-    def publish_tick(self, x: np.ndarray, t_ns: int, dt: Optional[float] = None) -> None:
-        """Publish tick ``t_ns``'s true pose and rotor joints; advance the rotor angles.
+    def publish_tick(self, x: np.ndarray, t_ns: int, joints: bool = True,
+                     dt: Optional[float] = None) -> None:
+        """Publish tick ``t_ns``'s true pose (and rotor joints); advance the rotor angles.
 
         Parameters
         ----------
@@ -121,23 +123,30 @@ class VehicleFrames:
             body -> odom (xyzw), ``x[13:17]`` rotor speeds rad/s.
         t_ns : int
             Stamp of the tick, ns.
+        joints : bool
+            Also publish the rotor joints (``joint_states`` and ``arm_i ->
+            rotor_i`` in the same ``/tf`` message): on position ticks, 50 Hz,
+            enough for a viewer and a fifth of the messages to record.
         dt : float, optional
             Time since the previous tick, s (default one control period).
         """
         omega = np.asarray(x[13:17], dtype=float)
-        from sensor_msgs.msg import JointState
-        js = JointState()
-        js.header.stamp = m.to_time(t_ns)
-        js.name = list(vm.ROTOR_JOINTS)
-        js.position = [float(a) for a in self.theta]
-        js.velocity = [float(s * w) for s, w in zip(self.spin, omega)]
-        self.node.publish(tp.JOINT_STATES, js, t_ns)
+        if joints:
+            from sensor_msgs.msg import JointState
+            js = JointState()
+            js.header.stamp = m.to_time(t_ns)
+            js.name = list(vm.ROTOR_JOINTS)
+            js.position = [float(a) for a in self.theta]
+            js.velocity = [float(s * w) for s, w in zip(self.spin, omega)]
+            self.node.publish(tp.JOINT_STATES, js, t_ns)
         if self.enabled:
             from tf2_msgs.msg import TFMessage
             p = self.prefix
             trs = [transform(p + tp.FRAME_WORLD, p + tp.FRAME_BODY, t_ns, x[0:3], x[6:10])]
-            for (parent, child, xyz, yaw0), a in zip(self.joints, self.theta):
-                trs.append(transform(parent, child, t_ns, xyz, vm.yaw_quaternion(yaw0 + a)))
+            if joints:
+                for (parent, child, xyz, yaw0), a in zip(self.joints, self.theta):
+                    trs.append(transform(parent, child, t_ns, xyz,
+                                         vm.yaw_quaternion(yaw0 + a)))
             self.node.publish(tp.TF, TFMessage(transforms=trs), t_ns)
         self.theta = vm.advance_rotor_angles(self.theta, omega, self.spin,
                                              self.tc if dt is None else dt)

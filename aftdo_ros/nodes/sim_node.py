@@ -1,8 +1,9 @@
 """sim_node: the plant (``core.pipeline.PlantStage``) on the ROS graph.
 
 Publishes per control tick k (stamp ``t_k``): ``sim/odom`` (true state),
-``sim/rotor_speed``, ``sim/disturbance_true``, ``/tf`` (``odom -> base_link``
-and the rotor joints), ``joint_states`` and, in lockstep mode, ``/clock``;
+``sim/rotor_speed``, ``sim/disturbance_true``, ``/tf`` (``odom -> base_link``;
+the rotor joints and ``joint_states`` on position ticks) and, in lockstep
+mode, ``/clock``;
 ``run/info``, ``robot_description`` and ``/tf_static`` once (transient local;
 :mod:`aftdo_ros.nodes.frames`). Subscribes ``control/motor_cmd`` (nominal
 command), ``sim/motor_cmd`` (after actuator faults) and ``disturbance/wind``.
@@ -290,7 +291,7 @@ class SimNode(GraphNode):
         self.publish(tp.SIM_ODOM, m.odometry(x, t_ns), t_ns)
         self.publish(tp.SIM_ROTOR_SPEED, m.joint_state(x[13:17], t_ns), t_ns)
         self.publish(tp.SIM_DISTURBANCE_TRUE, m.accel(self.plant.d_true, t_ns), t_ns)
-        self.frames.publish_tick(x, t_ns)
+        self.frames.publish_tick(x, t_ns, joints=self.k % self.position_every == 0)
         self.wait_since = time.monotonic()
         self.tick_walls.append(self.wait_since)
         if self.k % max(1, int(round(self.control_rate_hz))) == 0 and self.k:
