@@ -24,7 +24,6 @@ from dataclasses import dataclass, field
 import json
 import os
 from pathlib import Path
-import random
 import signal
 import subprocess
 import sys
@@ -35,13 +34,9 @@ from aftdo_ros.core import paths
 from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.registry import (BAG_DIR, GRAPH_NODES, LOGS_DIR, MODES, RECORDER_NODE,
                                      STATS_DIR)
+from aftdo_ros.utils import DOMAIN_ID_MAX, fresh_domain_id, progress_bar
 
 RECORDER = RECORDER_NODE
-
-
-def fresh_domain_id() -> int:
-    """Return a random ROS domain id in 5..95 (private to one run)."""
-    return random.SystemRandom().randint(5, 95)
 
 
 def node_command(name: str) -> List[str]:
@@ -153,8 +148,8 @@ class GraphConfig:
         from aftdo_ros.core.scenario import load_scenario
         check_controller(self.controller)
         self.observer = check_observer(self.observer, self.controller)
-        if self.domain_id is not None and not 0 <= int(self.domain_id) <= 101:
-            raise ConfigError(f'domain_id: {self.domain_id} is not in 0..101')
+        if self.domain_id is not None and not 0 <= int(self.domain_id) <= DOMAIN_ID_MAX:
+            raise ConfigError(f'domain_id: {self.domain_id} is not in 0..{DOMAIN_ID_MAX}')
         if self.seed is not None and int(self.seed) < 0:
             raise ConfigError(f'seed: {self.seed} must be >= 0')
         if self.duration is not None and not float(self.duration) > 0.0:
@@ -382,11 +377,10 @@ class Graph:
         ``max_respawns`` times; never the recorder, whose bag folder exists);
         the graph's stale-input policies keep the vehicle flying meanwhile.
         ``progress``: a tqdm bar of the sim time on stderr, shown only when
-        stderr is a terminal (``commands.output.progress_bar``).
+        stderr is a terminal (:func:`aftdo_ros.utils.progress_bar`).
         """
         bar = None
         if progress:
-            from aftdo_ros.commands.output import progress_bar
             bar = progress_bar(self.cfg.duration, desc='sim time', unit='s')
         try:
             return self._wait(timeout, bar)

@@ -30,10 +30,8 @@ import yaml
 
 from aftdo_ros import launcher, topics
 from aftdo_ros.bench import summary
-from aftdo_ros.commands.fault import injector_matched
-from aftdo_ros.commands.output import clean, print_json
-from aftdo_ros.commands.status import env_domain_id
 from aftdo_ros.core.scenario import load_scenario
+from aftdo_ros.utils import clean, env_domain_id, fresh_domain_id, injector_matched, print_json
 
 
 #: history depth of the probe's subscriptions: deeper than any test run's messages
@@ -153,7 +151,7 @@ class Probe:
 
     def wait_injector(self, timeout: float = 60.0) -> bool:
         """Wait until a fault_injector_node is matched both ways (``fault/command`` from
-        the probe, ``fault/status`` to it): :func:`aftdo_ros.commands.fault.injector_matched`.
+        the probe, ``fault/status`` to it): :func:`aftdo_ros.utils.injector_matched`.
         The probe must subscribe ``fault/status``."""
         self.publish_prepare(topics.FAULT_COMMAND.name)
         deadline = time.monotonic() + timeout
@@ -317,7 +315,7 @@ def main(argv=None) -> int:
     sc = load_scenario(args.scenario, duration=args.duration)
     domain = env_domain_id()      # checked before rclpy (an invalid id aborts it in C++)
     if domain is None:
-        domain = launcher.fresh_domain_id()
+        domain = fresh_domain_id()
     os.environ['ROS_DOMAIN_ID'] = str(domain)
     tmp = None
     out = args.out

@@ -194,7 +194,7 @@ def main(argv=None) -> int:
               'sustained_zero_loss_msg_per_s': sustained,
               'sustained_zero_loss_all_repeats_msg_per_s': strict}
     if args.json:
-        from aftdo_ros.commands.output import print_json
+        from aftdo_ros.utils import print_json
         print_json(result)
     else:
         print(f'sustained with zero loss (median of {args.repeats} repeats): {sustained:.0f} '

@@ -39,8 +39,7 @@ import time
 import traceback
 from typing import Callable, Optional
 
-import yaml
-
+from aftdo_ros.campaign.report import write_report, write_scenario
 from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.scenario import load_scenario, scenario_from_dict
 from aftdo_ros.core.simulator import run_info, simulate
@@ -246,21 +245,6 @@ def write_table(rows: list, out: Path, axis_names: list):
     return df
 
 
-def write_scenario(out: Path, spec: dict) -> Path:
-    """Write a run's scenario file (``scenarios/run<N>.yaml``) for replay."""
-    folder = out / 'scenarios'
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f"run{spec['run']:06d}.yaml"
-    path.write_text(yaml.safe_dump(spec['scenario'], sort_keys=False))
-    return path
-
-
-def replay_command(path: Path, spec: dict) -> str:
-    """The ``aftdo sim`` command that flies a run again."""
-    return (f"aftdo sim {path} --controller {spec['controller']} "
-            f"--observer {spec['observer']} --json")
-
-
 def select_bag_runs(df, bags: dict) -> list:
     """Run indices whose bags a campaign keeps: the ``worst`` k per controller
     label by ``metric`` (loss of control counts as worst) and the rows matching
@@ -413,8 +397,7 @@ def run_campaign(camp, out, scheduler: Optional[str] = None, workers: Optional[i
         bags = record_bags(runs_by_index, select_bag_runs(df, camp.bags), out, log)
     report_path = None
     if report:
-        from aftdo_ros.campaign.report import write_report
-        report_path = write_report(camp, df, out, runs_by_index)
+                report_path = write_report(camp, df, out, runs_by_index)
     return {'table': df, 'ran': len(todo), 'skipped': len(done), 'failed': failed,
             'lost': lost, 'wall_s': wall, 'run_s': run_s, 'dashboard': link,
             'addresses': addresses, 'bags': bags, 'report': report_path}

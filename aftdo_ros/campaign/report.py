@@ -17,6 +17,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 SURVIVAL_NOTE = 'survival = no loss of control (simulator verdict) and no error'
 
@@ -185,9 +186,23 @@ def summary_rows(camp, df) -> list:
     return out
 
 
+def write_scenario(out: Path, spec: dict) -> Path:
+    """Write a run's scenario file (``scenarios/run<N>.yaml``) for replay."""
+    folder = out / 'scenarios'
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"run{spec['run']:06d}.yaml"
+    path.write_text(yaml.safe_dump(spec['scenario'], sort_keys=False))
+    return path
+
+
+def replay_command(path: Path, spec: dict) -> str:
+    """The ``aftdo sim`` command that flies a run again."""
+    return (f"aftdo sim {path} --controller {spec['controller']} "
+            f"--observer {spec['observer']} --json")
+
+
 def write_report(camp, df, out: Path, runs_by_index: dict) -> Path:
     """Write ``report.md`` and its PNGs into ``out``; return the Markdown path."""
-    from aftdo_ros.campaign.engine import replay_command, write_scenario
     out = Path(out)
     lines = [f'# Campaign {camp.name}', '']
     if camp.description:

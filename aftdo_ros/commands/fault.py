@@ -15,6 +15,8 @@ import os
 import sys
 import time
 
+from aftdo_ros.utils import check_domain_id, env_domain_id, injector_matched
+
 
 def add_parser(subparsers) -> None:
     """Register ``aftdo fault``."""
@@ -76,28 +78,6 @@ def build_command(args) -> dict:
     return cmd
 
 
-def injector_matched(node, pub, sub) -> bool:
-    """True when a fault_injector_node is matched both ways with ``node``.
-
-    ``pub`` is ``node``'s ``fault/command`` publisher, ``sub`` its
-    ``fault/status`` subscription. A matched count of 1 is not enough: the
-    recorder (or any other reader) also subscribes ``fault/command``, and a
-    command published when only it is matched never reaches the injector
-    (volatile: a reader matched later does not get it). So: the graph holds a
-    node that both publishes ``fault/status`` (only the injector does) and
-    subscribes ``fault/command``, ``pub`` is matched by every
-    ``fault/command`` subscription of the graph, and ``sub`` by every
-    ``fault/status`` publisher.
-    """
-    from aftdo_ros import topics
-    readers = node.get_subscriptions_info_by_topic(topics.FAULT_COMMAND.name)
-    writers = node.get_publishers_info_by_topic(topics.FAULT_STATUS.name)
-    injectors = {(i.node_namespace, i.node_name) for i in writers}
-    return (any((i.node_namespace, i.node_name) in injectors for i in readers)
-            and pub.get_subscription_count() >= len(readers)
-            and sub.get_publisher_count() >= len(writers))
-
-
 def send(text: str, namespace: str = '', timeout: float = 10.0):
     """Publish ``text`` on ``fault/command`` and return the matching ``fault/status`` dict.
 
@@ -146,7 +126,6 @@ def send(text: str, namespace: str = '', timeout: float = 10.0):
 
 def run(args) -> int:
     """Send the command and print the injector's reply."""
-    from aftdo_ros.commands.status import check_domain_id, env_domain_id
     from aftdo_ros.core.faults.injector import check_command
     cmd = build_command(args)
     check_command(cmd)     # refused here, before waiting for an injector (ConfigError: 2)

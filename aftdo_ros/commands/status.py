@@ -28,6 +28,9 @@ import os
 import sys
 from typing import Callable, Optional
 
+from aftdo_ros.utils import (CommandError, check_domain_id,  # noqa: F401 - the CLI's API
+                             DOMAIN_ID_MAX, env_domain_id)
+
 EXIT_OK = 0
 EXIT_FAILED = 1
 EXIT_ERROR = 2
@@ -38,35 +41,6 @@ EXIT_BROKEN_PIPE = 141
 CODES = {EXIT_OK: 'ok', EXIT_FAILED: 'failed', EXIT_ERROR: 'error',
          EXIT_LOST_CONTROL: 'lost control', EXIT_INTERRUPTED: 'interrupted',
          EXIT_BROKEN_PIPE: 'broken pipe'}
-
-
-class CommandError(Exception):
-    """A user-facing error of a subcommand: printed as one line, exit :data:`EXIT_ERROR`."""
-
-
-#: ROS_DOMAIN_ID values accepted (the range ROS 2 documents as safe on every OS).
-DOMAIN_ID_MAX = 101
-
-
-def check_domain_id(value, what: str = 'ROS_DOMAIN_ID') -> int:
-    """Return ``value`` as a domain id, or raise :class:`CommandError` naming it.
-
-    Checked before rclpy starts: an out-of-range id aborts the DDS layer
-    inside C++ (``terminate called ...``) instead of raising.
-    """
-    try:
-        n = int(str(value).strip())
-    except ValueError:
-        raise CommandError(f'{what}: {str(value)[:40]!r} is not an integer') from None
-    if not 0 <= n <= DOMAIN_ID_MAX:
-        raise CommandError(f'{what}: {n} is not in 0..{DOMAIN_ID_MAX}')
-    return n
-
-
-def env_domain_id() -> Optional[int]:
-    """Return ``$ROS_DOMAIN_ID`` checked (None when unset or empty)."""
-    value = os.environ.get('ROS_DOMAIN_ID', '')
-    return check_domain_id(value) if value.strip() else None
 
 
 def lost_control_text(loss: Optional[dict]) -> Optional[str]:

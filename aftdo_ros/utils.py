@@ -1,0 +1,115 @@
+"""Small helpers shared by the CLI (:mod:`aftdo_ros.commands`) and the layers below it.
+
+* JSON output (:func:`clean`, :func:`print_json`): one JSON document on one
+  line of stdout, NaN/inf as ``null``, numpy values as numbers.
+* Progress (:func:`progress_bar`): a tqdm bar on stderr, shown only when
+  stderr is a terminal, so logs and CI output get no bar lines.
+* ROS domain ids (:data:`DOMAIN_ID_MAX`, :func:`check_domain_id`,
+  :func:`env_domain_id`, :func:`fresh_domain_id`), checked before rclpy
+  starts: an out-of-range id aborts the DDS layer inside C++ instead of raising.
+* The graph query :func:`injector_matched` (is a fault injector matched both
+  ways with a node?).
+
+Nothing here imports rclpy, numpy or the pipeline.
+"""
+import json
+import math
+import os
+import random
+import sys
+from typing import Optional
+
+from aftdo_ros import topics
+
+
+class CommandError(Exception):
+    """A user-facing error of a subcommand: printed as one line, exit code 2."""
+
+
+# ---------------------------------------------------------------- JSON output
+
+def clean(v):
+    """Return a JSON-safe copy: NaN/inf -> None, numpy values -> Python, tuples -> lists."""
+    if isinstance(v, dict):
+        return {str(k): clean(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [clean(x) for x in v]
+    if hasattr(v, 'tolist') and not isinstance(v, (str, bytes)):
+        v = v.tolist()
+        if isinstance(v, list):
+            return clean(v)
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if hasattr(v, '__fspath__'):
+        return str(v)
+    return v
+
+
+def print_json(obj, file=None) -> None:
+    """Print ``obj`` as one line of JSON (NaN/inf as null, see :func:`clean`)."""
+    print(json.dumps(clean(obj), allow_nan=False, separators=(',', ':')),
+          file=file or sys.stdout, flush=True)
+
+
+# ------------------------------------------------------------------- progress
+
+def progress_bar(total, desc: str, unit: str = 'it', enabled: bool = True):
+    """Return a tqdm bar on stderr, disabled unless stderr is a terminal (and ``enabled``)."""
+    from tqdm import tqdm   # tqdm costs an import only where a bar is made
+    return tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, leave=False,
+                mininterval=0.5, disable=not (enabled and sys.stderr.isatty()))
+
+
+# ----------------------------------------------------------------- domain ids
+
+#: ROS_DOMAIN_ID values accepted (the range ROS 2 documents as safe on every OS).
+DOMAIN_ID_MAX = 101
+
+
+def check_domain_id(value, what: str = 'ROS_DOMAIN_ID') -> int:
+    """Return ``value`` as a domain id, or raise :class:`CommandError` naming it.
+
+    Checked before rclpy starts: an out-of-range id aborts the DDS layer
+    inside C++ (``terminate called ...``) instead of raising.
+    """
+    try:
+        n = int(str(value).strip())
+    except ValueError:
+        raise CommandError(f'{what}: {str(value)[:40]!r} is not an integer') from None
+    if not 0 <= n <= DOMAIN_ID_MAX:
+        raise CommandError(f'{what}: {n} is not in 0..{DOMAIN_ID_MAX}')
+    return n
+
+
+def env_domain_id() -> Optional[int]:
+    """Return ``$ROS_DOMAIN_ID`` checked (None when unset or empty)."""
+    value = os.environ.get('ROS_DOMAIN_ID', '')
+    return check_domain_id(value) if value.strip() else None
+
+
+def fresh_domain_id() -> int:
+    """Return a random ROS domain id in 5..95 (private to one run)."""
+    return random.SystemRandom().randint(5, 95)
+
+
+# ---------------------------------------------------------------- graph query
+
+def injector_matched(node, pub, sub) -> bool:
+    """True when a fault_injector_node is matched both ways with ``node``.
+
+    ``pub`` is ``node``'s ``fault/command`` publisher, ``sub`` its
+    ``fault/status`` subscription. A matched count of 1 is not enough: the
+    recorder (or any other reader) also subscribes ``fault/command``, and a
+    command published when only it is matched never reaches the injector
+    (volatile: a reader matched later does not get it). So: the graph holds a
+    node that both publishes ``fault/status`` (only the injector does) and
+    subscribes ``fault/command``, ``pub`` is matched by every
+    ``fault/command`` subscription of the graph, and ``sub`` by every
+    ``fault/status`` publisher.
+    """
+    readers = node.get_subscriptions_info_by_topic(topics.FAULT_COMMAND.name)
+    writers = node.get_publishers_info_by_topic(topics.FAULT_STATUS.name)
+    injectors = {(i.node_namespace, i.node_name) for i in writers}
+    return (any((i.node_namespace, i.node_name) in injectors for i in readers)
+            and pub.get_subscription_count() >= len(readers)
+            and sub.get_publisher_count() >= len(writers))

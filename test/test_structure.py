@@ -1,0 +1,119 @@
+"""The package's shape: module sizes, imports into the CLI layer, import cycles.
+
+The import graph is read from the source (``ast``), every ``import`` and
+``from ... import`` of a module counted, the ones inside functions too (a
+function-level import is an arrow like any other, only paid later).
+"""
+import ast
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+PKG = ROOT / 'aftdo_ros'
+MAX_LINES = 600
+
+
+def _modules() -> dict:
+    """Return ``{dotted module name: path}`` of every module of the package."""
+    out = {}
+    for path in sorted(PKG.rglob('*.py')):
+        parts = list(path.relative_to(ROOT).with_suffix('').parts)
+        if parts[-1] == '__init__':
+            parts = parts[:-1]
+        out['.'.join(parts)] = path
+    return out
+
+
+def _package_of(name: str, modules: dict) -> str:
+    return name if (modules[name].name == '__init__.py') else name.rpartition('.')[0]
+
+
+def _imports(name: str, path: Path, modules: dict) -> set:
+    """Return the package modules ``name`` imports (anywhere in its body)."""
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            targets = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ''
+            if node.level:
+                pkg = _package_of(name, modules).split('.')
+                pkg = pkg[:len(pkg) - node.level + 1]
+                base = '.'.join(pkg + ([base] if base else []))
+            targets = [f'{base}.{a.name}' if f'{base}.{a.name}' in modules else base
+                       for a in node.names]
+        else:
+            continue
+        for t in targets:
+            while t and t not in modules:    # `import aftdo_ros.x.y` of a function: its module
+                t = t.rpartition('.')[0]
+            if t and t != name:
+                out.add(t)
+    return out
+
+
+def import_graph() -> dict:
+    """Return ``{module: set of package modules it imports}``."""
+    modules = _modules()
+    return {name: _imports(name, path, modules) for name, path in modules.items()}
+
+
+def _cycles(graph: dict) -> list:
+    """Return the strongly connected components with more than one module (Tarjan)."""
+    index, low, stack, on, out = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in graph.get(v, ()):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_the_import_graph_is_read():
+    """The reader sees module-level, function-level and ``from pkg import module`` arrows."""
+    graph = import_graph()
+    assert 'aftdo_ros.commands.status' in graph['aftdo_ros.cli']          # inside main()
+    assert 'aftdo_ros.topics' in graph['aftdo_ros.utils']                # from pkg import mod
+    assert 'aftdo_ros.core.scenario' in graph['aftdo_ros.bench.graph']
+    assert _cycles({'a': {'b'}, 'b': {'c'}, 'c': {'a'}, 'd': {'a'}}) == [['a', 'b', 'c']]
+
+
+def test_no_arrow_into_the_cli_from_below():
+    """Only the CLI (``cli.py``, ``commands/``) imports ``aftdo_ros.commands``."""
+    bad = [f'{src} -> {dst}' for src, dsts in sorted(import_graph().items())
+           for dst in sorted(dsts)
+           if dst.startswith('aftdo_ros.commands')
+           and not (src == 'aftdo_ros.cli' or src.startswith('aftdo_ros.commands'))]
+    assert not bad, 'imports of the CLI layer from below it:\n' + '\n'.join(bad)
+
+
+def test_no_import_cycle():
+    """No two modules of the package import each other, directly or around a circle."""
+    cycles = _cycles(import_graph())
+    assert not cycles, 'import cycles:\n' + '\n'.join(' <-> '.join(c) for c in cycles)
+
+
+def test_no_module_over_600_lines():
+    """Every module of the package is at most 600 lines."""
+    long = [f'{p.relative_to(ROOT)}: {n} lines' for p in sorted(PKG.rglob('*.py'))
+            for n in [len(p.read_text().splitlines())] if n > MAX_LINES]
+    assert not long, f'modules over {MAX_LINES} lines:\n' + '\n'.join(long)
