@@ -226,7 +226,7 @@ class Graph:
         env['ROS_DOMAIN_ID'] = str(self.domain_id)
         if not any(env.get(k) for k in FASTDDS_TRANSPORT_VARS):
             env['FASTDDS_BUILTIN_TRANSPORTS'] = NODE_TRANSPORTS
-        # each node arms prctl(PR_SET_PDEATHSIG) against this process (nodes.common)
+        # each node arms prctl(PR_SET_PDEATHSIG) against this process (nodes.process)
         env['AFTDO_PARENT_PID'] = str(os.getpid())
         env.setdefault('PYTHONUNBUFFERED', '1')
         env.setdefault('AMENT_PREFIX_PATH', sys.prefix)

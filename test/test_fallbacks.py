@@ -1,6 +1,6 @@
 """The realtime fallbacks of a silent fault injector, node by node (no spinning).
 
-* ``TruthFallbackMixin`` (position and attitude nodes): no ``sensors/odom`` for
+* ``MeasurementInput`` (position and attitude nodes): no ``sensors/odom`` for
   ``truth_fallback_s`` of wall time -> subscribe to ``sim/odom`` and run the
   ticks on it; the first ``sensors/odom`` ends it; a tick never runs twice.
 * ``sim_node`` bypass: the faulted command lagging the nominal one by more
@@ -41,32 +41,32 @@ def test_truth_fallback_switches_on_and_off_and_never_runs_a_tick_twice(ctx, cls
     try:
         node.epoch_ns = 0
         ticks = []
-        node._on_measurement = lambda t_ns, y: ticks.append(t_ns // TC_NS)
-        node._on_y(_odom(1))
+        node.measurement.on_measurement = lambda t_ns, y: ticks.append(t_ns // TC_NS)
+        node.measurement.on_sensors(_odom(1))
         node.poll()
         assert '/sim/odom' not in _topics(node)           # sensors/odom is fresh
-        node._meas_wall -= 0.5                            # 0.5 s without sensors/odom
+        node.measurement.meas_wall -= 0.5                            # 0.5 s without sensors/odom
         node.poll()
         assert '/sim/odom' in _topics(node)
-        node._on_truth(_odom(1))                          # tick 1 already ran: dropped
-        node._on_truth(_odom(2))
-        node._on_truth(_odom(3))
+        node.measurement.on_truth(_odom(1))                          # tick 1 already ran: dropped
+        node.measurement.on_truth(_odom(2))
+        node.measurement.on_truth(_odom(3))
         assert ticks == [1, 2, 3]
-        assert node.truth_ticks == 2 and node.events['truth_fallback'] == 1
+        assert node.measurement.truth_ticks == 2 and node.events['truth_fallback'] == 1
         # /diagnostics judges the node by its own inputs, not by the fallback's
         assert 'sensors/odom' in node.diagnostic_inputs()
         assert 'sim/odom' not in node.diagnostic_inputs()
-        node._on_y(_odom(3))                        # back, but tick 3 ran: dropped
-        node._on_truth(_odom(4))                          # fallback over: ignored
-        node._on_y(_odom(4))
+        node.measurement.on_sensors(_odom(3))  # back, but tick 3 ran: dropped
+        node.measurement.on_truth(_odom(4))                          # fallback over: ignored
+        node.measurement.on_sensors(_odom(4))
         assert ticks == [1, 2, 3, 4]
         node.poll()
         assert '/sim/odom' not in _topics(node)           # subscription destroyed
         assert node.stats()['truth_ticks'] == 2
         # silent again: a new fallback, a new event
-        node._meas_wall -= 0.5
+        node.measurement.meas_wall -= 0.5
         node.poll()
-        node._on_truth(_odom(5))
+        node.measurement.on_truth(_odom(5))
         assert ticks[-1] == 5 and node.events['truth_fallback'] == 2
     finally:
         node.destroy_node()
@@ -78,9 +78,9 @@ def test_truth_fallback_never_in_lockstep_and_off_at_zero(ctx):
     try:
         for n in (node, off):
             n.epoch_ns = 0
-            n._on_measurement = lambda t_ns, y: None
-            n._on_y(_odom(1))
-            n._meas_wall -= 10.0
+            n.measurement.on_measurement = lambda t_ns, y: None
+            n.measurement.on_sensors(_odom(1))
+            n.measurement.meas_wall -= 10.0
             n.poll()
             assert '/sim/odom' not in _topics(n)
     finally:

@@ -10,7 +10,7 @@ command for hold_s, then cuts the motors until the respawned node commands
 again; the vehicle falls, and crashes unless the respawn comes in time).
 The fault injector's death must be flown through: the controllers run on
 sim/odom and the plant applies their nominal commands until the respawned
-injector is back (TruthFallbackMixin, sim_node's bypass), and the run says so.
+injector is back (MeasurementInput, sim_node's bypass), and the run says so.
 """
 import signal
 import threading

@@ -1,7 +1,7 @@
 """A SIGKILLed ``aftdo run`` leaves nothing behind.
 
 Every node arms ``prctl(PR_SET_PDEATHSIG, SIGTERM)`` against the launcher
-(``nodes.common.die_with_parent``), so when ``aftdo run`` is killed with
+(``nodes.process.die_with_parent``), so when ``aftdo run`` is killed with
 SIGKILL mid-flight (it cannot clean up itself) every node gets SIGTERM from
 the kernel: the graph nodes exit, and the recorder closes its bag (MCAP
 summary, ``metadata.yaml``). Measured: all six processes gone within 2 s.
@@ -113,14 +113,14 @@ def test_teardown_after_the_launcher_died_is_bounded_by_the_kernel():
     """``bound_teardown``: once the launcher is gone, a teardown stuck in a blocking call
     (here ``time.sleep``, as a DDS participant deletion waiting on dead peers) ends
     ``TEARDOWN_GRACE_S`` later by SIGALRM; with the launcher alive nothing is armed."""
-    from aftdo_ros.nodes import common
+    from aftdo_ros.nodes import process
     code = ('import sys, time\n'
-            'from aftdo_ros.nodes.common import bound_teardown\n'
+            'from aftdo_ros.nodes.process import bound_teardown\n'
             'armed = bound_teardown(0.3)\n'
             'print(armed, time.monotonic(), flush=True)\n'
             'time.sleep(5.0 if armed else 0.0)\n')
     # the "launcher" pid is not our parent: the launcher died
-    env = dict(os.environ, **{common.PARENT_PID_ENV: '1'})
+    env = dict(os.environ, **{process.PARENT_PID_ENV: '1'})
     res = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True, text=True,
                          timeout=60)
     t_end = time.monotonic()     # CLOCK_MONOTONIC: the same clock in both processes
@@ -130,7 +130,7 @@ def test_teardown_after_the_launcher_died_is_bounded_by_the_kernel():
     assert res.returncode == -signal.SIGALRM
     assert t_end - float(t_armed) < 5.0
     # our own process as the launcher: alive, nothing armed, the normal exit
-    env[common.PARENT_PID_ENV] = str(os.getpid())
+    env[process.PARENT_PID_ENV] = str(os.getpid())
     res = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True, text=True,
                          timeout=60)
     assert (res.stdout.split()[0], res.returncode) == ('False', 0), res.stderr

@@ -16,7 +16,7 @@ from aftdo_ros import messages as m
 from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.scenario import load_scenario
 from aftdo_ros.nodes.attitude_node import AttitudeNode
-from aftdo_ros.nodes.common import Inbox
+from aftdo_ros.nodes.inbox import Inbox
 from aftdo_ros.nodes.fault_injector_node import FaultInjectorNode
 from aftdo_ros.nodes.observer_node import ObserverNode
 from aftdo_ros.nodes.position_node import PositionNode
@@ -171,10 +171,10 @@ def test_observer_position_attitude_adapters_match_stages(ctx, scenario):
             np.testing.assert_array_equal(np.array(obs_sent[-2][1].position),
                                           r_obs.effectiveness)
             # position (tick 0 only is a position tick here) waits for d_hat(t_k)
-            pos._on_y(odom)
+            pos.measurement.on_sensors(odom)
             if k == 0:
                 assert pos_sent == [] and pos.pending
-                pos._on_dhat(d_msg)
+                pos.dhat.on_message(d_msg)
                 names = [s[0] for s in pos_sent]
                 assert names == ['control/reference', 'control/attitude_setpoint',
                                  'control/thrust_setpoint']
@@ -184,12 +184,12 @@ def test_observer_position_attitude_adapters_match_stages(ctx, scenario):
             else:
                 assert len(pos_sent) == 3
             # attitude: needs y, d_hat(t_k) and, on position ticks, the setpoints
-            att._on_y(odom)
-            att._on_dhat(d_msg)
+            att.measurement.on_sensors(odom)
+            att.dhat.on_message(d_msg)
             if k == 0:
                 assert att_sent == []
-                att._on_q(pos_sent[1][1])
-                att._on_f(pos_sent[2][1])
+                att.setpoints.on_attitude(pos_sent[1][1])
+                att.setpoints.on_thrust(pos_sent[2][1])
             cmd_ref = r_att.update(t, y_msg, d_ref, q_ref, f_ref)
             assert att_sent[-1][0] == 'control/motor_cmd'
             cmd = m.speeds_from_joint_state(att_sent[-1][1])
@@ -206,22 +206,22 @@ def test_attitude_lockstep_timeouts_degrade(ctx, scenario):
     att, sent = _make(AttitudeNode, ctx, optional_timeout_s=0.0, input_timeout_s=0.01)
     try:
         y = scenario.initial_state()[:13]
-        att._on_y(m.odometry(y, 0))
+        att.measurement.on_sensors(m.odometry(y, 0))
         assert sent == [] and att.missing(0)
         time.sleep(0.02)
         att.poll()          # setpoints of the position tick timed out: no setpoint yet
         assert sent == [] and att.events.get('no_setpoint') == 1
-        att._on_q(m.quaternion([0.0, 0.0, 0.0, 1.0], 4_000_000 * 5))
-        att._on_f(m.thrust(scenario.params.weight, 4_000_000 * 5))
-        att._on_y(m.odometry(y, 4_000_000 * 5))
+        att.setpoints.on_attitude(m.quaternion([0.0, 0.0, 0.0, 1.0], 4_000_000 * 5))
+        att.setpoints.on_thrust(m.thrust(scenario.params.weight, 4_000_000 * 5))
+        att.measurement.on_sensors(m.odometry(y, 4_000_000 * 5))
         time.sleep(0.001)
         att.poll()          # d_hat missing -> proceeds without compensation, marks it stale
         assert [s[0] for s in sent] == ['control/motor_cmd']
-        assert att.dhat_stale and att.events.get('dhat_stale') == 1
-        att._on_y(m.odometry(y, 4_000_000 * 6))   # stale: no waiting any more
+        assert att.dhat.stale and att.events.get('dhat_stale') == 1
+        att.measurement.on_sensors(m.odometry(y, 4_000_000 * 6))   # stale: no waiting any more
         assert len(sent) == 2
-        att._on_dhat(m.accel(np.zeros(6), 4_000_000 * 7))
-        assert not att.dhat_stale
+        att.dhat.on_message(m.accel(np.zeros(6), 4_000_000 * 7))
+        assert not att.dhat.stale
     finally:
         att.destroy_node()
 
@@ -234,20 +234,22 @@ def test_attitude_one_timeout_when_position_node_died_between_its_two_setpoints(
     try:
         y = scenario.initial_state()[:13]
         q = [0.0, 0.0, 0.0, 1.0]
-        att._on_q(m.quaternion(q, 0))
-        att._on_f(m.thrust(scenario.params.weight, 0))
-        att._on_y(m.odometry(y, 0))
+        att.setpoints.on_attitude(m.quaternion(q, 0))
+        att.setpoints.on_thrust(m.thrust(scenario.params.weight, 0))
+        att.measurement.on_sensors(m.odometry(y, 0))
         assert len(sent) == 1
         t5 = 4_000_000 * 5
-        att._on_q(m.quaternion(q, t5))     # killed before the thrust setpoint of tick 5
-        att._on_y(m.odometry(y, t5))
+        # killed before the thrust setpoint of tick 5
+        att.setpoints.on_attitude(m.quaternion(q, t5))
+        att.measurement.on_sensors(m.odometry(y, t5))
         assert len(sent) == 1
         time.sleep(0.02)
         att.poll()
         assert len(sent) == 2
         assert att.events.get('stale_control_attitude_setpoint') == 1, att.events
         assert att.events.get('stale_control_thrust_setpoint') == 1, att.events
-        att._on_y(m.odometry(y, 4_000_000 * 10))   # next position tick: no wait at all
+        # next position tick: no wait at all
+        att.measurement.on_sensors(m.odometry(y, 4_000_000 * 10))
         assert len(sent) == 3
         timeouts = [k for k in att.events if k.startswith('timeout_')]
         assert timeouts == ['timeout_control/thrust_setpoint'], att.events

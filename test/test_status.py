@@ -3,6 +3,7 @@ import errno
 
 import pytest
 
+from aftdo_ros import utils
 from aftdo_ros.commands import status
 from aftdo_ros.core.errors import ConfigError
 
@@ -58,7 +59,7 @@ def test_guard_broken_pipe_is_quiet(capsys):
 
 
 def test_domain_id_checked():
-    assert status.check_domain_id('42') == 42
+    assert utils.check_domain_id('42') == 42
     for bad in ('142', '-1', 'x', ''):
         with pytest.raises(status.CommandError):
-            status.check_domain_id(bad)
+            utils.check_domain_id(bad)

@@ -6,7 +6,8 @@ otherwise a readable table.
 """
 import sys
 
-from aftdo_ros.commands.output import add_json_flag, print_json
+from aftdo_ros.commands.output import add_json_flag
+from aftdo_ros.utils import print_json
 
 
 def add_parser(subparsers) -> None:

@@ -9,10 +9,11 @@ run table (:mod:`aftdo_ros.analysis.table`: the columns the analysis uses).
 """
 import os
 
-from aftdo_ros.commands.output import add_force_flag, add_json_flag, print_json
+from aftdo_ros.commands.output import add_force_flag, add_json_flag
 
 from aftdo_ros.recording.bag import bag_files
 from aftdo_ros.recording.recover import is_complete, recover_bag
+from aftdo_ros.utils import CommandError, print_json
 
 
 def add_parser(subparsers) -> None:
@@ -69,7 +70,6 @@ def bag_summary(bag: str) -> dict:
     """Return the summary ``aftdo bag info`` prints (files, topics, span, completeness)."""
     from mcap.reader import make_reader
     files = [str(f) for f in bag_files(bag, use_metadata=False)]
-    from aftdo_ros.commands.status import CommandError
     not_mcap = [f for f in files if not _has_mcap_magic(f)]
     if not_mcap:
         raise CommandError(f'not an MCAP file (no MCAP magic at its start): {not_mcap[0]}')
@@ -136,7 +136,6 @@ def _has_mcap_magic(path) -> bool:
 
 def run_recover(args) -> int:
     """Recover a bag; print what was kept; return 0 (2: nothing that is MCAP)."""
-    from aftdo_ros.commands.status import CommandError
     not_mcap = [str(f) for f in bag_files(args.bag) if not _has_mcap_magic(f)]
     if not_mcap:
         raise CommandError(f'not an MCAP file (no MCAP magic at its start): {not_mcap[0]}')

@@ -11,7 +11,8 @@ campaign continues with ``--resume``.
 from pathlib import Path
 import sys
 
-from aftdo_ros.commands.output import add_json_flag, print_json
+from aftdo_ros.commands.output import add_json_flag
+from aftdo_ros.utils import print_json
 
 
 def add_parser(subparsers) -> None:

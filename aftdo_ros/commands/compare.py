@@ -8,10 +8,11 @@ to stderr.
 """
 import sys
 
-from aftdo_ros.commands.output import add_force_flag, add_json_flag, print_json
+from aftdo_ros.commands.output import add_force_flag, add_json_flag
 from aftdo_ros.commands.status import lost_control_text, outcome_code
 
 from aftdo_ros.core.registry import MODES
+from aftdo_ros.utils import print_json
 
 
 def add_parser(subparsers) -> None:

@@ -6,7 +6,8 @@ paper's Figs. 5-16, one line per bag.
 """
 import sys
 
-from aftdo_ros.commands.output import add_json_flag, print_json
+from aftdo_ros.commands.output import add_json_flag
+from aftdo_ros.utils import print_json
 
 
 def add_parser(subparsers) -> None:

@@ -14,9 +14,10 @@ import time
 
 from aftdo_ros.commands.sim import add_benchmark_args
 from aftdo_ros.commands.status import CODES, lost_control_text, outcome_code
-from aftdo_ros.commands.output import add_force_flag, add_json_flag, print_json
+from aftdo_ros.commands.output import add_force_flag, add_json_flag
 from aftdo_ros.core.registry import MODES
 from aftdo_ros.launcher import GraphConfig, run_graph
+from aftdo_ros.utils import print_json
 
 
 def add_parser(subparsers) -> None:

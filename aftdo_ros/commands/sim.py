@@ -10,10 +10,11 @@ stamps as the node graph) through ``recording.offline.OfflineBagRecorder``.
 import os
 import shutil
 
-from aftdo_ros.commands.output import add_force_flag, add_json_flag, print_json, progress_bar
+from aftdo_ros.commands.output import add_force_flag, add_json_flag
 from aftdo_ros.commands.status import lost_control_text, outcome_code
 from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.registry import CONTROLLERS, OBSERVER_CHOICES
+from aftdo_ros.utils import print_json, progress_bar
 
 
 def add_benchmark_args(p) -> None:

@@ -28,8 +28,7 @@ import os
 import sys
 from typing import Callable, Optional
 
-from aftdo_ros.utils import (CommandError, check_domain_id,  # noqa: F401 - the CLI's API
-                             DOMAIN_ID_MAX, env_domain_id)
+from aftdo_ros.utils import CommandError
 
 EXIT_OK = 0
 EXIT_FAILED = 1

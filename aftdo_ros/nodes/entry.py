@@ -6,7 +6,7 @@ signal's default action (exit -15, no stats, no bag). The entry points here
 import nothing heavy: they catch both signals first, then import the node's
 module and run it. A stop requested before the node exists ends the process
 with exit code 0 without starting the node; one requested while
-:func:`aftdo_ros.nodes.common.run` sets up is seen by its loop
+:func:`aftdo_ros.nodes.process.run` sets up is seen by its loop
 (:func:`stop_requested`). The aftdo launcher starts nodes with both signals
 blocked (:func:`aftdo_ros.launcher.spawn`), so even a stop sent while the
 interpreter starts is kept until these handlers take it. Once the node's

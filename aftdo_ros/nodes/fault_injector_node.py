@@ -21,7 +21,9 @@ from aftdo_ros import messages as m
 from aftdo_ros import topics as tp
 from aftdo_ros.core.faults import injector as injmod
 from aftdo_ros.core.pipeline import InjectorStage
-from aftdo_ros.nodes.common import _desc, GraphNode, run
+from aftdo_ros.nodes.graph_node import GraphNode
+from aftdo_ros.nodes.params import desc
+from aftdo_ros.nodes.process import run
 
 
 MAX_ECHO_CHARS = 256   # characters of the request quoted in its fault/status reply
@@ -45,7 +47,7 @@ class FaultInjectorNode(GraphNode):
         self.active_now = None
         self.subscribe(tp.SIM_ODOM, self._on_odom)
         self.subscribe(tp.CONTROL_MOTOR_CMD, self._on_cmd)
-        self.declare_parameter('commands_enabled', True, _desc(
+        self.declare_parameter('commands_enabled', True, desc(
             'accept runtime fault commands on fault/command (false: every command is '
             'refused unparsed, with a reply); aftdo compare turns it off', read_only=True))
         self.commands_enabled = bool(self.get_parameter('commands_enabled').value)

@@ -19,7 +19,9 @@ import numpy as np
 from aftdo_ros import messages as m
 from aftdo_ros import topics as tp
 from aftdo_ros.core.pipeline import ObserverStage
-from aftdo_ros.nodes.common import Inbox, TickNode, run
+from aftdo_ros.nodes.inbox import Inbox
+from aftdo_ros.nodes.process import run
+from aftdo_ros.nodes.tick_node import TickNode
 
 
 class ObserverNode(TickNode):

@@ -12,27 +12,35 @@ stale and the controller runs without compensation (``d_hat = None``) without
 waiting again until an estimate arrives. Realtime uses the newest estimate if
 its stamp lags t_k by at most ``stale_periods`` control periods, else None.
 Realtime, ``sensors/odom`` silent for ``truth_fallback_s``: the ticks run on
-``sim/odom`` until it is back (:class:`aftdo_ros.nodes.common.TruthFallbackMixin`).
+``sim/odom`` until it is back (:class:`aftdo_ros.nodes.inputs.measurement.MeasurementInput`).
 """
 import numpy as np
 
 from aftdo_ros import messages as m
 from aftdo_ros import topics as tp
 from aftdo_ros.core.pipeline import PositionStage
-from aftdo_ros.nodes.common import DhatMixin, IsolationMixin, TickNode, TruthFallbackMixin, run
+from aftdo_ros.nodes.inputs.dhat import DhatInput
+from aftdo_ros.nodes.inputs.isolation import IsolationInput
+from aftdo_ros.nodes.inputs.measurement import MeasurementInput
+from aftdo_ros.nodes.process import run
+from aftdo_ros.nodes.tick_node import TickNode
 
 
-class PositionNode(TruthFallbackMixin, IsolationMixin, DhatMixin, TickNode):
-    """The position controller node (see module docstring)."""
+class PositionNode(TickNode):
+    """The position controller node (see module docstring).
+
+    Inputs, subscribed in this order: :attr:`dhat`, :attr:`isolation` (taken
+    before a measurement waiting with it), :attr:`measurement`.
+    """
 
     def __init__(self, **kwargs) -> None:
         super().__init__('position_node', **kwargs)
         self.stage = PositionStage(self.scenario, self.controller)
         self.warm_up(lambda x0: PositionStage(self.scenario, self.controller).update(
             0.0, x0[:13], np.zeros(6)))
-        self._init_dhat()
-        self._init_isolation()
-        self._init_truth_fallback(self._on_measure)
+        self.dhat = DhatInput(self)
+        self.isolation = IsolationInput(self, self.stage.on_isolation)
+        self.measurement = MeasurementInput(self, self._on_measure)
         for t in (tp.CONTROL_REFERENCE, tp.CONTROL_ATTITUDE_SETPOINT,
                   tp.CONTROL_THRUST_SETPOINT):
             self.publisher(t)
@@ -41,14 +49,23 @@ class PositionNode(TruthFallbackMixin, IsolationMixin, DhatMixin, TickNode):
         if self.tick_of(t_ns) % self.position_every == 0:
             self.trigger(t_ns, y)
 
+    def poll(self) -> None:
+        """Lockstep timeouts (:class:`TickNode`), then the realtime truth fallback."""
+        super().poll()
+        self.measurement.poll()
+
+    def stats(self) -> dict:
+        """Add ``truth_ticks`` (ticks run on ``sim/odom``) to the stats."""
+        return dict(super().stats(), **self.measurement.stats())
+
     def missing(self, t_ns: int) -> list:
         """Only the (optional) disturbance estimate."""
-        return self._dhat_missing(t_ns)
+        return self.dhat.missing(t_ns)
 
     def process(self, t_ns: int, y: np.ndarray, missing: list) -> None:
         """Run the position controller for tick ``t_ns`` and publish the setpoints."""
         t = self.t_of(t_ns)
-        d_hat = self._dhat_for(t_ns, missing)
+        d_hat = self.dhat.for_tick(t_ns, missing)
         p_ref, yaw_ref = self.stage.reference(t)
         q_d, thrust = self.stage.update(t, y, d_hat)
         self.publish(tp.CONTROL_REFERENCE, m.reference(p_ref, yaw_ref, t_ns), t_ns)

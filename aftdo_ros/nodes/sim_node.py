@@ -66,7 +66,10 @@ from aftdo_ros import messages as m
 from aftdo_ros import topics as tp
 from aftdo_ros.core.loss import crash_code, crash_reason
 from aftdo_ros.core.pipeline import PlantStage
-from aftdo_ros.nodes.common import GraphNode, Inbox, _desc, run
+from aftdo_ros.nodes.graph_node import GraphNode
+from aftdo_ros.nodes.inbox import Inbox
+from aftdo_ros.nodes.params import desc
+from aftdo_ros.nodes.process import run
 
 
 class SimNode(GraphNode):
@@ -76,24 +79,24 @@ class SimNode(GraphNode):
 
     def __init__(self, **kwargs) -> None:
         super().__init__('sim_node', **kwargs)
-        self.declare_parameter('hold_s', 0.5, _desc(
+        self.declare_parameter('hold_s', 0.5, desc(
             'sim seconds the plant holds the last motor command when none arrives; '
             'after that the motors are cut', fmin=0.0, fmax=60.0))
-        self.declare_parameter('wait_for_graph_s', 30.0, _desc(
+        self.declare_parameter('wait_for_graph_s', 30.0, desc(
             'wall seconds to wait for the other nodes before giving up (exit code 3)',
             fmin=0.0, fmax=600.0))
-        self.declare_parameter('start_delay_s', 0.0, _desc(
+        self.declare_parameter('start_delay_s', 0.0, desc(
             'wall seconds to wait after the readiness handshake before tick 0 (not needed '
             'for matching: the handshake waits for matched endpoints)',
             fmin=0.0, fmax=60.0))
-        self.declare_parameter('stop_on_loss', True, _desc(
+        self.declare_parameter('stop_on_loss', True, desc(
             'end the run (exit 0) at a loss of control, as the offline simulator: tilt > 90 '
             'deg or true altitude below ground_z; the crash tick is still published',
             read_only=True))
-        self.declare_parameter('ground_z', 0.0, _desc(
+        self.declare_parameter('ground_z', 0.0, desc(
             'ground altitude for stop_on_loss, m (world z)', read_only=True,
             fmin=-1e6, fmax=1e6))
-        self.declare_parameter('bypass_s', 0.1, _desc(
+        self.declare_parameter('bypass_s', 0.1, desc(
             'realtime: when the faulted command (sim/motor_cmd) lags the nominal one '
             '(control/motor_cmd) by more than this many sim seconds, the fault injector is '
             'silent and the nominal command is applied without faults (counted in the '
@@ -126,11 +129,11 @@ class SimNode(GraphNode):
         self._timer = None
         self.handshake = False  # realtime: waiting for tick 0's inputs
         self.tick_walls = []
-        self.declare_parameter('max_lag_ticks', 2, _desc(
+        self.declare_parameter('max_lag_ticks', 2, desc(
             'realtime: ticks the plant may advance at once to catch up a late timer; when it '
             'is further behind the wall clock, sim time slows (the schedule is re-based) '
             'instead of jumping ahead', read_only=True, imin=1, imax=100))
-        self.declare_parameter('command_wait_s', 0.05, _desc(
+        self.declare_parameter('command_wait_s', 0.05, desc(
             'realtime: wall seconds a due tick waits for its inputs (motor commands and '
             'wind stamped at the tick) before it advances with the held ones; after one such '
             'timeout it no longer waits until fresh inputs arrive', fmin=0.0, fmax=10.0,

@@ -1,0 +1,101 @@
+"""``sensors/odom`` of a controller node, with the realtime truth fallback on ``sim/odom``."""
+import time
+from typing import Callable, Optional
+
+import numpy as np
+
+from aftdo_ros import messages, topics
+from aftdo_ros.nodes.params import desc
+
+
+class MeasurementInput:
+    """The measured state y of each tick, ``on_measurement(t_ns, y)`` called once per tick.
+
+    Realtime: fly on the true state (``sim/odom``) while ``sensors/odom`` is
+    silent. The fault injector makes ``sensors/odom`` from ``sim/odom``, so a
+    stalled or dead injector would leave the controllers without a
+    measurement and the plant would cut the motors after ``hold_s``. When no
+    ``sensors/odom`` came for ``truth_fallback_s`` of wall time (parameter
+    declared here, default 0.1 s; 0 = never; lockstep never), :meth:`poll`
+    subscribes to ``sim/odom`` and the ticks run on it, the true state
+    without sensor faults or noise (event ``truth_fallback``,
+    :attr:`truth_ticks`, ``truth_ticks`` in the stats, reported by ``aftdo
+    run``). The first ``sensors/odom`` that arrives again ends it (the
+    ``sim/odom`` subscription is destroyed at the next poll). Either way a
+    measurement stamped at or before the newest one processed is dropped, so
+    no tick runs twice.
+
+    The node calls :meth:`poll` from its own ``poll`` and adds :meth:`stats`
+    to its stats.
+    """
+
+    def __init__(self, node, on_measurement: Callable[[int, np.ndarray], None]) -> None:
+        self.node = node
+        node.declare_parameter('truth_fallback_s', 0.1, desc(
+            'realtime: wall seconds without sensors/odom after which the node runs on '
+            'sim/odom (the true state) until sensors/odom arrives again; 0 = never',
+            read_only=True, fmin=0.0, fmax=60.0))
+        self.truth_fallback_s = float(node.get_parameter('truth_fallback_s').value)
+        self.on_measurement = on_measurement
+        #: wall time (monotonic s) of the last sensors/odom
+        self.meas_wall: Optional[float] = None
+        self._truth_sub = None
+        self._truth_on = False     # sim/odom messages are used (sensors/odom silent)
+        self._truth_used = False   # ... and at least one was used since the switch
+        self._last_y_ns: Optional[int] = None
+        #: ticks run on sim/odom
+        self.truth_ticks = 0
+        node.subscribe(topics.SENSORS_ODOM, self.on_sensors)
+
+    def on_sensors(self, msg) -> None:
+        """A ``sensors/odom`` message: ends a fallback, runs its tick."""
+        y = messages.state_from_odometry(msg)
+        if not self.node.finite_or_reject(topics.SENSORS_ODOM, y):
+            return
+        self.meas_wall = time.monotonic()
+        if self._truth_on:
+            self._truth_on = False
+            if self._truth_used:
+                self.node.get_logger().info(f'sensors/odom back: truth fallback over '
+                                            f'({self.truth_ticks} ticks on sim/odom so far)')
+        self._measurement(messages.from_time(msg.header.stamp), y, False)
+
+    def on_truth(self, msg) -> None:
+        """A ``sim/odom`` message: runs its tick while the fallback is on."""
+        if not self._truth_on:
+            return
+        y = messages.state_from_odometry(msg)
+        if not self.node.finite_or_reject(topics.SIM_ODOM, y):
+            return
+        if not self._truth_used:
+            self._truth_used = True
+            self.node.event('truth_fallback', f'no sensors/odom for more than '
+                            f'{self.truth_fallback_s:.2f} s: running on sim/odom (true state, '
+                            'no sensor faults or noise)')
+        self._measurement(messages.from_time(msg.header.stamp), y, True)
+
+    def _measurement(self, t_ns: int, y: np.ndarray, truth: bool) -> None:
+        if not self.node.lockstep:
+            if self._last_y_ns is not None and t_ns <= self._last_y_ns:
+                return          # a tick already run (on the other source)
+            self._last_y_ns = t_ns
+        if truth:
+            self.truth_ticks += 1
+        self.on_measurement(t_ns, y)
+
+    def poll(self) -> None:
+        """Switch the ``sim/odom`` fallback on or off (realtime)."""
+        node = self.node
+        if node.lockstep or self.truth_fallback_s <= 0.0:
+            return
+        if self._truth_sub is not None and not self._truth_on:
+            node.unsubscribe(self._truth_sub)
+            self._truth_sub = None
+        elif (self._truth_sub is None and self.meas_wall is not None and not node.done
+              and time.monotonic() - self.meas_wall > self.truth_fallback_s):
+            self._truth_on, self._truth_used = True, False
+            self._truth_sub = node.subscribe(topics.SIM_ODOM, self.on_truth, ready_check=False)
+
+    def stats(self) -> dict:
+        """Return ``{'truth_ticks': ticks run on sim/odom}`` for the node's stats."""
+        return {'truth_ticks': self.truth_ticks}
