@@ -6,6 +6,7 @@ are compared with the pipeline stages called independently on the same inputs.
 """
 import json
 import math
+import signal
 import time
 
 import numpy as np
@@ -35,6 +36,47 @@ def _make(cls, ctx, **params):
 @pytest.fixture(scope='module')
 def scenario():
     return load_scenario('paper_b')
+
+
+def test_nodes_share_one_process_and_leave_it_alone(ctx):
+    """Composition: the five graph nodes built in one process and spun on one executor.
+
+    Their constructors install no signal handler, arm no process timer and do
+    not end the process (that is :mod:`aftdo_ros.nodes.process`'s job).
+    """
+    from rclpy.executors import SingleThreadedExecutor
+    sigs = (signal.SIGINT, signal.SIGTERM, signal.SIGALRM)
+    before = [signal.getsignal(s) for s in sigs]
+    # pytest-timeout may run an ITIMER_REAL of its own: the nodes must not touch it
+    timer_left, timer_interval = signal.getitimer(signal.ITIMER_REAL)
+    timer_end = time.monotonic() + timer_left
+    nodes = []
+    executor = SingleThreadedExecutor(context=ctx)
+    try:
+        for cls in NODE_CLASSES:
+            node, _sent = _make(cls, ctx)
+            nodes.append(node)
+            executor.add_node(node)
+        for _ in range(3):
+            executor.spin_once(timeout_sec=0.01)
+            for node in nodes:
+                node.run_step()
+        assert [signal.getsignal(s) for s in sigs] == before
+        left, interval = signal.getitimer(signal.ITIMER_REAL)
+        assert interval == timer_interval
+        if timer_left == 0.0:
+            assert left == 0.0
+        else:
+            assert abs(time.monotonic() + left - timer_end) < 0.5
+        assert sorted(n.get_name() for n in nodes) == sorted(
+            ['sim_node', 'fault_injector_node', 'observer_node', 'position_node',
+             'attitude_node'])
+        assert not any(n.done for n in nodes)
+    finally:
+        for node in nodes:
+            executor.remove_node(node)
+            node.destroy_node()
+        executor.shutdown()
 
 
 @pytest.mark.parametrize('cls', NODE_CLASSES, ids=lambda c: c.__name__)
