@@ -27,14 +27,15 @@ until commands resume.
 
 Injector bypass (realtime, ``bypass_s``, default 0.1 s): the fault injector
 sits on the command path, so a stalled or dead injector would cut the motors
-after ``hold_s`` although the controllers still command (they fly on the true
-state then, ``TruthFallbackMixin``). When the newest faulted command
-(``sim/motor_cmd``) lags the newest nominal one (``control/motor_cmd``) by more
-than ``bypass_s`` of sim time, the plant applies the nominal command, without
-actuator faults, and holds the last wind; it is counted (``bypass_s`` in the
-stats, event ``injector_bypass``) and reported by ``aftdo run``: the run's
-faults were not applied for that long. It ends when the injector's output is
-fresh again. 0 turns it off. Lockstep never bypasses (it waits for the tick).
+after ``hold_s`` although the controllers still command (they fly on the
+true state then, ``nodes.inputs.measurement.MeasurementInput``). When the
+newest faulted command (``sim/motor_cmd``) lags the newest nominal one
+(``control/motor_cmd``) by more than ``bypass_s`` of sim time, the plant
+applies the nominal command, without actuator faults, and holds the last
+wind; it is counted (``bypass_s`` in the stats, event ``injector_bypass``)
+and reported by ``aftdo run``: the run's faults were not applied for that
+long. It ends when the injector's output is fresh again. 0 turns it off.
+Lockstep never bypasses (it waits for the tick).
 
 Loss of control (``stop_on_loss``, default true, as ``core.simulator``; the
 rule and its reasons are ``core.loss``): when the state of tick k has tilt >
