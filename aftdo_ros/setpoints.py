@@ -1,7 +1,7 @@
 """Setpoints from ROS: goals and trajectories checked, scheduled by time, applied per tick.
 
 Pure Python + numpy (no rclpy): position_node's ROS glue is
-:mod:`aftdo_ros.nodes.setpoint_input`.
+:mod:`aftdo_ros.nodes.inputs.goals`.
 
 A setpoint is a position (m, ``odom``, ENU) and a yaw (rad) that becomes the
 position reference from its time on (zero-order hold: velocity and

@@ -102,7 +102,7 @@ def test_goal_applies_at_its_stamps_tick_in_lockstep(position):
     node, sent = position
     stage = node.stage
     p0, _yaw0 = stage.reference(0.0)
-    node.setpoints._on_goal(_goal(1.0, 0.0, 5.0, yaw=0.3, t_ns=2_000_000_000))
+    node.goals._on_goal(_goal(1.0, 0.0, 5.0, yaw=0.3, t_ns=2_000_000_000))
     (reply,) = _replies(sent)
     assert reply['ok'] and reply['apply_at_s'] == [2.0] and reply['source'] == 'goal'
     p, _yaw = stage.reference(1.98)
@@ -110,7 +110,7 @@ def test_goal_applies_at_its_stamps_tick_in_lockstep(position):
     p, yaw = stage.reference(2.0)
     assert list(p) == [1.0, 0.0, 5.0] and yaw == pytest.approx(0.3)
     # a zero stamp: the next tick
-    node.setpoints._on_goal(_goal(0.0, 1.0, 6.0))
+    node.goals._on_goal(_goal(0.0, 1.0, 6.0))
     assert _replies(sent)[-1]['apply_at_s'][0] == pytest.approx(2.0, abs=1e-6)
     assert list(stage.reference(2.02)[0]) == [0.0, 1.0, 6.0]
 
@@ -121,7 +121,7 @@ def test_bad_goals_are_refused_with_a_reason_and_change_nothing(position):
     for msg, why in ((_goal(math.nan, 0, 5), 'non-finite'), (_goal(0, 0, 500), 'altitude'),
                      (_goal(0, 0, 5, frame='map'), 'frame_id'),
                      (_goal(0, 0, 5, t_ns=10**12), 'after the end of the run')):
-        node.setpoints._on_goal(msg)
+        node.goals._on_goal(msg)
         reply = _replies(sent)[-1]
         assert reply['ok'] is False and why in reply['message'], reply
         assert 'request' in reply
@@ -137,19 +137,19 @@ def test_path_all_or_nothing_and_in_order(position):
     path.header.frame_id = 'odom'
     path.poses = [_goal(1.0, 0.0, 5.0, t_ns=1_000_000_000), _goal(2.0, 0.0, 5.0, t_ns=3 * 10**9),
                   _goal(0.0, 0.0, 0.0, t_ns=4 * 10**9)]           # the last is below the arena
-    node.setpoints._on_path(path)
+    node.goals._on_path(path)
     reply = _replies(sent)[-1]
     assert not reply['ok'] and 'pose 2' in reply['message']
-    assert len(node.setpoints.schedule) == 0
+    assert len(node.goals.schedule) == 0
     path.poses = path.poses[:2]
     path.poses[1].header.frame_id = ''                              # the path's frame
-    node.setpoints._on_path(path)
+    node.goals._on_path(path)
     reply = _replies(sent)[-1]
     assert reply['ok'] and reply['apply_at_s'] == [1.0, 3.0]
     assert list(node.stage.reference(1.5)[0]) == [1.0, 0.0, 5.0]
     assert list(node.stage.reference(3.0)[0]) == [2.0, 0.0, 5.0]
     empty = Path()
-    node.setpoints._on_path(empty)
+    node.goals._on_path(empty)
     assert 'no poses' in _replies(sent)[-1]['message']
 
 

@@ -30,14 +30,15 @@ until commands resume.
 
 Injector bypass (realtime, ``bypass_s``, default 0.1 s): the fault injector
 sits on the command path, so a stalled or dead injector would cut the motors
-after ``hold_s`` although the controllers still command (they fly on the true
-state then, ``TruthFallbackMixin``). When the newest faulted command
-(``sim/motor_cmd``) lags the newest nominal one (``control/motor_cmd``) by more
-than ``bypass_s`` of sim time, the plant applies the nominal command, without
-actuator faults, and holds the last wind; it is counted (``bypass_s`` in the
-stats, event ``injector_bypass``) and reported by ``aftdo run``: the run's
-faults were not applied for that long. It ends when the injector's output is
-fresh again. 0 turns it off. Lockstep never bypasses (it waits for the tick).
+after ``hold_s`` although the controllers still command (they fly on the
+true state then, ``nodes.inputs.measurement.MeasurementInput``). When the
+newest faulted command (``sim/motor_cmd``) lags the newest nominal one
+(``control/motor_cmd``) by more than ``bypass_s`` of sim time, the plant
+applies the nominal command, without actuator faults, and holds the last
+wind; it is counted (``bypass_s`` in the stats, event ``injector_bypass``)
+and reported by ``aftdo run``: the run's faults were not applied for that
+long. It ends when the injector's output is fresh again. 0 turns it off.
+Lockstep never bypasses (it waits for the tick).
 
 Loss of control (``stop_on_loss``, default true, as ``core.simulator``; the
 rule and its reasons are ``core.loss``): when the state of tick k has tilt >
@@ -71,8 +72,11 @@ from aftdo_ros import messages as m
 from aftdo_ros import topics as tp
 from aftdo_ros.core.loss import crash_code, crash_reason
 from aftdo_ros.core.pipeline import PlantStage
-from aftdo_ros.nodes.common import GraphNode, Inbox, _desc, run
 from aftdo_ros.nodes.frames import VehicleFrames
+from aftdo_ros.nodes.graph_node import GraphNode
+from aftdo_ros.nodes.inbox import Inbox
+from aftdo_ros.nodes.params import desc
+from aftdo_ros.nodes.process import run
 
 
 class SimNode(GraphNode):
@@ -82,33 +86,33 @@ class SimNode(GraphNode):
 
     def __init__(self, **kwargs) -> None:
         super().__init__('sim_node', **kwargs)
-        self.declare_parameter('hold_s', 0.5, _desc(
+        self.declare_parameter('hold_s', 0.5, desc(
             'sim seconds the plant holds the last motor command when none arrives; '
             'after that the motors are cut', fmin=0.0, fmax=60.0))
-        self.declare_parameter('wait_for_graph_s', 30.0, _desc(
+        self.declare_parameter('wait_for_graph_s', 30.0, desc(
             'wall seconds to wait for the other nodes before giving up (exit code 3)',
             fmin=0.0, fmax=600.0))
-        self.declare_parameter('start_delay_s', 0.0, _desc(
+        self.declare_parameter('start_delay_s', 0.0, desc(
             'wall seconds to wait after the readiness handshake before tick 0 (not needed '
             'for matching: the handshake waits for matched endpoints)',
             fmin=0.0, fmax=60.0))
-        self.declare_parameter('stop_on_loss', True, _desc(
+        self.declare_parameter('stop_on_loss', True, desc(
             'end the run (exit 0) at a loss of control, as the offline simulator: tilt > 90 '
             'deg or true altitude below ground_z; the crash tick is still published',
             read_only=True))
-        self.declare_parameter('ground_z', 0.0, _desc(
+        self.declare_parameter('ground_z', 0.0, desc(
             'ground altitude for stop_on_loss, m (world z)', read_only=True,
             fmin=-1e6, fmax=1e6))
-        self.declare_parameter('bypass_s', 0.1, _desc(
+        self.declare_parameter('bypass_s', 0.1, desc(
             'realtime: when the faulted command (sim/motor_cmd) lags the nominal one '
             '(control/motor_cmd) by more than this many sim seconds, the fault injector is '
             'silent and the nominal command is applied without faults (counted in the '
             'stats as bypass_s); 0 = never', read_only=True, fmin=0.0, fmax=60.0))
-        self.declare_parameter('ready_markers', -1, _desc(
+        self.declare_parameter('ready_markers', -1, desc(
             'readiness handshake: run/ready marker subscriptions to wait for before tick 0 '
             '(-1: one per other graph node; with outside nodes, aftdo_ros.outside)',
             read_only=True, imin=-1, imax=1000))
-        self.declare_parameter('controller_name', '', _desc(
+        self.declare_parameter('controller_name', '', desc(
             'controller name in run/info ("": the controller family; "external" for an '
             'outside controller, docs/contract.md)', read_only=True))
         self.ready_markers = int(self.get_parameter('ready_markers').value)
@@ -142,11 +146,11 @@ class SimNode(GraphNode):
         self._timer = None
         self.handshake = False  # realtime: waiting for tick 0's inputs
         self.tick_walls = []
-        self.declare_parameter('max_lag_ticks', 2, _desc(
+        self.declare_parameter('max_lag_ticks', 2, desc(
             'realtime: ticks the plant may advance at once to catch up a late timer; when it '
             'is further behind the wall clock, sim time slows (the schedule is re-based) '
             'instead of jumping ahead', read_only=True, imin=1, imax=100))
-        self.declare_parameter('command_wait_s', 0.05, _desc(
+        self.declare_parameter('command_wait_s', 0.05, desc(
             'realtime: wall seconds a due tick waits for its inputs (motor commands and '
             'wind stamped at the tick) before it advances with the held ones; after one such '
             'timeout it no longer waits until fresh inputs arrive', fmin=0.0, fmax=10.0,

@@ -1,4 +1,4 @@
-"""position_node's setpoint input: ``control/goal`` and ``control/path`` at runtime.
+"""``control/goal`` and ``control/path``: position_node's goals from ROS at runtime.
 
 Every message is answered on ``control/goal_status`` (JSON ``{"ok", "message",
 "source", "t", "apply_at_s", "positions", "yaws"}``), accepted or refused, never
@@ -18,12 +18,13 @@ from typing import List
 from aftdo_ros import messages as m
 from aftdo_ros import setpoints as sp
 from aftdo_ros import topics as tp
+from aftdo_ros.nodes.params import desc
 
 
-class SetpointInput:
+class GoalInput:
     """The goal/path subscriptions, their checks and the schedule of one position_node."""
 
-    def __init__(self, node, desc) -> None:
+    def __init__(self, node) -> None:
         self.node = node
         node.declare_parameter('arena_xy_m', 50.0, desc(
             'setpoints (control/goal, control/path): half width of the arena around the '
