@@ -3,7 +3,9 @@
 Publishes one ``geometry_msgs/PoseStamped`` (frame ``odom``, ENU, m; yaw
 ``--yaw`` deg about +z; stamp 0 = the next position tick, or ``--at`` s of
 sim time) from a short-lived rclpy node once position_node's subscription is
-matched, waits for its reply on ``control/goal_status`` and prints it (JSON).
+matched (and the recorder's, when the run records), waits for its reply on
+``control/goal_status`` and for every subscriber's acknowledgement (so the
+bag has the goal too) and prints the reply (JSON).
 Equivalent to::
 
     ros2 topic pub --once control/goal geometry_msgs/msg/PoseStamped \\
@@ -48,7 +50,7 @@ def add_parser(subparsers) -> None:
 
 def run_target(folder: 'str | Path'):
     """Return ``(domain_id, namespace)`` of the run in ``folder`` (its ``launch.json``)."""
-    from aftdo_ros.commands.status import CommandError
+    from aftdo_ros.utils import CommandError
     path = Path(folder) / 'launch.json'
     try:
         doc = json.loads(path.read_text())
@@ -59,13 +61,23 @@ def run_target(folder: 'str | Path'):
     return int(doc['domain_id']), str(doc.get('namespace') or '')
 
 
-def goal_matched(node, pub) -> bool:
-    """True once position_node's subscription of ``control/goal`` is matched."""
+def goal_matched(node, pub, recorder: bool = False) -> bool:
+    """True once position_node's subscription of ``control/goal`` is matched (and, with
+    ``recorder``, the recorder's, which it makes once it discovered this publisher:
+    a goal sent before would be missing from the bag)."""
     from aftdo_ros import topics
     infos = node.get_subscriptions_info_by_topic(
         node.resolve_topic_name(topics.CONTROL_GOAL.name))
-    return pub.get_subscription_count() >= 1 and any(
-        i.node_name == 'position_node' for i in infos)
+    names = {i.node_name for i in infos}
+    want = {'position_node'} | ({'recorder_node'} if recorder else set())
+    return want <= names and pub.get_subscription_count() >= len(infos)
+
+
+def recorder_running(node) -> bool:
+    """True when the graph in the node's namespace has a recorder_node."""
+    ns = node.get_namespace()
+    return any(name == 'recorder_node' and space == ns
+               for name, space in node.get_node_names_and_namespaces())
 
 
 def send(position, yaw_rad: float, at_s, namespace: str, timeout: float):
@@ -131,6 +143,12 @@ def send(position, yaw_rad: float, at_s, namespace: str, timeout: float):
             ex.spin_once(timeout_sec=0.05)
         if not goal_matched(node, pub):
             return None
+        # the run records: wait (at most 3 s more) for the recorder to take this topic too
+        if recorder_running(node):
+            rec_deadline = min(deadline, time.monotonic() + 3.0)
+            while not goal_matched(node, pub, recorder=True) and \
+                    time.monotonic() < rec_deadline:
+                ex.spin_once(timeout_sec=0.05)
         # the reply comes back on our subscription: wait until position_node matched it too
         while node.count_publishers(topics.CONTROL_GOAL_STATUS.name) < 1 and \
                 time.monotonic() < deadline:
@@ -138,6 +156,9 @@ def send(position, yaw_rad: float, at_s, namespace: str, timeout: float):
         pub.publish(msg)
         while not replies and time.monotonic() < deadline:
             ex.spin_once(timeout_sec=0.05)
+        # reliable delivery needs this writer alive until every reader (the recorder) has it
+        from rclpy.duration import Duration
+        pub.wait_for_all_acked(Duration(seconds=max(0.5, min(3.0, deadline - time.monotonic()))))
         return replies[0] if replies else None
     finally:
         node.destroy_node()
@@ -146,7 +167,7 @@ def send(position, yaw_rad: float, at_s, namespace: str, timeout: float):
 
 def run(args) -> int:
     """Send the goal and print position_node's reply."""
-    from aftdo_ros.commands.status import CommandError, check_domain_id, env_domain_id
+    from aftdo_ros.utils import CommandError, check_domain_id, env_domain_id
     for name in ('x', 'y', 'z', 'yaw'):
         if not math.isfinite(getattr(args, name)):
             raise CommandError(f'{name}: {getattr(args, name)} is not a finite number')
