@@ -117,7 +117,7 @@ def test_true_disturbance_has_no_motor_lag_term():
     old definition with the raw command gave a large lag term)."""
     sc = load_scenario('paper_b', model='exact', noise_scale=0.0)
     sc.wind = []
-    from aftdo_ros.core.plant.disturbance import disturbance_kernel
+    from aftdo_ros.core.plant.lumped import disturbance_kernel
     from aftdo_ros.core.plant.quadrotor import pack_params
     plant = PlantStage(sc)
     P = pack_params(sc.params)

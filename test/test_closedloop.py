@@ -148,3 +148,116 @@ def test_motor_loss_isolation_is_left_to_the_stage_loop(monkeypatch):
     assert a.isolation_events and a.mode_events
     assert_bit_equal(a, b)
     assert a.isolation_events == b.isolation_events and a.mode_events == b.mode_events
+
+
+def _leaves(rec):
+    """The arrays of a record (nested named tuples of arrays), in order."""
+    for v in rec:
+        yield from (_leaves(v) if isinstance(v, tuple) else (v,))
+
+
+def _random_y(rng, x0):
+    y = np.array(x0[:13], dtype=float)
+    y[0:6] += rng.normal(0.0, 0.05, 6)
+    q = y[6:10] + rng.normal(0.0, 0.02, 4)
+    y[6:10] = q / np.linalg.norm(q)
+    y[10:13] += rng.normal(0.0, 0.1, 3)
+    return y
+
+
+def _ticks(rng, n, Tc):
+    """Tick times with repeats (cached output) and a skipped tick (not paired)."""
+    k, out = 0, []
+    for _ in range(n):
+        out.append(k * Tc)
+        r = rng.random()
+        k += 0 if r < 0.1 else (2 if r > 0.95 else 1)
+    return out
+
+
+@pytest.mark.parametrize('observer', ['aftdo', 'ndo', 'eso', 'none'])
+def test_observer_stage_object_and_step_agree_on_random_inputs(observer):
+    """The stage object adds no per-tick rule to ``stages.observer_stage_step`` (the step
+    ``run_ticks`` calls): both paths on the same record copy give the same bits."""
+    from aftdo_ros.core import stages as st
+    from aftdo_ros.core.pipeline import ObserverStage
+    sc = load_scenario('paper_b', duration=1.0)
+    rng = np.random.default_rng(1)
+    a = ObserverStage(sc, observer)
+    rec = st.copy_record(a.record)
+    x0 = sc.initial_state()
+    hover = float(sc.params.hover_speed)
+    for t in _ticks(rng, 300, sc.control_dt):
+        y = _random_y(rng, x0)
+        u = hover + rng.normal(0.0, 20.0, 4)
+        d = a.update(t, y, u)
+        j = st.observer_stage_step(rec, t, y, u, np.nan)
+        if observer == 'none':
+            assert d is None and j == st.NO_OBSERVER
+            continue
+        assert np.array_equal(d, rec.d)
+        assert np.array_equal(a.effectiveness, rec.eff.norm)
+        for p, q in zip(_leaves(a.record), _leaves(rec)):
+            assert np.array_equal(p, q, equal_nan=True)
+
+
+def test_controller_and_plant_stages_agree_with_their_steps_on_random_inputs():
+    """Position, attitude and plant stage objects against their steps (``stages``)."""
+    from aftdo_ros.core import stages as st
+    from aftdo_ros.core.pipeline import AttitudeStage, PlantStage, PositionStage
+    sc = load_scenario('paper_b', duration=1.0)
+    rng = np.random.default_rng(2)
+    pos, att, plant = (PositionStage(sc, 'aftdo'), AttitudeStage(sc, 'aftdo'),
+                       PlantStage(sc))
+    rp, ra, rq = (st.copy_record(pos.record), st.copy_record(att.record),
+                  st.copy_record(plant.record))
+    pos.on_isolation({'t_detect': 0.2})
+    rp.c[1] = 0.2
+    x0 = sc.initial_state()
+    hover = float(sc.params.hover_speed)
+    for t in _ticks(rng, 200, sc.control_dt):
+        y = _random_y(rng, x0)
+        dh = rng.normal(0.0, 0.5, 6)
+        q, f = pos.update(t, y, dh)
+        p, v, a, yaw = sc.reference_at(t)
+        st.position_stage_step(rp, t, y, np.concatenate([p, v, a, [yaw]]), dh)
+        assert np.array_equal(q, rp.ctrl.out[:4]) and f == rp.ctrl.out[4]
+        cmd = att.update(t, y, dh, q, f)
+        st.attitude_stage_step(ra, t, y, q, f, np.ascontiguousarray(dh[3:6]))
+        assert np.array_equal(cmd, ra.ctrl.out)
+        app = hover + rng.normal(0.0, 5.0, 4)
+        wind = rng.normal(0.0, 1.0, 3)
+        plant.advance(app, cmd, wind)
+        st.plant_step(rq, app, cmd, wind)
+        assert np.array_equal(plant.state, rq.x) and plant.t == rq.t[0]
+        assert np.array_equal(plant.d_true, rq.d_true)
+
+
+def test_injector_stage_agrees_with_the_wire_steps():
+    """The injector's measure/actuate against ``stages.measure_step``/``actuate_step`` on
+    the compiled loop's plan (additive sensor faults, LOE, noise)."""
+    from aftdo_ros.core import closedloop, stages as st
+    from aftdo_ros.core.pipeline import InjectorStage
+    sc = _scenario('paper_b', duration=2.0, faults=[
+        {'kind': 'loe', 'motor': 2, 'efficiency': 0.7, 'start': 0.5, 'ramp': 0.3},
+        {'kind': 'loe', 'motor': 2, 'efficiency': 0.9, 'start': 1.0},
+        {'kind': 'sensor_bias', 'channel': 'vy', 'value': 0.05, 'start': 0.2},
+        {'kind': 'sensor_drift', 'channel': 'z', 'value': 0.01, 'start': 0.4}])
+    rng = np.random.default_rng(3)
+    a, b = InjectorStage(sc), InjectorStage(sc)
+    N = sc.n_ticks
+    _, s_idx, s_on, s_off, a_mot, alpha, _, _ = closedloop.plan(sc, b.injector, N)
+    noise = b.injector.noise
+    w = st.WireState(np.concatenate([[1.0 if noise.enabled else 0.0], noise.sigmas]), s_idx,
+                     a_mot, np.array([sc.params.omega_min, sc.params.omega_max]))
+    x0 = sc.initial_state()
+    y = np.empty(13)
+    app = np.empty(4)
+    for k in range(N):
+        t = k * sc.control_dt
+        x = _random_y(rng, x0)
+        st.measure_step(w, x, noise.draw(k), s_on[k], s_off[k], y)
+        assert np.array_equal(a.measure(t, x), y)
+        cmd = rng.uniform(0.0, 1.2 * sc.params.omega_max, 4)
+        st.actuate_step(w, cmd, alpha[k], app)
+        assert np.array_equal(a.actuate(t, cmd), app)

@@ -4,7 +4,7 @@ import pytest
 
 from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.observers import AFTDO, ESO, NDO, make_observer
-from aftdo_ros.core.plant.disturbance import disturbance_kernel, nominal_kernel
+from aftdo_ros.core.plant.lumped import disturbance_kernel, nominal_kernel
 from aftdo_ros.core.plant import quadrotor as Q
 from aftdo_ros.core.plant.params import load_preset
 
@@ -152,7 +152,7 @@ def test_eso_poles_and_steady_state():
     eso.reset(np.zeros(6), np.zeros(6))
     eso.update(DT, np.zeros(6), np.zeros(6), np.zeros(6))
     # characteristic polynomial of the error dynamics = (z - exp(-w dt))^3
-    np.testing.assert_allclose(np.poly(eso._Ad[0]), np.poly(np.full(3, np.exp(-w * DT))),
+    np.testing.assert_allclose(np.poly(eso.Ad[0]), np.poly(np.full(3, np.exp(-w * DT))),
                                atol=1e-9)
     X1, X2, A, D = double_integrator(lambda t: 0.7, 750, u_of_t=lambda t: 0.3)
     est = np.zeros(750)

@@ -74,7 +74,7 @@ import numpy as np
 
 from aftdo_ros.core import loss
 from aftdo_ros.core.run import RunData
-from aftdo_ros.core.faults.isolation import motor_loss_metrics
+from aftdo_ros.core.diagnosis.isolation import motor_loss_metrics
 
 __all__ = ['compute_metrics', 'omega_limits', 'recovery_time', 'estimation_error',
            'tilt_deg', 'loss_of_control', 'CHANNELS', 'METRIC_KEYS']
@@ -384,7 +384,7 @@ def compute_metrics(run: RunData, *, band: float = 0.05, band2: float = 0.1,
         'loss_of_control_time_s': _num(t_loc),
         'loss_of_control_reason': reason,
     }
-    # complete motor loss (faults.isolation.motor_loss_metrics): altitude loss after t_f,
+    # complete motor loss (diagnosis.isolation.motor_loss_metrics): altitude loss after t_f,
     # horizontal error from t_f + 3 s, spin rate, isolation and the mode switch
     out.update(motor_loss_metrics(
         t, run.pos_true, run.pos_ref, None if run.state is None else run.state[:, 12],

@@ -15,11 +15,19 @@ lockstep graph, so an offline run and a lockstep run agree. One control tick
 Periods: ``Tc = 1 / scenario.control_hz``, ``Tp = 1 / scenario.position_hz``,
 plant step ``scenario.plant_dt``. The stages take the time of each call and
 use the fixed nominal period for their discrete laws (never a measured
-wall-clock period); a stage called twice at the same ``t`` does not advance.
+wall-clock period); a stage called twice at the same ``t`` does not advance
+(``core.clock``).
+
+Each stage owns its numeric state as one record, ``stage.record``, and runs
+its tick through one compiled step of :mod:`aftdo_ros.core.stages` (the same
+step the compiled loop ``core.closedloop`` calls); ``stage.reset()`` returns
+the stage to its state at construction.
 
 Frames and units: state vectors as docs/internals.md; ``d_hat`` (6,):
 world m/s^2 and Euler rad/s^2; motor commands rad/s; thrust N (body z).
 """
+import math
+
 import numpy as np
 
 from aftdo_ros.core import registry
@@ -29,14 +37,17 @@ from aftdo_ros.core.controllers.position import PositionController
 from aftdo_ros.core.controllers.reduced_attitude import ReducedAttitudeController, recoverable
 from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.faults.injector import FaultInjector
-from aftdo_ros.core.faults.isolation import (EffectivenessEstimator, LossIsolator,
-                                             isolation_params)
-from aftdo_ros.core.observers import eso, make_observer, OBSERVERS as OBSERVER_CLASSES
+from aftdo_ros.core.diagnosis.isolation import (EffectivenessEstimator, LossIsolator,
+                                                isolation_params)
+from aftdo_ros.core.observers import AFTDO, ESO, NDO, eso, make_observer
+from aftdo_ros.core.observers import OBSERVERS as OBSERVER_CLASSES
 from aftdo_ros.core.observers.bandwidth import matched_to_aftdo
-from aftdo_ros.core.observers.model import MotorModel, observer_inputs
-from aftdo_ros.core.plant.disturbance import lumped_disturbance_kernel
+from aftdo_ros.core.observers.model import MotorModel
+from aftdo_ros.core.plant.lumped import lumped_disturbance_kernel
 from aftdo_ros.core.plant.quadrotor import Quadrotor, pack_params
 from aftdo_ros.core.rotation import quat_to_rot
+from aftdo_ros.core import stages as st
+from aftdo_ros.core.clock import fresh_tick, new_clock
 
 CONTROLLERS = registry.CONTROLLERS
 OBSERVER_NAMES = registry.OBSERVER_CHOICES
@@ -128,45 +139,47 @@ class PlantStage:
     t : float
         Sim time (s) of the current state.
     state : ndarray (17,)
-        True state (see docs/internals.md).
+        Copy of the true state (docs/internals.md).
+    record : PlantState
+        The stage's record (``stages.PlantState``).
     d_true : ndarray (6,)
-        True lumped disturbance at ``state`` (world m/s^2, Euler rad/s^2).
+        True lumped disturbance at the current state (world m/s^2, Euler rad/s^2).
     """
 
     def __init__(self, scenario) -> None:
         self.scenario = scenario
         self.params = scenario.params
-        self._plant = Quadrotor(self.params, dt=scenario.plant_dt,
-                                x0=scenario.initial_state())
-        self._P = pack_params(self.params)
-        self._P_nom = pack_params(scenario.nominal_params)
-        self._n = scenario.substeps
-        self._wind = np.zeros(3)
-        self.motor = MotorModel(scenario.nominal_params, scenario.control_dt,
-                                self._plant._x[13:17])
-        self.d_true = np.zeros(6)
-        lumped_disturbance_kernel(self._plant._x, self.motor.omega, self._wind, self._P,
-                                  self._P_nom, self.d_true)
+        x0 = Quadrotor(self.params, dt=scenario.plant_dt, x0=scenario.initial_state()).x
+        motor = MotorModel(scenario.nominal_params, scenario.control_dt, x0[13:17])
+        self.record = st.PlantState(
+            x0, np.zeros(1), np.array([float(scenario.plant_dt)]),
+            np.array([scenario.substeps], dtype=np.int64), pack_params(self.params),
+            pack_params(scenario.nominal_params), st.motor_state(motor), np.zeros(6))
+        self.d_true = self.record.d_true
+        lumped_disturbance_kernel(x0, motor.omega, np.zeros(3), self.record.P,
+                                  self.record.P_nom, self.d_true)
+        self._initial = st.copy_record(self.record)
+
+    def reset(self) -> None:
+        """Back to the state at construction."""
+        st.restore_record(self.record, self._initial)
 
     @property
     def t(self) -> float:
         """Sim time (s)."""
-        return self._plant.t
+        return float(self.record.t[0])
 
     @property
     def state(self) -> np.ndarray:
         """Copy of the true state (17,)."""
-        return self._plant.x
+        return self.record.x.copy()
 
     def advance(self, omega_applied, omega_nominal, wind_world) -> None:
         """Integrate one control period with the applied rotor speeds (after actuator
         faults, rad/s) and the wind (world m/s), then update ``t``, ``state`` and
         ``d_true`` (its model driven by ``omega_nominal``, the commanded speeds)."""
-        w = np.asarray(wind_world, dtype=float)
-        self._plant.advance(np.asarray(omega_applied, dtype=float), w, self._n)
-        self.motor.step(omega_nominal)
-        lumped_disturbance_kernel(self._plant._x, self.motor.omega, w, self._P, self._P_nom,
-                                  self.d_true)
+        st.plant_step(self.record, np.array(omega_applied, dtype=float),
+                      np.asarray(omega_nominal, dtype=float), np.asarray(wind_world, float))
 
 
 class InjectorStage:
@@ -179,9 +192,13 @@ class InjectorStage:
 
     def __init__(self, scenario) -> None:
         self.scenario = scenario
-        self._inj = FaultInjector(scenario.params, scenario.faults, scenario.wind,
-                                  seed=scenario.seed, dt_control=scenario.control_dt,
-                                  noise=scenario.noise)
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the state at construction (a new injector of the scenario's faults)."""
+        sc = self.scenario
+        self._inj = FaultInjector(sc.params, sc.faults, sc.wind, seed=sc.seed,
+                                  dt_control=sc.control_dt, noise=sc.noise)
 
     @property
     def injector(self):
@@ -219,9 +236,9 @@ class ObserverStage:
     ``update(t, y13, omega_cmd_prev4) -> d_hat6`` (or ``None`` for observer
     ``'none'``). After each update, ``effectiveness`` (4,) holds the per-motor
     thrust effectiveness estimated from ``d_hat`` and ``isolation`` a new
-    complete-loss decision dict (else ``None``), see ``faults.isolation``.
+    complete-loss decision dict (else ``None``), see ``diagnosis.isolation``.
     The nominal model acceleration is evaluated on the measured
-    state ``y`` (P's nominal model, numba form in ``plant.disturbance``) with the
+    state ``y`` (P's nominal model, numba form in ``plant.lumped``) with the
     command applied over the last period.
 
     The model is the controllers' nominal one (``scenario.nominal_params``:
@@ -236,6 +253,10 @@ class ObserverStage:
     to track an actuator fault tries to invert the motor lag and makes the
     attitude loop ring. With ``motor_model=False`` the raw commands are used
     (then ``d_true`` carries the lag term the observer does not model).
+
+    The tick (inputs, the observer's step, effectiveness, the isolator's counts)
+    is ``stages.observer_stage_step`` on ``state``; :meth:`update` adds the
+    isolator's decision (``LossIsolator.decide``).
     """
 
     def __init__(self, scenario, observer: str, motor_model: bool = True) -> None:
@@ -243,25 +264,41 @@ class ObserverStage:
         self.name = check_observer(observer)
         self.observer = make_observer(self.name, observer_params(scenario, self.name))
         nominal = scenario.nominal_params
-        self._P = pack_params(nominal)
         self._dt = scenario.control_dt
         self._motor = MotorModel(nominal, self._dt, np.full(4, float(nominal.hover_speed)),
                                  enabled=motor_model)
         self.motor_model = self._motor.enabled
-        self._decay, self._avg = self._motor.decay, self._motor.avg
-        self._w_lo, self._w_hi = self._motor.w_lo, self._motor.w_hi
-        self._omega_m = self._motor.omega
-        self._u = np.zeros(4)
-        self._x1 = np.zeros(6)
-        self._x2 = np.zeros(6)
-        self._a = np.zeros(6)
-        self._t_last = None
-        self._d = None if self.observer is None else np.zeros(6)
         cfg = isolation_params(getattr(scenario, 'isolation', None))
         self._eff = EffectivenessEstimator(nominal, self._dt, cfg)
         self._iso = LossIsolator(nominal, self._dt, cfg)
+        if isinstance(self.observer, ESO):
+            self.observer.prepare(self._dt)
+        rec = {cls: (self.observer if isinstance(self.observer, cls) else cls()).record
+               for cls in (AFTDO, NDO, ESO)}
+        self.record = st.ObserverStageState(
+            np.array([st.OBS_CODE[self.name]], dtype=np.int64), new_clock(),
+            np.array([self._dt]), st.motor_state(self._motor), pack_params(nominal),
+            np.zeros(4), np.zeros(6), np.zeros(6), np.zeros(6), np.zeros(6),
+            rec[AFTDO], rec[NDO], rec[ESO],
+            self._eff.record, self._iso.record)
+        self._initial = st.copy_record(self.record)
+        self._start()
+
+    def _start(self) -> None:
         self.effectiveness = None if self.observer is None else np.ones(4)
         self.isolation = None
+        self._iso.isolated.clear()
+        self._iso.decisions.clear()
+
+    def reset(self) -> None:
+        """Back to the state at construction."""
+        st.restore_record(self.record, self._initial)
+        self._start()
+
+    @property
+    def d_hat(self) -> np.ndarray | None:
+        """Copy of the last estimate (6,), None for observer ``'none'``."""
+        return None if self.observer is None else self.record.d.copy()
 
     def update(self, t: float, y13, omega_cmd_prev4, cmd_t: float | None = None
                ) -> np.ndarray | None:
@@ -277,23 +314,14 @@ class ObserverStage:
         """
         if self.observer is None:
             return None
-        if self._t_last is not None and t <= self._t_last:
-            return self._d.copy()
-        y = np.asarray(y13, dtype=float)
-        u = np.asarray(omega_cmd_prev4, dtype=float)
-        tol = 1e-3 * self._dt
-        paired = (self._t_last is not None and abs(t - self._t_last - self._dt) <= tol
-                  and (cmd_t is None or abs(float(cmd_t) - self._t_last) <= tol))
-        observer_inputs(y, u, self._omega_m, self.motor_model and self._t_last is not None,
-                        self._decay, self._avg, self._w_lo, self._w_hi, self._P, self._u,
-                        self._x1, self._x2, self._a)
-        self._d = self.observer.update(self._dt, self._x1, self._x2, self._a)
-        self._t_last = t
-        # per-motor thrust effectiveness and complete-loss isolation (faults.isolation)
-        self.effectiveness = self._eff.update(y, self._d, self._u)
-        self.isolation = self._iso.update(t, y, self._x2, self._a, self._u, self.effectiveness,
-                                          paired=paired)
-        return self._d.copy()
+        j = st.observer_stage_step(self.record, float(t), np.asarray(y13, dtype=float),
+                                   np.asarray(omega_cmd_prev4, dtype=float),
+                                   math.nan if cmd_t is None else float(cmd_t))
+        if j == st.CACHED:
+            return self.record.d.copy()
+        self.effectiveness = self.record.eff.norm.copy()
+        self.isolation = self._iso.decide(j, t, self.effectiveness)
+        return self.record.d.copy()
 
 
 class PositionStage:
@@ -309,11 +337,21 @@ class PositionStage:
         self.ctrl = PositionController(self.controller, scenario.nominal_params,
                                        family_gains(scenario, self.controller, 'position'),
                                        tilt_max_deg=scenario.tilt_max_deg)
-        self._dt = scenario.position_dt
-        self._last = None
-        self._t_last = None
-        self._heading_free_after = None
-        self.last_reference = scenario.reference_at(0.0)[0], scenario.reference_at(0.0)[3]
+        self.record = st.PositionStageState(new_clock(),
+                                            np.array([scenario.position_dt, math.nan]),
+                                            self.ctrl.record)
+        self._zero = np.zeros(3)
+        self._initial = st.copy_record(self.record)
+        self._start()
+
+    def _start(self) -> None:
+        p, _, _, yaw = self.scenario.reference_at(0.0)
+        self.last_reference = p, yaw
+
+    def reset(self) -> None:
+        """Back to the state at construction."""
+        st.restore_record(self.record, self._initial)
+        self._start()
 
     def reference(self, t: float):
         """Position reference (3,) world m and yaw reference (rad) at ``t``."""
@@ -322,24 +360,22 @@ class PositionStage:
 
     def update(self, t: float, y13, d_hat6):
         """Attitude set-point quaternion (4,) [x, y, z, w] and thrust (N)."""
-        if self._t_last is not None and t <= self._t_last:
-            return self._last[0].copy(), self._last[1]
-        if self._heading_free_after is not None and t > self._heading_free_after + 1e-9:
-            self.ctrl.heading_free = True
         p, v, a, yaw = self.scenario.reference_at(t)
-        self.last_reference = (p, yaw)
-        q_d, f = self.ctrl.update(self._dt, np.asarray(y13, dtype=float), p, v, a, yaw,
-                                  None if d_hat6 is None else np.asarray(d_hat6, float))
-        self._last = (q_d, f)
-        self._t_last = t
-        return q_d.copy(), f
+        ref = np.empty(10)
+        ref[0:3], ref[3:6], ref[6:9], ref[9] = p, v, a, yaw
+        dh = self._zero if d_hat6 is None else np.asarray(d_hat6, float)[:3]
+        if st.position_stage_step(self.record, float(t), np.asarray(y13, dtype=float), ref,
+                                  dh):
+            self.last_reference = (p, yaw)
+        out = self.record.ctrl.out
+        return out[:4].copy(), float(out[4])
 
     def on_isolation(self, decision: dict) -> None:
         """Complete-loss decision: the ``aftdo`` family enters the reduced-attitude mode
         (``heading_free``: tilt from the reference yaw, so that ``R(q_d) e3`` is the
         commanded force direction for any heading) from the next tick on."""
         if self.controller == 'aftdo':
-            self._heading_free_after = float(decision['t_detect'])
+            self.record.c[1] = float(decision['t_detect'])
 
 
 class AttitudeStage:
@@ -349,7 +385,7 @@ class AttitudeStage:
     nominal commands after allocation saturation, before actuator faults).
 
     Fault-tolerant mode (``controllers.reduced_attitude``): ``on_isolation(dec)``
-    with a decision of ``faults.isolation`` switches the ``aftdo`` family
+    with a decision of ``diagnosis.isolation`` switches the ``aftdo`` family
     (AFTDO-FTC) to the reduced-attitude controller from the first tick after
     ``dec["t_detect"]`` (the same tick offline and in the lockstep graph);
     the other families keep their controller (no mode). ``mode_events`` lists
@@ -362,12 +398,21 @@ class AttitudeStage:
         self.ctrl = AttitudeController(self.controller, scenario.nominal_params,
                                        family_gains(scenario, self.controller, 'attitude'),
                                        filter_bandwidth=scenario.command_filter)
-        self._dt = scenario.control_dt
-        self._last = None
-        self._t_last = None
+        self.record = st.AttitudeStageState(new_clock(), np.array([scenario.control_dt]),
+                                            self.ctrl.record)
+        self._zero = np.zeros(3)
+        self._initial = st.copy_record(self.record)
+        self._start()
+
+    def _start(self) -> None:
         self.reduced = None
         self._pending = None
         self.mode_events = []
+
+    def reset(self) -> None:
+        """Back to the state at construction."""
+        st.restore_record(self.record, self._initial)
+        self._start()
 
     def on_isolation(self, decision: dict) -> None:
         """Take a complete-loss decision; the mode switch happens at the next tick."""
@@ -383,22 +428,30 @@ class AttitudeStage:
                                  'recoverable': ok, 'reason': reason})
 
     def update(self, t: float, y13, d_hat6, q_d4, thrust_N) -> np.ndarray:
-        """Rotor speed commands (4,) rad/s."""
-        if self._t_last is not None and t <= self._t_last:
-            return self._last.copy()
+        """Rotor speed commands (4,) rad/s (the last tick's again when ``t`` is not
+        after it)."""
+        y = np.asarray(y13, dtype=float)
+        qd = np.asarray(q_d4, dtype=float)
+        out = self.record.ctrl.out
+        if d_hat6 is None:
+            dh = self._zero
+        else:
+            dh = np.asarray(d_hat6, float)
+            dh = np.ascontiguousarray(dh[3:6] if dh.shape[0] == 6 else dh)
+        if self.reduced is None and self._pending is None:
+            st.attitude_stage_step(self.record, float(t), y, qd, float(thrust_N), dh)
+            return out.copy()
+        # fault-tolerant mode (Python): the same clock rule, then the reduced controller;
+        # its command is kept in ctrl.out as the cached output
+        if not fresh_tick(self.record.clock, float(t)):
+            return out.copy()
         if self._pending is not None and t > self._pending['t_detect'] + 1e-9:
             self._switch(t)
         if self.reduced is not None:
-            n_des = quat_to_rot(np.asarray(q_d4, dtype=float))[:, 2]
-            cmd = self.reduced.update(self._dt, np.asarray(y13, dtype=float),
-                                      None if d_hat6 is None else np.asarray(d_hat6, float),
-                                      n_des, float(thrust_N))
-            self._last = cmd
-            self._t_last = t
-            return cmd.copy()
-        cmd = self.ctrl.update(self._dt, np.asarray(y13, dtype=float),
-                               None if d_hat6 is None else np.asarray(d_hat6, float),
-                               np.asarray(q_d4, dtype=float), float(thrust_N))
-        self._last = cmd
-        self._t_last = t
-        return cmd.copy()
+            n_des = quat_to_rot(qd)[:, 2]
+            out[:] = self.reduced.update(float(self.record.dt[0]), y,
+                                         None if d_hat6 is None else np.asarray(d_hat6, float),
+                                         n_des, float(thrust_N))
+        else:
+            st.attitude_step(self.record.ctrl, self.record.dt[0], y, qd, float(thrust_N), dh)
+        return out.copy()

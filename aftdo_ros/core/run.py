@@ -178,7 +178,7 @@ class RunData:
     effectiveness : ndarray (N, 4) or None
         Per-motor thrust-effectiveness estimates (motor-loss isolation).
     isolation_events : list of dict
-        Complete-loss decisions (``core.faults.isolation``; key ``t_detect`` s).
+        Complete-loss decisions (``core.diagnosis.isolation``; key ``t_detect`` s).
     mode_events : list of dict
         Fault-tolerant mode switches (``pipeline.AttitudeStage``; key ``t`` s).
     """

@@ -91,7 +91,7 @@ def run_info(scenario, controller: str, observer: str) -> dict:
 
 def _compiled_result(scenario, controller, observer, stages, monitor, progress,
                      wall0) -> Optional[SimResult]:
-    from aftdo_ros.core import closedloop
+    from aftdo_ros.core import closedloop    # numba compile/load only for this path
     r = closedloop.run(scenario, stages, monitor.stop_on_crash, monitor.ground_z, progress)
     if r is None:
         return None
@@ -165,7 +165,7 @@ def simulate(scenario, controller: str = 'aftdo', observer: Optional[str] = None
     (Lt, Lstate, Ldtrue, Ly, Ldhat, Lpref, Lyaw, Lqd, Lthrust, Lptick, Lcmd, Lapp,
      Lwind) = L.values()
     if compiled is not False:
-        from aftdo_ros.core import closedloop
+        from aftdo_ros.core import closedloop    # numba compile/load only for this path
         stages = {'plant': plant, 'injector': inj, 'observer': obs, 'position': pos,
                   'attitude': att}
         why = 'a sink' if sink is not None else closedloop.unsupported(stages, observer)
@@ -178,9 +178,8 @@ def simulate(scenario, controller: str = 'aftdo', observer: Optional[str] = None
             monitor = LossMonitor(params.omega_min, params.omega_max,
                                   saturation_limit_s=scenario.saturation_limit_s,
                                   ground_z=ground_z, stop_on_crash=stop_on_loss)
-            plant, inj = PlantStage(scenario), InjectorStage(scenario)
-            obs, pos = ObserverStage(scenario, observer), PositionStage(scenario, controller)
-            att = AttitudeStage(scenario, controller)
+            for stage in stages.values():
+                stage.reset()
         elif compiled:
             raise ValueError(f'compiled loop: not for {why}')
     events = []

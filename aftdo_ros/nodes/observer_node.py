@@ -4,7 +4,7 @@ Subscribes ``sensors/odom`` (measured state y, tick k) and ``control/motor_cmd``
 (the nominal command); publishes ``observer/disturbance`` (d_hat, stamp t_k),
 ``observer/effectiveness`` (per-motor thrust effectiveness from d_hat, stamp
 t_k) and, once per isolated motor, ``fault/isolation`` (JSON decision,
-``core.faults.isolation``).
+``core.diagnosis.isolation``).
 Tick k uses the command applied over ``[t_{k-1}, t_k]``, i.e. the one stamped
 ``t_{k-1}`` (docs/internals.md). In lockstep the node waits for it (at most
 ``input_timeout_s`` wall, then uses the newest it has); in realtime it uses

@@ -34,6 +34,7 @@
   only through ``d_hat`` in the laws (documented choice).
 """
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -141,6 +142,42 @@ def attitude_kernel(fam, dt, y, qd, thrust, dhat, gains, eta_state, integ, filt,
         out[j] = math.sqrt(F / k_f)
 
 
+class AttitudeState(NamedTuple):
+    """The attitude controller's record: ``fam`` (1,) int family code; ``c`` (4,)
+    ``[w_f (rad/s), f_min (N), f_max (N), k_f (N s^2)]``; ``init`` (1,) int (1 once the
+    command filter started); ``gains`` (3, G); ``eta_state``, ``integ`` (3,) law state;
+    ``filt`` (3, 2) command filter; ``pre`` (3, 5) prefilter; ``inertia`` (3,) kg m^2;
+    ``Binv`` (4, 4); ``out`` (4,) rotor speeds (rad/s)."""
+
+    fam: np.ndarray
+    c: np.ndarray
+    init: np.ndarray
+    gains: np.ndarray
+    eta_state: np.ndarray
+    integ: np.ndarray
+    filt: np.ndarray
+    pre: np.ndarray
+    inertia: np.ndarray
+    Binv: np.ndarray
+    out: np.ndarray
+
+
+@njit(cache=True)
+def attitude_step(s, dt, y, qd, thrust, dhat):
+    """One attitude step on the record ``s`` (rotor speeds into ``s.out``). The first
+    step after a reset starts the command filter at the Euler angles of ``qd`` at rest;
+    ``dhat`` (3,) Euler rad/s^2."""
+    if s.init[0] == 0:
+        tgt = np.empty(3)
+        quat_to_euler3(qd, tgt)
+        for i in range(3):
+            s.filt[i, 0] = tgt[i]
+            s.filt[i, 1] = 0.0
+        s.init[0] = 1
+    attitude_kernel(s.fam[0], dt, y, qd, thrust, dhat, s.gains, s.eta_state, s.integ, s.filt,
+                    s.pre, s.c[0], s.inertia, s.Binv, s.c[1], s.c[2], s.c[3], s.out)
+
+
 class AttitudeController:
     """Attitude controller + allocation of one family.
 
@@ -173,7 +210,11 @@ class AttitudeController:
         self.pre = np.zeros((3, 5))
         self.out = np.zeros(4)
         self._zero = np.zeros(3)
-        self._init = False
+        self.record = AttitudeState(
+            np.array([self.fam], dtype=np.int64),
+            np.array([self.w_f, self.f_min, self.f_max, self.k_f]),
+            np.zeros(1, dtype=np.int64), self.gains, self.eta_state, self.integ, self.filt,
+            self.pre, self.inertia, self.Binv, self.out)
         self.reset()
 
     def reset(self) -> None:
@@ -182,7 +223,7 @@ class AttitudeController:
         self.eta_state[:] = self.gains[:, 8]
         self.integ[:] = 0.0
         self.pre[:] = 0.0
-        self._init = False
+        self.record.init[0] = 0
 
     def update(self, dt: float, y: np.ndarray, d_hat: np.ndarray | None,
                q_d: np.ndarray, thrust: float) -> np.ndarray:
@@ -190,20 +231,13 @@ class AttitudeController:
 
         ``d_hat``: (6,) (Euler-acceleration entries 3..5 used, rad/s^2) or (3,) or None.
         """
-        if not self._init:
-            tgt = np.empty(3)
-            quat_to_euler3(np.asarray(q_d, float), tgt)
-            self.filt[:, 0] = tgt
-            self.filt[:, 1] = 0.0
-            self._init = True
         if d_hat is None:
             dh = self._zero
         else:
             d_hat = np.asarray(d_hat, float)
             dh = d_hat[3:6] if d_hat.shape[0] == 6 else d_hat
-        attitude_kernel(self.fam, float(dt), y, np.asarray(q_d, float), float(thrust), dh,
-                        self.gains, self.eta_state, self.integ, self.filt, self.pre, self.w_f,
-                        self.inertia, self.Binv, self.f_min, self.f_max, self.k_f, self.out)
+        attitude_step(self.record, float(dt), y, np.asarray(q_d, float), float(thrust),
+                      np.ascontiguousarray(dh))
         return self.out.copy()
 
     @property

@@ -32,6 +32,7 @@ disturbance no observer can follow). The estimate's error to a residual
 acceleration ``r`` (d - d_hat while the observer converges) is ``r / pf_v``.
 """
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -102,6 +103,31 @@ def position_kernel(fam, dt, y, pr, vr, ar, yaw_ref, dhat, gains, eta_state, int
     out[7] = v[2]
 
 
+class PositionState(NamedTuple):
+    """The position controller's record: ``fam`` (1,) int family code; ``c`` (4,)
+    ``[mass (kg), g (m/s^2), tan_tilt, fT_max (N)]``; ``hf`` (1,) int heading-free flag;
+    ``gains`` (3, G); ``eta_state``, ``integ`` (3,) law state; ``out`` (8,) ``[q_d (4)
+    xyzw, f_T (N), v (3) m/s^2]``; ``pf`` (3, 3) prefilter state."""
+
+    fam: np.ndarray
+    c: np.ndarray
+    hf: np.ndarray
+    gains: np.ndarray
+    eta_state: np.ndarray
+    integ: np.ndarray
+    out: np.ndarray
+    pf: np.ndarray
+
+
+@njit(cache=True)
+def position_step(s, dt, y, ref, dhat):
+    """One position-loop step on the record ``s``: ``ref`` (10,) ``[p (3) m, v (3) m/s,
+    a (3) m/s^2, yaw rad]`` world, ``dhat`` (>= 3,) world m/s^2 in 0:3."""
+    position_kernel(s.fam[0], dt, y, ref[0:3], ref[3:6], ref[6:9], ref[9], dhat, s.gains,
+                    s.eta_state, s.integ, s.c[0], s.c[1], s.c[2], s.c[3], s.out, s.pf,
+                    s.hf[0] != 0)
+
+
 class PositionController:
     """Position controller of one family.
 
@@ -132,8 +158,21 @@ class PositionController:
         self.out = np.zeros(8)
         self.pf = np.zeros((3, 3))
         self._zero = np.zeros(3)
-        self.heading_free = False
+        self.record = PositionState(
+            np.array([self.fam], dtype=np.int64),
+            np.array([self.mass, self.g, self.tan_tilt, self.fT_max]),
+            np.zeros(1, dtype=np.int64), self.gains, self.eta_state, self.integ, self.out,
+            self.pf)
         self.reset()
+
+    @property
+    def heading_free(self) -> bool:
+        """Tilt from the reference yaw instead of the measured one (reduced-attitude mode)."""
+        return bool(self.record.hf[0])
+
+    @heading_free.setter
+    def heading_free(self, value: bool) -> None:
+        self.record.hf[0] = 1 if value else 0
 
     def reset(self) -> None:
         """Reset the adaptive switching gain, the integrator and the prefilter."""
@@ -163,12 +202,7 @@ class PositionController:
         thrust : float, collective thrust (N)
         """
         dh = self._zero if d_hat is None else np.asarray(d_hat, float)[:3]
-        position_kernel(self.fam, float(dt), y, p_ref, v_ref, a_ref, float(yaw_ref), dh,
-                        self.gains, self.eta_state, self.integ, self.mass, self.g,
-                        self.tan_tilt, self.fT_max, self.out, self.pf, self.heading_free)
+        ref = np.empty(10)
+        ref[0:3], ref[3:6], ref[6:9], ref[9] = p_ref, v_ref, a_ref, yaw_ref
+        position_step(self.record, float(dt), y, ref, dh)
         return self.out[:4].copy(), float(self.out[4])
-
-    @property
-    def accel_cmd(self) -> np.ndarray:
-        """Last commanded world acceleration ``v`` (3,) m/s^2 (after limits)."""
-        return self.out[5:8].copy()

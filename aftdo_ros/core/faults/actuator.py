@@ -22,6 +22,7 @@ from typing import Optional, Union
 import numpy as np
 
 from aftdo_ros.core.faults.specs import ActuatorSpec, Loe, MotorFailure
+from aftdo_ros.core.faults.wires import actuate_kernel
 
 
 def ramp_fraction(start: float, ramp: float, t: float) -> float:
@@ -88,14 +89,19 @@ def apply_actuator_faults(faults, t: float, omega_cmd: np.ndarray, omega_min: fl
         Speeds sent to the motors: ``alpha * cmd``, or the stuck value, clipped.
     """
     cmd = np.asarray(omega_cmd, dtype=float)
-    out = cmd.copy()
+    mot, alpha = [], []
     stuck = [None] * 4
     for f in faults:
         if f.fault.kind == 'stuck_rotor':
             stuck[f.motor] = f.stuck_speed(cmd[f.motor])
         else:
-            out[f.motor] *= f.alpha(t)
+            mot.append(f.motor)
+            alpha.append(f.alpha(t))
+    out = np.empty(4)
+    lo, hi = float(omega_min), float(omega_max)
+    # the compiled loop's kernel, run as Python here (4 products: no compile worth it)
+    actuate_kernel.py_func(cmd, mot, alpha, lo, hi, out)
     for i, s in enumerate(stuck):
         if s is not None:
-            out[i] = s
-    return np.clip(out, omega_min, omega_max)
+            out[i] = min(max(float(s), lo), hi)
+    return out

@@ -249,7 +249,13 @@ class FaultInjector:
             return SensorFault(f, rng)
         return WindModel(f, rng, self.dt_control)
 
-    def _see(self, t: float) -> float:
+    @property
+    def entries(self) -> Tuple[Any, ...]:
+        """The schedule's entries in schedule order (``fault`` spec, ``model``, ``active(t)``)."""
+        return tuple(self._entries)
+
+    def see(self, t: float) -> float:
+        """Note ``t`` (s) as seen (the time of a runtime command without ``at``); ``t``."""
         t = float(t)
         if t > self._t_latest:
             self._t_latest = t
@@ -262,7 +268,7 @@ class FaultInjector:
     def measure(self, t: float, x13: np.ndarray) -> np.ndarray:
         """Measured state ``y`` (13,) at ``t`` (s) from the true ``x[:13]`` (noise, then
         sensor faults)."""
-        t = self._see(t)
+        t = self.see(t)
         y = self.noise.apply(t, np.asarray(x13, dtype=float)[:13])
         return self._sensor.apply(t, y, self._active(t, SENSOR_KINDS))
 
@@ -273,7 +279,7 @@ class FaultInjector:
 
     def actuate(self, t: float, omega_cmd: np.ndarray) -> np.ndarray:
         """Rotor speeds (4,) rad/s reaching the motors after actuator faults at ``t`` (s)."""
-        t = self._see(t)
+        t = self.see(t)
         return apply_actuator_faults(self._active(t, ACTUATOR_KINDS), t, omega_cmd,
                                      self.params.omega_min, self.params.omega_max)
 
@@ -289,7 +295,7 @@ class FaultInjector:
 
     def wind(self, t: float) -> np.ndarray:
         """Wind velocity (3,) world m/s at ``t`` (s): the sum of the active wind specs."""
-        t = self._see(t)
+        t = self.see(t)
         w = np.zeros(3)
         for m in self._active(t, WIND_KINDS):
             w += m.velocity(t)

@@ -112,6 +112,11 @@ class SensorNoise:
         self._out = np.empty(13)
 
     @property
+    def sigmas(self) -> np.ndarray:
+        """Scaled sigmas (4,): position (m), velocity (m/s), attitude (rad), body rate (rad/s)."""
+        return self._s.copy()
+
+    @property
     def enabled(self) -> bool:
         """True when any scaled sigma is > 0."""
         return bool(np.any(self._s > 0.0))

@@ -23,6 +23,8 @@ noise, else the gain winds up on noise; the leakage ``kappa`` (1/s) brings
 ``L`` back to ``L_min`` once the estimate has converged. Units of ``L``:
 m/s^3 (translation) or rad/s^3 (rotation): it bounds the disturbance rate.
 """
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
@@ -92,6 +94,44 @@ def aftdo_step(dt, x2, a_nom, x2_hat, z, L, gamma, mu, kappa, L_min, L_max, e_bl
         z[i] = z[i] + dt * k2 * sgn
 
 
+class AftdoState(NamedTuple):
+    """The AFTDO's numeric state (arrays (6,) per channel unless noted).
+
+    ``init`` (1,) int: 1 once ``x2_hat`` holds a sample; ``x2_hat`` (m/s, rad/s);
+    ``z = d_hat`` (m/s^2, rad/s^2); ``L`` the adaptive gain; the rest are the
+    parameters of :class:`AFTDO`.
+    """
+
+    init: np.ndarray
+    x2_hat: np.ndarray
+    z: np.ndarray
+    L: np.ndarray
+    gamma: np.ndarray
+    mu: np.ndarray
+    kappa: np.ndarray
+    L_min: np.ndarray
+    L_max: np.ndarray
+    e_bl: np.ndarray
+
+
+@njit(cache=True)
+def aftdo_update(s, dt, x2, a_nom, d):
+    """The AFTDO's step of one tick on its record ``s``; ``d`` (6,) <- ``d_hat``.
+
+    The first call after a reset starts ``x2_hat`` from the measurement ``x2``
+    (``d_hat`` stays 0); every later call is one :func:`aftdo_step`.
+    """
+    if s.init[0] == 0:
+        for i in range(6):
+            s.x2_hat[i] = x2[i]
+        s.init[0] = 1
+    else:
+        aftdo_step(dt, x2, a_nom, s.x2_hat, s.z, s.L, s.gamma, s.mu, s.kappa, s.L_min,
+                   s.L_max, s.e_bl)
+    for i in range(6):
+        d[i] = s.z[i]
+
+
 class AFTDO(Observer):
     """Adaptive super-twisting disturbance observer (6 channels).
 
@@ -143,6 +183,8 @@ class AFTDO(Observer):
         self.x2_hat = np.zeros(6)
         self.z = np.zeros(6)
         self.L = self.L0.copy()
+        self.record = AftdoState(self.init, self.x2_hat, self.z, self.L, self.gamma, self.mu,
+                                 self.kappa, self.L_min, self.L_max, self.e_bl)
 
     def reset(self, x1=None, x2=None, d0=None) -> None:
         """Reset; with ``x2`` given, start from it (else from the next update)."""
@@ -150,9 +192,7 @@ class AFTDO(Observer):
         self.L[:] = self.L0
         if x2 is not None:
             self.x2_hat[:] = np.asarray(x2, float)
-            self._initialised = True
-        else:
-            self._initialised = False
+        self.init[0] = 0 if x2 is None else 1
 
     @property
     def gain(self) -> np.ndarray:
@@ -161,11 +201,6 @@ class AFTDO(Observer):
 
     def update(self, dt, x1, x2, a_nom) -> np.ndarray:
         """Advance one step; return ``d_hat`` (6,) (m/s^2, rad/s^2)."""
-        if not self._initialised:
-            self.x2_hat[:] = x2
-            self._initialised = True
-            return self.z.copy()
-        aftdo_step(float(dt), np.asarray(x2, float), np.asarray(a_nom, float),
-                   self.x2_hat, self.z, self.L, self.gamma, self.mu, self.kappa,
-                   self.L_min, self.L_max, self.e_bl)
-        return self.z.copy()
+        d = np.empty(6)
+        aftdo_update(self.record, float(dt), np.asarray(x2, float), np.asarray(a_nom, float), d)
+        return d

@@ -24,17 +24,23 @@ from aftdo_ros.core.errors import ConfigError
 
 
 class Observer:
-    """Base class: holds the channel count and the initialisation flag."""
+    """Base class: holds the initialisation flag ``init`` (1,) int (part of the
+    observer's record ``record``, one named tuple of arrays the compiled step takes)."""
 
     name = 'base'
 
     def __init__(self) -> None:
-        self._initialised = False
+        self.init = np.zeros(1, dtype=np.int64)
+
+    @property
+    def initialised(self) -> bool:
+        """True once the state holds a sample (the next update is a step)."""
+        return bool(self.init[0])
 
     def reset(self, x1: np.ndarray | None = None, x2: np.ndarray | None = None,
               d0: np.ndarray | None = None) -> None:
         """Forget the state; the next ``update`` re-initialises from data."""
-        self._initialised = False
+        self.init[0] = 0
 
     def update(self, dt: float, x1: np.ndarray, x2: np.ndarray,
                a_nom: np.ndarray) -> np.ndarray:  # pragma: no cover - interface

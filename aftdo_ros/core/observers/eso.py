@@ -20,6 +20,7 @@ gives zero steady error even for a ramping ``y``), which a zero-order hold of
 the continuous observer is not. The measured ``x2`` only initialises ``z2``.
 """
 import math
+from typing import NamedTuple
 
 from numba import njit
 import numpy as np
@@ -61,6 +62,33 @@ def eso_step(x1, a_nom, z, Phi, Gam, K):
             z[i, r] = zp[r] + K[i, r] * innov
 
 
+class EsoState(NamedTuple):
+    """The ESO's numeric state: ``init`` (1,) int (1 once ``z`` holds a sample), ``z``
+    (6, 3) ``[z1, z2, z3 = d_hat]`` per channel, and its discretisation ``Phi``
+    (3, 3), ``Gam`` (3,), ``K`` (6, 3) (:meth:`ESO.prepare`)."""
+
+    init: np.ndarray
+    z: np.ndarray
+    Phi: np.ndarray
+    Gam: np.ndarray
+    K: np.ndarray
+
+
+@njit(cache=True)
+def eso_update(s, x1, x2, a_nom, d):
+    """The ESO's step of one tick on its record ``s``; ``d`` (6,) <- ``d_hat = z3``.
+    The first call after a reset starts ``z1, z2`` from the measured ``x1, x2``."""
+    if s.init[0] == 0:
+        for i in range(6):
+            s.z[i, 0] = x1[i]
+            s.z[i, 1] = x2[i]
+        s.init[0] = 1
+    else:
+        eso_step(x1, a_nom, s.z, s.Phi, s.Gam, s.K)
+    for i in range(6):
+        d[i] = s.z[i, 2]
+
+
 class ESO(Observer):
     """Third-order linear ESO on 6 channels.
 
@@ -82,9 +110,16 @@ class ESO(Observer):
         if np.any(self.w_o <= 0):
             raise ConfigError('observer parameter w_o must be > 0')
         self.z = np.zeros((6, 3))
-        self._dt = None
-        self._Ad = None
-        self._Phi = self._Gam = self._K = None
+        self.dt = None
+        self.Ad = None
+        self.record = EsoState(self.init, self.z, np.zeros((3, 3)), np.zeros(3),
+                               np.zeros((6, 3)))
+
+    def prepare(self, dt: float) -> None:
+        """Discretise for the period ``dt`` (s) unless already done (in place on the
+        record's ``Phi``, ``Gam``, ``K``)."""
+        if self.dt is None or abs(dt - self.dt) > 1e-12:
+            self._discretise(float(dt))
 
     def _discretise(self, dt: float) -> None:
         Phi = np.array([[1.0, dt, 0.5 * dt * dt], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
@@ -98,8 +133,11 @@ class ESO(Observer):
             # alpha(Phi) = (Phi - p I)^3
             M = Phi - p * np.eye(3)
             K[i] = (M @ M @ M) @ Oinv_e3
-        self._dt, self._Phi, self._Gam, self._K = dt, Phi, Gam, K
-        self._Ad = np.array([(np.eye(3) - np.outer(K[i], C)) @ Phi for i in range(6)])
+        self.dt = dt
+        self.record.Phi[:] = Phi
+        self.record.Gam[:] = Gam
+        self.record.K[:] = K
+        self.Ad = np.array([(np.eye(3) - np.outer(K[i], C)) @ Phi for i in range(6)])
 
     def reset(self, x1=None, x2=None, d0=None) -> None:
         """Reset; with ``x1`` and ``x2`` given, start from them."""
@@ -109,20 +147,13 @@ class ESO(Observer):
         if x1 is not None and x2 is not None:
             self.z[:, 0] = np.asarray(x1, float)
             self.z[:, 1] = np.asarray(x2, float)
-            self._initialised = True
-        else:
-            self._initialised = False
+        self.init[0] = 0 if x1 is None or x2 is None else 1
 
     def update(self, dt, x1, x2, a_nom) -> np.ndarray:
         """Advance one step; return ``d_hat = z3`` (6,)."""
-        x1 = np.asarray(x1, float)
-        if not self._initialised:
-            self.z[:, 0] = x1
-            self.z[:, 1] = np.asarray(x2, float)
-            self._initialised = True
-            return self.z[:, 2].copy()
-        if self._dt is None or abs(dt - self._dt) > 1e-12:
-            self._discretise(float(dt))
-        # angle channels: innovation wrapped to [-pi, pi) so z1 follows y across +-pi
-        eso_step(x1, np.asarray(a_nom, float), self.z, self._Phi, self._Gam, self._K)
-        return self.z[:, 2].copy()
+        if self.init[0]:
+            self.prepare(float(dt))
+        d = np.empty(6)
+        eso_update(self.record, np.asarray(x1, float), np.asarray(x2, float),
+                   np.asarray(a_nom, float), d)
+        return d

@@ -7,7 +7,7 @@
   true lumped disturbance).
 - ``observer_inputs(...)``: the motor-lag model of the commanded speeds, the
   measured channels and the nominal accelerations
-  (``plant.disturbance.nominal_kernel``, the model the plant's true disturbance
+  (``plant.lumped.nominal_kernel``, the model the plant's true disturbance
   is defined against) in one call.
 """
 import math
@@ -15,7 +15,7 @@ import math
 from numba import njit
 import numpy as np
 
-from aftdo_ros.core.plant.disturbance import nominal_kernel
+from aftdo_ros.core.plant.lumped import nominal_kernel
 from aftdo_ros.core.rotation import euler_rates_xyz, euler_xyzw
 
 

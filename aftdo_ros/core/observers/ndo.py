@@ -11,6 +11,8 @@ disturbance: stable for ``0 < l < 2``, dead-beat at ``l = 1``, and the
 measurement noise is amplified by ``l / dt``: the fixed gain trades speed
 against noise (the Fig. 5 baseline).
 """
+from typing import NamedTuple
+
 from numba import njit
 import numpy as np
 
@@ -31,6 +33,30 @@ def ndo_step(dt, x2, a_nom, l, d_hat, x2_prev):  # noqa: E741 - the paper's symb
         resid = (x2[i] - x2_prev[i]) / dt - a_nom[i]
         d_hat[i] += l[i] * (resid - d_hat[i])
         x2_prev[i] = x2[i]
+
+
+class NdoState(NamedTuple):
+    """The NDO's numeric state: ``init`` (1,) int (1 once ``x2_prev`` holds a sample),
+    the gain ``l``, ``d_hat`` (m/s^2, rad/s^2) and ``x2_prev`` (m/s, rad/s), (6,) each."""
+
+    init: np.ndarray
+    l: np.ndarray  # noqa: E741 - the paper's symbol
+    d_hat: np.ndarray
+    x2_prev: np.ndarray
+
+
+@njit(cache=True)
+def ndo_update(s, dt, x2, a_nom, d):
+    """The NDO's step of one tick on its record ``s``; ``d`` (6,) <- ``d_hat``.
+    The first call after a reset only stores ``x2``."""
+    if s.init[0] == 0:
+        for i in range(6):
+            s.x2_prev[i] = x2[i]
+        s.init[0] = 1
+    else:
+        ndo_step(dt, x2, a_nom, s.l, s.d_hat, s.x2_prev)
+    for i in range(6):
+        d[i] = s.d_hat[i]
 
 
 class NDO(Observer):
@@ -54,22 +80,17 @@ class NDO(Observer):
             raise ConfigError(f'observer parameter l must be in (0, 2), got {l!r}')
         self.d_hat = np.zeros(6)
         self.x2_prev = np.zeros(6)
+        self.record = NdoState(self.init, self.l, self.d_hat, self.x2_prev)
 
     def reset(self, x1=None, x2=None, d0=None) -> None:
         """Reset; with ``x2`` given, start from it."""
         self.d_hat[:] = 0.0 if d0 is None else np.asarray(d0, float)
         if x2 is not None:
             self.x2_prev[:] = np.asarray(x2, float)
-            self._initialised = True
-        else:
-            self._initialised = False
+        self.init[0] = 0 if x2 is None else 1
 
     def update(self, dt, x1, x2, a_nom) -> np.ndarray:
         """Advance one step; return ``d_hat`` (6,)."""
-        x2 = np.asarray(x2, float)
-        if not self._initialised:
-            self.x2_prev[:] = x2
-            self._initialised = True
-            return self.d_hat.copy()
-        ndo_step(float(dt), x2, np.asarray(a_nom, float), self.l, self.d_hat, self.x2_prev)
-        return self.d_hat.copy()
+        d = np.empty(6)
+        ndo_update(self.record, float(dt), np.asarray(x2, float), np.asarray(a_nom, float), d)
+        return d

@@ -6,9 +6,6 @@ Public API::
                                       nominal_accel, true_accel, disturbance,
                                       allocation_matrix, Allocator)
 """
-# The kernels' submodule is loaded first: loading it later would rebind the
-# package attribute ``disturbance`` from the function below to the submodule.
-import aftdo_ros.core.plant.disturbance  # noqa: F401,I100
 from aftdo_ros.core.plant.params import DEFAULT_PRESET, VehicleParams, load_preset
 from aftdo_ros.core.plant.quadrotor import (Quadrotor, derivative, disturbance, hover_state,
                                             nominal_accel, pack_params, rk4_step_reference,

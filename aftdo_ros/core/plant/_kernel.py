@@ -5,7 +5,7 @@ importing the plant does not import numba. The equations are exactly those of
 ``quadrotor.derivative`` (the numpy reference, which is the tested oracle);
 the packed parameter vector is built by ``quadrotor.pack_params``.
 
-Stable API (used by ``core/plant/disturbance.py``): the ``P_*`` indices,
+Stable API (used by ``core/plant/lumped.py``): the ``P_*`` indices,
 ``_deriv(x, cmd, wind, P, out)`` (state derivative into ``out``) and
 ``rk4_n(x, cmd, wind, P, dt, n)`` (in place).
 """

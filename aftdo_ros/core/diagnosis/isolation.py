@@ -57,6 +57,7 @@ filtered d_hat estimate), "efficiency": sqrt(lambda_i) (speed), "fit": mu_i,
 """
 from dataclasses import dataclass
 import math
+from typing import NamedTuple
 
 from numba import njit
 import numpy as np
@@ -195,6 +196,90 @@ def isolation_fit_kernel(y, x2, a_nom, u, x2_prev, flag, G, hyp, mass, inertia, 
     return True
 
 
+class EffState(NamedTuple):
+    """The effectiveness estimator's record: ``c`` (4,) ``[mass (kg), k_f (N s^2),
+    f_floor (N), a (filter gain)]``, ``inertia`` (3,) kg m^2, ``Binv`` (4, 4), and the
+    estimates ``raw``, ``value``, ``norm`` (4,) (thrust fractions)."""
+
+    c: np.ndarray
+    inertia: np.ndarray
+    Binv: np.ndarray
+    raw: np.ndarray
+    value: np.ndarray
+    norm: np.ndarray
+
+
+@njit(cache=True)
+def effectiveness_step(s, y, d, u):
+    """One tick of :class:`EffectivenessEstimator` on its record ``s``."""
+    effectiveness_kernel(y, d, u, s.Binv, s.c[0], s.inertia, s.c[1], s.c[2], s.c[3], s.raw,
+                         s.value, s.norm)
+
+
+class IsoState(NamedTuple):
+    """The loss isolator's record.
+
+    ``c`` (7,) ``[dt (s), mass (kg), k_f (N s^2), f_floor (N), threshold, window_s (s),
+    t_first (s, time of the first decision; nan before)]``; ``n`` (2,) int the
+    persistence counts of a single rotor and of a pair (ticks); ``inertia`` (3,);
+    ``G`` (H, 4) and ``hyp`` (H, 2) the hypotheses' fits and motors; ``x2_prev`` (6,)
+    and ``flag`` (1,) the residual's memory; ``fits`` (H,) the last fits ``mu``;
+    ``fit`` (4,) the single-rotor ones; ``count`` (H,) int the persistence counts;
+    ``free`` (H,) int 1 while no motor of the hypothesis is isolated.
+    """
+
+    c: np.ndarray
+    n: np.ndarray
+    inertia: np.ndarray
+    G: np.ndarray
+    hyp: np.ndarray
+    x2_prev: np.ndarray
+    flag: np.ndarray
+    fits: np.ndarray
+    fit: np.ndarray
+    count: np.ndarray
+    free: np.ndarray
+
+
+@njit(cache=True)
+def isolation_step(s, t, y, x2, a_nom, u, paired):
+    """One tick of the isolator's fits and persistence counts on its record ``s``.
+
+    Returns the hypothesis (row of ``s.hyp``) whose fit has been the lowest of the
+    free ones and below ``threshold`` for its persistence, else -1. A tick that is
+    not ``paired`` (``LossIsolator.update``) resets the residual pair and the counts;
+    after ``window_s`` from the first decision no further hypothesis is returned.
+    """
+    if not paired:
+        s.flag[0] = 0
+        for j in range(s.count.shape[0]):
+            s.count[j] = 0
+    if not isolation_fit_kernel(y, x2, a_nom, u, s.x2_prev, s.flag, s.G, s.hyp, s.c[1],
+                                s.inertia, s.c[2], s.c[3], s.c[0], s.fits):
+        return -1
+    if not math.isnan(s.c[6]) and t > s.c[6] + s.c[5]:
+        return -1
+    for i in range(4):
+        s.fit[i] = s.fits[i]
+    low = -1
+    for j in range(s.fits.shape[0]):
+        if s.free[j] != 0 and (low < 0 or s.fits[j] < s.fits[low]):
+            low = j
+    if low < 0:
+        return -1
+    new = -1
+    for j in range(s.fits.shape[0]):
+        if s.free[j] == 0:
+            continue
+        if j == low and s.fits[j] < s.c[4]:
+            s.count[j] += 1
+            if s.count[j] >= (s.n[0] if j < 4 else s.n[1]):
+                new = j
+        else:
+            s.count[j] = 0
+    return new
+
+
 class _NominalVehicle:
     """The nominal vehicle terms both estimators below use.
 
@@ -235,15 +320,18 @@ class EffectivenessEstimator(_NominalVehicle):
     """Per-motor thrust effectiveness (4,) from ``d_hat`` at the control rate.
 
     Parameters as :class:`_NominalVehicle` (``params``, ``dt`` s, ``cfg``).
+    ``state`` is its record (:class:`EffState`), stepped by :func:`effectiveness_step`.
     """
 
     def __init__(self, params, dt: float, cfg: IsolationParams | None = None) -> None:
         super().__init__(params, dt, cfg)
-        self.Binv = np.ascontiguousarray(allocation_matrix_inv(params), dtype=float)
         self.a = 1.0 - math.exp(-float(dt) / self.cfg.tau_filter)
-        self.raw = np.ones(4)
-        self.value = np.ones(4)
-        self.norm = np.ones(4)
+        self.record = EffState(
+            np.array([self.mass, self.k_f, self.f_floor, self.a]), self.inertia,
+            np.ascontiguousarray(allocation_matrix_inv(params), dtype=float), np.ones(4),
+            np.ones(4), np.ones(4))
+        self.Binv, self.raw = self.record.Binv, self.record.raw
+        self.value, self.norm = self.record.value, self.record.norm
 
     def update(self, y13, d_hat6, u4) -> np.ndarray:
         """Thrust effectiveness (4,) after one tick, relative to the best motor (``norm``;
@@ -255,9 +343,8 @@ class EffectivenessEstimator(_NominalVehicle):
         d_hat6 : (6,) observer estimate (world m/s^2, Euler rad/s^2).
         u4 : (4,) rotor speeds (rad/s) of the observer's nominal model.
         """
-        effectiveness_kernel(np.asarray(y13, dtype=float), np.asarray(d_hat6, dtype=float),
-                             np.asarray(u4, dtype=float), self.Binv, self.mass, self.inertia,
-                             self.k_f, self.f_floor, self.a, self.raw, self.value, self.norm)
+        effectiveness_step(self.record, np.asarray(y13, dtype=float),
+                           np.asarray(d_hat6, dtype=float), np.asarray(u4, dtype=float))
         return self.norm.copy()
 
 
@@ -265,6 +352,8 @@ class LossIsolator(_NominalVehicle):
     """Complete-loss decision from the one-step residual (see module docstring).
 
     Parameters as :class:`_NominalVehicle` (``params``, ``dt`` s, ``cfg``).
+    ``state`` is its record (:class:`IsoState`), stepped by :func:`isolation_step`;
+    :meth:`decide` turns the hypothesis it returns into a decision.
     """
 
     def __init__(self, params, dt: float, cfg: IsolationParams | None = None) -> None:
@@ -277,16 +366,19 @@ class LossIsolator(_NominalVehicle):
         # hypotheses: the four rotors, then the opposing pairs (equal deficits)
         self.hyp = [(0,), (1,), (2,), (3,), (0, 2), (1, 3)]
         cols = np.column_stack([self.B[:, list(h)].sum(axis=1) for h in self.hyp])
-        self.G = np.ascontiguousarray((cols * wgt[:, None]).T
-                                      / (wgt @ (cols * cols))[:, None])
-        self.hyp_idx = np.array([list(h) + [-1] * (2 - len(h)) for h in self.hyp],
-                                dtype=np.int64)
+        G = np.ascontiguousarray((cols * wgt[:, None]).T / (wgt @ (cols * cols))[:, None])
+        hyp_idx = np.array([list(h) + [-1] * (2 - len(h)) for h in self.hyp], dtype=np.int64)
         self.n_pair = max(1, int(round(self.cfg.pair_persistence_s / self.dt)))
-        self.count = np.zeros(len(self.hyp), dtype=int)
-        self.x2_prev = np.zeros(6)
-        self.flag = np.zeros(1, dtype=np.int64)
-        self.fits = np.ones(len(self.hyp))
-        self.fit = np.ones(4)
+        H = len(self.hyp)
+        self.record = IsoState(
+            np.array([self.dt, self.mass, self.k_f, self.f_floor, self.cfg.threshold,
+                      self.cfg.window_s, math.nan]),
+            np.array([self.n_persist, self.n_pair], dtype=np.int64), self.inertia, G, hyp_idx,
+            np.zeros(6), np.zeros(1, dtype=np.int64), np.ones(H), np.ones(4),
+            np.zeros(H, dtype=np.int64), np.ones(H, dtype=np.int64))
+        self.G, self.hyp_idx, self.count = G, hyp_idx, self.record.count
+        self.x2_prev, self.flag = self.record.x2_prev, self.record.flag
+        self.fits, self.fit = self.record.fits, self.record.fit
         self.isolated: list = []
         self.decisions: list = []
 
@@ -329,45 +421,34 @@ class LossIsolator(_NominalVehicle):
             reset (``x2`` starts a new pair) and the persistence counts restart:
             such a "one-step" residual spans several periods or pairs a command
             with a measurement it did not produce. Always True offline and in
-            lockstep (unchanged behaviour).
+            lockstep.
         """
-        if not paired:
-            self.flag[0] = 0
-            self.count[:] = 0
-        started = isolation_fit_kernel(
-            np.asarray(y13, dtype=float), np.asarray(x2, dtype=float),
-            np.asarray(a_nom, dtype=float), np.asarray(u4, dtype=float), self.x2_prev,
-            self.flag, self.G, self.hyp_idx, self.mass, self.inertia, self.k_f, self.f_floor,
-            self.dt, self.fits)
-        if not started:
+        j = isolation_step(self.record, float(t), np.asarray(y13, dtype=float),
+                           np.asarray(x2, dtype=float), np.asarray(a_nom, dtype=float),
+                           np.asarray(u4, dtype=float), bool(paired))
+        return self.decide(j, t, lam4)
+
+    def decide(self, j: int, t: float, lam4=None) -> dict | None:
+        """The decision dict for hypothesis ``j`` of :func:`isolation_step` at ``t`` (s),
+        or None (``j < 0``, or not ``consistent`` with ``lam4``)."""
+        if j < 0:
             return None
-        if self.decisions and t > self.decisions[0]['t_detect'] + self.cfg.window_s:
+        free = [h for h in range(len(self.hyp)) if self.record.free[h]]
+        if not self.consistent(self.hyp[j], free, lam4):
             return None
         fit = self.fits
-        self.fit[:] = fit[:4]
-        free = [j for j, h in enumerate(self.hyp)
-                if not any(i + 1 in self.isolated for i in h)]
-        if not free:
-            return None
-        low = min(free, key=lambda j: fit[j])
-        new = None
-        for j in free:
-            if j == low and fit[j] < self.cfg.threshold:
-                self.count[j] += 1
-                if (self.count[j] >= (self.n_persist if j < 4 else self.n_pair)
-                        and self.consistent(self.hyp[j], free, lam4)):
-                    new = j
-            else:
-                self.count[j] = 0
-        if new is None:
-            return None
-        motors = [i + 1 for i in self.hyp[new]]
+        motors = [i + 1 for i in self.hyp[j]]
         self.isolated.extend(motors)
-        lam = [float(lam4[i - 1]) if lam4 is not None else float(fit[new]) for i in motors]
+        for h, mot in enumerate(self.hyp):
+            if any(i + 1 in self.isolated for i in mot):
+                self.record.free[h] = 0
+        lam = [float(lam4[i - 1]) if lam4 is not None else float(fit[j]) for i in motors]
         lam_i = min(lam)
         dec = {'motor': motors[0], 'effectiveness': lam_i,
-               'efficiency': math.sqrt(max(0.0, lam_i)), 'fit': float(fit[new]),
+               'efficiency': math.sqrt(max(0.0, lam_i)), 'fit': float(fit[j]),
                't_detect': float(t), 'motors': list(self.isolated)}
+        if not self.decisions:
+            self.record.c[6] = float(t)
         self.decisions.append(dec)
         return dict(dec)
 
