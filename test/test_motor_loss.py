@@ -13,7 +13,7 @@ import pytest
 from aftdo_ros.core.controllers.reduced_attitude import (opposite, recoverable,
                                                          relaxed_hover, steady_spin_rate)
 from aftdo_ros.core.diagnosis.isolation import (EffectivenessEstimator, LossIsolator,
-                                             motor_loss_metrics)
+                                                motor_loss_metrics)
 from aftdo_ros.core.observers.model import measured_channels
 from aftdo_ros.core.plant.lumped import nominal_kernel
 from aftdo_ros.core.plant.quadrotor import derivative, disturbance, hover_state, pack_params

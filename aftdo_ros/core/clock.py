@@ -23,8 +23,3 @@ def fresh_tick(clock, t):
     clock[0] = t
     clock[1] = 1.0
     return True
-
-
-def last_tick(clock) -> float | None:
-    """Time (s) of the last tick, None before the first."""
-    return float(clock[0]) if clock[1] != 0.0 else None

@@ -42,7 +42,6 @@ OBS_CODE = st.OBS_CODE
 #: Sensor channel (0..11, faults.sensor.CHANNEL_INDEX) -> index in y (13,); -1: Euler.
 Y_INDEX = (0, 1, 2, 3, 4, 5, -1, -1, -1, 10, 11, 12)
 STATIC_ACTUATOR = ('loe', 'motor_failure')
-STATIC_SENSOR = ('sensor_bias',)
 TIMED_SENSOR = ('sensor_bias', 'sensor_drift', 'sensor_noise')
 
 

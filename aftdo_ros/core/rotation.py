@@ -47,9 +47,21 @@ def _euler_rates_xyz(f, t, p, q, r):
     return (p + sf * tt * q + cf * tt * r, cf * q - sf * r, (sf * q + cf * r) / ct)
 
 
+def _euler_torque(f, t, ix, iy, iz, a0, a1, a2):
+    """Body torque ``tau = I W(eta) eta''`` (N m) of the Euler acceleration
+    ``(a0, a1, a2)`` (rad/s^2) at roll ``f``, pitch ``t`` (rad), principal inertia
+    ``(ix, iy, iz)`` (kg m^2): the torque that an Euler-acceleration disturbance is."""
+    cf, sf, ct, st = math.cos(f), math.sin(f), math.cos(t), math.sin(t)
+    return (ix * (a0 - st * a2), iy * (cf * a1 + sf * ct * a2), iz * (-sf * a1 + cf * ct * a2))
+
+
 #: numba forms of the scalar kernels (same source).
 euler_xyzw = njit(cache=True)(_euler_xyzw)
 euler_rates_xyz = njit(cache=True)(_euler_rates_xyz)
+euler_torque = njit(cache=True)(_euler_torque)
+#: The scalar kernels as plain Python (numpy-side callers; no compile).
+euler_xyzw_py = _euler_xyzw
+euler_torque_py = _euler_torque
 
 
 @njit(cache=True)

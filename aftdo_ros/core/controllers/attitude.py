@@ -239,8 +239,3 @@ class AttitudeController:
         attitude_step(self.record, float(dt), y, np.asarray(q_d, float), float(thrust),
                       np.ascontiguousarray(dh))
         return self.out.copy()
-
-    @property
-    def reference(self) -> np.ndarray:
-        """Filtered Euler reference ``[x(3), x'(3)]`` (rad, rad/s)."""
-        return self.filt.T.ravel().copy()

@@ -68,6 +68,7 @@ import math
 import numpy as np
 
 from aftdo_ros.core.plant.rotors import allocation_matrix
+from aftdo_ros.core.rotation import euler_torque_py, euler_xyzw_py
 
 DEFAULT_GAINS = {'q_w': 30.0, 'q_s': 100.0, 'q_s_spun': 1000.0, 'r_u': 10.0,
                  'gain_step': 0.25, 'r_spun': (4.0, 8.0), 'eps_max': 0.25,
@@ -407,11 +408,8 @@ class ReducedAttitudeController:
         h_rot = self.Ir * float(self.spin @ self.omega_prev)
         if d_hat is not None and self.gains['use_dhat']:
             d = np.asarray(d_hat, dtype=float)
-            phi = math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
-            th = math.asin(min(1.0, max(-1.0, 2.0 * (qw * qy - qz * qx))))
-            cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(th), math.sin(th)
-            tau_d = self.I * np.array([d[3] - st * d[5], cf * d[4] + sf * ct * d[5],
-                                       -sf * d[4] + cf * ct * d[5]])
+            phi, th, _ = euler_xyzw_py(qx, qy, qz, qw)
+            tau_d = np.array(euler_torque_py(phi, th, *self.I, d[3], d[4], d[5]))
         else:
             tau_d = -np.cross(w, np.array([0.0, 0.0, h_rot])) - self.Kr * w
         ts = self.gains['tau_d_filter_s']

@@ -17,7 +17,6 @@ In the linear region (``|e| < eps`` and ``|s| < phi``) the closed loop is
 ``delta_eff = delta + sigma r1`` and ``k' = k + eta/phi``: the poles are
 ``-k'`` and ``-delta_eff``.
 """
-import numpy as np
 from numba import njit
 
 
@@ -68,13 +67,3 @@ def linear_poles(delta: float, k: float, sigma: float, a: float, eps: float,
     """
     r1 = (2.0 - a) * eps ** (a - 1.0)
     return k + eta / phi, delta + sigma * r1
-
-
-def beta_np(e, a: float, eps: float) -> np.ndarray:
-    """Vectorised :func:`beta` for tests and plots."""
-    return np.array([beta(float(x), a, eps) for x in np.ravel(e)]).reshape(np.shape(e))
-
-
-def dbeta_np(e, a: float, eps: float) -> np.ndarray:
-    """Vectorised :func:`dbeta`."""
-    return np.array([dbeta(float(x), a, eps) for x in np.ravel(e)]).reshape(np.shape(e))

@@ -62,8 +62,9 @@ from typing import NamedTuple
 from numba import njit
 import numpy as np
 
-from aftdo_ros.core.plant.rotors import allocation_matrix, allocation_matrix_inv
 from aftdo_ros.core.errors import ConfigError
+from aftdo_ros.core.plant.rotors import allocation_matrix, allocation_matrix_inv
+from aftdo_ros.core.rotation import euler_torque, euler_xyzw
 
 
 @dataclass(frozen=True)
@@ -130,12 +131,9 @@ def wrench_kernel(y, d, mass, inertia, out):
     b1 = 2.0 * (qy * qz - qx * qw)
     b2 = 1.0 - 2.0 * (qx * qx + qy * qy)
     out[0] = mass * (b0 * d[0] + b1 * d[1] + b2 * d[2])
-    phi = math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
-    th = math.asin(min(1.0, max(-1.0, 2.0 * (qw * qy - qz * qx))))
-    cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(th), math.sin(th)
-    out[1] = inertia[0] * (d[3] - st * d[5])
-    out[2] = inertia[1] * (cf * d[4] + sf * ct * d[5])
-    out[3] = inertia[2] * (-sf * d[4] + cf * ct * d[5])
+    phi, th, _ = euler_xyzw(qx, qy, qz, qw)
+    out[1], out[2], out[3] = euler_torque(phi, th, inertia[0], inertia[1], inertia[2], d[3],
+                                          d[4], d[5])
 
 
 @njit(cache=True)

@@ -28,7 +28,6 @@ from aftdo_ros.core.faults.specs import SensorSpec
 
 #: Index into the 12-channel vector ``[x, y, z, vx, vy, vz, roll, pitch, yaw, p, q, r]``.
 CHANNEL_INDEX = {name: i for i, name in enumerate(CHANNELS)}
-_EULER = (6, 7, 8)
 
 
 def channels_of(y13: np.ndarray) -> np.ndarray:

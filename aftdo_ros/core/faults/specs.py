@@ -9,7 +9,7 @@ speeds in rad/s, wind in world ENU m/s, sensor values in the SI units of the
 channel (``x y z`` m, ``vx vy vz`` m/s, ``roll pitch yaw`` rad, ``p q r``
 body rad/s). Vectors are tuples (hashable, immutable); ``to_dict`` gives lists.
 """
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, fields
 import math
 from typing import Any, ClassVar, Dict, Optional, Tuple
 
@@ -35,11 +35,6 @@ class FaultSpec:
     end: float = math.inf
     id: Optional[str] = None
 
-    @property
-    def is_wind(self) -> bool:
-        """True for wind kinds (constant, gust, dryden)."""
-        return isinstance(self, WindSpec)
-
     def window(self, t: float) -> bool:
         """True when ``start <= t < end`` (t in s)."""
         return self.start <= t < self.end
@@ -54,10 +49,6 @@ class FaultSpec:
             v = getattr(self, f.name)
             out[f.name] = list(v) if isinstance(v, tuple) else v
         return out
-
-    def with_changes(self, **changes: Any) -> 'FaultSpec':
-        """A copy with fields replaced (no validation: use ``validate_spec`` for input)."""
-        return replace(self, **changes)
 
 
 @dataclass(frozen=True, kw_only=True)
