@@ -196,3 +196,29 @@ def test_model_kernels_match_numpy_reference(preset):
         np.testing.assert_allclose(out, Q.nominal_accel(p, x, u), rtol=1e-10, atol=1e-10)
         disturbance_kernel(x, u, wind, P, out)
         np.testing.assert_allclose(out, Q.disturbance(p, x, u, wind), rtol=1e-10, atol=1e-10)
+
+
+def test_scenario_mu_gives_the_documented_e_bl():
+    """Defaults are applied once, in the observer: a scenario that sets only the AFTDO's
+    ``mu`` gets ``e_bl = mu / 4`` (AFTDO docstring), not the default ``e_bl``; the
+    scenario's own ``e_bl`` wins; the ESO/NDO keep their defaults' rules."""
+    import yaml
+    from aftdo_ros.core import paths
+    from aftdo_ros.core.pipeline import ObserverStage
+    from aftdo_ros.core.scenario import scenario_from_dict
+
+    def scenario(observers):
+        data = yaml.safe_load(paths.resolve('scenarios', 'paper_b').read_text())
+        data.update(duration=1.0, observers=observers)
+        return scenario_from_dict(data, source='paper_b')
+
+    mu = [0.08, 0.08, 0.08, 0.04, 0.04, 0.04]
+    stage = ObserverStage(scenario({'aftdo': {'mu': mu}}), 'aftdo')
+    np.testing.assert_array_equal(stage.observer.e_bl, np.array(mu) / 4.0)
+    np.testing.assert_array_equal(stage.record.aftdo.e_bl, np.array(mu) / 4.0)
+    stage = ObserverStage(scenario({'aftdo': {'mu': mu, 'e_bl': 0.005}}), 'aftdo')
+    np.testing.assert_array_equal(stage.observer.e_bl, np.full(6, 0.005))
+    stage = ObserverStage(scenario({}), 'aftdo')
+    np.testing.assert_array_equal(stage.observer.e_bl, np.array(AFTDO.DEFAULTS['e_bl']))
+    ndo = ObserverStage(scenario({'ndo': {'equal_bandwidth': False}}), 'ndo')
+    np.testing.assert_array_equal(ndo.observer.l, np.full(6, NDO.DEFAULTS['l']))

@@ -25,7 +25,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from aftdo_ros.analysis.paper import CONTROLLER_NAMES
-from aftdo_ros.core.observers import bandwidth
+from aftdo_ros.core.observers import bandwidth, make_observer
 from aftdo_ros.core.pipeline import observer_params
 from aftdo_ros.core.scenario import load_scenario
 from aftdo_ros.core.simulator import simulate
@@ -129,7 +129,8 @@ def observer_bandwidths(scenario) -> dict:
     for name in ('aftdo', 'eso', 'ndo'):
         p = observer_params(scenario, name)
         r = bandwidth.measure(name, p, scenario.control_dt)
-        r['params'] = {k: np.asarray(v, dtype=float).round(6).tolist() for k, v in p.items()}
+        used = make_observer(name, p).params
+        r['params'] = {k: np.asarray(v, dtype=float).round(6).tolist() for k, v in used.items()}
         out[name] = r
     return out
 

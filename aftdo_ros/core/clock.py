@@ -14,7 +14,7 @@ def new_clock() -> np.ndarray:
     return np.zeros(2)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def fresh_tick(clock, t):
     """True (and ``t_last <- t``) when ``t`` (s) is after the last tick; False: the
     caller returns its cached output."""

@@ -114,65 +114,76 @@ def run_ticks(k0, k1, loop, plan, log, wires, plant, obs, pos, att):
     ``k1 - k0`` after a crash with ``stop_on_crash`` or a non-finite state), or -1
     when the loss isolator reaches a decision (left to the stage loop).
     """
+    # the records' arrays as locals: one reference each for the whole call
+    Lt, Lstate, Ldtrue, Ly, Ldhat = log.t, log.state, log.d_true, log.y, log.d_hat
+    Lpref, Lyaw, Lqd, Lthrust, Lptick = log.p_ref, log.yaw_ref, log.q_d, log.thrust, log.ptick
+    Lcmd, Lapp, Lwind, Leff, Lcodes = (log.omega_cmd, log.omega_applied, log.wind,
+                                       log.effectiveness, log.codes)
+    draw, s_on, s_off, alpha, wind, ref = (plan.draw, plan.s_on, plan.s_off, plan.alpha,
+                                           plan.wind, plan.ref)
+    cmd_prev, q_d, f_T, p_ref, yaw_ref = (loop.cmd_prev, loop.q_d, loop.f_T, loop.p_ref,
+                                          loop.yaw_ref)
+    x, d_true = plant.x, plant.d_true
+    d, eff, p_out, a_out = obs.d, obs.eff.norm, pos.ctrl.out, att.ctrl.out
+    Tc, ground_z, tol = loop.c[0], loop.c[1], loop.c[2]
+    every, stop_crash = loop.n[0], loop.n[1] != 0
+    lo, hi = wires.lim[0], wires.lim[1]
     y = np.empty(13)
     no_off = np.zeros(4, dtype=np.bool_)   # no rotor switched off: no mode runs here
     dha = np.empty(3)
     app = np.empty(4)
     cmd = np.empty(4)
-    Tc = loop.c[0]
-    x = plant.x
-    lo, hi = wires.lim[0], wires.lim[1]
     for k in range(k0, k1):
         j = k - k0
         t = k * Tc
         for i in range(17):
-            log.state[k, i] = x[i]
-        st.measure_step(wires, x, plan.draw[j], plan.s_on[j], plan.s_off[j], y)
-        hyp = st.observer_stage_step(obs, t, y, loop.cmd_prev, math.nan)
+            Lstate[k, i] = x[i]
+        st.measure_step(wires, x, draw[j], s_on[j], s_off[j], y)
+        hyp = st.observer_stage_step(obs, t, y, cmd_prev, math.nan)
         if hyp >= 0:
             return -1
         for i in range(3):
-            dha[i] = obs.d[3 + i]
-        is_pos = (k % loop.n[0]) == 0
+            dha[i] = d[3 + i]
+        is_pos = (k % every) == 0
         if is_pos:
-            r = plan.ref[j]
+            r = ref[j]
             for i in range(3):
-                loop.p_ref[i] = r[i]
-            loop.yaw_ref[0] = r[9]
-            st.position_stage_step(pos, t, y, r, obs.d)
+                p_ref[i] = r[i]
+            yaw_ref[0] = r[9]
+            st.position_stage_step(pos, t, y, r, d)
             for i in range(4):
-                loop.q_d[i] = pos.ctrl.out[i]
-            loop.f_T[0] = pos.ctrl.out[4]
-        st.attitude_stage_step(att, t, y, loop.q_d, loop.f_T[0], dha)
+                q_d[i] = p_out[i]
+            f_T[0] = p_out[4]
+        st.attitude_stage_step(att, t, y, q_d, f_T[0], dha)
         for i in range(4):
-            cmd[i] = att.ctrl.out[i]
-        st.actuate_step(wires, cmd, plan.alpha[j], app)
+            cmd[i] = a_out[i]
+        st.actuate_step(wires, cmd, alpha[j], app)
         # record tick k
-        log.t[k] = t
+        Lt[k] = t
         for i in range(6):
-            log.d_true[k, i] = plant.d_true[i]
-            log.d_hat[k, i] = obs.d[i]
+            Ldtrue[k, i] = d_true[i]
+            Ldhat[k, i] = d[i]
         for i in range(13):
-            log.y[k, i] = y[i]
+            Ly[k, i] = y[i]
         for i in range(3):
-            log.p_ref[k, i] = loop.p_ref[i]
-            log.wind[k, i] = plan.wind[j, i]
-        log.yaw_ref[k] = loop.yaw_ref[0]
+            Lpref[k, i] = p_ref[i]
+            Lwind[k, i] = wind[j, i]
+        Lyaw[k] = yaw_ref[0]
         for i in range(4):
-            log.q_d[k, i] = loop.q_d[i]
-            log.omega_cmd[k, i] = cmd[i]
-            log.omega_applied[k, i] = app[i]
-            log.effectiveness[k, i] = obs.eff.norm[i]
-        log.thrust[k] = loop.f_T[0]
-        log.ptick[k] = is_pos
-        code = tick_check(x, cmd, lo, hi, loop.c[2], loop.c[1], no_off)
-        log.codes[k] = code
+            Lqd[k, i] = q_d[i]
+            Lcmd[k, i] = cmd[i]
+            Lapp[k, i] = app[i]
+            Leff[k, i] = eff[i]
+        Lthrust[k] = f_T[0]
+        Lptick[k] = is_pos
+        code = tick_check(x, cmd, lo, hi, tol, ground_z, no_off)
+        Lcodes[k] = code
         crash = code % 10
-        if crash != 0 and (loop.n[1] != 0 or crash == 3):
+        if crash != 0 and (stop_crash or crash == 3):
             return j + 1
-        st.plant_step(plant, app, cmd, plan.wind[j])
+        st.plant_step(plant, app, cmd, wind[j])
         for i in range(4):
-            loop.cmd_prev[i] = cmd[i]
+            cmd_prev[i] = cmd[i]
     return k1 - k0
 
 
@@ -295,7 +306,7 @@ def run(scenario, stages: dict, stop_on_loss: bool, ground_z: float, progress=No
     segments, s_idx, s_on, s_off, a_mot, a_alpha, wind, ref = plan(scenario, inj.injector, N)
     noise = inj.injector.noise
     n_on = bool(noise.enabled)
-    draw = np.array([noise.draw(k) for k in range(N)]) if n_on else np.zeros((N, 12))
+    draw = noise.draws(N) if n_on else np.zeros((N, 12))
     wires = st.WireState(np.concatenate([[1.0 if n_on else 0.0], noise.sigmas]), s_idx,
                          a_mot, np.array([w_lo, w_hi]))
     p0, yaw0 = pos.last_reference

@@ -40,7 +40,6 @@ from aftdo_ros.core.faults.injector import FaultInjector
 from aftdo_ros.core.diagnosis.isolation import (EffectivenessEstimator, LossIsolator,
                                                 isolation_params)
 from aftdo_ros.core.observers import AFTDO, ESO, NDO, eso, make_observer
-from aftdo_ros.core.observers import OBSERVERS as OBSERVER_CLASSES
 from aftdo_ros.core.observers.bandwidth import matched_to_aftdo
 from aftdo_ros.core.observers.model import MotorModel
 from aftdo_ros.core.plant.lumped import lumped_disturbance_kernel
@@ -73,8 +72,10 @@ def check_observer(name, controller: str | None = None) -> str:
 
 
 def observer_params(scenario, name: str) -> dict:
-    """The observer's own defaults (``DEFAULTS`` beside each observer class) updated
-    by ``scenario.observers[name]``.
+    """The constructor arguments of observer ``name`` in ``scenario``: the scenario's
+    ``observers[name]`` and the bandwidth rule below; the observer applies its own
+    defaults (``DEFAULTS`` beside each observer class, e.g. the AFTDO's
+    ``e_bl = mu / 4`` for a given ``mu``) to everything else.
 
     Equal small-signal bandwidths (the benchmark's fair comparison,
     docs/observers.md#equal-bandwidths): unless the scenario sets them, the
@@ -87,8 +88,7 @@ def observer_params(scenario, name: str) -> dict:
     serves (``w_o = 3..5 w_c``, docs/observers.md#eso;
     :func:`aftdo_ros.core.observers.eso.bandwidths`).
     """
-    params = ({k: v for k, v in OBSERVER_CLASSES[name].DEFAULTS.items() if v is not None}
-              if name in OBSERVER_CLASSES else {})
+    params = {}
     user = dict((scenario.observers or {}).get(name, {}) or {})
     equal = bool(user.pop('equal_bandwidth', True))
     if name in ('eso', 'ndo') and equal:

@@ -37,6 +37,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from aftdo_ros.core import closedloop
 from aftdo_ros.core.loss import CODE_NONFINITE, LossMonitor
 from aftdo_ros.core.metrics import compute_metrics, saturation_limit
 from aftdo_ros.core.pipeline import (AttitudeStage, InjectorStage, ObserverStage, PlantStage,
@@ -91,7 +92,6 @@ def run_info(scenario, controller: str, observer: str) -> dict:
 
 def _compiled_result(scenario, controller, observer, stages, monitor, progress,
                      wall0) -> Optional[SimResult]:
-    from aftdo_ros.core import closedloop    # numba compile/load only for this path
     r = closedloop.run(scenario, stages, monitor.stop_on_crash, monitor.ground_z, progress)
     if r is None:
         return None
@@ -165,7 +165,6 @@ def simulate(scenario, controller: str = 'aftdo', observer: Optional[str] = None
     (Lt, Lstate, Ldtrue, Ly, Ldhat, Lpref, Lyaw, Lqd, Lthrust, Lptick, Lcmd, Lapp,
      Lwind) = L.values()
     if compiled is not False:
-        from aftdo_ros.core import closedloop    # numba compile/load only for this path
         stages = {'plant': plant, 'injector': inj, 'observer': obs, 'position': pos,
                   'attitude': att}
         why = 'a sink' if sink is not None else closedloop.unsupported(stages, observer)

@@ -18,6 +18,10 @@ stage (pipeline.py)     record                   step
 ``PlantStage``          :class:`PlantState`      :func:`plant_step`
 ======================  =======================  ===================================
 
+The steps are inlined into their compiled callers (``inline='always'``): as
+separate compiled calls, each taking a whole record (all its arrays), the
+compiled loop ran measurably slower (``aftdo bench sim``).
+
 The stage objects of :mod:`aftdo_ros.core.pipeline` (what the nodes and the
 stage loop of ``simulator.simulate`` call) and the compiled loop
 :func:`aftdo_ros.core.closedloop.run_ticks` call these same steps on the same
@@ -78,20 +82,21 @@ class WireState(NamedTuple):
     lim: np.ndarray
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def measure_step(w, x, draw, s_on, s_off, y):
     """``injector.measure``: ``y`` (13,) <- the true ``x[:13]`` with the sensor noise of
     the standard normal ``draw`` (12,), then ``+ s_off[s]`` on ``y[s_idx[s]]`` where
     ``s_on[s]``, in schedule order."""
-    if w.noise[0] != 0.0:
-        apply_noise(x, draw, w.noise[1], w.noise[2], w.noise[3], w.noise[4], y)
+    sig = w.noise
+    if sig[0] != 0.0:
+        apply_noise(x, draw, sig[1], sig[2], sig[3], sig[4], y)
     else:
         for i in range(13):
             y[i] = x[i]
     offsets_kernel(y, w.s_idx, s_on, s_off)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def actuate_step(w, cmd, alpha, app):
     """``injector.actuate``: ``app`` (4,) <- ``cmd`` times ``alpha[a]`` on motor
     ``a_mot[a]`` in schedule order, then clipped to ``lim`` (rad/s)."""
@@ -126,7 +131,7 @@ class ObserverStageState(NamedTuple):
     iso: IsoState
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def observer_stage_step(s, t, y, u_prev, cmd_t):
     """One observer tick at ``t`` (s) from ``y`` (13,) and the previous command
     ``u_prev`` (4,) rad/s stamped ``cmd_t`` (s; nan: the command of the previous tick).
@@ -171,7 +176,7 @@ class PositionStageState(NamedTuple):
     ctrl: PositionState
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def position_stage_step(s, t, y, ref, dhat):
     """One position tick at ``t`` (s); ``ref`` (10,) the reference at ``t``
     (``controllers.position.position_step``). False (nothing changes) when ``t`` is
@@ -193,7 +198,7 @@ class AttitudeStageState(NamedTuple):
     ctrl: AttitudeState
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def attitude_stage_step(s, t, y, qd, thrust, dhat):
     """One attitude tick at ``t`` (s) into ``s.ctrl.out``; False (nothing changes)
     when ``t`` is not after the last tick."""
@@ -218,7 +223,7 @@ class PlantState(NamedTuple):
     d_true: np.ndarray
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def plant_step(s, app, cmd, wind):
     """One control period: ``n`` RK4 steps with the applied speeds ``app`` (4,) rad/s
     and ``wind`` (3,) world m/s, the nominal motor model driven by the commands

@@ -162,7 +162,7 @@ class AttitudeState(NamedTuple):
     out: np.ndarray
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def attitude_step(s, dt, y, qd, thrust, dhat):
     """One attitude step on the record ``s`` (rotor speeds into ``s.out``). The first
     step after a reset starts the command filter at the Euler angles of ``qd`` at rest;
@@ -170,9 +170,10 @@ def attitude_step(s, dt, y, qd, thrust, dhat):
     if s.init[0] == 0:
         tgt = np.empty(3)
         quat_to_euler3(qd, tgt)
+        filt = s.filt
         for i in range(3):
-            s.filt[i, 0] = tgt[i]
-            s.filt[i, 1] = 0.0
+            filt[i, 0] = tgt[i]
+            filt[i, 1] = 0.0
         s.init[0] = 1
     attitude_kernel(s.fam[0], dt, y, qd, thrust, dhat, s.gains, s.eta_state, s.integ, s.filt,
                     s.pre, s.c[0], s.inertia, s.Binv, s.c[1], s.c[2], s.c[3], s.out)

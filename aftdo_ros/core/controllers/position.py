@@ -119,7 +119,7 @@ class PositionState(NamedTuple):
     pf: np.ndarray
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def position_step(s, dt, y, ref, dhat):
     """One position-loop step on the record ``s``: ``ref`` (10,) ``[p (3) m, v (3) m/s,
     a (3) m/s^2, yaw rad]`` world, ``dhat`` (>= 3,) world m/s^2 in 0:3."""

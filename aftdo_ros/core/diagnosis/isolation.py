@@ -207,7 +207,7 @@ class EffState(NamedTuple):
     norm: np.ndarray
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def effectiveness_step(s, y, d, u):
     """One tick of :class:`EffectivenessEstimator` on its record ``s``."""
     effectiveness_kernel(y, d, u, s.Binv, s.c[0], s.inertia, s.c[1], s.c[2], s.c[3], s.raw,
@@ -239,7 +239,7 @@ class IsoState(NamedTuple):
     free: np.ndarray
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def isolation_step(s, t, y, x2, a_nom, u, paired):
     """One tick of the isolator's fits and persistence counts on its record ``s``.
 
@@ -248,33 +248,36 @@ def isolation_step(s, t, y, x2, a_nom, u, paired):
     not ``paired`` (``LossIsolator.update``) resets the residual pair and the counts;
     after ``window_s`` from the first decision no further hypothesis is returned.
     """
+    c, count, fits, free = s.c, s.count, s.fits, s.free
     if not paired:
         s.flag[0] = 0
-        for j in range(s.count.shape[0]):
-            s.count[j] = 0
-    if not isolation_fit_kernel(y, x2, a_nom, u, s.x2_prev, s.flag, s.G, s.hyp, s.c[1],
-                                s.inertia, s.c[2], s.c[3], s.c[0], s.fits):
+        for j in range(count.shape[0]):
+            count[j] = 0
+    if not isolation_fit_kernel(y, x2, a_nom, u, s.x2_prev, s.flag, s.G, s.hyp, c[1],
+                                s.inertia, c[2], c[3], c[0], fits):
         return -1
-    if not math.isnan(s.c[6]) and t > s.c[6] + s.c[5]:
+    if not math.isnan(c[6]) and t > c[6] + c[5]:
         return -1
+    fit = s.fit
     for i in range(4):
-        s.fit[i] = s.fits[i]
+        fit[i] = fits[i]
     low = -1
-    for j in range(s.fits.shape[0]):
-        if s.free[j] != 0 and (low < 0 or s.fits[j] < s.fits[low]):
+    for j in range(fits.shape[0]):
+        if free[j] != 0 and (low < 0 or fits[j] < fits[low]):
             low = j
     if low < 0:
         return -1
     new = -1
-    for j in range(s.fits.shape[0]):
-        if s.free[j] == 0:
+    n_single, n_pair, threshold = s.n[0], s.n[1], c[4]
+    for j in range(fits.shape[0]):
+        if free[j] == 0:
             continue
-        if j == low and s.fits[j] < s.c[4]:
-            s.count[j] += 1
-            if s.count[j] >= (s.n[0] if j < 4 else s.n[1]):
+        if j == low and fits[j] < threshold:
+            count[j] += 1
+            if count[j] >= (n_single if j < 4 else n_pair):
                 new = j
         else:
-            s.count[j] = 0
+            count[j] = 0
     return new
 
 

@@ -121,6 +121,14 @@ class SensorNoise:
         """True when any scaled sigma is > 0."""
         return bool(np.any(self._s > 0.0))
 
+    def draws(self, n: int) -> np.ndarray:
+        """The standard normals (n, 12) of ticks ``0 .. n - 1`` (rows of :meth:`draw`)."""
+        blocks = []
+        for b in range((int(n) + BLOCK - 1) // BLOCK):
+            self.draw(b * BLOCK)
+            blocks.append(self._draws.copy())
+        return np.concatenate(blocks)[:n] if blocks else np.zeros((0, 12))
+
     def draw(self, k: int) -> np.ndarray:
         """The 12 standard normals of tick ``k`` (a view; do not modify)."""
         b, i = divmod(int(k), BLOCK)

@@ -336,7 +336,7 @@ class FaultSchedule:
 
 
 def _read_text_or_file(source: Union[str, Path]) -> Any:
-    import yaml
+    import yaml    # lazy: only a schedule given as a file or text needs the parser
     path = Path(source)
     try:
         is_file = path.is_file()

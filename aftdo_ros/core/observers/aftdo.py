@@ -114,22 +114,23 @@ class AftdoState(NamedTuple):
     e_bl: np.ndarray
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def aftdo_update(s, dt, x2, a_nom, d):
     """The AFTDO's step of one tick on its record ``s``; ``d`` (6,) <- ``d_hat``.
 
     The first call after a reset starts ``x2_hat`` from the measurement ``x2``
     (``d_hat`` stays 0); every later call is one :func:`aftdo_step`.
     """
+    x2_hat, z = s.x2_hat, s.z
     if s.init[0] == 0:
         for i in range(6):
-            s.x2_hat[i] = x2[i]
+            x2_hat[i] = x2[i]
         s.init[0] = 1
     else:
-        aftdo_step(dt, x2, a_nom, s.x2_hat, s.z, s.L, s.gamma, s.mu, s.kappa, s.L_min,
-                   s.L_max, s.e_bl)
+        aftdo_step(dt, x2, a_nom, x2_hat, z, s.L, s.gamma, s.mu, s.kappa, s.L_min, s.L_max,
+                   s.e_bl)
     for i in range(6):
-        d[i] = s.z[i]
+        d[i] = z[i]
 
 
 class AFTDO(Observer):
@@ -193,6 +194,13 @@ class AFTDO(Observer):
         if x2 is not None:
             self.x2_hat[:] = np.asarray(x2, float)
         self.init[0] = 0 if x2 is None else 1
+
+    @property
+    def params(self) -> dict:
+        """The parameters in use (6,) each, defaults applied (constructor keywords)."""
+        return {'L0': self.L0.copy(), 'L_min': self.L_min.copy(), 'L_max': self.L_max.copy(),
+                'gamma': self.gamma.copy(), 'mu': self.mu.copy(), 'kappa': self.kappa.copy(),
+                'e_bl': self.e_bl.copy()}
 
     @property
     def gain(self) -> np.ndarray:

@@ -74,19 +74,20 @@ class EsoState(NamedTuple):
     K: np.ndarray
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def eso_update(s, x1, x2, a_nom, d):
     """The ESO's step of one tick on its record ``s``; ``d`` (6,) <- ``d_hat = z3``.
     The first call after a reset starts ``z1, z2`` from the measured ``x1, x2``."""
+    z = s.z
     if s.init[0] == 0:
         for i in range(6):
-            s.z[i, 0] = x1[i]
-            s.z[i, 1] = x2[i]
+            z[i, 0] = x1[i]
+            z[i, 1] = x2[i]
         s.init[0] = 1
     else:
-        eso_step(x1, a_nom, s.z, s.Phi, s.Gam, s.K)
+        eso_step(x1, a_nom, z, s.Phi, s.Gam, s.K)
     for i in range(6):
-        d[i] = s.z[i, 2]
+        d[i] = z[i, 2]
 
 
 class ESO(Observer):
@@ -114,6 +115,11 @@ class ESO(Observer):
         self.Ad = None
         self.record = EsoState(self.init, self.z, np.zeros((3, 3)), np.zeros(3),
                                np.zeros((6, 3)))
+
+    @property
+    def params(self) -> dict:
+        """The parameters in use, defaults applied (constructor keywords)."""
+        return {'w_o': self.w_o.copy()}
 
     def prepare(self, dt: float) -> None:
         """Discretise for the period ``dt`` (s) unless already done (in place on the

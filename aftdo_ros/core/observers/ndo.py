@@ -45,18 +45,19 @@ class NdoState(NamedTuple):
     x2_prev: np.ndarray
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def ndo_update(s, dt, x2, a_nom, d):
     """The NDO's step of one tick on its record ``s``; ``d`` (6,) <- ``d_hat``.
     The first call after a reset only stores ``x2``."""
+    x2_prev, d_hat = s.x2_prev, s.d_hat
     if s.init[0] == 0:
         for i in range(6):
-            s.x2_prev[i] = x2[i]
+            x2_prev[i] = x2[i]
         s.init[0] = 1
     else:
-        ndo_step(dt, x2, a_nom, s.l, s.d_hat, s.x2_prev)
+        ndo_step(dt, x2, a_nom, s.l, d_hat, x2_prev)
     for i in range(6):
-        d[i] = s.d_hat[i]
+        d[i] = d_hat[i]
 
 
 class NDO(Observer):
@@ -81,6 +82,11 @@ class NDO(Observer):
         self.d_hat = np.zeros(6)
         self.x2_prev = np.zeros(6)
         self.record = NdoState(self.init, self.l, self.d_hat, self.x2_prev)
+
+    @property
+    def params(self) -> dict:
+        """The parameters in use, defaults applied (constructor keywords)."""
+        return {'l': self.l.copy()}
 
     def reset(self, x1=None, x2=None, d0=None) -> None:
         """Reset; with ``x2`` given, start from it."""

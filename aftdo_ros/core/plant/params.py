@@ -235,7 +235,7 @@ def load_preset(name_or_path: Union[str, Path] = DEFAULT_PRESET,
     ConfigError
         Unknown preset, unreadable YAML, or a bad/missing/unknown key (named).
     """
-    import yaml
+    import yaml    # lazy: only a preset file read needs the parser
 
     try:
         path = paths.resolve('presets', str(name_or_path))

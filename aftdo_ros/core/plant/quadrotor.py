@@ -50,6 +50,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from aftdo_ros.core import rotation
+from aftdo_ros.core.plant._kernel import rk4_n
 from aftdo_ros.core.plant.params import VehicleParams
 from aftdo_ros.core.plant.rotors import rotor_positions
 
@@ -254,7 +255,6 @@ class Quadrotor:
         self.dt = float(dt)
         self.backend = backend
         self._P = pack_params(params)
-        self._kernel = None
         self.wind = np.zeros(3)
         self.reset(x0)
 
@@ -295,10 +295,7 @@ class Quadrotor:
         if n < 0:
             raise ValueError(f'n_steps: must be >= 0, got {n_steps!r}')
         if self.backend == 'numba':
-            if self._kernel is None:
-                from aftdo_ros.core.plant import _kernel
-                self._kernel = _kernel.rk4_n
-            self._kernel(self._x, cmd, wnd, self._P, self.dt, n)
+            rk4_n(self._x, cmd, wnd, self._P, self.dt, n)
         else:
             x = self._x
             for _ in range(n):
