@@ -83,7 +83,7 @@ def crash_code(x, ground_z):
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def tick_check(x, cmd, w_lo, w_hi, tol, ground_z, off):
     """Per-tick checks of the true state ``x`` (17,) and nominal command ``cmd`` (4,).
 

@@ -18,9 +18,10 @@ stage (pipeline.py)     record                   step
 ``PlantStage``          :class:`PlantState`      :func:`plant_step`
 ======================  =======================  ===================================
 
-The steps are inlined into their compiled callers (``inline='always'``): as
-separate compiled calls, each taking a whole record (all its arrays), the
-compiled loop ran measurably slower (``aftdo bench sim``).
+The steps, and the kernels they call once per tick, are inlined into their
+compiled callers (``inline='always'``): as separate compiled calls taking
+records (all their arrays) the compiled loop ran about 1.4x slower than one
+taking the arrays (``aftdo bench sim``; the cost is a longer first compile).
 
 The stage objects of :mod:`aftdo_ros.core.pipeline` (what the nodes and the
 stage loop of ``simulator.simulate`` call) and the compiled loop

@@ -68,7 +68,7 @@ def prefilter_step(dt, eta_m, etad_m, dhat, pf_p, pf_v, pf_b, p):
     p[4] -= pf_b * dt * r
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def attitude_kernel(fam, dt, y, qd, thrust, dhat, gains, eta_state, integ, filt, pre, w_f,
                     inertia, Binv, f_min, f_max, k_f, out):
     """One attitude step; ``filt`` (3, 2) command-filter state; ``pre`` (3, 5) the

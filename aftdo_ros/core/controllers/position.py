@@ -41,7 +41,7 @@ from aftdo_ros.core.rotation import euler_to_quat4, quat_to_euler3
 from .laws import FAM_CODE, channel_law, gain_array
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def position_kernel(fam, dt, y, pr, vr, ar, yaw_ref, dhat, gains, eta_state, integ,
                     mass, g, tan_tilt, fT_max, out, pf, heading_free=False):
     """One position-loop step. ``out`` (8,) <- ``[q_d(4), f_T, v(3)]``; ``pf`` (3, 3)

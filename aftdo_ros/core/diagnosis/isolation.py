@@ -119,7 +119,7 @@ def isolation_params(cfg: dict | None) -> IsolationParams:
     return IsolationParams(**{k: float(v) for k, v in cfg.items()})
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def wrench_kernel(y, d, mass, inertia, out):
     """Body wrench ``out = [f (N, body z), tau (3,) N m body]`` of a lumped disturbance.
 
@@ -136,7 +136,7 @@ def wrench_kernel(y, d, mass, inertia, out):
                                           d[4], d[5])
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def effectiveness_kernel(y, d, u, Binv, mass, inertia, k_f, f_floor, a, raw, value, norm):
     """One tick of :class:`EffectivenessEstimator`, in place on ``raw``, ``value``
     (filtered, against the nominal model) and ``norm`` (``value`` over its largest
@@ -154,7 +154,7 @@ def effectiveness_kernel(y, d, u, Binv, mass, inertia, k_f, f_floor, a, raw, val
         norm[i] = value[i] / top if top > 0.5 else value[i]
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def isolation_fit_kernel(y, x2, a_nom, u, x2_prev, flag, G, hyp, mass, inertia, k_f,
                          f_floor, dt, fit):
     """One tick of the isolator's fits (module docstring), in place.

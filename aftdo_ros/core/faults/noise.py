@@ -62,7 +62,7 @@ def parse_noise(data, where: str = 'noise') -> dict:
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def apply_noise(y, n, s_pos, s_vel, s_att, s_rate, out):
     """Noisy copy of ``y`` (13,) into ``out``: ``n`` (12,) standard normals."""
     for i in range(3):

@@ -7,7 +7,7 @@
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def actuate_kernel(cmd, a_mot, alpha, w_lo, w_hi, app):
     """``app`` (4,) <- ``cmd`` (4,) rad/s times ``alpha[a]`` on motor ``a_mot[a]``
     (0..3) in schedule order, then clipped to ``[w_lo, w_hi]`` (rad/s)."""
@@ -19,7 +19,7 @@ def actuate_kernel(cmd, a_mot, alpha, w_lo, w_hi, app):
         app[i] = min(max(app[i], w_lo), w_hi)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def offsets_kernel(y, s_idx, s_on, s_off):
     """``y[s_idx[s]] += s_off[s]`` where ``s_on[s]``, in schedule order (the additive
     sensor faults, units of the channel)."""

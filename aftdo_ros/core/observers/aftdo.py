@@ -51,7 +51,7 @@ DEFAULTS = {'L0': (2.7, 2.7, 2.7, 30.0, 30.0, 30.0),
             'kappa': 5.0}
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def aftdo_step(dt, x2, a_nom, x2_hat, z, L, gamma, mu, kappa, L_min, L_max, e_bl):
     """One AFTDO step on all channels, in place on ``x2_hat``, ``z``, ``L``."""
     n = x2.shape[0]

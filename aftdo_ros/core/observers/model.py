@@ -19,7 +19,7 @@ from aftdo_ros.core.plant.lumped import nominal_kernel
 from aftdo_ros.core.rotation import euler_rates_xyz, euler_xyzw
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def motor_lag_step(u, omega_m, use_model, decay, avg, w_lo, w_hi, u_eff):
     """One control period of the nominal motor model, in place on ``omega_m`` (4,).
 
@@ -81,7 +81,7 @@ class MotorModel:
         return self.u_eff
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def measured_channels(y, x1, x2):
     """``x1 = [p (m), eta (rad)]``, ``x2 = [v (m/s), eta' (rad/s)]`` from ``y`` (13,)."""
     f, t, ps = euler_xyzw(y[6], y[7], y[8], y[9])
@@ -92,7 +92,7 @@ def measured_channels(y, x1, x2):
     x2[3], x2[4], x2[5] = euler_rates_xyz(f, t, y[10], y[11], y[12])
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def observer_inputs(y, u, omega_m, use_model, decay, avg, w_lo, w_hi, P, u_eff, x1, x2, a):
     """Observer inputs of one tick in one call.
 

@@ -75,7 +75,7 @@ def nominal_kernel(y, u, P, out):
     _euler_accel(y[6:10], y[10:13], wdot, out, 3)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def lumped_disturbance_kernel(x, u, wind, P_true, P_nom, out):
     """True lumped disturbance (6,) into ``out``: the true acceleration of ``x``
     (plant ``P_true``, actual rotor speeds ``x[13:17]``, ``wind``) minus the nominal
