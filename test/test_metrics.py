@@ -359,3 +359,46 @@ def test_loss_rule_tick_and_run_forms_agree(case):
     assert tick['time_s'] == t_loc and tick['reason'] == reason
     if case == 'saturation':
         assert reason == loss.reason_saturation(2.0) and t_loc > 3.6 + 2.0
+
+
+def test_fault_response_closed_form():
+    """e = z - z_ref: 0 before the fault, then a damped oscillation
+    0.2 exp(-(t - t_f)) cos(2 pi (t - t_f)); its largest |e| in [t_f, t_f + 10 s] is
+    0.2 at t_f, so fault_response = 0.2 / 5 * 100 = 4 %, equal to the overshoot."""
+    def err(t):
+        s = t - T_F
+        return np.where(s >= 0, 0.2 * np.exp(-np.maximum(s, 0)) * np.cos(2 * np.pi * s), 0.0)
+    m = compute_metrics(make_run(z_err=err, dt=0.001))
+    assert m['fault_response_pct'] == pytest.approx(4.0)
+    assert m['fault_response_m'] == pytest.approx(0.2)
+    assert m['fault_response_pct'] == pytest.approx(m['overshoot_pct'])
+
+
+def test_fault_response_ignores_pre_fault_offset():
+    """A constant -0.1 m offset before and after the fault plus a +0.15 m step in
+    [t_f, t_f + 1 s): the overshoot counts the offset (|-0.1 + 0.15| = 0.05 vs the
+    offset 0.1 -> 2 %), the fault response only the step (0.15 / 5 = 3 %); with the
+    offset alone the response is 0 and the overshoot still 2 %."""
+    step = lambda t: -0.1 + np.where((t >= T_F) & (t < T_F + 1.0), 0.15, 0.0)  # noqa: E731
+    m = compute_metrics(make_run(z_err=step))
+    assert m['overshoot_pct'] == pytest.approx(2.0)
+    assert m['fault_response_pct'] == pytest.approx(3.0)
+    assert m['fault_response_m'] == pytest.approx(0.15)
+    m0 = compute_metrics(make_run(z_err=lambda t: np.full_like(t, -0.1)))
+    assert m0['overshoot_pct'] == pytest.approx(2.0)
+    assert m0['fault_response_pct'] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_fault_response_window_and_no_fault():
+    """A 0.5 m excursion 11 s after the fault is outside the 10 s window; no fault: None;
+    the pure function agrees with a hand computation on a 3-tick trace."""
+    from aftdo_ros.core.metrics import fault_response
+    run = make_run(duration=25.0, z_err=lambda t: np.where(
+        (t >= T_F) & (t < T_F + 1.0), 0.1, np.where(t > T_F + 11.0, 0.5, 0.0)))
+    assert compute_metrics(run)['fault_response_m'] == pytest.approx(0.1)
+    none = compute_metrics(make_run(events=[]))
+    assert none['fault_response_pct'] is None and none['fault_response_m'] is None
+    t = np.array([0.0, 0.5, 1.0, 1.5])
+    pct, metres = fault_response(t, np.array([0.2, 0.4, 0.1, 0.6]), np.full(4, 2.0), 1.0)
+    # e_pre = mean(0.2, 0.4) = 0.3; deviations 0.2, 0.3 -> 0.3 m, 15 %
+    assert metres == pytest.approx(0.3) and pct == pytest.approx(15.0)

@@ -36,6 +36,7 @@ __all__ = ['SUMMARY_KEYS', 'run_seeds', 'summarise', 'robustness', 'observer_ban
 #: Metrics summarised over seeds, with their table headers and decimals.
 SUMMARY_KEYS = (
     ('overshoot_pct', 'overshoot %', 2),
+    ('fault_response_pct', 'fault response %', 2),
     ('estimation_error_pct', 'est. error % (t_f+0.5..5 s)', 2),
     ('estimation_error_transient_pct', 'est. error % (t_f..t_f+2 s)', 1),
     ('estimation_peak_pct', 'est. peak %', 0),

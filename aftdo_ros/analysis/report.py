@@ -27,6 +27,7 @@ __all__ = ['write_report', 'metrics_table', 'table3_rows', 'table3_markdown', 't
 TABLE_COLUMNS = (
     ('overshoot_pct', 'overshoot %', 2),
     ('overshoot_m', 'overshoot m', 3),
+    ('fault_response_pct', 'fault response %', 2),
     ('estimation_error_pct', 'est. error %', 2),
     ('recovery_time_s', 'recovery 0.05 m [s after t_f]', 2),
     ('recovery_time_0p1_s', 'recovery 0.1 m [s after t_f]', 2),
@@ -302,7 +303,13 @@ def write_report(runs: Sequence[RunData], out_dir: 'str | Path', *,
     lines += ['## Definitions', '',
               '- t_f: time of the first recorded `fault/active` event with a (non-wind) '
               'fault.',
-              '- Overshoot: max over [t_f, t_f + 10 s] of |z - z_ref| / z_ref x 100 (and in m).',
+              '- Overshoot: max over [t_f, t_f + 10 s] of |z - z_ref| / z_ref x 100 (and in m): '
+              'absolute, so an altitude offset the controller already had before the fault '
+              'counts in it.',
+              '- Fault response: max over [t_f, t_f + 10 s] of |e - e_pre| / z_ref x 100, '
+              'e = z - z_ref and e_pre its mean over [t_f - 1 s, t_f): the deviation caused '
+              'by the fault, referred to the pre-fault offset (equal to the overshoot when '
+              'the controller held the reference before the fault).',
               '- Estimation error: RMS(d_hat - d_true) / RMS(d_true - d_pre) x 100 over '
               '[t_f + 0.5 s, t_f + 5 s] per faulted channel (RMS change above 10 % of the '
               'largest of its group, translational or rotational, and above 0.05 m/s^2 or '

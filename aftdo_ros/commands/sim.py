@@ -68,6 +68,8 @@ def summary(m: dict) -> str:
         f"fault time {_fmt(m.get('fault_time_s'), ' s', 2)}",
         f"overshoot           {_fmt(m.get('overshoot_pct'), ' %', 2)} "
         f"({_fmt(m.get('overshoot_m'), ' m')}; 3-D {_fmt(m.get('overshoot_3d_m'), ' m')})",
+        f"fault response      {_fmt(m.get('fault_response_pct'), ' %', 2)} "
+        f"({_fmt(m.get('fault_response_m'), ' m')}; from the pre-fault mean error)",
         f"estimation error    {_fmt(m.get('estimation_error_pct'), ' %', 2)} "
         f"(channels {', '.join(m.get('estimation_channels') or []) or '-'})",
         f"recovery time       {_fmt(m.get('recovery_time_s'), ' s', 2)} (0.05 m band), "

@@ -8,6 +8,12 @@ file; z = true altitude, z_ref = reference altitude, both per tick):
 - ``overshoot_pct`` = max over [t_f, t_f + 10 s] of ``|z - z_ref| / |z_ref| * 100``;
   ``overshoot_m`` the same maximum in metres; ``overshoot_3d_m`` the maximum of
   the 3-D position error norm ``|p - p_ref|`` over the same window.
+- ``fault_response_pct`` = max over [t_f, t_f + 10 s] of
+  ``|e - e_pre| / |z_ref| * 100``, ``e = z - z_ref`` and ``e_pre`` the mean of
+  ``e`` over [t_f - 1 s, t_f) (zero if the run has no tick before t_f): the
+  overshoot referred to the pre-fault offset, so an error a controller already
+  had before the fault is not counted as its response to the fault;
+  ``fault_response_m`` the same maximum in metres. None without a fault.
 - ``estimation_error_pct``: over [t_f + 0.5 s, t_f + 5 s], with ``d_pre`` the
   mean of the true disturbance over [t_f - 1 s, t_f) (zero if the run has no
   tick before t_f), channel c is *faulted* when its change
@@ -76,7 +82,8 @@ from aftdo_ros.core import loss
 from aftdo_ros.core.run import RunData
 from aftdo_ros.core.faults.isolation import motor_loss_metrics
 
-__all__ = ['compute_metrics', 'omega_limits', 'recovery_time', 'estimation_error',
+__all__ = ['compute_metrics', 'omega_limits', 'recovery_time', 'fault_response',
+           'estimation_error',
            'tilt_deg', 'loss_of_control', 'CHANNELS', 'METRIC_KEYS']
 
 #: Names of the six disturbance channels, in ``d`` order.
@@ -86,7 +93,7 @@ CHANNELS = ('x', 'y', 'z', 'roll', 'pitch', 'yaw')
 METRIC_KEYS = (
     'label', 'controller', 'observer', 'scenario', 'preset', 'seed', 'source',
     'duration_s', 'n_ticks', 'fault_time_s', 'z_ref_m',
-    'overshoot_pct', 'overshoot_m', 'overshoot_3d_m',
+    'overshoot_pct', 'overshoot_m', 'overshoot_3d_m', 'fault_response_pct', 'fault_response_m',
     'estimation_error_pct', 'estimation_channels', 'estimation_error_pct_per_channel',
     'estimation_note', 'estimation_error_transient_pct', 'estimation_peak_pct',
     'estimation_time_90_s', 'noise', 'model',
@@ -172,6 +179,47 @@ def recovery_time(t: np.ndarray, err: np.ndarray, t_f: float, band: float) -> Op
     if last == ts.size - 1:
         return None
     return float(ts[last + 1] - t_f)
+
+
+def fault_response(t: np.ndarray, err: np.ndarray, z_ref: np.ndarray, t_f: float, *,
+                   window: float = 10.0, pre: float = 1.0) -> tuple:
+    """Largest deviation after the fault from the pre-fault mean error.
+
+    Parameters
+    ----------
+    t : ndarray (N,)
+        Tick times, s.
+    err : ndarray (N,)
+        Signed altitude error ``z - z_ref``, m.
+    z_ref : ndarray (N,)
+        Reference altitude per tick, m.
+    t_f : float
+        Fault time, s.
+    window : float
+        Length of the window after t_f, s.
+    pre : float
+        Length of the pre-fault window ``[t_f - pre, t_f)``, s.
+
+    Returns
+    -------
+    tuple
+        ``(pct, metres)``: ``max |err - e_pre| / |z_ref| * 100`` and
+        ``max |err - e_pre|`` over ``[t_f, t_f + window]``, with ``e_pre`` the
+        mean of ``err`` over the pre-fault window (0 when it holds no tick);
+        ``pct`` None when ``|z_ref|`` is ~0 in the window, both None when the
+        window holds no tick.
+    """
+    t = np.asarray(t, dtype=float)
+    err = np.asarray(err, dtype=float)
+    pre_sel = (t >= t_f - pre) & (t < t_f)
+    e_pre = float(np.mean(err[pre_sel])) if np.any(pre_sel) else 0.0
+    win = (t >= t_f) & (t <= t_f + window)
+    if not np.any(win):
+        return None, None
+    dev = np.abs(err[win] - e_pre)
+    zr = np.abs(np.asarray(z_ref, dtype=float)[win])
+    pct = float(np.max(dev / zr) * 100.0) if np.all(zr > 1e-6) else None
+    return pct, float(np.max(dev))
 
 
 def estimation_error(run: RunData, t_f: float, *, start: float = 0.5, end: float = 5.0,
@@ -329,6 +377,9 @@ def compute_metrics(run: RunData, *, band: float = 0.05, band2: float = 0.1,
         if np.all(zr > 1e-6):
             overshoot_pct = float(np.max(err_z[win] / zr) * 100.0)
 
+    response = (fault_response(t, z - z_ref, z_ref, t_f, window=overshoot_window_s)
+                if t_f is not None else (None, None))
+
     est = (estimation_error(run, t_f) if t_f is not None
            else {'pct': None, 'channels': [], 'per_channel': {}, 'note': 'no fault',
                  'transient_pct': None, 'peak_pct': None, 'time_90_s': None})
@@ -359,6 +410,8 @@ def compute_metrics(run: RunData, *, band: float = 0.05, band2: float = 0.1,
         'overshoot_pct': _num(overshoot_pct),
         'overshoot_m': _num(overshoot_m),
         'overshoot_3d_m': _num(overshoot_3d),
+        'fault_response_pct': _num(response[0]),
+        'fault_response_m': _num(response[1]),
         'estimation_error_pct': _num(est['pct']),
         'estimation_channels': list(est['channels']),
         'estimation_error_pct_per_channel': {k: _num(v) for k, v in est['per_channel'].items()},
