@@ -276,7 +276,7 @@ def compare(scenario: str, controllers: 'str | Sequence[str]', out_dir: 'str | P
     extra = None
     if seeds and int(seeds) > 0:
         bench_out, extra = _benchmark(scenario_arg, names, metrics, int(seeds), seed, duration,
-                                      bench, robustness_scales, stream, out)
+                                      bench, robustness_scales, stream, out, graph=not offline)
     report = write_report(runs, out, metrics=metrics, title=title, extra_sections=extra)
     table = table3_text(metrics)
     return CompareResult(report=report, bags=bags, metrics=metrics, table=table,
@@ -284,8 +284,14 @@ def compare(scenario: str, controllers: 'str | Sequence[str]', out_dir: 'str | P
 
 
 def _benchmark(scenario_arg, names, metrics, n_seeds, seed, duration, bench, scales, stream,
-               out: Path):
-    """The offline multi-seed benchmark of ``analysis.benchmark``; writes benchmark.json."""
+               out: Path, graph: bool = True):
+    """The offline multi-seed benchmark of ``analysis.benchmark``; writes benchmark.json.
+
+    ``metrics`` are those of the comparison's own runs (one per controller); each is
+    compared with the multi-seed run of its seed: ``graph_vs_offline`` (and the report's
+    agreement line) when they were graph runs (``graph``), ``bag_vs_offline`` (the
+    recorded offline bag against the simulator's result, not in the report) otherwise.
+    """
 
     sc0 = load_scenario(scenario_arg, seed=seed, duration=duration, **bench)
     seeds = list(range(sc0.seed, sc0.seed + n_seeds))
@@ -295,6 +301,7 @@ def _benchmark(scenario_arg, names, metrics, n_seeds, seed, duration, bench, sca
     by = bm.run_seeds(scenario_arg, names, seeds, duration=duration, **bench)
     summary = bm.summarise(by)
     agree = {c: bm.agreement(m, by[c][0]) for c, m in zip(names, metrics)}
+    graph_agree = agree if graph else None
     robust = None
     if scales:
         stream.write(f'benchmark: robustness curve over noise scales '
@@ -304,7 +311,8 @@ def _benchmark(scenario_arg, names, metrics, n_seeds, seed, duration, bench, sca
                                model=bench.get('model'), duration=duration)
     bws = bm.observer_bandwidths(sc0)
     data = {'scenario': sc0.name, 'seeds': seeds, 'noise': sc0.describe_noise(),
-            'model': sc0.describe_model(), 'summary': summary, 'graph_vs_offline': agree,
+            'model': sc0.describe_model(), 'summary': summary, 'graph_vs_offline': graph_agree,
+            'bag_vs_offline': None if graph else agree,
             'observer_bandwidths': bws, 'robustness': robust,
             'per_seed': {c: ms for c, ms in by.items()},
             'wall_time_s': time.monotonic() - t0}
@@ -312,5 +320,5 @@ def _benchmark(scenario_arg, names, metrics, n_seeds, seed, duration, bench, sca
     stream.write(f'benchmark: done in {data["wall_time_s"]:.1f} s\n')
     lines = bm.report_sections(sc0.name, summary, seeds=seeds, noise=sc0.describe_noise(),
                                model=sc0.describe_model(), bandwidths=bws, robust=robust,
-                               graph_agreement=agree, paper=is_paper_scenario(sc0.name))
+                               graph_agreement=graph_agree, paper=is_paper_scenario(sc0.name))
     return data, lines

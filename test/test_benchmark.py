@@ -12,6 +12,7 @@ import pytest
 import yaml
 
 from aftdo_ros import cli
+from aftdo_ros.analysis.benchmark import SUMMARY_KEYS
 from aftdo_ros.core.faults.noise import DEFAULT_SIGMA, SensorNoise
 from aftdo_ros.core.pipeline import (AttitudeStage, InjectorStage, ObserverStage, PlantStage,
                                      PositionStage)
@@ -173,6 +174,9 @@ def test_sim_json_names_noise_model_and_transient_metrics(capsys):
         assert key in out
     assert out['estimation_error_transient_pct'] > out['estimation_error_pct'] > 0.0
     assert out['estimation_peak_pct'] > 0.0
+    assert out['fault_response_pct'] > 0.0  # constant 5 m reference: pct = m / 5 m
+    assert out['fault_response_m'] == pytest.approx(out['fault_response_pct'] / 100.0
+                                                    * out['z_ref_m'], rel=1e-9)
     assert out['noise']['scale'] == 0.5 and out['noise']['enabled'] is True
     assert out['noise']['sigma'] == {'position': 0.005, 'velocity': 0.01, 'attitude': 0.002,
                                      'body_rate': 0.003}
@@ -209,7 +213,8 @@ def test_compare_seeds_summary_agreement_and_report(tmp_path):
         assert row['runs'] == 3 and row['loss_of_control'] == 0
         st = row['overshoot_pct']
         assert st['n'] == 3 and st['p10'] <= st['median'] <= st['p90']
-        assert all(v is None or v <= 0.01 for v in b['graph_vs_offline'][c].values())
+        assert all(v is None or v <= 0.01 for v in b['bag_vs_offline'][c].values())
+    assert b['graph_vs_offline'] is None  # no graph ran
     assert b['summary']['aftdo']['estimation_error_transient_pct']['n'] == 3
     assert b['summary']['pid']['estimation_error_pct']['n'] == 0
     # common random numbers: seed 1 of the multi-seed set is the single run
@@ -218,6 +223,23 @@ def test_compare_seeds_summary_agreement_and_report(tmp_path):
     for needle in ('## Benchmark over 3 seeds', '## Observer bandwidths (measured)',
                    'What the paper comparison does not mean', 'never left the 0.05 m band'):
         assert needle in text
+    assert 'Graph run vs the offline run' not in text
+
+
+def test_graph_agreement_line_only_with_a_graph_run():
+    """The report's "Graph run vs the offline run" line is written when graph runs were
+    compared (their agreement given), and not for an offline comparison (None)."""
+    from aftdo_ros.analysis.benchmark import report_sections
+    sc = load_scenario('paper_b')
+    row = {key: {'median': 1.0, 'p10': 0.5, 'p90': 1.5, 'n': 2} for key, _h, _d in SUMMARY_KEYS}
+    row.update(runs=2, loss_of_control=0, seeds=[1, 2])
+    kw = dict(seeds=[1, 2], noise=sc.describe_noise(), model=sc.describe_model())
+    with_graph = '\n'.join(report_sections('paper_b', {'aftdo': row},
+                                           graph_agreement={'aftdo': {'overshoot_pct': 0.02}},
+                                           **kw))
+    assert 'Graph run vs the offline run' in with_graph and 'aftdo 2 %' in with_graph
+    offline = '\n'.join(report_sections('paper_b', {'aftdo': row}, graph_agreement=None, **kw))
+    assert 'Graph run' not in offline
 
 
 def test_hard_paper_b_claims_on_two_seeds():
