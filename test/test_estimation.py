@@ -1,0 +1,161 @@
+"""The shared state estimator (core.estimation) against closed-form answers and its
+consistency (NEES) on a recorded no-fault paper_b flight."""
+import numpy as np
+import pytest
+import yaml
+from scipy.linalg import solve_discrete_are
+from scipy.stats import chi2
+
+from aftdo_ros.core.estimation import COV_INDEX, DEFAULTS, StateEstimator
+from aftdo_ros.core.estimation.translation import axis_model, kf_axis_step, steady_state_gain
+from aftdo_ros.core.paths import config_dir
+from aftdo_ros.core.plant.params import load_preset
+from aftdo_ros.core.rotation import quat_multiply
+from aftdo_ros.core.scenario import scenario_from_dict
+from aftdo_ros.core.simulator import simulate
+
+T = 0.004
+SP, SV = 0.005, 0.010
+
+
+def test_constant_velocity_gain_equals_the_dare():
+    """With no bias walk and no initial bias uncertainty the axis filter is the
+    constant-velocity Kalman filter: its converged posterior covariance and gain equal
+    those of scipy's discrete algebraic Riccati solution (gain K = P+ H' R^-1)."""
+    sa = 0.5
+    F, B, Q = axis_model(T, sa, 0.0)
+    s, P = np.zeros(3), np.diag([SP ** 2, SV ** 2, 0.0])
+    for _ in range(4000):
+        kf_axis_step(s, P, 0.0, 0.0, 0.0, F, B, Q, SP ** 2, SV ** 2)
+    F2, Q2, H, R = F[:2, :2], Q[:2, :2], np.eye(2), np.diag([SP ** 2, SV ** 2])
+    Pprior = solve_discrete_are(F2.T, H.T, Q2, R)
+    K = Pprior @ H.T @ np.linalg.inv(H @ Pprior @ H.T + R)
+    Ppost = (np.eye(2) - K @ H) @ Pprior
+    np.testing.assert_allclose(P[:2, :2], Ppost, rtol=1e-6)
+    np.testing.assert_allclose(P[:2, :2] @ np.linalg.inv(R), K, rtol=1e-6)
+    assert P[2, 2] == 0.0
+    # the helper gives the same gain for the full model
+    K3, _P3 = steady_state_gain(F, Q + np.diag([0, 0, 1e-12]), np.eye(3)[:2], R)
+    np.testing.assert_allclose(K3[:2], K, rtol=1e-3)
+
+
+def test_acceleration_bias_step_is_tracked():
+    """Truth: a constant 0.4 m/s^2 acceleration the model does not know, from rest;
+    noisy p, v measurements. The bias state converges to 0.4 (within 3 sigma of its
+    own covariance, and 0.02 m/s^2) and the velocity estimate is unbiased."""
+    rng = np.random.default_rng(3)
+    F, B, Q = axis_model(T, DEFAULTS['sigma_accel'], DEFAULTS['sigma_accel_bias'])
+    s, P = np.zeros(3), np.diag([SP ** 2, SV ** 2, 4.0])
+    x = np.zeros(3)
+    ve = []
+    for k in range(20000):                                # 80 s
+        x = F @ x + B * 0.4
+        kf_axis_step(s, P, 0.0, x[0] + SP * rng.standard_normal(),
+                     x[1] + SV * rng.standard_normal(), F, B, Q, SP ** 2, SV ** 2)
+        if k > 15000:
+            ve.append(x[1] - s[1])
+    assert abs(s[2] - 0.4) < max(3 * np.sqrt(P[2, 2]), 1e-3) and abs(s[2] - 0.4) < 0.02
+    assert abs(np.mean(ve)) < 1e-3 and np.std(ve) < SV
+
+
+def _hover_measurements(n, rng, bias=(0.0, 0.0, 0.0)):
+    p = np.array([1.0, -2.0, 5.0])
+    y = np.zeros((n, 13))
+    y[:, 0:3] = p + SP * rng.standard_normal((n, 3))
+    y[:, 3:6] = SV * rng.standard_normal((n, 3))
+    for k in range(n):
+        h = 0.5 * 0.002 * rng.standard_normal(3)
+        q = np.array([h[0], h[1], h[2], 1.0])
+        y[k, 6:10] = q / np.linalg.norm(q)
+    y[:, 10:13] = np.asarray(bias) + 0.003 * rng.standard_normal((n, 3))
+    return p, y
+
+
+def test_stationary_vehicle_converges_and_finds_a_gyro_bias():
+    """A vehicle at rest, level, at the nominal hover command (nominal thrust = weight):
+    position, velocity and attitude converge to the truth within 3 sigma, the
+    acceleration bias stays ~0, and a constant 0.01 rad/s roll-gyro bias is found."""
+    nominal = load_preset('realistic')
+    est = StateEstimator(nominal, T)
+    rng = np.random.default_rng(7)
+    p, y = _hover_measurements(5000, rng, bias=(0.01, 0.0, 0.0))
+    u = np.full(4, nominal.hover_speed)
+    for k in range(y.shape[0]):
+        est.step(y[k], u, k * T)
+    C = est.covariance()
+    sd = np.sqrt(np.diag(C))
+    assert np.all(np.abs(est.position - p) < 3 * sd[COV_INDEX['position']])
+    assert np.all(np.abs(est.velocity) < 3 * sd[COV_INDEX['velocity']])
+    assert np.all(np.abs(est.accel_bias) < 0.05)
+    q = est.attitude
+    assert 2 * np.linalg.norm(q[:3]) < 1e-3        # within 1 mrad of level (raw: 2 mrad)
+    np.testing.assert_allclose(est.gyro_bias, [0.01, 0.0, 0.0], atol=1e-3)
+    assert np.all(np.abs(est.body_rates) < 0.012)
+    np.testing.assert_allclose(C, C.T, atol=1e-15)
+    assert np.all(np.linalg.eigvalsh(C) > 0)
+    # a second call at the same time changes nothing
+    before = est.state.out.copy()
+    est.step(y[0] + 1.0, u, (y.shape[0] - 1) * T)
+    np.testing.assert_array_equal(est.state.out, before)
+    assert est.measurement().shape == (13,)
+
+
+def test_noise_spec_sets_r():
+    """R comes from the scenario's noise spec (scaled); zero sigmas keep the default."""
+    nominal = load_preset('realistic')
+    est = StateEstimator(nominal, T, noise={'position': 0.005, 'velocity': 0.01,
+                                            'attitude': 0.0, 'body_rate': 0.003, 'scale': 2.0})
+    assert est.params['sigma_position'] == pytest.approx(0.01)
+    assert est.params['sigma_velocity'] == pytest.approx(0.02)
+    assert est.params['sigma_attitude'] == DEFAULTS['sigma_attitude']
+    with pytest.raises(ValueError):
+        StateEstimator(nominal, T, params={'sigma_nope': 1.0})
+
+
+def no_fault_flight(controller='aftdo', seed=1, duration=20.0):
+    """A recorded paper_b flight without its faults (default noise and mismatch)."""
+    data = yaml.safe_load((config_dir() / 'scenarios' / 'paper_b.yaml').read_text())
+    data.pop('faults')
+    sc = scenario_from_dict(data, name='paper_b_no_fault', seed=seed, duration=duration)
+    return sc, simulate(sc, controller)
+
+
+def replay_nees(sc, run, t0=2.0):
+    """Replay ``run``'s measurements and commands through the estimator; NEES per tick
+    of ``[p, v]`` (6 dof) and of the attitude (3 dof) after ``t0``."""
+    est = StateEstimator(sc.nominal_params, sc.control_dt, noise=sc.describe_noise()['sigma'])
+    cmd_prev = np.full(4, sc.params.hover_speed)
+    it = list(range(6))
+    ia = list(range(9, 12))
+    nt, na = [], []
+    for k in range(run.n):
+        est.step(run.y[k], cmd_prev, run.t[k])
+        cmd_prev = run.motor_cmd[k]
+        if run.t[k] < t0:
+            continue
+        C = est.covariance()
+        x = run.state[k]
+        e = np.concatenate([x[0:3] - est.position, x[3:6] - est.velocity])
+        nt.append(e @ np.linalg.solve(C[np.ix_(it, it)], e))
+        qh = est.attitude
+        qe = quat_multiply(np.array([-qh[0], -qh[1], -qh[2], qh[3]]), x[6:10])
+        ea = 2.0 * np.sign(qe[3]) * qe[:3]
+        na.append(ea @ np.linalg.solve(C[np.ix_(ia, ia)], ea))
+    return np.array(nt), np.array(na)
+
+
+@pytest.mark.parametrize('controller', ['aftdo', 'adrc'])
+def test_nees_inside_its_95_percent_band_on_a_no_fault_flight(controller):
+    """Consistency on a recorded no-fault paper_b flight (the quiet AFTDO-FTC and the
+    noisy ADRC): at least 90 % of the ticks have their NEES inside the two-sided 95 %
+    chi-square band of its degrees of freedom, at most 5 % above it, and the mean
+    NEES is between 0.5 and 1.2 times the degrees of freedom."""
+    sc, run = no_fault_flight(controller)
+    assert not run.loss_of_control.get('lost')
+    for nees, dof in zip(replay_nees(sc, run), (6, 3)):
+        lo, hi = chi2.ppf(0.025, dof), chi2.ppf(0.975, dof)
+        inside = np.mean((nees >= lo) & (nees <= hi))
+        above = np.mean(nees > hi)
+        assert inside >= 0.90, (dof, inside)
+        assert above <= 0.05, (dof, above)
+        assert 0.5 * dof <= np.mean(nees) <= 1.2 * dof, (dof, np.mean(nees))
