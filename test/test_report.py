@@ -148,3 +148,37 @@ def test_report_without_paper_scenario(tmp_path):
 def test_report_missing_bag_is_an_error(tmp_path, capsys):
     assert cli.main(['report', str(tmp_path / 'nope'), '--out', str(tmp_path / 'r')]) == 2
     assert 'not found' in capsys.readouterr().err
+
+
+def test_disturbance_figure_has_a_panel_per_controller():
+    """One column per run (controller) and one row per faulted channel: each panel holds
+    only its own run's estimate (in the run's colour) and truth (black, drawn on top), so
+    a noisy estimate of one controller cannot cover another's curves."""
+    from aftdo_ros.analysis.plots import disturbance_figure, _plt
+    runs = [hover_run('aftdo', 'paper_b', 0.2, 0.4, True, 1),
+            hover_run('adrc', 'paper_b', 0.3, 0.4, True, 2),
+            hover_run('smc', 'paper_b', 0.5, 1.5, False, 3)]
+    runs[1].d_hat = runs[1].d_true + 2.0 * np.random.default_rng(5).normal(size=(runs[1].n, 6))
+    metrics = [compute_metrics(r) for r in runs]
+    fig, axes, tf = disturbance_figure(runs, metrics)
+    try:
+        assert tf == pytest.approx(T_F)
+        chans = sorted({c for m in metrics for c in m['estimation_channels']})
+        assert axes.shape == (len(chans), 3) and len(chans) >= 1
+        for col, name in enumerate(('aftdo', 'adrc', 'smc')):
+            assert axes[0, col].get_title() == name
+            for row in range(axes.shape[0]):
+                lines = axes[row, col].get_lines()
+                labels = [ln.get_label() for ln in lines]
+                assert labels.count('truth') == 1
+                assert labels.count('estimate') == (0 if name == 'smc' else 1)
+                truth = lines[labels.index('truth')]
+                if name != 'smc':
+                    est = lines[labels.index('estimate')]
+                    assert truth.get_zorder() > est.get_zorder() and est.get_alpha() < 1.0
+        # the noisy ADRC estimate widens only its own panels
+        lo_a, hi_a = axes[0, 0].get_ylim()
+        lo_b, hi_b = axes[0, 1].get_ylim()
+        assert hi_b - lo_b > 5 * (hi_a - lo_a)
+    finally:
+        _plt().close(fig)

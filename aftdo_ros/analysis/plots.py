@@ -4,7 +4,7 @@ Every function takes a list of :class:`~aftdo_ros.analysis.rundata.RunData`,
 writes one PNG (matplotlib, Agg backend, no display needed) and returns its
 path. :func:`make_figures` writes them all.
 
-- ``disturbance.png``: estimate vs truth, one panel per faulted channel (Figs. 5-8)
+- ``disturbance.png``: estimate vs truth, one panel per faulted channel and run (Figs. 5-8)
 - ``position.png``: x, y, z and their references (Figs. 9-10)
 - ``altitude.png``: altitude error around the fault with the 0.05/0.1 m bands
 - ``attitude.png``: roll, pitch, yaw and the desired attitude (Figs. 11-13)
@@ -26,7 +26,7 @@ from aftdo_ros.core.metrics import CHANNELS, loss_of_control, omega_limits, satu
 from aftdo_ros.core.rotation import quat_to_rot
 from aftdo_ros.core.run import RunData
 
-__all__ = ['make_figures', 'plot_disturbance', 'plot_position', 'plot_altitude',
+__all__ = ['make_figures', 'disturbance_figure', 'plot_disturbance', 'plot_position', 'plot_altitude',
            'plot_attitude', 'plot_errors', 'plot_motors', 'plot_effectiveness',
            'plot_motor_loss', 'run_labels']
 
@@ -105,51 +105,69 @@ def _channels(runs: Sequence[RunData], metrics: Optional[Sequence[dict]]) -> lis
     return [int(c) for c in np.flatnonzero(spread >= 0.1 * top)] if top > 0 else [2]
 
 
-def plot_disturbance(runs: Sequence[RunData], path: 'str | Path',
-                     metrics: Optional[Sequence[dict]] = None,
-                     zoom: tuple = (-1.0, 5.0)) -> Path:
-    """Disturbance estimate (solid) vs truth (dashed) per faulted channel.
+def disturbance_figure(runs: Sequence[RunData], metrics: Optional[Sequence[dict]] = None,
+                       zoom: tuple = (-1.0, 5.0)):
+    """The figure of :func:`plot_disturbance` (matplotlib Figure, not saved).
 
-    Left column: the whole run; right column (when there is a fault): the
-    window ``[t_f + zoom[0], t_f + zoom[1]]`` s around the first fault.
+    One row per faulted channel, one column per run (controller), so that no
+    run's estimate covers another's. In each panel the estimate is drawn first
+    (the run's colour, thin, translucent) and the truth on top of it (black,
+    dashed), so a noisy estimate cannot hide the truth. With a fault the panels
+    show ``[t_f + zoom[0], t_f + zoom[1]]`` s around the first fault, y scaled
+    per panel to the truth and the 1-99 % range of the estimate; without one,
+    the whole run.
     """
     plt = _plt()
+    runs = list(runs)
     chans = _channels(runs, metrics)
     faults = [r.fault_time for r in runs if r.fault_time is not None]
-    ncol = 2 if faults else 1
-    size = (8 + 4 * (ncol - 1), 2.2 * len(chans) + 0.8)
-    fig, axes = plt.subplots(len(chans), ncol, figsize=size, sharex='col', squeeze=False)
+    tf = min(faults) if faults else None
+    ncol = len(runs)
+    size = (1.0 + 3.4 * ncol, 2.1 * len(chans) + 0.9)
+    fig, axes = plt.subplots(len(chans), ncol, figsize=size, sharex=True, squeeze=False)
     labels = run_labels(runs)
-    for run, lab, col in zip(runs, labels, _colors(len(runs))):
+    for col, (run, lab, colour) in enumerate(zip(runs, labels, _colors(len(runs)))):
+        sel = np.ones(run.n, dtype=bool)
+        if tf is not None:
+            sel = (run.t >= tf + zoom[0]) & (run.t <= tf + zoom[1])
         for row, c in enumerate(chans):
-            for ax in axes[row]:
-                ax.plot(run.t, run.d_true[:, c], color=col, lw=0.9, ls='--',
-                        label=f'{lab} true')
-                if run.d_hat is not None:
-                    ax.plot(run.t, run.d_hat[:, c], color=col, lw=1.0,
-                            label=f'{lab} estimate')
-    for row, c in enumerate(chans):
-        axes[row, 0].set_ylabel(f'd_{CHANNELS[c]} [{_UNITS[c]}]')
-    if faults:
-        tf = min(faults)
-        lo, hi = tf + zoom[0], tf + zoom[1]
-        for row in range(len(chans)):
-            ax = axes[row, 1]
-            ax.set_xlim(lo, hi)
-            vals = []
-            for run in runs:
-                sel = (run.t >= lo) & (run.t <= hi)
-                vals.append(run.d_true[sel, chans[row]])
-                if run.d_hat is not None:
-                    vals.append(run.d_hat[sel, chans[row]])
-            v = np.concatenate(vals) if vals else np.zeros(1)
+            ax = axes[row, col]
+            vals = [run.d_true[sel, c]]
+            if run.d_hat is not None:
+                ax.plot(run.t, run.d_hat[:, c], color=colour, lw=0.7, alpha=0.75,
+                        label='estimate', zorder=2)
+                est = run.d_hat[sel, c]
+                est = est[np.isfinite(est)]
+                if est.size:
+                    vals.append(np.percentile(est, [1.0, 99.0]))
+            else:
+                ax.text(0.5, 0.9, 'no estimator', transform=ax.transAxes, ha='center',
+                        fontsize=7, color='0.4')
+            ax.plot(run.t, run.d_true[:, c], color='k', lw=1.0, ls='--', label='truth',
+                    zorder=3)
+            v = np.concatenate(vals)
             v = v[np.isfinite(v)]
             if v.size:
                 pad = 0.1 * (float(v.max() - v.min()) or 1.0)
                 ax.set_ylim(float(v.min()) - pad, float(v.max()) + pad)
-        axes[0, 1].set_title(f'around the fault (t_f = {tf:g} s)', fontsize=9)
-        axes[0, 0].set_title('whole run', fontsize=9)
-    return _finish(fig, axes, runs, Path(path), 'Lumped disturbance: estimate vs truth')
+            if col == 0:
+                ax.set_ylabel(f'd_{CHANNELS[c]} [{_UNITS[c]}]')
+        axes[0, col].set_title(lab, fontsize=9, color=colour)
+    if tf is not None:
+        axes[0, 0].set_xlim(tf + zoom[0], tf + zoom[1])
+    return fig, axes, tf
+
+
+def plot_disturbance(runs: Sequence[RunData], path: 'str | Path',
+                     metrics: Optional[Sequence[dict]] = None,
+                     zoom: tuple = (-1.0, 5.0)) -> Path:
+    """Disturbance estimate (colour) vs truth (black dashed), one panel per faulted channel
+    and run (:func:`disturbance_figure`)."""
+    fig, axes, tf = disturbance_figure(runs, metrics, zoom)
+    title = 'Lumped disturbance: estimate vs truth, one column per run'
+    if tf is not None:
+        title += f' (around the fault, t_f = {tf:g} s)'
+    return _finish(fig, axes, runs, Path(path), title)
 
 
 def plot_position(runs: Sequence[RunData], path: 'str | Path') -> Path:
