@@ -4,7 +4,7 @@ Every function takes a list of :class:`~aftdo_ros.analysis.rundata.RunData`,
 writes one PNG (matplotlib, Agg backend, no display needed) and returns its
 path. :func:`make_figures` writes them all.
 
-- ``disturbance.png``: estimate vs truth, one panel per faulted channel and run (Figs. 5-8)
+- ``disturbance.png``: estimate vs truth, a panel per faulted channel and run (Figs. 5-8)
 - ``position.png``: x, y, z and their references (Figs. 9-10)
 - ``altitude.png``: altitude error around the fault with the 0.05/0.1 m bands
 - ``attitude.png``: roll, pitch, yaw and the desired attitude (Figs. 11-13)
@@ -26,8 +26,8 @@ from aftdo_ros.core.metrics import CHANNELS, loss_of_control, omega_limits, satu
 from aftdo_ros.core.rotation import quat_to_rot
 from aftdo_ros.core.run import RunData
 
-__all__ = ['make_figures', 'disturbance_figure', 'plot_disturbance', 'plot_position', 'plot_altitude',
-           'plot_attitude', 'plot_errors', 'plot_motors', 'plot_effectiveness',
+__all__ = ['make_figures', 'disturbance_figure', 'plot_disturbance', 'plot_position',
+           'plot_altitude', 'plot_attitude', 'plot_errors', 'plot_motors', 'plot_effectiveness',
            'plot_motor_loss', 'run_labels']
 
 _UNITS = ('m/s$^2$',) * 3 + ('rad/s$^2$',) * 3
