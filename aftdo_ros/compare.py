@@ -27,6 +27,9 @@ from typing import Callable, List, Optional, Sequence, TextIO
 import yaml
 
 from aftdo_ros.analysis import benchmark as bm
+from aftdo_ros.analysis.observers import INPUTS as OBSERVER_INPUTS, observer_table
+from aftdo_ros.analysis.observers import table_lines as observer_table_lines
+from aftdo_ros.analysis.observers import write_observers_json
 from aftdo_ros.analysis.paper import is_paper_scenario
 from aftdo_ros.analysis.report import table3_text, write_report
 from aftdo_ros.analysis.rundata import load_run
@@ -196,8 +199,9 @@ def compare(scenario: str, controllers: 'str | Sequence[str]', out_dir: 'str | P
         ``'exact'``: the controllers' model is the plant (None: the scenario's).
     seeds : int
         Also fly ``seeds`` seeds offline (from the scenario's seed on) and add their
-        median and 10-90 % ranges, the measured observer bandwidths and the paper
-        caveats to the report (``analysis.benchmark``, ``benchmark.json``); 0: not.
+        median and 10-90 % ranges, the measured observer bandwidths, the observer
+        table on common data and the paper caveats to the report
+        (``analysis.benchmark``, ``benchmark.json``, ``observers.json``); 0: not.
     robustness_scales : sequence of float, optional
         Noise scales of the robustness curve over those seeds (None: no curve).
     force : bool
@@ -285,7 +289,10 @@ def compare(scenario: str, controllers: 'str | Sequence[str]', out_dir: 'str | P
 
 def _benchmark(scenario_arg, names, metrics, n_seeds, seed, duration, bench, scales, stream,
                out: Path, graph: bool = True):
-    """The offline multi-seed benchmark of ``analysis.benchmark``; writes benchmark.json.
+    """The offline multi-seed benchmark of ``analysis.benchmark``; writes benchmark.json
+    and, for a scenario with a fault, observers.json (``analysis.observers``: every
+    observer replayed on AFTDO-FTC's flight of the first seed, or the first
+    controller's).
 
     ``metrics`` are those of the comparison's own runs (one per controller); each is
     compared with the multi-seed run of its seed: ``graph_vs_offline`` (and the report's
@@ -310,6 +317,15 @@ def _benchmark(scenario_arg, names, metrics, n_seeds, seed, duration, bench, sca
         robust = bm.robustness(scenario_arg, names, seeds, scales=scales,
                                model=bench.get('model'), duration=duration)
     bws = bm.observer_bandwidths(sc0)
+    obs_lines = []
+    flown = 'aftdo' if 'aftdo' in names else names[0]
+    flight = simulate(sc0, flown)
+    if flight.fault_time is not None:
+        stream.write(f'benchmark: every observer on {flown}\'s flight (observers.json)\n')
+        stream.flush()
+        obs_table = observer_table(sc0, flight, inputs=OBSERVER_INPUTS)
+        write_observers_json(obs_table, out)
+        obs_lines = observer_table_lines(obs_table)
     data = {'scenario': sc0.name, 'seeds': seeds, 'noise': sc0.describe_noise(),
             'model': sc0.describe_model(), 'summary': summary, 'graph_vs_offline': graph_agree,
             'bag_vs_offline': None if graph else agree,
@@ -321,4 +337,4 @@ def _benchmark(scenario_arg, names, metrics, n_seeds, seed, duration, bench, sca
     lines = bm.report_sections(sc0.name, summary, seeds=seeds, noise=sc0.describe_noise(),
                                model=sc0.describe_model(), bandwidths=bws, robust=robust,
                                graph_agreement=graph_agree, paper=is_paper_scenario(sc0.name))
-    return data, lines
+    return data, lines + obs_lines

@@ -224,6 +224,12 @@ def test_compare_seeds_summary_agreement_and_report(tmp_path):
                    'What the paper comparison does not mean', 'never left the 0.05 m band'):
         assert needle in text
     assert 'Graph run vs the offline run' not in text
+    # the observer table on common data: every observer on AFTDO-FTC's flight
+    obs = json.loads((tmp_path / 'cmp' / 'observers.json').read_text())
+    assert obs['flight']['controller'] == 'aftdo'
+    assert {(r['observer'], r['input']) for r in obs['rows']} == {
+        (o, i) for o in ('aftdo', 'ndo', 'eso') for i in ('raw', 'estimated')}
+    assert '## Observers on common data' in text
 
 
 def test_graph_agreement_line_only_with_a_graph_run():
