@@ -77,13 +77,31 @@ def mekf_step(q, bg, P, w0, w1, qm, T, qth, qbg, rq):
     quat_exp(wx * T, wy * T, wz * T, dq)
     qp = np.empty(4)
     quat_mul(q, dq, qp)
-    Phi = np.eye(6)
-    Phi[0, 1], Phi[0, 2] = wz * T, -wy * T
-    Phi[1, 0], Phi[1, 2] = -wz * T, wx * T
-    Phi[2, 0], Phi[2, 1] = wy * T, -wx * T
+    # Pp = Phi P Phi' + Q with Phi = [[W, -T I], [0, I]], W = I - [wbar x] T
+    W = np.eye(3)
+    W[0, 1], W[0, 2] = wz * T, -wy * T
+    W[1, 0], W[1, 2] = -wz * T, wx * T
+    W[2, 0], W[2, 1] = wy * T, -wx * T
+    Phi = np.zeros((6, 6))
     for i in range(3):
+        for j in range(3):
+            Phi[i, j] = W[i, j]
         Phi[i, 3 + i] = -T
-    Pp = Phi @ P @ Phi.T
+        Phi[3 + i, 3 + i] = 1.0
+    PhiP = np.zeros((6, 6))
+    for i in range(6):
+        for j in range(6):
+            acc = 0.0
+            for m in range(6):
+                acc += Phi[i, m] * P[m, j]
+            PhiP[i, j] = acc
+    Pp = np.zeros((6, 6))
+    for i in range(6):
+        for j in range(6):
+            acc = 0.0
+            for m in range(6):
+                acc += PhiP[i, m] * Phi[j, m]
+            Pp[i, j] = acc
     for i in range(3):
         Pp[i, i] += qth
         Pp[3 + i, 3 + i] += qbg
@@ -96,12 +114,29 @@ def mekf_step(q, bg, P, w0, w1, qm, T, qth, qbg, rq):
     z = np.empty(3)
     for i in range(3):
         z[i] = 2.0 * sgn * r[i]
-    S = Pp[:3, :3].copy()
-    for i in range(3):
-        S[i, i] += rq
-    Si = np.linalg.inv(S)
-    K = Pp[:, :3] @ Si
-    dx = K @ z
+    # S^-1 of the symmetric 3x3 S = Pp[:3, :3] + rq I (adjugate)
+    a00, a11, a22 = Pp[0, 0] + rq, Pp[1, 1] + rq, Pp[2, 2] + rq
+    a01 = 0.5 * (Pp[0, 1] + Pp[1, 0])
+    a02 = 0.5 * (Pp[0, 2] + Pp[2, 0])
+    a12 = 0.5 * (Pp[1, 2] + Pp[2, 1])
+    c00 = a11 * a22 - a12 * a12
+    c01 = a02 * a12 - a01 * a22
+    c02 = a01 * a12 - a02 * a11
+    det = a00 * c00 + a01 * c01 + a02 * c02
+    Si = np.empty((3, 3))
+    Si[0, 0] = c00 / det
+    Si[0, 1] = Si[1, 0] = c01 / det
+    Si[0, 2] = Si[2, 0] = c02 / det
+    Si[1, 1] = (a00 * a22 - a02 * a02) / det
+    Si[1, 2] = Si[2, 1] = (a01 * a02 - a00 * a12) / det
+    Si[2, 2] = (a00 * a11 - a01 * a01) / det
+    K = np.zeros((6, 3))
+    for i in range(6):
+        for j in range(3):
+            K[i, j] = Pp[i, 0] * Si[0, j] + Pp[i, 1] * Si[1, j] + Pp[i, 2] * Si[2, j]
+    dx = np.zeros(6)
+    for i in range(6):
+        dx[i] = K[i, 0] * z[0] + K[i, 1] * z[1] + K[i, 2] * z[2]
     quat_exp(dx[0], dx[1], dx[2], dq)
     quat_mul(qp, dq, q)
     n = math.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2 + q[3] ** 2)
@@ -109,7 +144,17 @@ def mekf_step(q, bg, P, w0, w1, qm, T, qth, qbg, rq):
         q[i] /= n
     for i in range(3):
         bg[i] += dx[3 + i]
-    A = np.eye(6)
-    A[:, :3] -= K
-    P[:, :] = A @ Pp @ A.T + rq * (K @ K.T)
-    return float(z @ Si @ z)
+    # P = A Pp A' + rq K K',  A = I - K [I, 0]
+    AP = np.zeros((6, 6))
+    for i in range(6):
+        for j in range(6):
+            AP[i, j] = Pp[i, j] - K[i, 0] * Pp[0, j] - K[i, 1] * Pp[1, j] - K[i, 2] * Pp[2, j]
+    for i in range(6):
+        for j in range(6):
+            v = AP[i, j] - AP[i, 0] * K[j, 0] - AP[i, 1] * K[j, 1] - AP[i, 2] * K[j, 2]
+            P[i, j] = v + rq * (K[i, 0] * K[j, 0] + K[i, 1] * K[j, 1] + K[i, 2] * K[j, 2])
+    nis = 0.0
+    for i in range(3):
+        for j in range(3):
+            nis += z[i] * Si[i, j] * z[j]
+    return nis

@@ -60,16 +60,25 @@ def kf_axis_step(s, P, a, zp, zv, F, B, Q, rp, rv):
 
     In place on ``s`` (3,) and ``P`` (3, 3); ``rp``, ``rv`` the measurement
     variances (m^2, m^2/s^2). Joseph form of the update (P stays symmetric
-    positive definite). Returns the squared Mahalanobis norm of the innovation.
+    positive definite). Scalar code (no temporaries, no BLAS call). Returns the
+    squared Mahalanobis norm of the innovation.
     """
-    # predict
-    sp = np.empty(3)
+    sp0 = F[0, 0] * s[0] + F[0, 1] * s[1] + F[0, 2] * s[2] + B[0] * a
+    sp1 = F[1, 0] * s[0] + F[1, 1] * s[1] + F[1, 2] * s[2] + B[1] * a
+    sp2 = F[2, 0] * s[0] + F[2, 1] * s[1] + F[2, 2] * s[2] + B[2] * a
+    # Pp = F P F' + Q
+    FP = np.empty((3, 3))
     for i in range(3):
-        sp[i] = F[i, 0] * s[0] + F[i, 1] * s[1] + F[i, 2] * s[2] + B[i] * a
-    Pp = F @ np.ascontiguousarray(P) @ F.T + Q
+        for j in range(3):
+            FP[i, j] = F[i, 0] * P[0, j] + F[i, 1] * P[1, j] + F[i, 2] * P[2, j]
+    Pp = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            Pp[i, j] = (FP[i, 0] * F[j, 0] + FP[i, 1] * F[j, 1] + FP[i, 2] * F[j, 2]
+                        + Q[i, j])
     # update with H = [[1, 0, 0], [0, 1, 0]]
     S00 = Pp[0, 0] + rp
-    S01 = Pp[0, 1]
+    S01 = 0.5 * (Pp[0, 1] + Pp[1, 0])
     S11 = Pp[1, 1] + rv
     det = S00 * S11 - S01 * S01
     i00, i01, i11 = S11 / det, -S01 / det, S00 / det
@@ -77,17 +86,18 @@ def kf_axis_step(s, P, a, zp, zv, F, B, Q, rp, rv):
     for i in range(3):
         K[i, 0] = Pp[i, 0] * i00 + Pp[i, 1] * i01
         K[i, 1] = Pp[i, 0] * i01 + Pp[i, 1] * i11
-    e0 = zp - sp[0]
-    e1 = zv - sp[1]
-    for i in range(3):
-        s[i] = sp[i] + K[i, 0] * e0 + K[i, 1] * e1
-    A = np.eye(3)
-    for i in range(3):
-        A[i, 0] -= K[i, 0]
-        A[i, 1] -= K[i, 1]
-    KR = np.empty((3, 3))
+    e0 = zp - sp0
+    e1 = zv - sp1
+    s[0] = sp0 + K[0, 0] * e0 + K[0, 1] * e1
+    s[1] = sp1 + K[1, 0] * e0 + K[1, 1] * e1
+    s[2] = sp2 + K[2, 0] * e0 + K[2, 1] * e1
+    # P = A Pp A' + K R K',  A = I - K H
+    AP = np.empty((3, 3))
     for i in range(3):
         for j in range(3):
-            KR[i, j] = K[i, 0] * rp * K[j, 0] + K[i, 1] * rv * K[j, 1]
-    P[:, :] = A @ Pp @ A.T + KR
+            AP[i, j] = Pp[i, j] - K[i, 0] * Pp[0, j] - K[i, 1] * Pp[1, j]
+    for i in range(3):
+        for j in range(3):
+            v = AP[i, j] - AP[i, 0] * K[j, 0] - AP[i, 1] * K[j, 1]
+            P[i, j] = v + K[i, 0] * rp * K[j, 0] + K[i, 1] * rv * K[j, 1]
     return e0 * (i00 * e0 + i01 * e1) + e1 * (i01 * e0 + i11 * e1)
