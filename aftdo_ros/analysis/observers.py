@@ -1,7 +1,7 @@
 """Observers compared on common data: one recorded flight replayed through every observer.
 
-CONTROL.md section 10: the benchmark's estimation errors depend on the flight
-(each controller's own command noise enters ``d_true``), so observers are
+The benchmark's estimation errors depend on the flight (each controller's
+own command noise enters ``d_true``, docs/estimation.md), so observers are
 compared here on the same data: the measurement and command streams of one
 recorded flight (by default AFTDO-FTC's paper_b flight, seed 1), replayed
 through each observer with the public :class:`aftdo_ros.core.pipeline.ObserverStage`

@@ -1,6 +1,6 @@
 """The shared state estimator: three axis Kalman filters and the attitude MEKF.
 
-The role an autopilot's EKF plays (CONTROL.md section 10): one estimate of the
+The role an autopilot's EKF plays (docs/estimation.md): one estimate of the
 state for every controller family. In: the raw measurement ``y`` (13,)
 ``[p (m, world), v (m/s, world), q (xyzw), w (rad/s, body)]`` at the control
 rate and the commanded rotor speeds ``u`` (4,) rad/s applied over the period
