@@ -111,11 +111,11 @@ def disturbance_figure(runs: Sequence[RunData], metrics: Optional[Sequence[dict]
 
     One row per faulted channel, one column per run (controller), so that no
     run's estimate covers another's. In each panel the estimate is drawn first
-    (the run's colour, thin, translucent) and the truth on top of it (black,
-    dashed), so a noisy estimate cannot hide the truth. With a fault the panels
-    show ``[t_f + zoom[0], t_f + zoom[1]]`` s around the first fault, y scaled
-    per panel to the truth and the 1-99 % range of the estimate; without one,
-    the whole run.
+    (the run's colour, translucent) and the truth on top of it (thin black; the
+    fault time is the dashed line), so a noisy estimate cannot hide the truth.
+    With a fault the panels show ``[t_f + zoom[0], t_f + zoom[1]]`` s around the
+    first fault, y scaled per panel to the truth and the 1-99 % range of the
+    estimate; without one, the whole run.
     """
     plt = _plt()
     runs = list(runs)
@@ -143,8 +143,7 @@ def disturbance_figure(runs: Sequence[RunData], metrics: Optional[Sequence[dict]
             else:
                 ax.text(0.5, 0.9, 'no estimator', transform=ax.transAxes, ha='center',
                         fontsize=7, color='0.4')
-            ax.plot(run.t, run.d_true[:, c], color='k', lw=1.0, ls='--', label='truth',
-                    zorder=3)
+            ax.plot(run.t, run.d_true[:, c], color='k', lw=0.8, label='truth', zorder=3)
             v = np.concatenate(vals)
             v = v[np.isfinite(v)]
             if v.size:
@@ -161,8 +160,8 @@ def disturbance_figure(runs: Sequence[RunData], metrics: Optional[Sequence[dict]
 def plot_disturbance(runs: Sequence[RunData], path: 'str | Path',
                      metrics: Optional[Sequence[dict]] = None,
                      zoom: tuple = (-1.0, 5.0)) -> Path:
-    """Disturbance estimate (colour) vs truth (black dashed), one panel per faulted channel
-    and run (:func:`disturbance_figure`)."""
+    """Disturbance estimate (colour) vs truth (black), one panel per faulted channel and
+    run (:func:`disturbance_figure`)."""
     fig, axes, tf = disturbance_figure(runs, metrics, zoom)
     title = 'Lumped disturbance: estimate vs truth, one column per run'
     if tf is not None:

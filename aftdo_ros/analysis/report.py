@@ -285,8 +285,8 @@ def write_report(runs: Sequence[RunData], out_dir: 'str | Path', *,
 
     lines += ['## Figures', '']
     captions = {
-        'disturbance': 'Lumped disturbance: estimate (colour) vs truth (black dashed), one '
-                       'row per faulted channel, one column per run.',
+        'disturbance': 'Lumped disturbance: estimate (colour) vs truth (black), one row '
+                       'per faulted channel, one column per run.',
         'position': 'Position x, y, z (true) and the reference (dotted).',
         'altitude': 'Altitude error with the 0.05 m and 0.1 m recovery bands.',
         'attitude': 'Roll, pitch, yaw (true solid, desired dotted).',
