@@ -159,3 +159,28 @@ def test_nees_inside_its_95_percent_band_on_a_no_fault_flight(controller):
         assert inside >= 0.90, (dof, inside)
         assert above <= 0.05, (dof, above)
         assert 0.5 * dof <= np.mean(nees) <= 1.2 * dof, (dof, np.mean(nees))
+
+
+def test_odometry_covariance_frames():
+    """Odometry covariances: position and attitude blocks as the filter's (level vehicle);
+    with a 90 deg yaw the body-frame velocity variances are the world y and x ones."""
+    nominal = load_preset('realistic')
+    est = StateEstimator(nominal, T, params={'sigma_accel': [0.2, 1.0, 0.5]})
+    rng = np.random.default_rng(2)
+    _p, y = _hover_measurements(400, rng)
+    u = np.full(4, nominal.hover_speed)
+    for k in range(y.shape[0]):
+        est.step(y[k], u, k * T)
+    C = est.covariance()
+    pose, twist = est.odometry_covariance()
+    np.testing.assert_allclose(pose[:3, :3], C[:3, :3])
+    np.testing.assert_allclose(pose[3:, 3:], C[9:12, 9:12], rtol=1e-3, atol=1e-15)
+    assert np.all(pose[:3, 3:] == 0.0) and np.all(twist[:3, 3:] == 0.0)
+    np.testing.assert_allclose(twist[3:, 3:], C[12:15, 12:15])
+    vx, vy = C[3, 3], C[4, 4]
+    assert vy > 1.2 * vx                     # sigma_accel differs per axis
+    np.testing.assert_allclose(np.diag(twist)[:2], [vx, vy], rtol=1e-3)
+    yaw = np.array([0.0, 0.0, np.sin(np.pi / 4), np.cos(np.pi / 4)])
+    est.state.q[:] = yaw
+    _pose, twist = est.odometry_covariance()
+    np.testing.assert_allclose(np.diag(twist)[:2], [vy, vx], rtol=1e-9)

@@ -33,6 +33,7 @@ from numba import njit
 from aftdo_ros.core.estimation.attitude import mekf_step
 from aftdo_ros.core.estimation.translation import axis_model, kf_axis_step
 from aftdo_ros.core.observers.model import motor_lag_step
+from aftdo_ros.core.rotation import quat_to_rot
 
 __all__ = ['EstimatorState', 'estimator_step', 'StateEstimator', 'DEFAULTS', 'OUTPUT_SIZE',
            'COV_INDEX']
@@ -307,6 +308,31 @@ class StateEstimator:
         C[a, w] = -Pa[:3, 3:]
         C[w, a] = -Pa[3:, :3]
         return C
+
+    def odometry_covariance(self) -> tuple:
+        """The two 6 x 6 covariances of a ``nav_msgs/Odometry`` of the estimate.
+
+        Returns
+        -------
+        tuple
+            ``(pose, twist)``: ``pose`` of ``[x, y, z (world), rotation about the world
+            x, y, z]`` (m^2, rad^2; the body-frame attitude error rotated into the
+            world frame, ``R P R'``); ``twist`` of ``[v (body), w (body)]`` as the
+            message's twist is expressed in the child (body) frame (m^2/s^2,
+            rad^2/s^2; ``v_body = R' v``). Position and attitude come from separate
+            filters: their cross terms are zero.
+        """
+        C = self.covariance()
+        R = quat_to_rot(self.state.q)
+        p, v = COV_INDEX['position'], COV_INDEX['velocity']
+        a, w = COV_INDEX['attitude'], COV_INDEX['body_rate']
+        pose = np.zeros((6, 6))
+        pose[:3, :3] = C[p, p]
+        pose[3:, 3:] = R @ C[a, a] @ R.T
+        twist = np.zeros((6, 6))
+        twist[:3, :3] = R.T @ C[v, v] @ R
+        twist[3:, 3:] = C[w, w]
+        return pose, twist
 
     @property
     def innovation_norms(self) -> tuple:
