@@ -76,3 +76,20 @@ def test_estimation_replay_nees_matches_an_independent_replay():
     assert s['pv']['dof'] == 6 and 0.0 < s['pv']['inside'] <= 1.0
     # the estimate is better than the raw measurement it was given
     assert (np.std(rep['err'][sel, :6], axis=0) < np.std(rep['raw_err'][sel, :6], axis=0)).all()
+
+
+def test_early_fault_noise_window():
+    """A fault at 1.5 s: the noise window starts at t_f / 2 (not after the fault)."""
+    import yaml
+    from aftdo_ros.core.paths import config_dir
+    from aftdo_ros.core.scenario import scenario_from_dict
+    data = yaml.safe_load((config_dir() / 'scenarios' / 'paper_b.yaml').read_text())
+    for f in data['faults']:
+        f['start'] = 1.5
+    sc = scenario_from_dict(data, name='paper_b', duration=4.0)
+    run = simulate(sc, 'aftdo')
+    assert run.fault_time == pytest.approx(1.5)
+    table = observer_table(sc, run, observers=('aftdo',))
+    assert table['noise_window_s'] == [0.75, 1.5]
+    assert table['rows'][0]['noise_std']['z'] > 0.0
+    assert '[0.75 s, t_f)' in '\n'.join(table_lines(table))

@@ -12,7 +12,8 @@ and scored against that flight's ``d_true``:
   the replayed estimate;
 - ``t63_s``: the small-signal 63 % rise time per channel (noise-free step,
   ``core.observers.bandwidth``);
-- ``noise_std``: per channel, the std over ``[2 s, t_f)`` of the estimate from
+- ``noise_std``: per channel, the std over ``[min(2 s, t_f / 2), t_f)`` (None
+  when that holds fewer than two ticks) of the estimate from
   the recorded (noisy) measurement minus the estimate from the noise-free one
   (the flight's true state, no sensor fault before t_f; for the estimated
   input both go through the estimator): the part of ``d_hat`` the benchmark
@@ -86,7 +87,8 @@ def observer_table(scenario, run, observers: Sequence[str] = OBSERVERS,
     inputs : sequence of str
         Of :data:`INPUTS`.
     noise_from : float
-        Start of the noise window, s (the window ends at t_f).
+        Start of the noise window, s (the window ends at t_f; it starts at t_f / 2
+        when that is earlier).
 
     Returns
     -------
@@ -101,6 +103,7 @@ def observer_table(scenario, run, observers: Sequence[str] = OBSERVERS,
     if 'estimated' in inputs:
         streams['estimated'] = (_estimated(scenario, run.y, run),
                                 _estimated(scenario, clean, run))
+    noise_from = min(float(noise_from), 0.5 * float(t_f))
     pre = (run.t >= noise_from) & (run.t < t_f)
     rows = []
     for name in observers:
@@ -110,13 +113,15 @@ def observer_table(scenario, run, observers: Sequence[str] = OBSERVERS,
             d_hat = replay_observer(scenario, name, run.t, y, run.motor_cmd)
             d_clean = replay_observer(scenario, name, run.t, y_clean, run.motor_cmd)
             est = estimation_error(replace(run, d_hat=d_hat), t_f)
-            noise = np.std(d_hat[pre] - d_clean[pre], axis=0)
+            noise = (np.std(d_hat[pre] - d_clean[pre], axis=0) if np.count_nonzero(pre) > 1
+                     else None)
             rows.append({
                 'observer': name, 'input': inp, 'steady_pct': est['pct'],
                 'transient_pct': est['transient_pct'], 'peak_pct': est['peak_pct'],
                 'time_90_s': est['time_90_s'], 'channels': est['channels'],
                 't63_s': bw['t63_s'],
-                'noise_std': {c: float(v) for c, v in zip(CHANNELS, noise)}})
+                'noise_std': (None if noise is None
+                              else {c: float(v) for c, v in zip(CHANNELS, noise)})})
     info = run.info or {}
     return {'flight': {'scenario': info.get('scenario'), 'controller': info.get('controller'),
                        'seed': info.get('seed'), 'fault_time_s': float(t_f),
@@ -128,6 +133,10 @@ def _f(v, d: int) -> str:
     return 'n/a' if v is None else f'{v:.{d}f}'
 
 
+def _g(v) -> str:
+    return 'n/a' if v is None else f'{v:.3g}'
+
+
 def table_lines(table: dict) -> list:
     """Markdown lines of the observer table."""
     fl = table['flight']
@@ -137,17 +146,18 @@ def table_lines(table: dict) -> list:
              'and scored against that flight\'s d_true, so the command noise of the '
              'controller that flew it is the same for every observer. t63: small-signal '
              '63 % rise time (noise-free step). Noise std: std of the estimate from the '
-             'benchmark noise alone (recorded minus noise-free measurement, before the '
-             'fault).', '',
+             'benchmark noise alone (recorded minus noise-free measurement, over '
+             f'[{table["noise_window_s"][0]:g} s, t_f)).', '',
              '| observer | input | steady % | transient % | peak % | 90 % time s | '
              't63 z / roll ms | noise std z (m/s^2) | noise std roll (rad/s^2) |',
              '|---|---|---|---|---|---|---|---|---|']
     for r in table['rows']:
+        ns = r['noise_std'] or {}
         lines.append(f'| {r["observer"]} | {r["input"]} | {_f(r["steady_pct"], 2)} | '
                      f'{_f(r["transient_pct"], 1)} | {_f(r["peak_pct"], 0)} | '
                      f'{_f(r["time_90_s"], 2)} | {1e3 * r["t63_s"][2]:.0f} / '
-                     f'{1e3 * r["t63_s"][3]:.0f} | {r["noise_std"]["z"]:.3g} | '
-                     f'{r["noise_std"]["roll"]:.3g} |')
+                     f'{1e3 * r["t63_s"][3]:.0f} | {_g(ns.get("z"))} | '
+                     f'{_g(ns.get("roll"))} |')
     return lines + ['']
 
 
