@@ -184,3 +184,27 @@ def test_odometry_covariance_frames():
     est.state.q[:] = yaw
     _pose, twist = est.odometry_covariance()
     np.testing.assert_allclose(np.diag(twist)[:2], [vy, vx], rtol=1e-9)
+
+
+def test_compiled_loop_equals_the_python_calls():
+    """The record and its step work inside a compiled loop (as a compiled closed loop
+    calls them) and give the Python-driven estimator's outputs bit for bit."""
+    from numba import njit
+    from aftdo_ros.core.estimation import estimator_step
+
+    @njit(cache=False)
+    def loop(st, Y, U, dt, out):
+        for k in range(Y.shape[0]):
+            o = estimator_step(st, Y[k], U[k], k * dt)
+            for j in range(o.size):
+                out[k, j] = o[j]
+
+    nominal = load_preset('realistic')
+    rng = np.random.default_rng(11)
+    _p, Y = _hover_measurements(300, rng, bias=(0.0, 0.02, 0.0))
+    U = nominal.hover_speed + rng.normal(0.0, 5.0, size=(300, 4))
+    a, b = StateEstimator(nominal, T), StateEstimator(nominal, T)
+    out = np.zeros((300, 19))
+    loop(a.state, Y, U, T, out)
+    ref = np.array([b.step(Y[k], U[k], k * T) for k in range(300)])
+    np.testing.assert_array_equal(out, ref)

@@ -71,7 +71,8 @@ class EstimatorState(NamedTuple):
     ``u_eff`` (4,) the nominal motor model; ``out`` (19,) the last output;
     ``nis`` (2,) the last innovation norms (translation summed over axes,
     attitude); ``F`` (3, 3), ``B`` (3,), ``Q`` (3, 3, 3) the axis models;
-    ``par`` (14,) the scalar constants (see :class:`StateEstimator`).
+    ``par`` (14,) the scalar constants (see :class:`StateEstimator`); ``P0`` (5,)
+    the initial variances ``[p, v, b_a, dtheta, b_g]`` of a (re)start.
     """
 
     clock: np.ndarray
@@ -89,6 +90,7 @@ class EstimatorState(NamedTuple):
     B: np.ndarray
     Q: np.ndarray
     par: np.ndarray
+    P0: np.ndarray
 
 
 # indices of EstimatorState.par
@@ -109,7 +111,8 @@ def _write_out(st, y):
 
 
 @njit(cache=True)
-def _start(st, y, P0):
+def _start(st, y):
+    P0 = st.P0
     for i in range(3):
         st.s[i, 0] = y[i]
         st.s[i, 1] = y[3 + i]
@@ -130,19 +133,19 @@ def _start(st, y, P0):
 
 
 @njit(cache=True)
-def estimator_step(st, y, u, t, P0):
+def estimator_step(st, y, u, t):
     """Advance the estimator record ``st`` to the tick at ``t`` (s); returns ``st.out``.
 
     ``y`` (13,) the raw measurement at ``t``, ``u`` (4,) the rotor speed commands
-    (rad/s) applied over the period ending at ``t``; ``P0`` (5,) the initial
-    variances ``[p, v, b_a, dtheta, b_g]``. The first call starts the filter
-    from ``y`` (zero biases). A call at ``t <= t_last`` changes nothing.
+    (rad/s) applied over the period ending at ``t``. The first call starts the
+    filter from ``y`` (zero biases, covariance ``st.P0``). A call at
+    ``t <= t_last`` changes nothing.
     """
     if st.clock[1] != 0.0 and t <= st.clock[0]:
         return st.out
     par = st.par
     if st.clock[1] == 0.0:
-        _start(st, y, P0)
+        _start(st, y)
         st.nis[0] = 0.0
         st.nis[1] = 0.0
     else:
@@ -221,16 +224,16 @@ class StateEstimator:
                         p['sigma_attitude'] ** 2,
                         0.5 * sg * sg * T * T + p['sigma_attitude_model'] ** 2,
                         p['sigma_gyro_bias'] ** 2 * T], dtype=float)
-        self.P0 = np.array([p['sigma_position'] ** 2, p['sigma_velocity'] ** 2,
-                            p['sigma_accel_bias0'] ** 2, p['sigma_attitude'] ** 2,
-                            p['sigma_gyro_bias0'] ** 2])
+        P0 = np.array([p['sigma_position'] ** 2, p['sigma_velocity'] ** 2,
+                       p['sigma_accel_bias0'] ** 2, p['sigma_attitude'] ** 2,
+                       p['sigma_gyro_bias0'] ** 2])
         self._omega0 = float(nominal.hover_speed)
         self.state = EstimatorState(
             clock=np.zeros(2), s=np.zeros((3, 3)), Ps=np.zeros((3, 3, 3)),
             q=np.array([0.0, 0.0, 0.0, 1.0]), bg=np.zeros(3), Pa=np.zeros((6, 6)),
             w_prev=np.zeros(3), omega_m=np.full(4, self._omega0),
             u_eff=np.full(4, self._omega0), out=np.zeros(OUTPUT_SIZE), nis=np.zeros(2),
-            F=F, B=B, Q=Q, par=par)
+            F=F, B=B, Q=Q, par=par, P0=P0)
 
     def reset(self) -> None:
         """Forget the estimate; the next :meth:`step` starts from its measurement."""
@@ -243,7 +246,7 @@ class StateEstimator:
         over the period ending at ``t``; returns a copy of the output (19,)
         ``[p, v, q (xyzw), w, b_g, b_a]``."""
         out = estimator_step(self.state, np.asarray(y, dtype=float),
-                             np.asarray(u, dtype=float), float(t), self.P0)
+                             np.asarray(u, dtype=float), float(t))
         return out.copy()
 
     @property
