@@ -24,7 +24,7 @@ if [ ! -x .venv/bin/python ]; then
   "$py" -m venv .venv
 fi
 .venv/bin/python -m pip install --quiet --upgrade pip
-.venv/bin/python -m pip install --quiet -r requirements.txt -c constraints.txt
+.venv/bin/python -m pip install --quiet -r requirements.txt -r requirements-dev.txt -c constraints.txt
 .venv/bin/python -m pip install --quiet --no-deps --no-build-isolation -e .
 # Optional third bag reader for the tests: Foxglove's TypeScript stack (npm).
 if command -v npm >/dev/null 2>&1; then

@@ -42,7 +42,7 @@ def test_package_xml_declares_ament_python_and_deps():
 def test_colcon_build_installs_executables(tmp_path):
     colcon = BIN / 'colcon'
     if not colcon.exists():
-        pytest.fail('colcon is not installed in the venv (requirements.txt lists it)')
+        pytest.fail('colcon is not installed in the venv (requirements-dev.txt lists it)')
     src = tmp_path / 'ws' / 'src' / 'aftdo_ros'
     files = subprocess.run(['git', 'ls-files'], cwd=ROOT, capture_output=True, text=True,
                            check=True).stdout.split()

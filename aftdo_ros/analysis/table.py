@@ -102,7 +102,7 @@ def write_parquet(run, path) -> int:
     try:
         import pyarrow as pa
         import pyarrow.parquet as pq
-    except ImportError as exc:  # pragma: no cover - pyarrow is in requirements.txt
+    except ImportError as exc:  # pragma: no cover - pyarrow: extra `parquet`, requirements.txt
         raise ValueError('format parquet: pyarrow is not installed (pip install pyarrow)'
                          ) from exc
     names, cols = run_table(run)
