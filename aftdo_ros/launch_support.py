@@ -14,8 +14,11 @@ every node calls :func:`exit_verdict`:
   signal): :class:`NodeFailed` is raised with the node, the code and the
   reason, so the launch stops and ``ros2 launch`` exits 1.
 """
+import json
+import os
+from pathlib import Path
 import signal
-from typing import Optional
+from typing import Dict, Optional
 
 END_NODE = 'sim_node'
 EXIT_REASONS = {2: 'bad parameter or scenario',
@@ -55,3 +58,38 @@ def exit_verdict(name: str, returncode: Optional[int], shutting_down: bool) -> s
     if name == END_NODE and not shutting_down:
         return 'shutdown'
     return 'ignore'
+
+
+def write_run_info(out: str, configurations: Dict[str, str],
+                   environ: Optional[Dict[str, str]] = None) -> Path:
+    """Write ``OUT/launch.json`` for ``ros2 launch``: the run's ``domain_id`` and ``namespace``.
+
+    The same keys as ``aftdo run`` writes (:mod:`aftdo_ros.launcher`), so that
+    ``aftdo fault --run OUT`` finds a graph started either way. The domain is
+    the calling shell's ``ROS_DOMAIN_ID`` (0 when unset), as for every node of
+    the launch.
+
+    Parameters
+    ----------
+    out : str
+        The launch's ``out`` argument (created when missing).
+    configurations : dict
+        The launch configurations (argument name -> value).
+    environ : dict, optional
+        The environment (default ``os.environ``).
+    """
+    env = os.environ if environ is None else environ
+    domain = (env.get('ROS_DOMAIN_ID') or '0').strip() or '0'
+    ns = (configurations.get('namespace') or '').strip().strip('/')
+    info = {'domain_id': int(domain) if domain.isdigit() else domain,
+            'namespace': f'/{ns}' if ns else '', 'launcher': 'ros2 launch',
+            'state': 'running'}
+    for key in ('mode', 'scenario', 'controller', 'observer'):
+        if key in configurations:
+            info[key] = configurations[key]
+    path = Path(out)
+    path.mkdir(parents=True, exist_ok=True)
+    tmp = path / 'launch.json.tmp'
+    tmp.write_text(json.dumps(info, indent=1))
+    os.replace(tmp, path / 'launch.json')
+    return path / 'launch.json'

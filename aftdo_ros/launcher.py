@@ -17,7 +17,9 @@ Output folder layout: ``DIR/bag`` (the recording), ``DIR/logs/<node>.log``
 (stdout+stderr of each process), ``DIR/stats/<node>.json`` (publish/receive
 counters written by each node at shutdown; sim_node also rewrites its file
 about once per second of sim time, which is the launcher's progress signal),
-``DIR/launch.json`` (command lines, exit codes, wall time). The launch file
+``DIR/launch.json`` (the run's ``domain_id`` and ``namespace``, written before
+any node starts so that ``aftdo fault --run DIR`` finds a running graph; at
+the end also command lines, exit codes, wall time). The launch file
 (``launch/aftdo.launch.py``) writes the same layout (``core.registry``).
 """
 from dataclasses import dataclass, field
@@ -300,6 +302,7 @@ class Graph:
         env = self.environment()
         self._env = env
         self.t_start = time.monotonic()
+        self._write_run_info({'state': 'running', 'pid': os.getpid()})
         order = ([RECORDER] if self.cfg.record else []) + list(GRAPH_NODES)
         for name in order:
             argv = self.node_argv(name)
@@ -487,15 +490,32 @@ class Graph:
                 pass
         return out
 
+    @property
+    def namespace(self) -> str:
+        """The vehicle namespace of the run ('' for the root, else ``/name``)."""
+        ns = self.cfg.namespace.strip('/')
+        return f'/{ns}' if ns else ''
+
+    def _write_run_info(self, extra: dict) -> None:
+        """Write ``DIR/launch.json``: the run's domain, namespace and configuration + ``extra``.
+
+        Written whole to a temporary file, then renamed, so a reader never sees half.
+        """
+        info = {'domain_id': self.domain_id, 'namespace': self.namespace,
+                'mode': self.cfg.mode, 'scenario': self.scenario_path,
+                'controller': self.cfg.controller, 'observer': self.cfg.observer}
+        info.update(extra)
+        tmp = self.out / 'launch.json.tmp'
+        tmp.write_text(json.dumps(info, indent=1))
+        os.replace(tmp, self.out / 'launch.json')
+
     def _write_summary(self, killed) -> None:
         wall = time.monotonic() - self.t_start if self.t_start else 0.0
-        summary = {'domain_id': self.domain_id, 'mode': self.cfg.mode,
-                   'scenario': self.scenario_path, 'controller': self.cfg.controller,
-                   'observer': self.cfg.observer, 'wall_s': wall, 'exit_codes': self.codes,
-                   'sigkilled': sorted(killed), 'failed': self.failed, 'argv': self.argv,
-                   'deaths': self.deaths, 'respawns': self.respawns,
-                   'teardown_hung': list(self.teardown_hung)}
-        (self.out / 'launch.json').write_text(json.dumps(summary, indent=1))
+        self._write_run_info({'state': 'finished', 'wall_s': wall, 'exit_codes': self.codes,
+                              'sigkilled': sorted(killed), 'failed': self.failed,
+                              'argv': self.argv, 'deaths': self.deaths,
+                              'respawns': self.respawns,
+                              'teardown_hung': list(self.teardown_hung)})
 
 
 def failure_reasons(out: Path, codes: Dict[str, Optional[int]]) -> Dict[str, str]:

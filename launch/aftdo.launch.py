@@ -5,7 +5,13 @@ recorder_node, each with its parameter file from ``share/aftdo_ros/config/nodes`
 and the run's structural parameters. Arguments::
 
     scenario:=paper_b controller:=aftdo observer:=default mode:=lockstep
-    seed:=-1 duration:=0.0 out:=aftdo_run record:=true namespace:=''
+    seed:=-1 duration:=0.0 out:=aftdo_run record:=true namespace:='' params_file:=''
+
+``params_file``: a ROS parameters file (``/**:`` or node-name keys) applied to
+every node after its packaged file and before the launch arguments (which win).
+At start the launch writes ``OUT/launch.json`` with the calling shell's
+``ROS_DOMAIN_ID`` and the namespace, as ``aftdo run`` does, so that a second
+shell reaches the graph with ``aftdo fault --run OUT ...``.
 
 The run ends when sim_node exits 0 (sim time reached the duration): its
 ``OnProcessExit`` handler then shuts the launch down, which sends SIGINT to
@@ -20,7 +26,8 @@ import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, EmitEvent, LogInfo, RegisterEventHandler
+from launch.actions import (DeclareLaunchArgument, EmitEvent, LogInfo, OpaqueFunction,
+                            RegisterEventHandler)
 from launch.conditions import IfCondition
 from launch.event_handlers import OnProcessExit
 from launch.events import Shutdown
@@ -28,7 +35,7 @@ from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, Pyth
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 
-from aftdo_ros.launch_support import exit_verdict
+from aftdo_ros.launch_support import exit_verdict, write_run_info
 
 from aftdo_ros.core.registry import (BAG_DIR, CONTROLLERS, GRAPH_NODES, MODES, OBSERVERS,
                                      STATS_DIR)
@@ -58,6 +65,9 @@ def generate_launch_description():
                               description='start recorder_node'),
         DeclareLaunchArgument('namespace', default_value='',
                               description='vehicle namespace'),
+        DeclareLaunchArgument('params_file', default_value='',
+                              description='extra ROS parameters file for every node (after '
+                                          'the packaged ones; launch arguments win)'),
     ]
     ns = LaunchConfiguration('namespace')
     out = LaunchConfiguration('out')
@@ -73,7 +83,8 @@ def generate_launch_description():
     }
     nodes = {}
     for name in GRAPH_NODES:
-        params = [os.path.join(params_dir, f'{name}.yaml'), dict(common),
+        params = [os.path.join(params_dir, f'{name}.yaml'),
+                  _user_params(os.path.join(params_dir, f'{name}.yaml')), dict(common),
                   {'stats_file': PathJoinSubstitution([out, STATS_DIR, f'{name}.json'])}]
         params.append({'expect_recorder': LaunchConfiguration('record')})
         nodes[name] = Node(package='aftdo_ros', executable=name, name=name, namespace=ns,
@@ -81,13 +92,32 @@ def generate_launch_description():
     recorder = Node(package='aftdo_ros', executable='recorder_node', name='recorder_node',
                     namespace=ns, output='screen',
                     parameters=[os.path.join(params_dir, 'recorder_node.yaml'),
+                                _user_params(os.path.join(params_dir, 'recorder_node.yaml')),
                                 {'output': PathJoinSubstitution([out, BAG_DIR]),
                                  'use_sim_time': lockstep}],
                     condition=IfCondition(LaunchConfiguration('record')))
     handlers = [RegisterEventHandler(OnProcessExit(target_action=action,
                                                    on_exit=_exit_handler(name)))
                 for name, action in list(nodes.items()) + [('recorder_node', recorder)]]
-    return LaunchDescription(args + [recorder] + list(nodes.values()) + handlers)
+    run_info = OpaqueFunction(function=_write_run_info)
+    return LaunchDescription(args + [run_info, recorder] + list(nodes.values()) + handlers)
+
+
+def _user_params(packaged):
+    """The ``params_file`` argument as a parameters-file entry (``packaged`` when empty).
+
+    An empty argument falls back to the node's packaged file, which is already
+    applied, so it changes nothing.
+    """
+    return PythonExpression(["r'", LaunchConfiguration('params_file'), "' or r'",
+                             packaged, "'"])
+
+
+def _write_run_info(context):
+    """Write OUT/launch.json (domain id, namespace) before any node starts."""
+    write_run_info(context.launch_configurations.get('out', 'aftdo_run'),
+                   dict(context.launch_configurations))
+    return None
 
 
 def _exit_handler(name):

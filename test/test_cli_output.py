@@ -16,8 +16,8 @@ import pytest
 from aftdo_ros.cli import build_parser
 
 AFTDO = str(Path(sys.executable).parent / 'aftdo')
-# every command that prints results (fault prints the injector's JSON reply always)
-JSON_COMMANDS = [['sim'], ['run'], ['analyze'], ['report'], ['compare'], ['campaign'],
+# every command that prints results
+JSON_COMMANDS = [['sim'], ['run'], ['analyze'], ['report'], ['compare'], ['campaign'], ['fault'],
                  ['bag', 'info'], ['bag', 'recover'], ['bag', 'export']]
 
 

@@ -54,14 +54,15 @@ def _fake_modules(share: Path):
         return m
     kinds = {n: type(n, (_Rec,), {}) for n in (
         'LaunchDescription', 'DeclareLaunchArgument', 'EmitEvent', 'LogInfo',
-        'RegisterEventHandler', 'IfCondition', 'OnProcessExit', 'Shutdown',
+        'RegisterEventHandler', 'OpaqueFunction', 'IfCondition', 'OnProcessExit', 'Shutdown',
         'LaunchConfiguration', 'PathJoinSubstitution', 'PythonExpression', 'Node',
         'ParameterValue')}
     mod('ament_index_python')
     mod('ament_index_python.packages', get_package_share_directory=lambda pkg: str(share))
     mod('launch', LaunchDescription=kinds['LaunchDescription'])
     mod('launch.actions', **{k: kinds[k] for k in ('DeclareLaunchArgument', 'EmitEvent',
-                                                   'LogInfo', 'RegisterEventHandler')})
+                                                   'LogInfo', 'OpaqueFunction',
+                                                   'RegisterEventHandler')})
     mod('launch.conditions', IfCondition=kinds['IfCondition'])
     mod('launch.event_handlers', OnProcessExit=kinds['OnProcessExit'])
     mod('launch.events', Shutdown=kinds['Shutdown'])
@@ -92,13 +93,66 @@ def test_nodes_named_after_their_executables_and_typed_arguments(description):
     assert names == {k: k for k in ('sim_node', 'fault_injector_node', 'observer_node',
                                     'position_node', 'attitude_node', 'recorder_node')}
     sim = [n for n in nodes if n.kwargs['executable'] == 'sim_node'][0]
-    common = sim.kwargs['parameters'][1]
+    common = next(p for p in sim.kwargs['parameters'] if isinstance(p, dict)
+                  and 'scenario' in p)
     assert isinstance(common['duration'], kinds['ParameterValue'])
     assert common['duration'].kwargs['value_type'] is float
     assert common['seed'].kwargs['value_type'] is int
     defaults = {e.args[0]: e.kwargs['default_value'] for e in entities
                 if isinstance(e, kinds['DeclareLaunchArgument'])}
     assert defaults['scenario'] == 'paper_b' and defaults['duration'] == '0.0'
+
+
+def test_params_file_argument_reaches_every_node(description):
+    """``params_file:=F`` is a parameters file of every node, after its packaged file and
+    before the launch arguments; empty (the default) it falls back to the packaged file."""
+    ld, kinds = description
+    entities = ld.args[0]
+    defaults = {e.args[0]: e.kwargs['default_value'] for e in entities
+                if isinstance(e, kinds['DeclareLaunchArgument'])}
+    assert defaults['params_file'] == ''
+    nodes = [e for e in entities if isinstance(e, kinds['Node'])]
+    assert len(nodes) == 6
+    for node in nodes:
+        params = node.kwargs['parameters']
+        packaged = params[0]
+        assert packaged.endswith(f"{node.kwargs['executable']}.yaml")
+        user = params[1]
+        assert isinstance(user, kinds['PythonExpression'])
+        parts = user.args[0]
+        config = [x for x in parts if isinstance(x, kinds['LaunchConfiguration'])]
+        assert [c.args[0] for c in config] == ['params_file']
+
+        # the expression launch evaluates: the user's file, else the packaged one
+        def evaluate(value):
+            return eval(''.join(value if isinstance(x, kinds['LaunchConfiguration']) else x
+                                for x in parts))
+        assert evaluate('/tmp/mine.yaml') == '/tmp/mine.yaml'
+        assert evaluate('') == packaged
+        assert all(isinstance(q, dict) for q in params[2:])   # launch arguments win
+
+
+def test_launch_writes_the_run_info_for_aftdo_fault(description, tmp_path, monkeypatch):
+    """Before the nodes start, the launch writes OUT/launch.json with the shell's domain and
+    the namespace, which ``aftdo fault --run OUT`` reads."""
+    ld, kinds = description
+    entities = ld.args[0]
+    opaque = [e for e in entities if isinstance(e, kinds['OpaqueFunction'])]
+    assert len(opaque) == 1
+    first_node = min(i for i, e in enumerate(entities) if isinstance(e, kinds['Node']))
+    assert entities.index(opaque[0]) < first_node
+
+    class Context:
+        launch_configurations = {'out': str(tmp_path / 'run1'), 'namespace': 'uav2',
+                                 'mode': 'realtime', 'scenario': 'paper_b'}
+    monkeypatch.setenv('ROS_DOMAIN_ID', '37')
+    opaque[0].kwargs['function'](Context())
+    from aftdo_ros.commands.target import read_run_info, resolve_target
+    info = read_run_info(tmp_path / 'run1')
+    assert info['domain_id'] == 37 and info['namespace'] == '/uav2'
+    import argparse
+    args = argparse.Namespace(run=str(tmp_path / 'run1'), domain_id=None, namespace=None)
+    assert resolve_target(args) == (37, '/uav2')
 
 
 def test_exit_handlers_shut_down_on_success_and_fail_loudly(description):

@@ -147,21 +147,35 @@ def test_docs_ros2_topic_pub_line_is_the_cli_json(doc_path):
     assert 'aftdo fault motor --index 1 --efficiency 0.0' in doc
 
 
-def test_fault_cli_without_injector_exits_2():
+def test_fault_cli_without_injector_is_a_timeout_exit_1():
+    """No injector answering is a timeout: exit 1 (failed), as the README's table says for
+    every command; --json gives the reason as one JSON line."""
     exe = Path(sys.executable).parent / 'aftdo'
     env = dict(os.environ)
     env['ROS_DOMAIN_ID'] = str((int(os.environ['ROS_DOMAIN_ID']) + 1) % 96 or 5)
     res = subprocess.run([str(exe), 'fault', '--timeout', '1.0', 'clear', '--all'],
                          capture_output=True, text=True, timeout=60, env=env)
-    assert res.returncode == 2
+    assert res.returncode == 1
     assert 'no fault_injector_node answered' in res.stderr
+    assert f'domain {env["ROS_DOMAIN_ID"]}, namespace /' in res.stderr
+    res = subprocess.run([str(exe), 'fault', '--json', '--timeout', '1.0', '--namespace',
+                          'uav3', 'clear', '--all'],
+                         capture_output=True, text=True, timeout=60, env=env)
+    assert res.returncode == 1
+    lines = res.stdout.splitlines()
+    assert len(lines) == 1
+    reply = json.loads(lines[0])
+    assert reply['ok'] is False and reply['exit_code'] == 1 and reply['outcome'] == 'failed'
+    assert reply['domain_id'] == int(env['ROS_DOMAIN_ID']) and reply['namespace'] == '/uav3'
+    assert 'no fault_injector_node answered' in reply['error']
 
 
 def test_aftdo_run_end_to_end(tmp_path):
     exe = Path(sys.executable).parent / 'aftdo'
     out = tmp_path / 'r'
+    domain = graph_util.fresh_domain()
     res = subprocess.run([str(exe), 'run', 'paper_b', '--controller', 'aftdo', '--duration',
-                          '1.0', '--out', str(out), '--domain-id', str(graph_util.fresh_domain()),
+                          '1.0', '--out', str(out), '--domain-id', str(domain),
                           '--json', '--timeout', '100'],
                          capture_output=True, text=True, timeout=150)
     assert res.returncode == 0, res.stderr
@@ -170,12 +184,17 @@ def test_aftdo_run_end_to_end(tmp_path):
     assert set(summary['exit_codes'].values()) == {0}
     assert (out / 'bag' / 'metadata.yaml').is_file()
     # stderr is a pipe here: no progress bar (issue 13: quiet when not a terminal), no \r
-    assert '\r' not in res.stderr and 'aftdo run: paper_b / aftdo' in res.stderr
+    assert '\r' not in res.stderr
+    # the first line says where the graph runs (a second shell needs it)
+    first = res.stderr.splitlines()[0]
+    assert first.startswith(f'aftdo run: ROS_DOMAIN_ID={domain} namespace=/: paper_b / aftdo')
+    assert summary['domain_id'] == domain and summary['namespace'] == '/'
     assert len(res.stdout.splitlines()) == 1      # --json: one line
     stats = {f.stem: json.loads(f.read_text()) for f in (out / 'stats').glob('*.json')}
     assert stats['attitude_node']['published']['control/motor_cmd'] == 250
     launch = json.loads((out / 'launch.json').read_text())
     assert launch['sigkilled'] == [] and launch['failed'] == []
+    assert (launch['domain_id'], launch['namespace'], launch['state']) == (domain, '', 'finished')
 
 
 def test_failing_node_fails_the_run(tmp_path):

@@ -1,19 +1,28 @@
 """``aftdo fault``: inject or clear a fault in a running graph (publishes on ``fault/command``).
 
 Builds the JSON command of docs/internals.md, publishes it once on
-``fault/command`` (in ``--ns``) from a short-lived rclpy node, waits for the
-fault_injector_node's reply on ``fault/status`` and prints it. Equivalent to::
+``fault/command`` from a short-lived rclpy node, waits for the
+fault_injector_node's reply on ``fault/status`` and prints it as one line of
+JSON. The graph is named by ``--run DIR`` (domain id and namespace from the
+run folder, :mod:`aftdo_ros.commands.target`) or by ``--domain-id`` and
+``--namespace``. Equivalent to::
 
     ros2 topic pub --once fault/command std_msgs/msg/String \\
         "{data: '{\\"op\\": \\"add\\", \\"fault\\": {\\"kind\\": \\"loe\\", ...}}'}"
 
-Exit code 0 when the injector accepted the command, 1 when it refused it
-(the reason is printed), 2 when no injector answered within ``--timeout``.
+Exit codes (:mod:`aftdo_ros.commands.status`): 0 the injector accepted the
+command, 1 it refused it (the reply says why) or no injector answered within
+``--timeout`` (a timeout, like ``aftdo run --timeout``), 2 bad input (the
+command is checked before anything is sent).
 """
 import json
 import os
 import sys
 import time
+
+from aftdo_ros.commands.output import add_json_flag, print_json
+from aftdo_ros.commands.status import CODES, EXIT_FAILED, EXIT_OK
+from aftdo_ros.commands.target import add_target_args, resolve_target
 
 
 def add_parser(subparsers) -> None:
@@ -23,13 +32,12 @@ def add_parser(subparsers) -> None:
         description='Publish a JSON fault command on fault/command, wait for the reply on '
                     'fault/status and print it. The same JSON can be sent with '
                     '`ros2 topic pub --once fault/command std_msgs/msg/String`.')
-    p.add_argument('--ns', default='', help='vehicle namespace (default: none)')
-    p.add_argument('--domain-id', type=int, default=None,
-                   help='ROS_DOMAIN_ID of the graph (default: $ROS_DOMAIN_ID)')
+    add_target_args(p)
     p.add_argument('--timeout', type=float, default=10.0,
                    help='wall seconds to wait for the injector (default 10)')
     p.add_argument('--print-only', action='store_true',
                    help='print the JSON command and exit without publishing')
+    add_json_flag(p, 'the injector\'s reply (or, when none came, the reason)')
     sub = p.add_subparsers(dest='fault_kind', metavar='KIND')
     sub.required = True
     m = sub.add_parser('motor', help='loss of effectiveness of one motor (speed efficiency)')
@@ -47,6 +55,7 @@ def add_parser(subparsers) -> None:
     g.add_argument('--id', help='fault id to clear')
     g.add_argument('--all', action='store_true', help='clear every fault')
     for q in (m, s, c):
+        add_target_args(q, repeat=True)
         q.add_argument('--at', type=float, default=None,
                        help='sim time (s) at which it takes effect (default: at once)')
     for q in (m, s):
@@ -145,24 +154,26 @@ def send(text: str, namespace: str = '', timeout: float = 10.0):
 
 
 def run(args) -> int:
-    """Send the command and print the injector's reply."""
-    from aftdo_ros.commands.status import check_domain_id, env_domain_id
+    """Send the command and print the injector's reply (one line of JSON on stdout)."""
     from aftdo_ros.core.faults.injector import check_command
     cmd = build_command(args)
     check_command(cmd)     # refused here, before waiting for an injector (ConfigError: 2)
     text = json.dumps(cmd, separators=(',', ':'))
     if args.print_only:
         print(text)
-        return 0
+        return EXIT_OK
+    domain, namespace = resolve_target(args)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    if args.domain_id is not None:
-        os.environ['ROS_DOMAIN_ID'] = str(check_domain_id(args.domain_id, '--domain-id'))
-    env_domain_id()
-    reply = send(text, args.ns, args.timeout)
+    os.environ['ROS_DOMAIN_ID'] = str(domain)
+    reply = send(text, namespace, args.timeout)
     if reply is None:
-        print(f'aftdo fault: no fault_injector_node answered on fault/status within '
-              f'{args.timeout:g} s (domain {os.environ.get("ROS_DOMAIN_ID", "0")}, '
-              f'namespace {args.ns or "/"})', file=sys.stderr)
-        return 2
-    print(json.dumps(reply))
-    return 0 if reply.get('ok') else 1
+        why = (f'no fault_injector_node answered on fault/status within {args.timeout:g} s '
+               f'(domain {domain}, namespace {namespace or "/"})')
+        print(f'aftdo fault: {why}', file=sys.stderr)
+        if args.json:
+            print_json({'ok': False, 'outcome': CODES[EXIT_FAILED], 'exit_code': EXIT_FAILED,
+                        'error': why, 'request': text, 'domain_id': domain,
+                        'namespace': namespace or '/'})
+        return EXIT_FAILED
+    print_json(reply)
+    return EXIT_OK if reply.get('ok') else EXIT_FAILED

@@ -3,11 +3,13 @@
 Starts every node as its own process on loopback DDS with a private
 ``ROS_DOMAIN_ID`` (see :mod:`aftdo_ros.launcher`), waits until sim time reaches
 the duration, stops all nodes cleanly and writes ``DIR/bag``, ``DIR/logs``,
-``DIR/stats`` and ``DIR/launch.json``. Exit codes (:mod:`aftdo_ros.commands.status`):
-0 every node exited 0 and the vehicle kept control, 3 sim_node reported a loss
-of control (``lost control at t = ... s (reason)`` in the summary and JSON), 1
-the run failed (a node exited early or non-zero, a timeout), 2 bad input, 130
-interrupted.
+``DIR/stats`` and ``DIR/launch.json``. Its first line (stderr) names the
+``ROS_DOMAIN_ID`` and namespace of the run, which ``DIR/launch.json`` holds
+from before the first node starts (``aftdo fault --run DIR``). Exit codes
+(:mod:`aftdo_ros.commands.status`): 0 every node exited 0 and the vehicle
+kept control, 3 sim_node reported a loss of control (``lost control at t =
+... s (reason)`` in the summary and JSON), 1 the run failed (a node exited
+early or non-zero, a timeout), 2 bad input, 130 interrupted.
 """
 import sys
 import time
@@ -70,6 +72,18 @@ def injector_silent_text(summary: dict) -> str:
             f'{bypass:.2f} s, ticks run on the true state: {ticks or "none"}')
 
 
+def first_line(domain_id: int, namespace: str, scenario: str, controller: str, mode: str,
+               out: str) -> str:
+    """The first line ``aftdo run`` prints (stderr): where the graph runs, and how to reach it.
+
+    ``ROS_DOMAIN_ID`` and namespace first, so that a second shell can talk to
+    the graph (``aftdo fault --run OUT ...`` reads both from ``OUT/launch.json``).
+    """
+    return (f'aftdo run: ROS_DOMAIN_ID={domain_id} namespace={namespace or "/"}: '
+            f'{scenario} / {controller} ({mode}) -> {out} '
+            f'(second shell: aftdo fault --run {out} ...)')
+
+
 def run(args) -> int:
     """Run the graph; return 0 when every node exited cleanly."""
     from pathlib import Path
@@ -87,8 +101,9 @@ def run(args) -> int:
     graph = Graph(cfg)          # config and scenario checked: errors before any process starts
     if not args.force:
         graph.check_out()       # an existing run is refused (with --force: replaced at start)
-    print(f'aftdo run: {args.scenario} / {args.controller} ({args.mode}) -> {out}',
-          file=sys.stderr)
+    cfg.domain_id = graph.domain_id     # the domain announced here is the one the run uses
+    print(first_line(graph.domain_id, graph.namespace, args.scenario, args.controller,
+                     args.mode, out), file=sys.stderr, flush=True)
     res = run_graph(cfg, timeout=args.timeout, progress=True)
     sim = res.stats.get('sim_node', {})
     from aftdo_ros.launcher import failure_reasons
@@ -101,7 +116,8 @@ def run(args) -> int:
                'lost_control': lost, 'loss_of_control': loss,
                'out': str(res.out), 'bag': str(res.bag) if res.bag else None,
                'node_errors': failure_reasons(res.out, res.codes),
-               'domain_id': res.domain_id, 'exit_codes': res.codes, 'failed': res.failed,
+               'domain_id': res.domain_id, 'namespace': graph.namespace or '/',
+               'exit_codes': res.codes, 'failed': res.failed,
                'deaths': res.deaths,
                'wall_s': round(res.wall_s, 3), 'sim_time_s': sim.get('sim_time_s')}
     if args.mode == 'realtime':
@@ -136,7 +152,8 @@ def run(args) -> int:
             parts.append(silent)
         status = '; '.join(parts) or 'ok'
         print(f'aftdo run: {status}; sim time {sim.get("sim_time_s")} s in '
-              f'{res.wall_s:.1f} s wall; domain {res.domain_id}; output {res.out}')
+              f'{res.wall_s:.1f} s wall; domain {res.domain_id}; '
+              f'namespace {graph.namespace or "/"}; output {res.out}')
         if summary.get('rates_hz'):
             print('aftdo run: publish rates (Hz, wall clock): ' + ', '.join(
                 f'{t} {r:.1f}' for t, r in sorted(summary['rates_hz'].items())))
