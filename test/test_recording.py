@@ -307,7 +307,10 @@ def test_split_by_size(tmp_path):
     payload = String(data='x' * 1000)
     cdr = rclpy_ser.serialize_message(payload)
     n = 600
-    with BagWriter(folder, chunk_size=32 * 1024, split_size=150 * 1024) as w:
+    # uncompressed chunks: the file sizes below follow from the payload sizes (zstd
+    # would shrink this repetitive payload ~100x; the split size is a size on disk)
+    with BagWriter(folder, chunk_size=32 * 1024, split_size=150 * 1024,
+                   compression='none') as w:
         w.add_topic('/big', 'std_msgs/msg/String')
         for i in range(n):
             w.write('/big', cdr, 1000 + i, 1000 + i)
@@ -433,11 +436,16 @@ def test_cli_recover_and_info(tmp_path, capsys):
     assert f'/z  std_msgs/msg/String  {n}' in capsys.readouterr().out
 
 
-def test_recover_split_bag_with_truncated_last_file(tmp_path):
+@pytest.mark.parametrize('compression', ['zstd', 'none'])
+def test_recover_split_bag_with_truncated_last_file(tmp_path, compression):
     folder = tmp_path / 'sp'
-    cdr = [rclpy_ser.serialize_message(String(data=f'{i:05d}' + 'y' * 300))
-           for i in range(1500)]
-    with BagWriter(folder, chunk_size=8 * 1024, split_size=100 * 1024) as w:
+    # seeded random hex: zstd halves it, so both compressions split into several files
+    import random
+    cdr = [rclpy_ser.serialize_message(String(
+        data=f'{i:05d}' + random.Random(i).getrandbits(1200).to_bytes(150, 'big').hex()))
+        for i in range(1500)]
+    with BagWriter(folder, chunk_size=8 * 1024, split_size=50 * 1024,
+                   compression=compression) as w:
         w.add_topic('/s', 'std_msgs/msg/String')
         for i, c in enumerate(cdr):
             w.write('/s', c, 1 + i, 1 + i)
@@ -462,7 +470,7 @@ def test_recover_split_bag_with_truncated_last_file(tmp_path):
 
 
 def test_bag_close_parses_each_qos_profile_text_once(tmp_path, monkeypatch):
-    """Rendering the metadata (MCAP record at open and close, metadata.yaml) parses each
+    """Rendering the metadata (MCAP record at close, metadata.yaml) parses each
     distinct offered-QoS text once: the re-parses (PyYAML, pure Python) were 95 % of a
     23-topic recorder's bag close, seconds of wall time on a starved machine."""
     calls = []
@@ -481,3 +489,40 @@ def test_bag_close_parses_each_qos_profile_text_once(tmp_path, monkeypatch):
     topics = meta['rosbag2_bagfile_information']['topics_with_message_count']
     assert [t['topic_metadata']['offered_qos_profiles'][0]['depth'] for t in topics] == \
         [4321, 4322] * 3
+
+
+def test_default_is_zstd_chunks_and_one_metadata_record_per_file(tmp_path):
+    """BagWriter's defaults: zstd chunks (rosbag2's MCAP plugin option ``compression:
+    Zstd``) and one ``rosbag2`` metadata record per file, written at its close, as
+    rosbag2 writes it; a split file gets its own."""
+    from aftdo_ros.recording.bag import DEFAULT_COMPRESSION
+    assert DEFAULT_COMPRESSION == 'zstd'
+    data = _messages()
+    folder = tmp_path / 'z'
+    _write_bag(folder, data, chunk_size=16 * 1024)
+    with open(folder / 'z_0.mcap', 'rb') as fh:
+        reader = make_reader(fh)
+        summary = reader.get_summary()
+        assert summary.chunk_indexes
+        assert {c.compression for c in summary.chunk_indexes} == {'zstd'}
+        assert sum(c.compressed_size for c in summary.chunk_indexes) < sum(
+            c.uncompressed_size for c in summary.chunk_indexes)
+        recs = list(reader.iter_metadata())
+    assert [r.name for r in recs] == ['rosbag2']
+    inner = yaml.safe_load(recs[0].metadata['serialized_metadata'])
+    assert inner['message_count'] == sum(len(m) for _, m in data.values())
+    assert {t['topic_metadata']['name'] for t in inner['topics_with_message_count']} == set(data)
+    # rosbags reads the zstd bag (the third reader, Foxglove's: test_recording_foxglove.py)
+    with Reader(folder) as rd:
+        assert rd.message_count == inner['message_count']
+        assert sum(1 for _ in rd.messages()) == rd.message_count
+    split = tmp_path / 's'
+    with BagWriter(split, chunk_size=4 * 1024, split_size=16 * 1024) as w:
+        w.add_topic('/s', 'std_msgs/msg/String')
+        for i in range(400):
+            w.write('/s', cdrmod.serialize(String(data=os.urandom(100).hex())), 1 + i, 1 + i)
+        paths = w.paths
+    assert len(paths) >= 3
+    for path in paths:
+        with open(path, 'rb') as fh:
+            assert [r.name for r in make_reader(fh).iter_metadata()] == ['rosbag2']

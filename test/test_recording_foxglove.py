@@ -1,9 +1,11 @@
 """Optional: Foxglove's TypeScript stack (@mcap/core, @foxglove/rosmsg,
-@foxglove/rosmsg2-serialization) reads a BagWriter bag.
+@foxglove/rosmsg2-serialization, @foxglove/wasm-zstd for the zstd chunks as
+Foxglove itself decompresses them) reads a BagWriter bag.
 
 Skipped unless ``AFTDO_FOXGLOVE_NODE_MODULES`` names a ``node_modules`` folder
-holding those npm packages (``npm install @mcap/core @foxglove/rosmsg
-@foxglove/rosmsg2-serialization`` in any scratch folder) and ``node`` is on PATH.
+holding those npm packages (scripts/setup.sh installs ``test/js``; elsewhere
+``npm install @mcap/core @foxglove/rosmsg @foxglove/rosmsg2-serialization
+@foxglove/wasm-zstd``) and ``node`` is on PATH.
 """
 import json
 import os
@@ -26,14 +28,23 @@ const fs = require('fs');
 const { McapIndexedReader } = require('@mcap/core');
 const { parse } = require('@foxglove/rosmsg');
 const { MessageReader } = require('@foxglove/rosmsg2-serialization');
+const zstd = require('@foxglove/wasm-zstd');
 async function main() {
+  await zstd.isLoaded;
+  const compressions = new Set();
+  const decompressHandlers = {
+    zstd: (data, size) => {
+      compressions.add('zstd');
+      return zstd.decompress(data, Number(size));
+    },
+  };
   const buf = fs.readFileSync(process.argv[2]);
   const readable = {
     size: async () => BigInt(buf.length),
     read: async (offset, size) =>
       new Uint8Array(buf.buffer, buf.byteOffset + Number(offset), Number(size)),
   };
-  const reader = await McapIndexedReader.Initialize({ readable });
+  const reader = await McapIndexedReader.Initialize({ readable, decompressHandlers });
   const readers = new Map();
   const out = { profile: reader.header.profile,
                 count: Number(reader.statistics.messageCount), topics: {} };
@@ -52,6 +63,8 @@ async function main() {
   }
   const plain = (k, v) => (typeof v === 'bigint' ? v.toString()
     : (ArrayBuffer.isView(v) ? Array.from(v) : v));
+  out.compressions = Array.from(compressions);
+  out.chunk_compression = Array.from(new Set(reader.chunkIndexes.map((c) => c.compression)));
   console.log(JSON.stringify(out, plain));
 }
 main().catch((e) => { console.error(e); process.exit(1); });
@@ -88,6 +101,8 @@ def test_foxglove_reads_bag(tmp_path):
             w.write('/s', serialize(String(data=f'hi {i}')), 3000 + i, 3000 + i)
     out = read_with_foxglove(bag / 'fox_0.mcap', tmp_path)
     assert out['profile'] == 'ros2' and out['count'] == 60
+    # the default chunk compression is zstd, and Foxglove's reader decompressed it
+    assert out['chunk_compression'] == ['zstd'] and out['compressions'] == ['zstd']
     topics = out['topics']
     assert {k: (v['type'], v['n']) for k, v in topics.items()} == {
         '/odom': ('nav_msgs/msg/Odometry', 20), '/j': ('sensor_msgs/msg/JointState', 20),

@@ -39,8 +39,8 @@ def add_parser(subparsers) -> None:
                           '(in place keeps the originals as *.truncated)')
     rec.add_argument('--no-backup', action='store_true',
                      help='in place: delete the original files instead of keeping them')
-    rec.add_argument('--compression', choices=['none', 'zstd', 'lz4'], default='none',
-                     help='chunk compression of the recovered bag (default none)')
+    rec.add_argument('--compression', choices=['zstd', 'none', 'lz4'], default='zstd',
+                     help='chunk compression of the recovered bag (default zstd)')
     rec.add_argument('--metadata-version', type=int, choices=[9, 8], default=9,
                      help='rosbag2 metadata version of the output: 9 (Jazzy, default) or 8 '
                           '(Humble\'s ros2 bag parses it): `aftdo bag recover BAG --out '

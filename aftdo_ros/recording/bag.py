@@ -4,8 +4,9 @@ The layout follows ``docs/recording.md``: MCAP profile ``ros2``, one
 ``ros2msg`` schema per type (:mod:`aftdo_ros.recording.schemas`), one ``cdr``
 channel per topic with metadata ``offered_qos_profiles`` and ``topic_type_hash``,
 a ``rosbag2`` metadata record holding ``serialized_metadata`` (written when each
-file opens and again when it closes), a summary with statistics and chunk
-indices, and ``metadata.yaml`` (version 9, storage ``mcap``) beside the files.
+file closes), a summary with statistics and chunk indices, zstd chunk
+compression by default, and ``metadata.yaml`` (version 9, storage ``mcap``)
+beside the files.
 
 Crash safety: the current chunk is closed and written out whenever ``write()``
 finds that ``flush_period`` seconds (steady clock) have passed since the last
@@ -38,6 +39,9 @@ METADATA_VERSION = 9
 METADATA_VERSIONS = (9, 8)
 STORAGE_ID = 'mcap'
 DEFAULT_CHUNK_SIZE = 768 * 1024
+#: chunk compression of every bag the package writes (rosbag2's MCAP plugin offers the
+#: same, ``compression: Zstd`` in its storage config); mcap, rosbags and Foxglove read it
+DEFAULT_COMPRESSION = 'zstd'
 _COMPRESSION = {'none': CompressionType.NONE, 'zstd': CompressionType.ZSTD,
                 'lz4': CompressionType.LZ4}
 # Bytes an MCAP message record plus its message-index entry adds to the payload.
@@ -234,8 +238,8 @@ class BagWriter:
         Bag folder; created if missing, must not already hold a bag.
     chunk_size : int
         Uncompressed chunk size in bytes before a chunk is closed (rosbag2: 768 KiB).
-    compression : {'none', 'zstd', 'lz4'}
-        Chunk compression.
+    compression : {'zstd', 'none', 'lz4'}
+        Chunk compression (default :data:`DEFAULT_COMPRESSION`, zstd).
     split_size : int, optional
         Start a new file ``<name>_<i+1>.mcap`` once the current one reaches this many
         bytes (approximate: payload bytes since the last chunk are estimated).
@@ -268,7 +272,8 @@ class BagWriter:
     Not thread-safe: call every method from one thread.
     """
 
-    def __init__(self, folder, chunk_size: int = DEFAULT_CHUNK_SIZE, compression: str = 'none',
+    def __init__(self, folder, chunk_size: int = DEFAULT_CHUNK_SIZE,
+                 compression: str = DEFAULT_COMPRESSION,
                  split_size: Optional[int] = None, split_duration: Optional[float] = None,
                  flush_period: Optional[float] = 1.0, name: Optional[str] = None,
                  custom_data: Optional[Dict[str, str]] = None,
@@ -344,11 +349,13 @@ class BagWriter:
         self._seq = {}
         self._last_pos = 0
         self._pending = 0
-        self._write_metadata_record()
         for topic in self._topics.values():
             self._register(topic)
 
     def _close_file(self) -> None:
+        # one 'rosbag2' metadata record per file, at its close, as rosbag2's MCAP plugin
+        # writes it (update_metadata before the file closes); a file cut by a crash has
+        # none, and recovery rebuilds the metadata from the channels
         self._write_metadata_record()
         self._writer.finish()
         self._fh.close()

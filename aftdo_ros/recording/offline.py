@@ -32,7 +32,7 @@ from aftdo_ros import topics
 from aftdo_ros.core.run import RunData
 from aftdo_ros.recording import qos as qosmod
 from aftdo_ros.recording import tf as tfmod
-from aftdo_ros.recording.bag import BagWriter, DEFAULT_CHUNK_SIZE, bag_files
+from aftdo_ros.recording.bag import BagWriter, DEFAULT_CHUNK_SIZE, DEFAULT_COMPRESSION, bag_files
 from aftdo_ros.recording.cdr import serialize as serialize_message  # exact-length CDR
 
 # Topics an offline run writes (no /clock, no fault/command, no fault/status).
@@ -82,7 +82,8 @@ class OfflineBagRecorder:
     """
 
     def __init__(self, folder, info: Optional[dict] = None, namespace: str = '/',
-                 compression: str = 'none', chunk_size: int = DEFAULT_CHUNK_SIZE,
+                 compression: str = DEFAULT_COMPRESSION,
+                 chunk_size: int = DEFAULT_CHUNK_SIZE,
                  omit_topics: Iterable[str] = (), topic_ticks: Optional[dict] = None) -> None:
         # chunks hold whole ticks: a crash loses whole ticks only (BagWriter.group_chunks)
         self._bag = BagWriter(folder, compression=compression, flush_period=None,

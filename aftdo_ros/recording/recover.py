@@ -16,7 +16,7 @@ from typing import Dict, List, Optional
 from mcap.records import Channel, Chunk, Footer, Message, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 
-from aftdo_ros.recording.bag import bag_files, BagWriter
+from aftdo_ros.recording.bag import bag_files, BagWriter, DEFAULT_COMPRESSION
 
 
 class RecoveryReport:
@@ -121,7 +121,8 @@ class _Copier:
 
 
 def recover_bag(bag: str, out: Optional[str] = None, keep_backup: bool = True,
-                compression: str = 'none', metadata_version: int = 9) -> RecoveryReport:
+                compression: str = DEFAULT_COMPRESSION,
+                metadata_version: int = 9) -> RecoveryReport:
     """Rewrite a (possibly truncated) bag into a complete, indexed bag.
 
     Parameters
@@ -133,8 +134,8 @@ def recover_bag(bag: str, out: Optional[str] = None, keep_backup: bool = True,
         original files kept as ``<file>.truncated`` when ``keep_backup``.
     keep_backup : bool
         In-place only: keep the original files renamed, else delete them.
-    compression : {'none', 'zstd', 'lz4'}
-        Chunk compression of the output.
+    compression : {'zstd', 'none', 'lz4'}
+        Chunk compression of the output (default zstd).
     metadata_version : {9, 8}
         rosbag2 metadata version of the output (8: readable by Humble's
         ``ros2 bag``; :class:`aftdo_ros.recording.bag.BagWriter`).
