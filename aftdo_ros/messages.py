@@ -82,9 +82,38 @@ def _check(arr, n: int, what: str) -> np.ndarray:
 
 # ------------------------------------------------------------------------- odom
 
+#: noise groups of a run's ``noise`` description and the covariance blocks they fill
+_COV_GROUPS = (('position', 'attitude'), ('velocity', 'body_rate'))
+
+
+def odometry_covariance(noise: Optional[dict]) -> Tuple[Tuple[float, ...], Tuple[float, ...]]:
+    """Return the pose and twist covariances of a measured odometry (36 each, row-major).
+
+    Diagonal, from the run's sensor-noise description (``Scenario.describe_noise()``:
+    ``{'scale': K, 'sigma': {'position': m, 'velocity': m/s, 'attitude': rad,
+    'body_rate': rad/s}}``, 1 sigma, scaled by K). Pose (frame ``odom``): x y z in
+    m^2, then rotations about x y z in rad^2. Twist (frame ``base_link``): linear
+    in (m/s)^2, angular in (rad/s)^2. The noise is isotropic per group (the same
+    sigma on each axis; attitude a body-frame rotation, velocity in the world
+    frame), so the blocks are the same in either frame. None or a disabled
+    description: all zeros (no noise: exact).
+    """
+    cov = ([0.0] * 36, [0.0] * 36)
+    if not noise or not noise.get('enabled', True):
+        return tuple(cov[0]), tuple(cov[1])
+    scale = float(noise.get('scale', 1.0))
+    sigma = noise.get('sigma', noise)
+    for block, (lin, ang) in zip(cov, _COV_GROUPS):
+        for i in range(3):
+            block[7 * i] = (scale * float(sigma.get(lin, 0.0))) ** 2
+            block[7 * (i + 3)] = (scale * float(sigma.get(ang, 0.0))) ** 2
+    return tuple(cov[0]), tuple(cov[1])
+
+
 def odometry(state: Sequence[float], t_ns: int,
              frame_id: str = topics.FRAME_WORLD,
-             child_frame_id: str = topics.FRAME_BODY) -> Odometry:
+             child_frame_id: str = topics.FRAME_BODY,
+             covariance: Optional[Tuple[Sequence[float], Sequence[float]]] = None) -> Odometry:
     """Return ``nav_msgs/Odometry`` of a 13-state (``x[:13]`` or ``y``).
 
     Parameters
@@ -94,6 +123,9 @@ def odometry(state: Sequence[float], t_ns: int,
         entries past 13 are ignored.
     t_ns : int
         Stamp, ns.
+    covariance : (pose, twist), optional
+        36 values each (:func:`odometry_covariance`); default zeros (the true
+        state of ``sim/odom`` is exact).
     """
     s = np.asarray(state, dtype=np.float64).reshape(-1)
     if s.shape[0] < 13:
@@ -111,6 +143,9 @@ def odometry(state: Sequence[float], t_ns: int,
     lin.x, lin.y, lin.z = float(v_body[0]), float(v_body[1]), float(v_body[2])
     ang = msg.twist.twist.angular
     ang.x, ang.y, ang.z = float(s[10]), float(s[11]), float(s[12])
+    if covariance is not None:
+        msg.pose.covariance = [float(c) for c in covariance[0]]
+        msg.twist.covariance = [float(c) for c in covariance[1]]
     return msg
 
 

@@ -128,3 +128,48 @@ def test_every_stream_topic_has_a_converter_type():
     }
     for name, msg in made.items():
         assert isinstance(msg, topics.message_class(topics.get(name)))
+
+
+def test_measured_odometry_covariance_from_the_noise_spec():
+    """sensors/odom's covariances: the scenario's 1-sigma noise, scaled, squared, on the
+    diagonal (pose: x y z m^2, rotations rad^2; twist: (m/s)^2, (rad/s)^2); zero for an
+    exact (noise-free) run; the message carries them through CDR."""
+    from aftdo_ros.core.scenario import load_scenario
+    sc = load_scenario('paper_b')
+    noise = sc.describe_noise()
+    assert noise['enabled']
+    pose, twist = m.odometry_covariance(noise)
+    s = noise['sigma']
+    k = noise['scale']
+    want_pose = np.diag([(k * s['position']) ** 2] * 3 + [(k * s['attitude']) ** 2] * 3)
+    want_twist = np.diag([(k * s['velocity']) ** 2] * 3 + [(k * s['body_rate']) ** 2] * 3)
+    np.testing.assert_array_equal(np.reshape(pose, (6, 6)), want_pose)
+    np.testing.assert_array_equal(np.reshape(twist, (6, 6)), want_twist)
+    assert pose[0] == pytest.approx(0.005 ** 2) and twist[35] == pytest.approx(0.003 ** 2)
+    doubled = m.odometry_covariance(sc.with_benchmark(noise_scale=2.0).describe_noise())
+    assert doubled[0][0] == pytest.approx(4 * pose[0])
+    assert m.odometry_covariance(sc.with_benchmark(noise_scale=0.0).describe_noise()) == (
+        (0.0,) * 36, (0.0,) * 36)
+    assert m.odometry_covariance(None) == ((0.0,) * 36, (0.0,) * 36)
+    x = np.r_[1.0, 2.0, 3.0, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0, 1.0, 0.01, 0.02, 0.03]
+    msg = m.odometry(x, 5, covariance=(pose, twist))
+    back = deserialize_message(serialize_message(msg), type(msg))
+    assert list(back.pose.covariance) == list(pose)
+    assert list(back.twist.covariance) == list(twist)
+    assert not any(m.odometry(x, 5).pose.covariance)      # the true state: exact
+
+
+def test_offline_bag_sensors_odom_carries_the_noise_covariance(tmp_path):
+    """The offline bag's sensors/odom has the run's noise covariance, sim/odom none."""
+    from aftdo_ros.core.scenario import load_scenario
+    from aftdo_ros.core.simulator import simulate
+    from aftdo_ros.recording.offline import write_bag
+    from graph_util import bag_messages
+    res = simulate(load_scenario('paper_b', duration=0.1), 'aftdo')
+    write_bag(tmp_path / 'b', res)
+    _meta, msgs = bag_messages(tmp_path / 'b')
+    pose, twist = m.odometry_covariance(res.info['noise'])
+    meas = msgs['/sensors/odom'][0][1]
+    assert list(meas.pose.covariance) == list(pose) and pose[0] > 0
+    assert list(meas.twist.covariance) == list(twist) and twist[35] > 0
+    assert not any(msgs['/sim/odom'][0][1].pose.covariance)

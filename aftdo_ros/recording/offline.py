@@ -100,6 +100,8 @@ class OfflineBagRecorder:
         self._tf_frames = {t.name: tfmod.split_odometry_topic(self._names[t.name])
                            for t in (topics.SIM_ODOM, topics.SENSORS_ODOM)}
         self._info_written = False
+        # sensors/odom carries the covariance of the run's sensor noise (as the injector's)
+        self._meas_cov = m.odometry_covariance(self._info.get('noise'))
         self.ticks = 0
 
     @property
@@ -137,7 +139,8 @@ class OfflineBagRecorder:
         self._write(topics.SIM_DISTURBANCE_TRUE, m.accel(rec.d_true, t_ns), t_ns)
         if rec.fault_active is not None:
             self._write(topics.FAULT_ACTIVE, m.json_string(rec.fault_active), t_ns)
-        self._write(topics.SENSORS_ODOM, m.odometry(rec.y, t_ns), t_ns)
+        self._write(topics.SENSORS_ODOM, m.odometry(rec.y, t_ns, covariance=self._meas_cov),
+                    t_ns)
         self._write_tf(topics.SENSORS_ODOM, rec.y, t_ns)
         if rec.d_hat is not None:
             if getattr(rec, 'isolation', None) is not None:
