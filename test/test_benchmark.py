@@ -221,7 +221,7 @@ def test_compare_seeds_summary_agreement_and_report(tmp_path):
 
 
 def test_hard_paper_b_claims_on_two_seeds():
-    """The measured claims of the README on the hard paper_b (default noise and
+    """The measured claims of docs/results.md on the hard paper_b (default noise and
     mismatch, equal bandwidths), seeds 1-2: nobody loses control at noise scale 1,
     AFTDO-FTC has the lowest overshoot and a lower transient estimation error than
     ADRC, and survives noise scale 2."""

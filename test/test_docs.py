@@ -183,3 +183,113 @@ def test_named_markdown_files_exist():
             if not any((base / name).exists() for base in (ROOT, DOCS, path.parent)):
                 bad.append(f'{path.relative_to(ROOT)}: {name}')
     assert not bad, '\n'.join(bad)
+
+
+# ----------------------------------------------------------------- README structure
+
+README_MAX_LINES = 200
+#: the two set-up commands, exactly (the second is what .ci/run runs)
+SETUP_MAIN = ('bash scripts/setup.sh && .venv/bin/aftdo compare config/scenarios/paper_b.yaml '
+              '--controllers aftdo,smc,adrc --out results/paper_b --force')
+SETUP_TESTS = 'bash scripts/setup.sh && bash scripts/test.sh'
+
+
+def _readme():
+    return (ROOT / 'README.md').read_text(encoding='utf-8')
+
+
+def _sections(text):
+    """``[(heading, body)]`` of the ``## `` sections, in order."""
+    out = []
+    for block in re.split(r'^## ', text, flags=re.M)[1:]:
+        head, _, body = block.partition('\n')
+        out.append((head.strip(), body))
+    return out
+
+
+def test_readme_is_a_short_tour():
+    text = _readme()
+    assert len(text.splitlines()) <= README_MAX_LINES, len(text.splitlines())
+    heads = [h for h, _ in _sections(text)]
+    order = ['Set-up: two commands', 'A five-minute tour', 'Frames and units', 'Commands',
+             'On a full ROS 2 install', 'Documentation']
+    assert [h for h in heads if h in order] == order, heads
+    # what it is: at most five lines of prose before the first section
+    intro = text.split('\n## ', 1)[0].splitlines()
+    assert intro[0] == '# aftdo_ros'
+    assert 1 <= len([line for line in intro[1:] if line.strip()]) <= 5
+
+
+def test_readme_setup_commands_are_the_two_commands():
+    body = dict(_sections(_readme()))['Set-up: two commands']
+    commands = [line.strip() for line in body.splitlines() if line.startswith('    ')]
+    assert commands == [SETUP_MAIN, SETUP_TESTS]
+    ci = (ROOT / '.ci' / 'run').read_text()
+    assert SETUP_TESTS in ci
+
+
+def test_readme_tour_flies_faults_views_and_reports():
+    body = dict(_sections(_readme()))['A five-minute tour']
+    cmds = [line.strip() for line in body.splitlines() if line.startswith('    .venv/bin/')]
+    run = next(c for c in cmds if c.startswith('.venv/bin/aftdo run '))
+    out = run.split('--out ')[1].split()[0]
+    assert f'.venv/bin/aftdo fault --run {out} motor --index 1 --efficiency' in body
+    assert f'.venv/bin/aftdo report {out}/bag' in body
+    assert 'Foxglove' in body and 'PlotJuggler' in body
+    assert f'{out}/bag/bag_0.mcap' in body and 'config/foxglove/aftdo.json' in body
+    # the first line it shows is the one `aftdo run` prints
+    from aftdo_ros.commands.run import first_line
+    shown = next(line.strip() for line in body.splitlines()
+                 if line.strip().startswith('aftdo run: ROS_DOMAIN_ID='))
+    assert shown == first_line(57, '', 'paper_b', 'aftdo', 'realtime', out)
+    # and the commands parse as the CLI defines them
+    import shlex
+    from aftdo_ros.cli import build_parser
+    parser = build_parser()
+    for c in cmds:
+        parser.parse_args(shlex.split(c, comments=True)[1:])
+
+
+def test_readme_frames_box():
+    body = dict(_sections(_readme()))['Frames and units']
+    for needle in ('ENU', 'FLU', 'REP 103', 'REP 105', 'odom', 'base_link', 'NED', 'FRD',
+                   'PX4', 'rad/s', 'x y z w'):
+        assert needle in body, needle
+    box = [line for line in body.splitlines() if line.startswith('    |')]
+    assert box and len({len(line) for line in box}) == 1     # a drawn box, aligned
+
+
+def test_readme_lists_every_command_and_the_ros2_tools():
+    from aftdo_ros.cli import COMMANDS
+    sections = dict(_sections(_readme()))
+    cmds = sections['Commands']
+    for name in COMMANDS:
+        assert f'    aftdo {name} ' in cmds, name
+    assert '| code | meaning |' in cmds
+    ros = sections['On a full ROS 2 install']
+    for needle in ('colcon build', 'ros2 run aftdo_ros', 'ros2 launch aftdo_ros aftdo.launch.py',
+                   'ros2 bag record', 'params_file:=', 'rosdep install'):
+        assert needle in ros, needle
+
+
+def test_readme_has_no_results_or_layout_and_links_them():
+    text = _readme()
+    assert '## Layout' not in text and 'aftdo_ros/core/plant/ ' not in text
+    assert '| paper_b, 10 seeds |' not in text       # results live in docs/results.md
+    assert '| benchmark | figure | target |' not in text
+    docs = dict(_sections(text))['Documentation']
+    for page in ('docs/results.md', 'docs/README.md', 'docs/internals.md'):
+        assert f']({page})' in docs, page
+    assert '## Layout' in (DOCS / 'internals.md').read_text()
+
+
+def test_results_page_holds_the_moved_tables():
+    """docs/results.md: the paper_b table over 10 seeds, motor loss, the test-suite runs and
+    the benchmark table (the README's former results sections)."""
+    text = (DOCS / 'results.md').read_text(encoding='utf-8')
+    assert '| paper_b, 10 seeds | overshoot % |' in text
+    assert '| AFTDO-FTC |' in text and '| PID |' in text
+    assert '| benchmark | figure | target |' in text
+    for bench in ('plant', 'sim', 'campaign', 'recorder', 'graph'):
+        assert f'| `{bench}` |' in text, bench
+    assert 'Scenario A (`paper_a`' in text and 'fresh-clone runs' in text

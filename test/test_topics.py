@@ -85,7 +85,10 @@ def test_docs_table_is_current():
     assert topics.update_markdown(stale) == doc
 
 
-def test_readme_table_is_current():
+def test_readme_points_to_the_current_table():
+    """The README links the topic table of docs/nodes.md (current: the test above) and
+    holds no copy of its own that could go stale."""
     readme = (ROOT / 'README.md').read_text()
-    assert topics.markdown_table() in readme
-    assert topics.update_markdown(readme) == readme
+    assert '](docs/nodes.md#topics)' in readme
+    assert topics.markdown_table() in (ROOT / 'docs' / 'nodes.md').read_text()
+    assert topics.TABLE_BEGIN not in readme and '| `sim/odom` |' not in readme
