@@ -7,7 +7,8 @@ code   name                            meaning
 =====  ==============================  =============================================
 0      :data:`EXIT_OK`                 done; every flight kept control
 1      :data:`EXIT_FAILED`             the run itself failed: a node exited early or
-                                       non-zero, a timeout, a refused fault command
+                                       non-zero, a timeout (also ``fault`` with no
+                                       injector answering), a refused fault command
 2      :data:`EXIT_ERROR`              bad input or I/O error (a one-line message
                                        naming it; for ``run`` before any process
                                        starts): scenario, argument, file, disk
