@@ -20,9 +20,10 @@ import os
 import sys
 import time
 
-from aftdo_ros.commands.output import add_json_flag, print_json
+from aftdo_ros.commands.output import add_json_flag
 from aftdo_ros.commands.status import CODES, EXIT_FAILED, EXIT_OK
 from aftdo_ros.commands.target import add_target_args, resolve_target
+from aftdo_ros.utils import injector_matched, print_json
 
 
 def add_parser(subparsers) -> None:
@@ -83,28 +84,6 @@ def build_command(args) -> dict:
     if args.at is not None:
         cmd['at'] = args.at
     return cmd
-
-
-def injector_matched(node, pub, sub) -> bool:
-    """True when a fault_injector_node is matched both ways with ``node``.
-
-    ``pub`` is ``node``'s ``fault/command`` publisher, ``sub`` its
-    ``fault/status`` subscription. A matched count of 1 is not enough: the
-    recorder (or any other reader) also subscribes ``fault/command``, and a
-    command published when only it is matched never reaches the injector
-    (volatile: a reader matched later does not get it). So: the graph holds a
-    node that both publishes ``fault/status`` (only the injector does) and
-    subscribes ``fault/command``, ``pub`` is matched by every
-    ``fault/command`` subscription of the graph, and ``sub`` by every
-    ``fault/status`` publisher.
-    """
-    from aftdo_ros import topics
-    readers = node.get_subscriptions_info_by_topic(topics.FAULT_COMMAND.name)
-    writers = node.get_publishers_info_by_topic(topics.FAULT_STATUS.name)
-    injectors = {(i.node_namespace, i.node_name) for i in writers}
-    return (any((i.node_namespace, i.node_name) in injectors for i in readers)
-            and pub.get_subscription_count() >= len(readers)
-            and sub.get_publisher_count() >= len(writers))
 
 
 def send(text: str, namespace: str = '', timeout: float = 10.0):

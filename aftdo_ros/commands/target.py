@@ -13,7 +13,7 @@ import json
 from pathlib import Path
 from typing import Optional, Tuple
 
-from aftdo_ros.commands.status import CommandError, check_domain_id, env_domain_id
+from aftdo_ros.utils import CommandError, check_domain_id, env_domain_id
 
 #: file of the run folder that holds the run's domain id and namespace
 RUN_INFO = 'launch.json'
