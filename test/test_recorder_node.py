@@ -264,8 +264,10 @@ def test_sigkill_loses_at_most_about_one_second_and_recovers(tmp_path):
 def test_split_by_size_node(tmp_path):
     bag = tmp_path / 'split'
     n = 300
+    # uncompressed: the padded payload would shrink ~100x in zstd chunks, and the split
+    # size is a size on disk
     rec = _start_recorder(str(bag), "include:=['^/p/']", 'split_size:=60000',
-                          'chunk_size:=16384')
+                          'chunk_size:=16384', 'compression:=none')
     try:
         _run_publisher({'topics': {'/p/big': 'string'}, 'n': n, 'period': 0.002, 'pad': 500})
         time.sleep(0.3)

@@ -35,6 +35,8 @@ class FaultInjectorNode(GraphNode):
     def __init__(self, **kwargs) -> None:
         super().__init__('fault_injector_node', **kwargs)
         self.stage = InjectorStage(self.scenario)
+        # sensors/odom's covariances: the scenario's sensor noise (messages.odometry_covariance)
+        self.meas_cov = m.odometry_covariance(self.scenario.describe_noise())
 
         def _warm(x0):
             scratch = InjectorStage(self.scenario)
@@ -78,7 +80,7 @@ class FaultInjectorNode(GraphNode):
         t_ns, t = self._time(msg)
         self.t_ns, self.t = t_ns, t
         y = self.stage.measure(t, x)
-        self.publish(tp.SENSORS_ODOM, m.odometry(y, t_ns), t_ns)
+        self.publish(tp.SENSORS_ODOM, m.odometry(y, t_ns, covariance=self.meas_cov), t_ns)
         if self.stage.changed(t):
             self._publish_active()
 

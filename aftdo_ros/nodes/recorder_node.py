@@ -37,7 +37,7 @@ exclude : str[]
 chunk_size : int
     MCAP chunk size, bytes.
 compression : str
-    ``none``, ``zstd`` or ``lz4`` (chunk compression).
+    ``zstd`` (default), ``none`` or ``lz4`` (chunk compression).
 split_size : int
     Start a new file after this many bytes (0 = never).
 split_duration : float
@@ -91,7 +91,7 @@ from aftdo_ros.nodes.params import WholeNumberDoubles
 from aftdo_ros.nodes.process import launcher_died, run, RunHooks
 from aftdo_ros.recording import qos as qosmod
 from aftdo_ros.recording import tf as tfmod
-from aftdo_ros.recording.bag import DEFAULT_CHUNK_SIZE, BagWriter
+from aftdo_ros.recording.bag import DEFAULT_CHUNK_SIZE, DEFAULT_COMPRESSION, BagWriter
 
 EXECUTOR_ENV = 'AFTDO_RECORDER_EXECUTOR'
 # Subscription history (keep last). 1000 lost messages at 15k msg/s on a loaded 2-core
@@ -178,8 +178,8 @@ class RecorderNode(RunHooks, WholeNumberDoubles, Node):
         self.declare_parameter('chunk_size', DEFAULT_CHUNK_SIZE, ParameterDescriptor(
             type=i, description='MCAP chunk size [bytes]', **ro,
             integer_range=[IntegerRange(from_value=1024, to_value=1 << 30, step=1)]))
-        self.declare_parameter('compression', 'none', ParameterDescriptor(
-            type=s, description='chunk compression: none, zstd or lz4', **ro))
+        self.declare_parameter('compression', DEFAULT_COMPRESSION, ParameterDescriptor(
+            type=s, description='chunk compression: zstd, none or lz4', **ro))
         self.declare_parameter('split_size', 0, ParameterDescriptor(
             type=i, description='new file after this many bytes [bytes]; 0 = never', **ro,
             integer_range=[IntegerRange(from_value=0, to_value=1 << 62, step=1)]))

@@ -83,7 +83,7 @@ class SimNode(GraphNode):
         self.declare_parameter('hold_s', 0.5, desc(
             'sim seconds the plant holds the last motor command when none arrives; '
             'after that the motors are cut', fmin=0.0, fmax=60.0))
-        self.declare_parameter('wait_for_graph_s', 30.0, desc(
+        self.declare_parameter('wait_for_graph_s', 60.0, desc(
             'wall seconds to wait for the other nodes before giving up (exit code 3)',
             fmin=0.0, fmax=600.0))
         self.declare_parameter('start_delay_s', 0.0, desc(
