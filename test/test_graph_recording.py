@@ -260,6 +260,28 @@ def test_lockstep_both_readers_decode_identical_messages(lockstep):
                for m in rb['/sim/odom'])
 
 
+def test_lockstep_bag_zstd_chunks_and_measured_covariance(lockstep):
+    """The recorder's default bag has zstd chunks and one rosbag2 metadata record per
+    file; sensors/odom carries the run's sensor-noise covariance (the offline bag's too),
+    sim/odom (the true state) none."""
+    from mcap.reader import make_reader
+    from aftdo_ros import messages as m
+    res, readers = lockstep
+    meta = bag_metadata(res.bag)
+    for rel in meta['relative_file_paths']:
+        with open(res.bag / rel, 'rb') as fh:
+            reader = make_reader(fh)
+            assert {c.compression for c in reader.get_summary().chunk_indexes} == {'zstd'}
+            assert [r.name for r in reader.iter_metadata()] == ['rosbag2']
+    mc = readers['mcap'][2]
+    info = json.loads(mc['/run/info'][0].data)
+    pose, twist = m.odometry_covariance(info['noise'])
+    assert pose[0] > 0 and twist[35] > 0
+    assert all(list(o.pose.covariance) == list(pose) and list(o.twist.covariance) == list(twist)
+               for o in mc['/sensors/odom'])
+    assert not any(any(o.pose.covariance) for o in mc['/sim/odom'])
+
+
 # ---------------------------------------------------------------- realtime
 
 
