@@ -17,7 +17,9 @@ Output folder layout: ``DIR/bag`` (the recording), ``DIR/logs/<node>.log``
 (stdout+stderr of each process), ``DIR/stats/<node>.json`` (publish/receive
 counters written by each node at shutdown; sim_node also rewrites its file
 about once per second of sim time, which is the launcher's progress signal),
-``DIR/launch.json`` (command lines, exit codes, wall time). The launch file
+``DIR/launch.json`` (the run's ``domain_id`` and ``namespace``, written before
+any node starts so that ``aftdo fault --run DIR`` finds a running graph; at
+the end also command lines, exit codes, wall time). The launch file
 (``launch/aftdo.launch.py``) writes the same layout (``core.registry``).
 """
 from dataclasses import dataclass, field
@@ -286,15 +288,8 @@ class Graph:
     def outside_params(self, name: str) -> dict:
         """Parameters of graph node ``name`` in a run with nodes left out (aftdo_ros.outside)."""
         from aftdo_ros import outside
-        without = tuple(self.cfg.without)
-        params = {'absent_nodes': ','.join(without)}
-        if name == 'sim_node':
-            params['ready_markers'] = outside.ready_markers(without, self.cfg.outside_nodes)
-            params['controller_name'] = outside.controller_name(
-                without, self.cfg.controller, self.cfg.controller_name)
-            # an outside node is started by hand: give it two minutes to appear
-            params['wait_for_graph_s'] = 120.0
-        return params
+        return outside.node_params(name, tuple(self.cfg.without), self.cfg.outside_nodes,
+                                   self.cfg.controller, self.cfg.controller_name)
 
     def check_out(self) -> None:
         """Refuse an output folder that is a file or holds a run (unless ``force``).
@@ -325,11 +320,7 @@ class Graph:
         env = self.environment()
         self._env = env
         self.t_start = time.monotonic()
-        # where a second shell finds the run (aftdo goto --run DIR): rewritten at the end
-        (self.out / 'launch.json').write_text(json.dumps(
-            {'running': True, 'domain_id': self.domain_id, 'namespace': self.cfg.namespace,
-             'mode': self.cfg.mode, 'scenario': self.scenario_path,
-             'without': list(self.cfg.without)}, indent=1))
+        self._write_run_info({'state': 'running', 'pid': os.getpid()})
         order = ([RECORDER] if self.cfg.record else []) + [
             n for n in GRAPH_NODES if n not in self.cfg.without]
         for name in order:
@@ -517,16 +508,33 @@ class Graph:
                 pass
         return out
 
+    @property
+    def namespace(self) -> str:
+        """The vehicle namespace of the run ('' for the root, else ``/name``)."""
+        ns = self.cfg.namespace.strip('/')
+        return f'/{ns}' if ns else ''
+
+    def _write_run_info(self, extra: dict) -> None:
+        """Write ``DIR/launch.json``: the run's domain, namespace and configuration + ``extra``.
+
+        Written whole to a temporary file, then renamed, so a reader never sees half.
+        """
+        info = {'domain_id': self.domain_id, 'namespace': self.namespace,
+                'mode': self.cfg.mode, 'scenario': self.scenario_path,
+                'controller': self.cfg.controller, 'observer': self.cfg.observer,
+                'without': list(self.cfg.without)}
+        info.update(extra)
+        tmp = self.out / 'launch.json.tmp'
+        tmp.write_text(json.dumps(info, indent=1))
+        os.replace(tmp, self.out / 'launch.json')
+
     def _write_summary(self, killed) -> None:
         wall = time.monotonic() - self.t_start if self.t_start else 0.0
-        summary = {'domain_id': self.domain_id, 'mode': self.cfg.mode,
-                   'namespace': self.cfg.namespace, 'without': list(self.cfg.without),
-                   'scenario': self.scenario_path, 'controller': self.cfg.controller,
-                   'observer': self.cfg.observer, 'wall_s': wall, 'exit_codes': self.codes,
-                   'sigkilled': sorted(killed), 'failed': self.failed, 'argv': self.argv,
-                   'deaths': self.deaths, 'respawns': self.respawns,
-                   'teardown_hung': list(self.teardown_hung)}
-        (self.out / 'launch.json').write_text(json.dumps(summary, indent=1))
+        self._write_run_info({'state': 'finished', 'wall_s': wall, 'exit_codes': self.codes,
+                              'sigkilled': sorted(killed), 'failed': self.failed,
+                              'argv': self.argv, 'deaths': self.deaths,
+                              'respawns': self.respawns,
+                              'teardown_hung': list(self.teardown_hung)})
 
 
 def failure_reasons(out: Path, codes: Dict[str, Optional[int]]) -> Dict[str, str]:

@@ -88,3 +88,19 @@ def controller_name(without: Tuple[str, ...], family: str, name: str = '') -> st
     if all(n in without for n in CONTROLLER_NODES):
         return EXTERNAL
     return family
+
+
+def node_params(name: str, without: Tuple[str, ...], outside_nodes: Optional[int],
+                family: str, name_override: str = '') -> dict:
+    """Return the parameters of graph node ``name`` in a run that leaves ``without`` out.
+
+    Every node: ``absent_nodes``; sim_node also ``ready_markers``,
+    ``controller_name`` and ``wait_for_graph_s`` 120 (an outside node is
+    started by hand: it gets two minutes to appear).
+    """
+    params = {'absent_nodes': ','.join(without)}
+    if name == 'sim_node':
+        params['ready_markers'] = ready_markers(without, outside_nodes)
+        params['controller_name'] = controller_name(without, family, name_override)
+        params['wait_for_graph_s'] = 120.0
+    return params

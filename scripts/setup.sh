@@ -24,7 +24,7 @@ if [ ! -x .venv/bin/python ]; then
   "$py" -m venv .venv
 fi
 .venv/bin/python -m pip install --quiet --upgrade pip
-.venv/bin/python -m pip install --quiet -r requirements.txt -c constraints.txt
+.venv/bin/python -m pip install --quiet -r requirements.txt -r requirements-dev.txt -c constraints.txt
 .venv/bin/python -m pip install --quiet --no-deps --no-build-isolation -e .
 # tf2_msgs (live /tf) has no pip wheel: built from vendor/tf2_msgs when missing
 bash scripts/build_tf2_msgs.sh

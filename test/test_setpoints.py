@@ -234,10 +234,10 @@ def test_goto_cli_refuses_bad_input_before_publishing(tmp_path, capsys):
     assert 'not a finite number' in capsys.readouterr().err
     assert main(['goto', '--run', str(tmp_path), '1', '0', '5']) == 2
     assert 'not a run folder' in capsys.readouterr().err
-    (tmp_path / 'launch.json').write_text(json.dumps({'domain_id': 7, 'exit_codes': {}}))
+    (tmp_path / 'launch.json').write_text(json.dumps({'domain_id': 7, 'state': 'finished'}))
     assert main(['goto', '--run', str(tmp_path), '1', '0', '5']) == 2
     assert 'has ended' in capsys.readouterr().err
     from aftdo_ros.commands.goto import run_target
-    doc = {'running': True, 'domain_id': 7, 'namespace': 'uav2'}
+    doc = {'state': 'running', 'domain_id': 7, 'namespace': '/uav2'}
     (tmp_path / 'launch.json').write_text(json.dumps(doc))
-    assert run_target(tmp_path) == (7, 'uav2')
+    assert run_target(tmp_path) == (7, '/uav2')

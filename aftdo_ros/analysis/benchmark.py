@@ -25,7 +25,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from aftdo_ros.analysis.paper import CONTROLLER_NAMES
-from aftdo_ros.core.observers import bandwidth
+from aftdo_ros.core.observers import bandwidth, make_observer
 from aftdo_ros.core.pipeline import observer_params
 from aftdo_ros.core.scenario import load_scenario
 from aftdo_ros.core.simulator import simulate
@@ -36,6 +36,7 @@ __all__ = ['SUMMARY_KEYS', 'run_seeds', 'summarise', 'robustness', 'observer_ban
 #: Metrics summarised over seeds, with their table headers and decimals.
 SUMMARY_KEYS = (
     ('overshoot_pct', 'overshoot %', 2),
+    ('fault_response_pct', 'fault response %', 2),
     ('estimation_error_pct', 'est. error % (t_f+0.5..5 s)', 2),
     ('estimation_error_transient_pct', 'est. error % (t_f..t_f+2 s)', 1),
     ('estimation_peak_pct', 'est. peak %', 0),
@@ -129,7 +130,8 @@ def observer_bandwidths(scenario) -> dict:
     for name in ('aftdo', 'eso', 'ndo'):
         p = observer_params(scenario, name)
         r = bandwidth.measure(name, p, scenario.control_dt)
-        r['params'] = {k: np.asarray(v, dtype=float).round(6).tolist() for k, v in p.items()}
+        used = make_observer(name, p).params
+        r['params'] = {k: np.asarray(v, dtype=float).round(6).tolist() for k, v in used.items()}
         out[name] = r
     return out
 

@@ -24,6 +24,10 @@ from pathlib import Path
 import sys
 import time
 
+from aftdo_ros.commands.target import (add_target_args, normalise_namespace, read_run_info,
+                                       resolve_target)
+from aftdo_ros.utils import CommandError, check_domain_id
+
 
 def add_parser(subparsers) -> None:
     """Register ``aftdo goto``."""
@@ -37,28 +41,19 @@ def add_parser(subparsers) -> None:
     p.add_argument('--yaw', type=float, default=0.0, help='yaw, deg about +z (default 0)')
     p.add_argument('--at', type=float, default=None,
                    help='sim time (s) from which the goal is the reference (default: at once)')
-    g = p.add_mutually_exclusive_group()
-    g.add_argument('--run', default=None, metavar='DIR',
-                   help='folder of a running `aftdo run` (its domain and namespace)')
-    g.add_argument('--namespace', default=None, help='vehicle namespace (default: none)')
-    p.add_argument('--domain-id', type=int, default=None,
-                   help='ROS_DOMAIN_ID of the graph (default: --run\'s, else $ROS_DOMAIN_ID)')
+    add_target_args(p)
     p.add_argument('--timeout', type=float, default=10.0,
                    help='wall seconds to wait for position_node (default 10)')
     p.set_defaults(func=run)
 
 
 def run_target(folder: 'str | Path'):
-    """Return ``(domain_id, namespace)`` of the run in ``folder`` (its ``launch.json``)."""
-    from aftdo_ros.utils import CommandError
-    path = Path(folder) / 'launch.json'
-    try:
-        doc = json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
-        raise CommandError(f'--run: {path}: not a run folder ({exc})') from None
-    if doc.get('running') is not True and 'exit_codes' in doc:
+    """Return ``(domain_id, namespace)`` of the run in ``folder``; refused when it has ended."""
+    info = read_run_info(folder)
+    if info.get('state') == 'finished':
         raise CommandError(f'--run: the run in {folder} has ended')
-    return int(doc['domain_id']), str(doc.get('namespace') or '')
+    return (check_domain_id(info['domain_id'], f'--run: domain_id of {folder}'),
+            normalise_namespace(info.get('namespace')))
 
 
 def goal_matched(node, pub, recorder: bool = False) -> bool:
@@ -167,21 +162,20 @@ def send(position, yaw_rad: float, at_s, namespace: str, timeout: float):
 
 def run(args) -> int:
     """Send the goal and print position_node's reply."""
-    from aftdo_ros.utils import CommandError, check_domain_id, env_domain_id
     for name in ('x', 'y', 'z', 'yaw'):
         if not math.isfinite(getattr(args, name)):
             raise CommandError(f'{name}: {getattr(args, name)} is not a finite number')
     if args.at is not None and not (math.isfinite(args.at) and args.at >= 0.0):
         raise CommandError(f'--at: {args.at} must be a sim time >= 0 s')
-    namespace = args.namespace or ''
-    domain = args.domain_id
-    if args.run:
-        run_domain, namespace = run_target(args.run)
-        domain = run_domain if domain is None else domain
+    if args.run is not None:
+        if args.domain_id is not None or args.namespace is not None:
+            raise CommandError('--run takes the domain id and namespace from the run folder: '
+                               'give --run or --domain-id/--namespace, not both')
+        domain, namespace = run_target(args.run)
+    else:
+        domain, namespace = resolve_target(args)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    if domain is not None:
-        os.environ['ROS_DOMAIN_ID'] = str(check_domain_id(domain, '--domain-id'))
-    env_domain_id()
+    os.environ['ROS_DOMAIN_ID'] = str(domain)
     reply = send((args.x, args.y, args.z), math.radians(args.yaw), args.at, namespace,
                  args.timeout)
     if reply is None:
