@@ -15,6 +15,8 @@ NODES = [
     'attitude_node',
     'recorder_node',
 ]
+#: the five graph nodes in one process (aftdo run --compose, compose:=true)
+CONTAINER = 'graph_container'
 
 
 def _tree(src):
@@ -47,7 +49,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': ['aftdo = aftdo_ros.cli:main'] + [
-            f'{name} = {PACKAGE}.nodes.entry:{name}' for name in NODES
+            f'{name} = {PACKAGE}.nodes.entry:{name}' for name in NODES + [CONTAINER]
         ],
     },
 )

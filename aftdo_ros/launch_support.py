@@ -6,7 +6,7 @@ exits non-zero only when an exception escapes an event handler (launch's
 shuts down and returns 1). So the launch file's ``OnProcessExit`` handler of
 every node calls :func:`exit_verdict`:
 
-* ``sim_node`` exits 0: the scenario is over: shut the launch down
+* ``sim_node`` (or ``graph_container``, which holds it) exits 0: the scenario is over: shut the launch down
   (``'shutdown'``, the other nodes get SIGINT, the recorder closes its bag);
 * any node exits 0 while the launch is shutting down, or a node other than
   ``sim_node`` exits 0 on its own: nothing to do (``'ignore'``);
@@ -18,6 +18,10 @@ import signal
 from typing import Optional
 
 END_NODE = 'sim_node'
+#: the process of the composed graph (``aftdo_ros.nodes.container``; launch ``compose:=true``)
+CONTAINER = 'graph_container'
+#: on the container's command line, starts one node's ``--ros-args``
+NODE_FLAG = '--node'
 EXIT_REASONS = {2: 'bad parameter or scenario',
                 3: 'the other nodes were not discovered in time'}
 
@@ -52,6 +56,6 @@ def exit_verdict(name: str, returncode: Optional[int], shutting_down: bool) -> s
         code = 'unknown' if returncode is None else returncode
         why = 'no exit code' if returncode is None else describe_exit(returncode)
         raise NodeFailed(f'{name} exited with code {code} ({why}): stopping the graph')
-    if name == END_NODE and not shutting_down:
+    if name in (END_NODE, CONTAINER) and not shutting_down:
         return 'shutdown'
     return 'ignore'

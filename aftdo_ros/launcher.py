@@ -35,6 +35,7 @@ from aftdo_ros.core import paths
 from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.registry import (BAG_DIR, GRAPH_NODES, LOGS_DIR, MODES, RECORDER_NODE,
                                      STATS_DIR)
+from aftdo_ros.launch_support import CONTAINER, NODE_FLAG
 
 RECORDER = RECORDER_NODE
 
@@ -123,6 +124,12 @@ class GraphConfig:
     respawn : bool
         Restart a graph node that dies mid-flight (as ``respawn=True`` in ROS
         launch; at most 3 times per node; not sim_node, not the recorder).
+    compose : bool
+        Run the five graph nodes in one process on one executor
+        (``graph_container``, :mod:`aftdo_ros.nodes.container`), each with the
+        command line it has as a process of its own; the recorder stays a
+        process of its own. Its log is ``logs/graph_container.log``, its exit
+        code is reported under ``graph_container``.
     """
 
     scenario: str
@@ -142,6 +149,7 @@ class GraphConfig:
     extra_subscribers: List[str] = field(default_factory=list)
     respawn: bool = False
     force: bool = False
+    compose: bool = False
 
     def validate(self) -> None:
         """Raise ConfigError naming the first bad field."""
@@ -213,11 +221,19 @@ class Graph:
         self._flying = False
         self._env = None
         self.scenario_path = str(paths.resolve('scenarios', cfg.scenario))
+        #: the process that holds sim_node (its end is the end of the run)
+        self.lead = CONTAINER if cfg.compose else 'sim_node'
 
     @property
     def names(self) -> List[str]:
         """Node names of this run, start order."""
         return list(GRAPH_NODES) + ([RECORDER] if self.cfg.record else [])
+
+    @property
+    def processes(self) -> List[str]:
+        """Process names of this run, start order (recorder first, so it sees tick 0)."""
+        graph = [CONTAINER] if self.cfg.compose else list(GRAPH_NODES)
+        return ([RECORDER] if self.cfg.record else []) + graph
 
     def environment(self) -> Dict[str, str]:
         """Return the environment of the node processes.
@@ -239,9 +255,18 @@ class Graph:
         return env
 
     def node_argv(self, name: str) -> List[str]:
-        """Return the full command line of node ``name``."""
+        """Return the full command line of node ``name`` (or of the container)."""
+        if name == CONTAINER:
+            argv = node_command(CONTAINER)
+            for node in GRAPH_NODES:
+                argv += [NODE_FLAG, node] + self.node_ros_args(node)
+            return argv
+        return node_command(name) + self.node_ros_args(name)
+
+    def node_ros_args(self, name: str) -> List[str]:
+        """Return node ``name``'s ``--ros-args ...`` (parameter file, overrides, namespace)."""
         cfg = self.cfg
-        argv = node_command(name) + ['--ros-args']
+        argv = ['--ros-args']
         params_file = paths.config_dir() / 'nodes' / f'{name}.yaml'
         if params_file.is_file():
             argv += ['--params-file', str(params_file)]
@@ -300,8 +325,7 @@ class Graph:
         env = self.environment()
         self._env = env
         self.t_start = time.monotonic()
-        order = ([RECORDER] if self.cfg.record else []) + list(GRAPH_NODES)
-        for name in order:
+        for name in self.processes:
             argv = self.node_argv(name)
             log = open(self.out / LOGS_DIR / f'{name}.log', 'wb')
             self._logs[name] = log
@@ -314,12 +338,12 @@ class Graph:
         return {name: p.poll() for name, p in self.procs.items()}
 
     def sim_done(self) -> bool:
-        """True once sim_node has exited."""
-        return self.procs['sim_node'].poll() is not None
+        """True once sim_node's process has exited."""
+        return self.procs[self.lead].poll() is not None
 
     def early_exits(self) -> List[str]:
-        """Nodes other than sim_node that exited before being stopped."""
-        return [n for n, c in self.poll().items() if c is not None and n != 'sim_node']
+        """Processes other than sim_node's that exited before being stopped."""
+        return [n for n, c in self.poll().items() if c is not None and n != self.lead]
 
     def progress(self) -> Optional[float]:
         """Return sim_node's sim time (s) from its stats file, or None before the first.
@@ -338,7 +362,7 @@ class Graph:
         if not self._flying:
             try:
                 self._flying = b'starting tick 0' in (
-                    self.out / LOGS_DIR / 'sim_node.log').read_bytes()
+                    self.out / LOGS_DIR / f'{self.lead}.log').read_bytes()
             except OSError:
                 pass
         return self._flying
@@ -410,7 +434,7 @@ class Graph:
                 self._on_death(name)
             if done:
                 self._show(bar)
-                return self.procs['sim_node'].returncode == 0
+                return self.procs[self.lead].returncode == 0
             now = time.monotonic()
             if timeout is not None and now - self.t_start > timeout:
                 print(f'aftdo run: timeout after {timeout:.0f} s', file=sys.stderr)
@@ -434,7 +458,7 @@ class Graph:
     def stop(self, drain_s: float = 0.5, sigint_timeout: float = 10.0,
              sigterm_timeout: float = 5.0) -> Dict[str, Optional[int]]:
         """Stop every process (SIGINT, then SIGTERM, then SIGKILL); return exit codes."""
-        if self.procs.get('sim_node') and self.procs['sim_node'].poll() is None:
+        if self.procs.get(self.lead) and self.procs[self.lead].poll() is None:
             drain_s = 0.0
         time.sleep(drain_s)
         killed = set()
@@ -490,6 +514,7 @@ class Graph:
     def _write_summary(self, killed) -> None:
         wall = time.monotonic() - self.t_start if self.t_start else 0.0
         summary = {'domain_id': self.domain_id, 'mode': self.cfg.mode,
+                   'compose': self.cfg.compose,
                    'scenario': self.scenario_path, 'controller': self.cfg.controller,
                    'observer': self.cfg.observer, 'wall_s': wall, 'exit_codes': self.codes,
                    'sigkilled': sorted(killed), 'failed': self.failed, 'argv': self.argv,

@@ -5,7 +5,13 @@ recorder_node, each with its parameter file from ``share/aftdo_ros/config/nodes`
 and the run's structural parameters. Arguments::
 
     scenario:=paper_b controller:=aftdo observer:=default mode:=lockstep
-    seed:=-1 duration:=0.0 out:=aftdo_run record:=true namespace:=''
+    seed:=-1 duration:=0.0 out:=aftdo_run record:=true namespace:='' compose:=false
+
+``compose:=true`` starts the five graph nodes in one process on one executor
+(``graph_container``, ``aftdo_ros.nodes.container``) instead of five: the
+same node classes and names, each node with its own parameter file and
+overrides on its own ``--node NAME --ros-args ...`` section of the
+container's command line; the recorder stays a process of its own.
 
 The run ends when sim_node exits 0 (sim time reached the duration): its
 ``OnProcessExit`` handler then shuts the launch down, which sends SIGINT to
@@ -21,14 +27,14 @@ import os
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, EmitEvent, LogInfo, RegisterEventHandler
-from launch.conditions import IfCondition
+from launch.conditions import IfCondition, UnlessCondition
 from launch.event_handlers import OnProcessExit
 from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, PythonExpression
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 
-from aftdo_ros.launch_support import exit_verdict
+from aftdo_ros.launch_support import CONTAINER, exit_verdict, NODE_FLAG
 
 from aftdo_ros.core.registry import (BAG_DIR, CONTROLLERS, GRAPH_NODES, MODES, OBSERVERS,
                                      STATS_DIR)
@@ -58,6 +64,9 @@ def generate_launch_description():
                               description='start recorder_node'),
         DeclareLaunchArgument('namespace', default_value='',
                               description='vehicle namespace'),
+        DeclareLaunchArgument('compose', default_value='false',
+                              description='true: the five graph nodes in one process '
+                                          '(graph_container), one executor'),
     ]
     ns = LaunchConfiguration('namespace')
     out = LaunchConfiguration('out')
@@ -71,13 +80,22 @@ def generate_launch_description():
         'duration': ParameterValue(LaunchConfiguration('duration'), value_type=float),
         'use_sim_time': lockstep,
     }
+    compose = LaunchConfiguration('compose')
     nodes = {}
+    container_args = []
     for name in GRAPH_NODES:
         params = [os.path.join(params_dir, f'{name}.yaml'), dict(common),
                   {'stats_file': PathJoinSubstitution([out, STATS_DIR, f'{name}.json'])}]
         params.append({'expect_recorder': LaunchConfiguration('record')})
         nodes[name] = Node(package='aftdo_ros', executable=name, name=name, namespace=ns,
-                           parameters=params, output='screen', emulate_tty=True)
+                           parameters=params, output='screen', emulate_tty=True,
+                           condition=UnlessCondition(compose))
+        # on a command line a value is typed as YAML (-p seed:=-1 is an integer)
+        raw = dict(params[1], seed=LaunchConfiguration('seed'),
+                   duration=LaunchConfiguration('duration'))
+        container_args += _container_section(name, [params[0], raw] + params[2:], ns)
+    nodes[CONTAINER] = Node(package='aftdo_ros', executable=CONTAINER, arguments=container_args,
+                            output='screen', emulate_tty=True, condition=IfCondition(compose))
     recorder = Node(package='aftdo_ros', executable='recorder_node', name='recorder_node',
                     namespace=ns, output='screen',
                     parameters=[os.path.join(params_dir, 'recorder_node.yaml'),
@@ -88,6 +106,19 @@ def generate_launch_description():
                                                    on_exit=_exit_handler(name)))
                 for name, action in list(nodes.items()) + [('recorder_node', recorder)]]
     return LaunchDescription(args + [recorder] + list(nodes.values()) + handlers)
+
+
+def _container_section(name, params, ns):
+    """Return node ``name``'s section of the container's command line (module docstring).
+
+    ``params``: the node's parameter file, then dicts of overrides (values may
+    be substitutions); the namespace is given as ``__ns:=/<ns>`` ('' is the root).
+    """
+    args = [NODE_FLAG, name, '--ros-args', '--params-file', params[0]]
+    for group in params[1:]:
+        for key, value in group.items():
+            args += ['-p', [f'{key}:=', value]]
+    return args + ['-r', ['__ns:=/', ns]]
 
 
 def _exit_handler(name):

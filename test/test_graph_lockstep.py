@@ -3,7 +3,12 @@
 Scenario B (paper_b) shortened to 9.0 s so it crosses the fault time (8.5 s):
 the lockstep graph against the offline simulator of the same scenario and
 seed, two lockstep runs against each other, message counts of every topic.
+The composed graph (the five nodes in one process, ``compose=True``) against
+the separate processes of the same scenario: the same messages bit for bit,
+the same nodes seen from outside, the same counts in the bag.
 """
+import threading
+import time
 
 import numpy as np
 import pytest
@@ -19,12 +24,32 @@ PROBED = ['sim/odom', 'control/motor_cmd', 'sim/rotor_speed', 'control/thrust_se
 pytestmark = pytest.mark.timeout(180)
 
 
-def _run(tmp_path_factory, name, record):
+def _run(tmp_path_factory, name, record, compose=False):
     out = tmp_path_factory.mktemp(name) / 'run'
     cfg = launcher.GraphConfig(scenario='paper_b', controller='aftdo', mode='lockstep',
                                out=str(out), duration=DURATION,
-                               domain_id=graph_util.fresh_domain(), record=record)
+                               domain_id=graph_util.fresh_domain(), record=record,
+                               compose=compose)
     return graph_util.run_probed(cfg, PROBED, timeout=150.0)
+
+
+def _graph_seen(names: dict, stop: threading.Event) -> None:
+    """Fill ``names`` with the nodes and the publishers of sim/odom seen by an outside node."""
+    import rclpy
+    from rclpy.node import Node
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = Node('aftdo_graph_watch', context=ctx)
+    try:
+        while not stop.is_set():
+            seen = {n for n, _ns in node.get_node_names_and_namespaces()}
+            names['nodes'] = names.get('nodes', set()) | seen
+            pubs = {i.node_name for i in node.get_publishers_info_by_topic('/sim/odom')}
+            names['sim_odom_publishers'] = names.get('sim_odom_publishers', set()) | pubs
+            time.sleep(0.2)
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
 
 
 @pytest.fixture(scope='module')
@@ -35,6 +60,24 @@ def run_a(tmp_path_factory):
 @pytest.fixture(scope='module')
 def run_b(tmp_path_factory):
     return _run(tmp_path_factory, 'lockstep_b', record=False)
+
+
+@pytest.fixture(scope='module')
+def run_composed(tmp_path_factory):
+    names, stop = {}, threading.Event()
+    watch = threading.Thread(target=_graph_seen, args=(names, stop), daemon=True)
+    dom = graph_util.fresh_domain()
+    watch.start()
+    try:
+        out = tmp_path_factory.mktemp('lockstep_composed') / 'run'
+        cfg = launcher.GraphConfig(scenario='paper_b', controller='aftdo', mode='lockstep',
+                                   out=str(out), duration=DURATION, domain_id=dom, record=True,
+                                   compose=True)
+        res, data = graph_util.run_probed(cfg, PROBED, timeout=150.0)
+    finally:
+        stop.set()
+        watch.join(timeout=10.0)
+    return res, data, names
 
 
 @pytest.fixture(scope='module')
@@ -81,7 +124,10 @@ def test_two_lockstep_runs_identical_controller_outputs(run_a, run_b):
 
 
 def test_publish_counts_match_nominal_rates_and_recorder(run_a):
-    res, _data = run_a
+    _check_counts(run_a[0])
+
+
+def _check_counts(res):
     pub = {}
     for st in res.stats.values():
         for name, n in st.get('published', {}).items():
@@ -111,3 +157,41 @@ def test_publish_counts_match_nominal_rates_and_recorder(run_a):
             assert counts.get('/' + t.name, 0) == pub[t.name], t.name
     assert counts['/run/info'] == 1
     assert counts['/fault/active'] == pub['fault/active']
+
+
+def test_composed_run_one_process_same_nodes_every_node_exits_zero(run_composed):
+    res, _data, seen = run_composed
+    assert res.ok, (res.codes, res.failed)
+    assert res.codes == {launcher.CONTAINER: 0, launcher.RECORDER: 0}
+    for name in launcher.GRAPH_NODES:
+        st = res.stats[name]
+        assert st['node'] == name and st['exit_code'] == 0 and st['closed'], name
+    sim = res.stats['sim_node']
+    assert sim['ticks'] == N_TICKS and sim['events'] == {}
+    # an outside node sees the five nodes under their names, sim/odom from sim_node
+    assert set(launcher.GRAPH_NODES) <= seen['nodes'], seen
+    assert 'sim_node' in seen['sim_odom_publishers'], seen
+
+
+def test_composed_equals_separate_bit_for_bit(run_a, run_composed):
+    da, dc = run_a[1], run_composed[1]
+    for topic in PROBED:
+        assert len(dc[topic][0]) == (N_TICKS if topic != 'control/thrust_setpoint'
+                                     else N_TICKS // 5), topic
+        np.testing.assert_array_equal(da[topic][0], dc[topic][0], err_msg=topic)
+        np.testing.assert_array_equal(da[topic][1], dc[topic][1], err_msg=topic)
+
+
+def test_composed_lockstep_matches_offline(run_composed, offline):
+    _res, data, _seen = run_composed
+    stamps, odom = data['sim/odom']
+    np.testing.assert_array_equal(stamps, np.arange(N_TICKS) * 4_000_000)
+    rms = float(np.sqrt(np.mean((odom[:, 2] - offline.state[:, 2]) ** 2)))
+    print(f'composed lockstep vs offline altitude: RMS {rms:.3e} m')
+    assert rms < 1e-3
+    np.testing.assert_allclose(data['control/motor_cmd'][1], offline.motor_cmd, rtol=0,
+                               atol=1e-3)
+
+
+def test_composed_publish_counts_match_nominal_rates_and_recorder(run_composed):
+    _check_counts(run_composed[0])

@@ -52,6 +52,10 @@ def add_parser(subparsers) -> None:
                    help='restart a node that dies mid-flight (as respawn=True in ROS launch; '
                         'at most 3 times, not sim_node or the recorder); without it the '
                         'flight goes on without the node')
+    p.add_argument('--compose', action='store_true',
+                   help='run the five graph nodes in one process on one executor '
+                        '(graph_container: same nodes, names, parameters and topics; the '
+                        'recorder stays a process of its own; no --respawn)')
     add_json_flag(p, 'the run summary')
     add_force_flag(p, 'an existing output folder DIR (its bag, logs and stats)')
     p.set_defaults(func=run)
@@ -82,7 +86,7 @@ def run(args) -> int:
                       duration=args.duration, noise_scale=args.noise_scale,
                       model=args.model, domain_id=args.domain_id,
                       record=not args.no_record, namespace=args.namespace,
-                      respawn=args.respawn, force=args.force)
+                      respawn=args.respawn, force=args.force, compose=args.compose)
     from aftdo_ros.launcher import Graph
     graph = Graph(cfg)          # config and scenario checked: errors before any process starts
     if not args.force:

@@ -16,12 +16,15 @@ and a second signal during that teardown turned a clean exit into -15 (the
 launcher still ends a stuck process with SIGKILL).
 """
 import importlib
+import os
 import signal
 import sys
 
 from aftdo_ros.core.registry import GRAPH_NODES, RECORDER_NODE
 
 NODES = tuple(GRAPH_NODES) + (RECORDER_NODE,)
+#: the composed process of the five graph nodes (:mod:`aftdo_ros.nodes.container`)
+CONTAINER = 'graph_container'
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 _requested = {'stop': False}
@@ -38,16 +41,20 @@ def stop_requested() -> bool:
 
 def main(name: str) -> int:
     """Catch SIGINT/SIGTERM, import node module ``name`` and return its ``main()``."""
-    if name not in NODES:
+    if name not in NODES + (CONTAINER,):
         raise ValueError(f'unknown node {name!r} (one of {", ".join(NODES)})')
     signal.signal(signal.SIGINT, _on_signal)
     signal.signal(signal.SIGTERM, _on_signal)
     # the aftdo launcher starts nodes with both blocked: a stop sent before this
     # point is pending and is taken by the handlers now
     signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
-    module = importlib.import_module(f'aftdo_ros.nodes.{name}')
+    module = importlib.import_module(
+        'aftdo_ros.nodes.' + ('container' if name == CONTAINER else name))
     if stop_requested():
         return 0
+    if name != RECORDER_NODE and os.environ.get('AFTDO_PROFILE_DIR'):
+        from aftdo_ros.bench import _profile   # aftdo bench graph --profile
+        _profile.install(name)
     code = int(module.main() or 0)
     # the interpreter's exit resets Python-handled signals to their default
     # action while DDS threads still run, and a second stop then ended a clean
@@ -71,4 +78,5 @@ fault_injector_node = _entry('fault_injector_node')
 observer_node = _entry('observer_node')
 position_node = _entry('position_node')
 attitude_node = _entry('attitude_node')
+graph_container = _entry(CONTAINER)
 recorder_node = _entry('recorder_node')

@@ -1,0 +1,188 @@
+"""Where a tick goes: wall and CPU time per callback, publish, message build and executor.
+
+Switched on for a node process (or the composed ``graph_container``) by the
+environment variable ``AFTDO_PROFILE_DIR`` (:data:`ENV`): the node's entry
+point (:mod:`aftdo_ros.nodes.entry`) calls :func:`install` before the node
+exists, which wraps, for every graph node of the process:
+
+* each subscription callback (``GraphNode.subscribe``): ``callback``,
+  keyed by topic; its time is the callback's own code (the stage call, the
+  conversions to numpy and the bookkeeping), without what is counted below;
+* ``GraphNode.publish``: ``publish``, keyed by topic (serialisation, the DDS
+  write and, within one process, the delivery to the local readers);
+* the message builders and readers of :mod:`aftdo_ros.messages`
+  (``odometry``, ``joint_state``, ``state_from_odometry``, ...): ``build``
+  and ``read``, keyed by function;
+* timer callbacks (``GraphNode.guarded_timer``): ``timer``;
+* ``run_step`` (the loop's per-turn checks): ``step``;
+* the executor's ``spin_once`` (:func:`aftdo_ros.nodes.common.make_executor`
+  returns a wrapper): ``executor``, the time inside ``spin_once`` outside
+  every callback: waiting for work, taking (and deserialising) the messages,
+  dispatching them. Its thread CPU time is the executor's cost; wall minus
+  CPU is mostly the wait.
+
+Every frame counts its own time only (exclusive: a callback's publishes are
+counted under ``publish``), in wall (``perf_counter``) and in thread CPU
+(``thread_time``) seconds, with the number of calls. At exit the process
+writes ``$AFTDO_PROFILE_DIR/<process>.json``:
+``{'process': ..., 'cpu_s': ..., 'entries': [{'node', 'kind', 'key', 'calls',
+'wall_s', 'cpu_s'}, ...]}``. The timing itself costs about 2 us per frame.
+"""
+import atexit
+import functools
+import json
+import os
+from pathlib import Path
+import time
+from typing import Dict, List, Tuple
+
+#: environment variable naming the folder of the profile files (unset: no profiling)
+ENV = 'AFTDO_PROFILE_DIR'
+
+#: message builders (numpy -> message) and readers (message -> numpy) that are timed
+BUILDERS = ('odometry', 'accel', 'joint_state', 'effectiveness_state', 'reference',
+            'quaternion', 'vector3', 'thrust', 'wind', 'clock', 'json_string', 'to_time')
+READERS = ('state_from_odometry', 'disturbance_from_accel', 'speeds_from_joint_state',
+           'quaternion_from_msg', 'vector_from_msg', 'thrust_from_msg', 'from_time',
+           'json_from_string')
+
+
+class Profiler:
+    """Exclusive wall/CPU time per ``(node, kind, key)`` frame (see the module docstring)."""
+
+    def __init__(self) -> None:
+        #: (node, kind, key) -> [calls, wall_s, cpu_s]
+        self.totals: Dict[Tuple[str, str, str], List[float]] = {}
+        #: open frames: [node, inner wall, inner cpu]
+        self.stack: List[list] = []
+
+    def node(self) -> str:
+        """Name of the node whose frame is innermost ('' outside any)."""
+        return self.stack[-1][0] if self.stack else ''
+
+    def call(self, node: str, kind: str, key: str, fn, *args, **kwargs):
+        """Call ``fn(*args, **kwargs)`` as a frame ``(node, kind, key)``; return its result."""
+        frame = [node or self.node(), 0.0, 0.0]
+        self.stack.append(frame)
+        w0, c0 = time.perf_counter(), time.thread_time()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            dw, dc = time.perf_counter() - w0, time.thread_time() - c0
+            self.stack.pop()
+            tot = self.totals.setdefault((frame[0], kind, key), [0, 0.0, 0.0])
+            tot[0] += 1
+            tot[1] += dw - frame[1]
+            tot[2] += dc - frame[2]
+            if self.stack:
+                self.stack[-1][1] += dw
+                self.stack[-1][2] += dc
+
+    def entries(self) -> List[dict]:
+        """Return the totals as a list of dicts."""
+        return [{'node': n, 'kind': k, 'key': key, 'calls': int(c), 'wall_s': w, 'cpu_s': cpu}
+                for (n, k, key), (c, w, cpu) in sorted(self.totals.items())]
+
+
+PROFILER = Profiler()
+
+
+class ProfiledExecutor:
+    """An executor whose ``spin_once`` is a profiled frame; everything else is delegated."""
+
+    def __init__(self, inner, process: str) -> None:
+        self._inner = inner
+        self._process = process
+
+    def spin_once(self, timeout_sec=None) -> None:
+        """The wrapped executor's ``spin_once``, timed as ``executor``."""
+        PROFILER.call(self._process, 'executor', 'spin_once', self._inner.spin_once,
+                      timeout_sec=timeout_sec)
+
+    def __getattr__(self, name):
+        return getattr(self._inner, name)
+
+
+def _wrap_messages() -> None:
+    from aftdo_ros import messages
+    for kind, names in (('build', BUILDERS), ('read', READERS)):
+        for name in names:
+            fn = getattr(messages, name)
+
+            @functools.wraps(fn)
+            def timed(*args, _fn=fn, _kind=kind, _name=name, **kwargs):
+                return PROFILER.call('', _kind, _name, _fn, *args, **kwargs)
+            setattr(messages, name, timed)
+
+
+def _wrap_nodes(process: str) -> None:
+    from aftdo_ros.nodes import common
+    node_cls = common.GraphNode
+    subscribe, publish = node_cls.subscribe, node_cls.publish
+    guarded_timer, run_step = node_cls.guarded_timer, node_cls.run_step
+    make_executor = common.make_executor
+
+    def p_subscribe(self, topic, callback, *args, **kwargs):
+        name = self.get_name()
+
+        def cb(msg, _cb=callback, _topic=topic.name):
+            return PROFILER.call(name, 'callback', _topic, _cb, msg)
+        return subscribe(self, topic, cb, *args, **kwargs)
+
+    def p_publish(self, topic, msg, t_ns=None):
+        return PROFILER.call(self.get_name(), 'publish', topic.name, publish, self, topic, msg,
+                             t_ns)
+
+    def p_timer(self, period_s, callback, **kwargs):
+        name = self.get_name()
+        key = getattr(callback, '__name__', 'timer')
+
+        def cb(_cb=callback):
+            return PROFILER.call(name, 'timer', key, _cb)
+        return guarded_timer(self, period_s, cb, **kwargs)
+
+    def p_step(self):
+        return PROFILER.call(self.get_name(), 'step', 'run_step', run_step, self)
+
+    node_cls.subscribe, node_cls.publish = p_subscribe, p_publish
+    node_cls.guarded_timer, node_cls.run_step = p_timer, p_step
+    common.make_executor = lambda kind: ProfiledExecutor(make_executor(kind), process)
+
+
+def dump(folder: str, process: str) -> Path:
+    """Write the profile of this process to ``folder/<process>.json``; return the path."""
+    path = Path(folder) / f'{process}.json'
+    path.parent.mkdir(parents=True, exist_ok=True)
+    doc = {'process': process, 'cpu_s': time.process_time(), 'entries': PROFILER.entries()}
+    tmp = path.with_suffix('.json.tmp')
+    tmp.write_text(json.dumps(doc, indent=1))
+    os.replace(tmp, path)
+    return path
+
+
+def install(process: str) -> bool:
+    """Profile this process when ``$AFTDO_PROFILE_DIR`` is set; return True when it is.
+
+    Call before the node is built (the wrappers act on the classes and on
+    :mod:`aftdo_ros.messages`). The recorder is not profiled (only the graph
+    nodes' classes are wrapped).
+    """
+    folder = os.environ.get(ENV, '')
+    if not folder:
+        return False
+    _wrap_messages()
+    _wrap_nodes(process)
+    atexit.register(dump, folder, process)
+    return True
+
+
+def load(folder: Path) -> Dict[str, dict]:
+    """Return ``{process: profile}`` of every profile file in ``folder``."""
+    out = {}
+    for f in sorted(Path(folder).glob('*.json')):
+        try:
+            doc = json.loads(f.read_text())
+        except (OSError, ValueError):
+            continue
+        out[doc.get('process', f.stem)] = doc
+    return out
