@@ -6,7 +6,8 @@ exits non-zero only when an exception escapes an event handler (launch's
 shuts down and returns 1). So the launch file's ``OnProcessExit`` handler of
 every node calls :func:`exit_verdict`:
 
-* ``sim_node`` (or ``graph_container``, which holds it) exits 0: the scenario is over: shut the launch down
+* ``sim_node`` (or ``graph_container``, which holds it) exits 0: the
+  scenario is over: shut the launch down
   (``'shutdown'``, the other nodes get SIGINT, the recorder closes its bag);
 * any node exits 0 while the launch is shutting down, or a node other than
   ``sim_node`` exits 0 on its own: nothing to do (``'ignore'``);

@@ -25,8 +25,11 @@ Every frame counts its own time only (exclusive: a callback's publishes are
 counted under ``publish``), in wall (``perf_counter``) and in thread CPU
 (``thread_time``) seconds, with the number of calls. At exit the process
 writes ``$AFTDO_PROFILE_DIR/<process>.json``:
-``{'process': ..., 'cpu_s': ..., 'entries': [{'node', 'kind', 'key', 'calls',
-'wall_s', 'cpu_s'}, ...]}``. The timing itself costs about 2 us per frame.
+``{'process', 'window_cpu_s', 'window_wall_s', 'entries': [{'node', 'kind',
+'key', 'calls', 'wall_s', 'cpu_s'}, ...]}``; the totals count from the
+process's first subscription callback, ``window_*`` is the process CPU (every
+thread: the DDS threads too) and the wall time from the first to the last
+callback. The timing itself costs about 2 us per frame.
 """
 import atexit
 import functools
@@ -55,13 +58,22 @@ class Profiler:
         self.totals: Dict[Tuple[str, str, str], List[float]] = {}
         #: open frames: [node, inner wall, inner cpu]
         self.stack: List[list] = []
+        #: process CPU s (all threads) and wall s at the first and the last callback
+        self.window = [None, None, None, None]
 
     def node(self) -> str:
         """Name of the node whose frame is innermost ('' outside any)."""
         return self.stack[-1][0] if self.stack else ''
 
     def call(self, node: str, kind: str, key: str, fn, *args, **kwargs):
-        """Call ``fn(*args, **kwargs)`` as a frame ``(node, kind, key)``; return its result."""
+        """Call ``fn(*args, **kwargs)`` as a frame ``(node, kind, key)``; return its result.
+
+        The totals start at the first subscription callback (the first message
+        of the run: start-up and discovery are not counted).
+        """
+        if kind == 'callback' and self.window[0] is None:
+            self.totals.clear()
+            self.window[0], self.window[2] = time.process_time(), time.perf_counter()
         frame = [node or self.node(), 0.0, 0.0]
         self.stack.append(frame)
         w0, c0 = time.perf_counter(), time.thread_time()
@@ -77,6 +89,8 @@ class Profiler:
             if self.stack:
                 self.stack[-1][1] += dw
                 self.stack[-1][2] += dc
+            if kind == 'callback':
+                self.window[1], self.window[3] = time.process_time(), time.perf_counter()
 
     def entries(self) -> List[dict]:
         """Return the totals as a list of dicts."""
@@ -153,7 +167,10 @@ def dump(folder: str, process: str) -> Path:
     """Write the profile of this process to ``folder/<process>.json``; return the path."""
     path = Path(folder) / f'{process}.json'
     path.parent.mkdir(parents=True, exist_ok=True)
-    doc = {'process': process, 'cpu_s': time.process_time(), 'entries': PROFILER.entries()}
+    c0, c1, w0, w1 = PROFILER.window
+    doc = {'process': process, 'entries': PROFILER.entries(),
+           'window_cpu_s': None if c0 is None else c1 - c0,
+           'window_wall_s': None if w0 is None else w1 - w0}
     tmp = path.with_suffix('.json.tmp')
     tmp.write_text(json.dumps(doc, indent=1))
     os.replace(tmp, path)

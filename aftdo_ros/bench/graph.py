@@ -13,6 +13,12 @@ node in this process that subscribes to every stream topic. Prints:
 * CPU per node: (utime + stime) from ``/proc/<pid>/stat`` over the run,
   divided by the wall time, in % of one core.
 
+``--modes separate,composed`` runs the separate and the composed graph side
+by side instead (lockstep ticks/s, real-time factor at the scenario's rate
+and at 500 Hz, latency, CPU per process, with and without the recorder), and
+``--profile`` prints where a lockstep tick goes, per node and per callback,
+in each mode (:mod:`aftdo_ros.bench._modes`).
+
 :class:`Probe` is reused by the whole-graph tests.
 """
 import argparse
@@ -299,9 +305,9 @@ def main(argv=None) -> int:
     ap.add_argument('--scenario', default='paper_b',
                     help='scenario name or YAML path (default paper_b)')
     ap.add_argument('--controller', default='aftdo', help='controller family (default aftdo)')
-    ap.add_argument('--duration', type=float, default=20.0,
+    ap.add_argument('--duration', type=float, default=None,
                     help='run length, s (sim time = wall time in realtime mode; '
-                         'default 20)')
+                         'default 20, with --modes or --profile 10)')
     ap.add_argument('--no-record', action='store_true', help='do not start recorder_node')
     ap.add_argument('--out', default=None, help='run folder (default: a temporary one)')
     ap.add_argument('--json', action='store_true',
@@ -311,7 +317,22 @@ def main(argv=None) -> int:
                     help='also write the figures to this JSON file')
     ap.add_argument('--probe-all', action='store_true',
                     help='the probe subscribes to every stream (costs CPU), not just two')
+    ap.add_argument('--modes', default=None, metavar='LIST',
+                    help='comma-separated: separate, composed: run each mode side by side '
+                         '(lockstep, realtime at the scenario\'s rate and at 500 Hz, with '
+                         'and without the recorder) and print the table')
+    ap.add_argument('--profile', action='store_true',
+                    help='profile a lockstep run of each mode of --modes (default both): '
+                         'wall and CPU time per tick per node and callback')
+    ap.add_argument('--ablate', action='store_true',
+                    help='with --profile: one more composed run per optimisation, switched off')
+    ap.add_argument('--top', type=int, default=0,
+                    help='with --profile: print only the N costliest rows (0: all)')
     args = ap.parse_args(argv)
+    if args.modes is not None or args.profile:
+        return _modes_main(args)
+    if args.duration is None:
+        args.duration = 20.0
 
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     sc = load_scenario(args.scenario, duration=args.duration)
@@ -413,6 +434,36 @@ def main(argv=None) -> int:
     if tmp is not None:
         tmp.cleanup()
     return 0 if ok and all(c == 0 for c in codes.values()) else 1
+
+
+def _modes_main(args) -> int:
+    """``--modes`` / ``--profile`` (:mod:`aftdo_ros.bench._modes`)."""
+    from aftdo_ros.bench import _modes
+    modes = [m.strip() for m in (args.modes or ','.join(_modes.MODES)).split(',') if m.strip()]
+    bad = [m for m in modes if m not in _modes.MODES]
+    if bad or not modes:
+        print(f'error: --modes: {", ".join(bad) or "empty"} (choose from '
+              f'{", ".join(_modes.MODES)})', file=sys.stderr)
+        return 2
+    duration = 10.0 if args.duration is None else args.duration
+    write = _modes.main_write(args.json)
+    write(f'aftdo bench graph: {args.scenario}/{args.controller}, {duration:g} s per run, '
+          f'modes {", ".join(modes)}')
+    if args.profile:
+        res = _modes.run_profiles(args.scenario, args.controller, modes, duration,
+                                  not args.no_record, args.ablate, write, args.top)
+        figures = {k: {'run': v['run'], 'profiles': v['profiles']} for k, v in res.items()}
+        ok = all(v['run']['ok'] for v in res.values())
+    else:
+        records = (False,) if args.no_record else (True, False)
+        figures = _modes.run_matrix(args.scenario, args.controller, modes, duration,
+                                    records=records, write=write)
+        ok = all(r['ok'] for by_mode in figures.values() for r in by_mode.values())
+    if args.json_out:
+        Path(args.json_out).write_text(json.dumps(clean(figures), indent=1))
+    if args.json:
+        print_json(figures)
+    return 0 if ok else 1
 
 
 if __name__ == '__main__':

@@ -18,9 +18,14 @@ Command line::
 
     graph_container --node sim_node --ros-args ... --node fault_injector_node --ros-args ...
 
-Loop: one ``spin_once`` of the shared executor, then every node's
-``run_step`` (:class:`~aftdo_ros.nodes.common.RunHooks`), until ``sim_node``
-is done or SIGINT/SIGTERM arrives. A node other than ``sim_node`` that is
+Loop: ``spin_once`` of the shared executor (at most 20 ms) until
+:data:`STEP_S` of wall time went by since the last turn, then every node's
+``run_step`` (:class:`~aftdo_ros.nodes.common.RunHooks`: its wall-clock
+deadline checks, which a node process makes after each ``spin_once``),
+until ``sim_node`` is done or SIGINT/SIGTERM arrives. With
+``AFTDO_CONTAINER_LOOP=every`` every ``spin_once`` is followed by every
+node's ``run_step``, as in a node process (the baseline of
+``aftdo bench graph --profile``). A node other than ``sim_node`` that is
 done (an error) is closed and taken out; the others go on. At the end every
 node is closed (``sim_node`` first: its final stats and last tick; then the
 others, each flushing to the recorder) and destroyed. The exit code is the
@@ -30,8 +35,10 @@ bounded teardown are handled as in :func:`aftdo_ros.nodes.common.run`.
 """
 import faulthandler
 import importlib
+import os
 import signal
 import sys
+import time
 from typing import List, Sequence, Tuple
 
 import rclpy
@@ -51,6 +58,10 @@ NODE_CLASSES = {
 }
 #: the node whose end ends the container (the plant: sim time reached the duration)
 LEAD_NODE = 'sim_node'
+#: wall s between two turns of every node's run_step (its deadline checks)
+STEP_S = 0.005
+#: environment variable choosing the loop: ``every`` (run_step after every spin_once)
+LOOP_ENV = 'AFTDO_CONTAINER_LOOP'
 
 
 def parse_argv(argv: Sequence[str]) -> List[Tuple[str, List[str]]]:
@@ -143,9 +154,8 @@ def run_composed(specs: Sequence[Tuple[str, List[str]]]) -> int:
             for node in nodes:
                 node.run_start()
             live = list(nodes)
-            spin_s = min(n.run_spin_s for n in nodes)
-            while rclpy.ok() and not lead.done and not stop['flag']:
-                executor.spin_once(timeout_sec=spin_s)
+
+            def steps() -> bool:
                 for node in live:
                     node.run_step()
                 for node in [n for n in live if n.done and n is not lead]:
@@ -153,6 +163,18 @@ def run_composed(specs: Sequence[Tuple[str, List[str]]]) -> int:
                     live.remove(node)
                     executor.remove_node(node)
                     _close(node)
+                return lead.done or stop['flag'] or not rclpy.ok()
+
+            spin_s = min(n.run_spin_s for n in nodes)
+            every = 0.0 if os.environ.get(LOOP_ENV, '') == 'every' else STEP_S
+            last = time.monotonic()
+            while not steps():
+                while True:
+                    executor.spin_once(timeout_sec=spin_s)
+                    now = time.monotonic()
+                    if now - last >= every or lead.done or stop['flag']:
+                        last = now
+                        break
             for node in live:
                 node.run_drain(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
