@@ -54,7 +54,7 @@ def _fake_modules(share: Path):
         return m
     kinds = {n: type(n, (_Rec,), {}) for n in (
         'LaunchDescription', 'DeclareLaunchArgument', 'EmitEvent', 'LogInfo',
-        'RegisterEventHandler', 'IfCondition', 'OnProcessExit', 'Shutdown',
+        'RegisterEventHandler', 'IfCondition', 'UnlessCondition', 'OnProcessExit', 'Shutdown',
         'LaunchConfiguration', 'PathJoinSubstitution', 'PythonExpression', 'Node',
         'ParameterValue')}
     mod('ament_index_python')
@@ -62,7 +62,8 @@ def _fake_modules(share: Path):
     mod('launch', LaunchDescription=kinds['LaunchDescription'])
     mod('launch.actions', **{k: kinds[k] for k in ('DeclareLaunchArgument', 'EmitEvent',
                                                    'LogInfo', 'RegisterEventHandler')})
-    mod('launch.conditions', IfCondition=kinds['IfCondition'])
+    mod('launch.conditions', IfCondition=kinds['IfCondition'],
+        UnlessCondition=kinds['UnlessCondition'])
     mod('launch.event_handlers', OnProcessExit=kinds['OnProcessExit'])
     mod('launch.events', Shutdown=kinds['Shutdown'])
     mod('launch.substitutions', **{k: kinds[k] for k in (
@@ -87,7 +88,8 @@ def description(monkeypatch, tmp_path):
 def test_nodes_named_after_their_executables_and_typed_arguments(description):
     ld, kinds = description
     entities = ld.args[0]
-    nodes = [e for e in entities if isinstance(e, kinds['Node'])]
+    nodes = [e for e in entities if isinstance(e, kinds['Node'])
+             and e.kwargs['executable'] != 'graph_container']
     names = {n.kwargs['executable']: n.kwargs['name'] for n in nodes}
     assert names == {k: k for k in ('sim_node', 'fault_injector_node', 'observer_node',
                                     'position_node', 'attitude_node', 'recorder_node')}
@@ -108,7 +110,7 @@ def test_exit_handlers_shut_down_on_success_and_fail_loudly(description):
         if isinstance(e, kinds['RegisterEventHandler']):
             h = e.args[0]
             handlers[h.kwargs['target_action'].kwargs['executable']] = h.kwargs['on_exit']
-    assert len(handlers) == 6
+    assert len(handlers) == 7
 
     class Event:
         def __init__(self, code):
@@ -117,9 +119,10 @@ def test_exit_handlers_shut_down_on_success_and_fail_loudly(description):
     class Context:
         def __init__(self, down):
             self.is_shutdown = down
-    out = handlers['sim_node'](Event(0), Context(False))
-    emits = [a for a in out if isinstance(a, kinds['EmitEvent'])]
-    assert len(emits) == 1 and isinstance(emits[0].kwargs['event'], kinds['Shutdown'])
+    for lead in ('sim_node', 'graph_container'):
+        out = handlers[lead](Event(0), Context(False))
+        emits = [a for a in out if isinstance(a, kinds['EmitEvent'])]
+        assert len(emits) == 1 and isinstance(emits[0].kwargs['event'], kinds['Shutdown'])
     assert handlers['observer_node'](Event(0), Context(True)) is None
     for name, fn in handlers.items():
         with pytest.raises(NodeFailed, match=name):
@@ -141,3 +144,49 @@ def test_aftdo_run_names_each_failed_node_and_its_error(tmp_path):
                     'is not one of events, single',
         'observer_node': 'exit -9 (killed by SIGKILL): [INFO] still going',
         'attitude_node': 'did not exit'}
+
+
+def _text(arg, kinds):
+    """A command-line argument of the stand-in launch: str, or a list of parts."""
+    if isinstance(arg, list):
+        return ''.join(_text(a, kinds) for a in arg)
+    if isinstance(arg, kinds['LaunchConfiguration']):
+        return '$' + arg.args[0]
+    if isinstance(arg, kinds['PathJoinSubstitution']):
+        return '/'.join(_text(a, kinds) for a in arg.args[0])
+    if isinstance(arg, kinds['PythonExpression']):
+        return '$expr'
+    return str(arg)
+
+
+def test_compose_argument_one_container_or_five_processes(description):
+    ld, kinds = description
+    entities = ld.args[0]
+    defaults = {e.args[0]: e.kwargs['default_value'] for e in entities
+                if isinstance(e, kinds['DeclareLaunchArgument'])}
+    assert defaults['compose'] == 'false'
+    nodes = {e.kwargs['executable']: e for e in entities if isinstance(e, kinds['Node'])}
+    container = nodes['graph_container']
+    assert isinstance(container.kwargs['condition'], kinds['IfCondition'])
+    assert container.kwargs['condition'].args[0].args[0] == 'compose'
+    for name in ('sim_node', 'fault_injector_node', 'observer_node', 'position_node',
+                 'attitude_node'):
+        cond = nodes[name].kwargs['condition']
+        assert isinstance(cond, kinds['UnlessCondition']), name
+        assert cond.args[0].args[0] == 'compose'
+    assert 'condition' not in nodes['recorder_node'].kwargs or isinstance(
+        nodes['recorder_node'].kwargs['condition'], kinds['IfCondition'])
+    # the container's command line: one section per node, each with the node's own
+    # parameter file and overrides (parsed by the container itself)
+    from aftdo_ros.nodes.container import parse_argv
+    argv = [_text(a, kinds) for a in container.kwargs['arguments']]
+    specs = dict(parse_argv(argv))
+    assert list(specs) == ['sim_node', 'fault_injector_node', 'observer_node',
+                           'position_node', 'attitude_node']
+    for name, args in specs.items():
+        assert args[:3] == ['--ros-args', '--params-file', str(Path(args[2]))]
+        assert args[2].endswith(f'config/nodes/{name}.yaml')
+        assert f'stats_file:=$out/stats/{name}.json' in args
+        assert 'scenario:=$scenario' in args and 'seed:=$seed' in args
+        assert 'use_sim_time:=$expr' in args and 'expect_recorder:=$record' in args
+        assert args[-2:] == ['-r', '__ns:=/$namespace']
