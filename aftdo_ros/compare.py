@@ -141,7 +141,8 @@ def _run_graph(scenario_arg: str, controller: str, run_dir: Path, mode: str, see
                stream: TextIO, prefix: str, timeout: Optional[float],
                bench: Optional[dict] = None) -> bool:
 
-    stream.write(f'{prefix} starting the node graph ({mode})\n')
+    how = 'composed' if (bench or {}).get('compose') else 'separate processes'
+    stream.write(f'{prefix} starting the node graph ({mode}, {how})\n')
     stream.flush()
     # a comparison flies only the scenario's schedule: runtime commands are refused
     cfg = GraphConfig(scenario=scenario_arg, controller=controller, mode=mode,
@@ -171,7 +172,8 @@ def compare(scenario: str, controllers: 'str | Sequence[str]', out_dir: 'str | P
             seeds: int = 0, robustness_scales: Optional[Sequence[float]] = None,
             stream: Optional[TextIO] = None,
             title: Optional[str] = None,
-            on_run: Optional[Callable[[str, Path], None]] = None) -> CompareResult:
+            on_run: Optional[Callable[[str, Path], None]] = None,
+            compose: bool = True) -> CompareResult:
     """Run ``scenario`` once per controller, keep the bags, write the report.
 
     Parameters
@@ -210,6 +212,10 @@ def compare(scenario: str, controllers: 'str | Sequence[str]', out_dir: 'str | P
         Report title.
     on_run : callable, optional
         Called as ``on_run(controller, bag_path)`` after each run.
+    compose : bool
+        Graph runs: the five graph nodes in one process (``aftdo run
+        --compose``; the default: the same messages as separate processes,
+        bit for bit, in less wall time); False: one process per node.
 
     Raises
     ------
@@ -250,7 +256,7 @@ def compare(scenario: str, controllers: 'str | Sequence[str]', out_dir: 'str | P
             ok = _run_offline(scenario_arg, name, bag, seed, duration, stream, prefix, bench)
         else:
             ok = _run_graph(scenario_arg, name, run_dir, mode, seed, duration, stream, prefix,
-                            timeout, bench)
+                            timeout, dict(bench, compose=compose))
         walls.append(time.monotonic() - t0)
         if not ok:
             failed.append(name)

@@ -52,6 +52,10 @@ def add_parser(subparsers) -> None:
     parser.add_argument('--timeout', type=float, default=None, metavar='S',
                         help='wall-clock limit per graph run, s')
     parser.add_argument('--title', default=None, help='report title')
+    parser.add_argument('--separate', action='store_true',
+                        help='graph runs with one process per node (default: the five graph '
+                             'nodes composed in one process, aftdo run --compose: the same '
+                             'messages bit for bit, faster)')
     parser.set_defaults(func=run)
 
 
@@ -69,7 +73,8 @@ def run(args) -> int:
                   mode=args.mode, seed=args.seed, preset=args.preset, duration=args.duration,
                   force=args.force, timeout=args.timeout, title=args.title,
                   noise_scale=args.noise_scale, model=args.model, seeds=args.seeds,
-                  robustness_scales=ROBUSTNESS_SCALES if args.robustness else None)
+                  robustness_scales=ROBUSTNESS_SCALES if args.robustness else None,
+                  compose=not args.separate)
     out = sys.stderr if args.json else sys.stdout
     print(res.table, file=out)
     if not any(is_paper_scenario(m.get('scenario')) for m in res.metrics):
