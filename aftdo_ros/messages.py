@@ -12,6 +12,7 @@ The world velocity round trip ``R (R^T v)`` is exact to a few ulp (1e-15
 relative), every other field is copied bit for bit.
 """
 import json
+import math
 from typing import Optional, Sequence, Tuple
 
 import numpy as np
@@ -38,6 +39,15 @@ def to_time(t_ns: int) -> Time:
     """Return a ``builtin_interfaces/Time`` for ``t_ns`` nanoseconds (>= 0)."""
     t_ns = int(t_ns)
     return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
+
+
+def set_stamp(stamp: Time, t_ns: int) -> None:
+    """Set a message's ``builtin_interfaces/Time`` field in place to ``t_ns`` nanoseconds.
+
+    What :func:`to_time` gives, without building a Time (the builders below
+    fill the header their message already has).
+    """
+    stamp.sec, stamp.nanosec = divmod(int(t_ns), 1_000_000_000)
 
 
 def from_time(stamp: Time) -> int:
@@ -70,7 +80,9 @@ def tick_time(k: int, control_period_s: float) -> float:
 
 def clock(t_ns: int) -> Clock:
     """Return a ``rosgraph_msgs/Clock`` at ``t_ns``."""
-    return Clock(clock=to_time(t_ns))
+    msg = Clock()
+    set_stamp(msg.clock, t_ns)
+    return msg
 
 
 def _check(arr, n: int, what: str) -> np.ndarray:
@@ -99,18 +111,21 @@ def odometry(state: Sequence[float], t_ns: int,
     if s.shape[0] < 13:
         raise ValueError(f'state: expected at least 13 values, got {s.shape[0]}')
     msg = Odometry()
-    msg.header.stamp = to_time(t_ns)
+    set_stamp(msg.header.stamp, t_ns)
     msg.header.frame_id = frame_id
     msg.child_frame_id = child_frame_id
-    pos = msg.pose.pose.position
-    pos.x, pos.y, pos.z = float(s[0]), float(s[1]), float(s[2])
-    ori = msg.pose.pose.orientation
-    ori.x, ori.y, ori.z, ori.w = float(s[6]), float(s[7]), float(s[8]), float(s[9])
-    v_body = rotation.quat_to_rot(s[6:10]).T @ s[3:6]
-    lin = msg.twist.twist.linear
-    lin.x, lin.y, lin.z = float(v_body[0]), float(v_body[1]), float(v_body[2])
-    ang = msg.twist.twist.angular
-    ang.x, ang.y, ang.z = float(s[10]), float(s[11]), float(s[12])
+    x = s[:13].tolist()     # Python floats, once (not one float() per field)
+    pose = msg.pose.pose
+    pos = pose.position
+    pos.x, pos.y, pos.z = x[0], x[1], x[2]
+    ori = pose.orientation
+    ori.x, ori.y, ori.z, ori.w = x[6], x[7], x[8], x[9]
+    v_body = (rotation.quat_to_rot(s[6:10]).T @ s[3:6]).tolist()
+    twist = msg.twist.twist
+    lin = twist.linear
+    lin.x, lin.y, lin.z = v_body
+    ang = twist.angular
+    ang.x, ang.y, ang.z = x[10], x[11], x[12]
     return msg
 
 
@@ -136,11 +151,13 @@ def accel(d: Sequence[float], t_ns: int, frame_id: str = topics.FRAME_WORLD) -> 
     """
     d = _check(d, 6, 'd')
     msg = AccelStamped()
-    msg.header.stamp = to_time(t_ns)
+    set_stamp(msg.header.stamp, t_ns)
     msg.header.frame_id = frame_id
     a = msg.accel
-    a.linear.x, a.linear.y, a.linear.z = float(d[0]), float(d[1]), float(d[2])
-    a.angular.x, a.angular.y, a.angular.z = float(d[3]), float(d[4]), float(d[5])
+    v = d.tolist()
+    lin, ang = a.linear, a.angular
+    lin.x, lin.y, lin.z = v[0], v[1], v[2]
+    ang.x, ang.y, ang.z = v[3], v[4], v[5]
     return msg
 
 
@@ -158,10 +175,10 @@ def joint_state(omega: Sequence[float], t_ns: int,
     """Return ``sensor_msgs/JointState`` with ``velocity`` = rotor speeds (4,) rad/s."""
     w = _check(omega, 4, 'rotor speeds')
     msg = JointState()
-    msg.header.stamp = to_time(t_ns)
+    set_stamp(msg.header.stamp, t_ns)
     msg.header.frame_id = frame_id
     msg.name = list(topics.MOTOR_NAMES)
-    msg.velocity = [float(v) for v in w]
+    msg.velocity = w.tolist()
     return msg
 
 
@@ -172,11 +189,12 @@ def effectiveness_state(lam: Sequence[float], t_ns: int,
     effectiveness ``sqrt(max(lambda, 0))``, motor1..motor4."""
     lam = _check(lam, 4, 'effectiveness')
     msg = JointState()
-    msg.header.stamp = to_time(t_ns)
+    set_stamp(msg.header.stamp, t_ns)
     msg.header.frame_id = frame_id
     msg.name = list(topics.MOTOR_NAMES)
-    msg.position = [float(v) for v in lam]
-    msg.velocity = [float(np.sqrt(max(v, 0.0))) for v in lam]
+    vals = lam.tolist()
+    msg.position = vals
+    msg.velocity = [math.sqrt(max(v, 0.0)) for v in vals]   # IEEE sqrt: as np.sqrt
     return msg
 
 
@@ -206,11 +224,13 @@ def reference(p_ref: Sequence[float], yaw_ref: float, t_ns: int,
     """Return ``geometry_msgs/PoseStamped``: position reference (m, world), yaw as a quaternion."""
     p = _check(p_ref, 3, 'p_ref')
     msg = PoseStamped()
-    msg.header.stamp = to_time(t_ns)
+    set_stamp(msg.header.stamp, t_ns)
     msg.header.frame_id = frame_id
-    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (float(v) for v in p)
+    pos = msg.pose.position
+    pos.x, pos.y, pos.z = p.tolist()
     o = msg.pose.orientation
-    o.x, o.y, o.z, o.w = (float(v) for v in rotation.euler_to_quat([0.0, 0.0, float(yaw_ref)]))
+    q = np.asarray(rotation.euler_to_quat([0.0, 0.0, float(yaw_ref)]), dtype=np.float64)
+    o.x, o.y, o.z, o.w = q.tolist()
     return msg
 
 
@@ -227,10 +247,10 @@ def quaternion(q: Sequence[float], t_ns: int,
     """Return ``geometry_msgs/QuaternionStamped`` of ``q`` (4,) xyzw, body->world."""
     q = _check(q, 4, 'q_d')
     msg = QuaternionStamped()
-    msg.header.stamp = to_time(t_ns)
+    set_stamp(msg.header.stamp, t_ns)
     msg.header.frame_id = frame_id
     o = msg.quaternion
-    o.x, o.y, o.z, o.w = (float(v) for v in q)
+    o.x, o.y, o.z, o.w = q.tolist()
     return msg
 
 
@@ -244,9 +264,10 @@ def vector3(v: Sequence[float], t_ns: int, frame_id: str) -> Vector3Stamped:
     """Return ``geometry_msgs/Vector3Stamped`` of ``v`` (3,) in ``frame_id``."""
     v = _check(v, 3, 'vector')
     msg = Vector3Stamped()
-    msg.header.stamp = to_time(t_ns)
+    set_stamp(msg.header.stamp, t_ns)
     msg.header.frame_id = frame_id
-    msg.vector.x, msg.vector.y, msg.vector.z = (float(a) for a in v)
+    vec = msg.vector
+    vec.x, vec.y, vec.z = v.tolist()
     return msg
 
 

@@ -38,7 +38,8 @@ MODES = ('separate', 'composed')
 
 #: optimisation -> environment that switches it off (``--ablate``: before/after)
 ABLATIONS = {
-    'run_step throttled (container loop)': {'AFTDO_CONTAINER_LOOP': 'every'},
+    'run_step throttled': {'AFTDO_CONTAINER_LOOP': 'every'},
+    'fast message builders': {_profile.BASELINE_ENV: 'messages'},
 }
 
 

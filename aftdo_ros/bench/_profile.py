@@ -41,6 +41,9 @@ from typing import Dict, List, Tuple
 
 #: environment variable naming the folder of the profile files (unset: no profiling)
 ENV = 'AFTDO_PROFILE_DIR'
+#: environment variable: comma-separated baselines put back in the profiled process
+#: (``messages``: the field-by-field builders of :mod:`aftdo_ros.bench._baseline`)
+BASELINE_ENV = 'AFTDO_PROFILE_BASELINE'
 
 #: message builders (numpy -> message) and readers (message -> numpy) that are timed
 BUILDERS = ('odometry', 'accel', 'joint_state', 'effectiveness_state', 'reference',
@@ -187,6 +190,9 @@ def install(process: str) -> bool:
     folder = os.environ.get(ENV, '')
     if not folder:
         return False
+    if 'messages' in os.environ.get(BASELINE_ENV, '').split(','):
+        from aftdo_ros.bench import _baseline
+        _baseline.install()
     _wrap_messages()
     _wrap_nodes(process)
     atexit.register(dump, folder, process)
