@@ -114,19 +114,28 @@ def odometry(state: Sequence[float], t_ns: int,
     set_stamp(msg.header.stamp, t_ns)
     msg.header.frame_id = frame_id
     msg.child_frame_id = child_frame_id
-    x = s[:13].tolist()     # Python floats, once (not one float() per field)
+    f = _odometry_fields(s)
     pose = msg.pose.pose
     pos = pose.position
-    pos.x, pos.y, pos.z = x[0], x[1], x[2]
+    pos.x, pos.y, pos.z = f[0], f[1], f[2]
     ori = pose.orientation
-    ori.x, ori.y, ori.z, ori.w = x[6], x[7], x[8], x[9]
-    v_body = (rotation.quat_to_rot(s[6:10]).T @ s[3:6]).tolist()
+    ori.x, ori.y, ori.z, ori.w = f[3], f[4], f[5], f[6]
     twist = msg.twist.twist
     lin = twist.linear
-    lin.x, lin.y, lin.z = v_body
+    lin.x, lin.y, lin.z = f[7], f[8], f[9]
     ang = twist.angular
-    ang.x, ang.y, ang.z = x[10], x[11], x[12]
+    ang.x, ang.y, ang.z = f[10], f[11], f[12]
     return msg
+
+
+def _odometry_fields(s: np.ndarray) -> list:
+    """The 13 doubles of an Odometry in message order: position, orientation, body
+    velocity ``R^T v``, body rate (Python floats, computed once for both builders)."""
+    if s.shape[0] < 13:
+        raise ValueError(f'state: expected at least 13 values, got {s.shape[0]}')
+    x = s[:13].tolist()
+    v_body = (rotation.quat_to_rot(s[6:10]).T @ s[3:6]).tolist()
+    return x[0:3] + x[6:10] + v_body + x[10:13]
 
 
 def state_from_odometry(msg: Odometry) -> np.ndarray:
@@ -289,6 +298,210 @@ def thrust_from_msg(msg: Vector3Stamped) -> float:
 def wind(w: Sequence[float], t_ns: int) -> Vector3Stamped:
     """Return the wind velocity (3,) m/s, world frame, as Vector3Stamped in ``odom``."""
     return vector3(w, t_ns, topics.FRAME_WORLD)
+
+
+# ----------------------------------------------------- serialized (CDR) builders
+#
+# The ``*_cdr`` builders return the serialized message (``bytes``, what
+# ``rclpy.serialization.serialize_message`` gives for the message the
+# builder of the same name builds), for ``Publisher.publish`` to send as
+# it is: no Python message is built and none converted field by field in
+# ``publish``. Each is a template of the message type serialized once with
+# its constant fields (frame ids, joint names, array lengths), whose stamp
+# and doubles are written in place at the offsets of the template.
+
+
+class CdrTemplate:
+    """A serialized message whose stamp and doubles are rewritten per message.
+
+    Parameters
+    ----------
+    msg : ROS message
+        The message with its constant fields set (frame ids, names, sequence
+        lengths); its double fields named by ``fields`` are overwritten here.
+    fields : sequence of str
+        Dotted paths of the double fields, in the order of :meth:`encode`'s
+        values (``'pose.pose.position.x'``; ``'velocity[2]'`` for an array
+        element).
+    stamp : str or None
+        Dotted path of the ``builtin_interfaces/Time`` field (None: none).
+
+    The offsets are found by serializing the message with a distinct
+    sentinel in each field, so they follow the serializer's own layout
+    (alignment, string lengths).
+    """
+
+    def __init__(self, msg, fields: Sequence[str], stamp: Optional[str] = 'header.stamp') -> None:
+        import struct
+        from rclpy.serialization import serialize_message
+        sentinels = [float.fromhex(f'0x1.{i + 1:02x}5a3c96e1d7bp+{700 + i}')
+                     for i in range(len(fields))]
+        for path, v in zip(fields, sentinels):
+            _set_path(msg, path, v)
+        sec, nsec = 0x5A3C96E1, 0x3A1D7B55
+        if stamp is not None:
+            t = _get_path(msg, stamp)
+            t.sec, t.nanosec = sec, nsec
+        data = bytes(serialize_message(msg))
+        offsets = [_find_once(data, struct.pack('<d', v), path)
+                   for path, v in zip(fields, sentinels)]
+        self.stamp_offset = None
+        if stamp is not None:
+            self.stamp_offset = _find_once(data, struct.pack('<iI', sec, nsec), stamp)
+        self.template = data
+        # runs of consecutive doubles, each packed by one struct call
+        self._runs = []
+        i = 0
+        while i < len(offsets):
+            j = i + 1
+            while j < len(offsets) and offsets[j] == offsets[j - 1] + 8:
+                j += 1
+            self._runs.append((i, j, offsets[i], struct.Struct(f'<{j - i}d')))
+            i = j
+        self._stamp = struct.Struct('<iI')
+
+    def encode(self, t_ns: Optional[int], values: Sequence[float]) -> bytes:
+        """Return the serialized message with stamp ``t_ns`` (ns) and the doubles ``values``."""
+        buf = bytearray(self.template)
+        if self.stamp_offset is not None:
+            self._stamp.pack_into(buf, self.stamp_offset, *divmod(int(t_ns), 1_000_000_000))
+        for i, j, off, st in self._runs:
+            st.pack_into(buf, off, *values[i:j])
+        return bytes(buf)
+
+
+def _get_path(msg, path: str):
+    for part in path.split('.'):
+        msg = getattr(msg, part)
+    return msg
+
+
+def _set_path(msg, path: str, value: float) -> None:
+    head, _, last = path.rpartition('.')
+    obj = _get_path(msg, head) if head else msg
+    if last.endswith(']'):
+        name, idx = last[:-1].split('[')
+        getattr(obj, name)[int(idx)] = value
+    else:
+        setattr(obj, last, value)
+
+
+def _find_once(data: bytes, needle: bytes, what: str) -> int:
+    off = data.find(needle)
+    if off < 0 or data.find(needle, off + 1) >= 0:
+        raise RuntimeError(f'CdrTemplate: field {what} not found once in the serialized message')
+    return off
+
+
+_TEMPLATES: dict = {}
+
+
+def _template(key: tuple, make) -> CdrTemplate:
+    tpl = _TEMPLATES.get(key)
+    if tpl is None:
+        tpl = _TEMPLATES[key] = make()
+    return tpl
+
+
+_XYZ = ('x', 'y', 'z')
+
+
+def _odometry_template(frame_id: str, child_frame_id: str) -> CdrTemplate:
+    msg = Odometry()
+    msg.header.frame_id = frame_id
+    msg.child_frame_id = child_frame_id
+    fields = ([f'pose.pose.position.{a}' for a in _XYZ]
+              + [f'pose.pose.orientation.{a}' for a in _XYZ + ('w',)]
+              + [f'twist.twist.linear.{a}' for a in _XYZ]
+              + [f'twist.twist.angular.{a}' for a in _XYZ])
+    return CdrTemplate(msg, fields)
+
+
+def odometry_cdr(state: Sequence[float], t_ns: int, frame_id: str = topics.FRAME_WORLD,
+                 child_frame_id: str = topics.FRAME_BODY) -> bytes:
+    """:func:`odometry`, serialized (see the section comment)."""
+    s = np.asarray(state, dtype=np.float64).reshape(-1)
+    tpl = _template(('odom', frame_id, child_frame_id),
+                    lambda: _odometry_template(frame_id, child_frame_id))
+    return tpl.encode(t_ns, _odometry_fields(s))
+
+
+def _joint_template(frame_id: str, position: bool) -> CdrTemplate:
+    msg = JointState()
+    msg.header.frame_id = frame_id
+    msg.name = list(topics.MOTOR_NAMES)
+    msg.velocity = [0.0] * 4
+    fields = [f'velocity[{i}]' for i in range(4)]
+    if position:
+        msg.position = [0.0] * 4
+        fields = [f'position[{i}]' for i in range(4)] + fields
+    return CdrTemplate(msg, fields)
+
+
+def joint_state_cdr(omega: Sequence[float], t_ns: int,
+                    frame_id: str = topics.FRAME_BODY) -> bytes:
+    """:func:`joint_state`, serialized."""
+    w = _check(omega, 4, 'rotor speeds')
+    tpl = _template(('joint', frame_id), lambda: _joint_template(frame_id, False))
+    return tpl.encode(t_ns, w.tolist())
+
+
+def effectiveness_state_cdr(lam: Sequence[float], t_ns: int,
+                            frame_id: str = topics.FRAME_BODY) -> bytes:
+    """:func:`effectiveness_state`, serialized."""
+    vals = _check(lam, 4, 'effectiveness').tolist()
+    tpl = _template(('effectiveness', frame_id), lambda: _joint_template(frame_id, True))
+    return tpl.encode(t_ns, vals + [math.sqrt(max(v, 0.0)) for v in vals])
+
+
+def accel_cdr(d: Sequence[float], t_ns: int, frame_id: str = topics.FRAME_WORLD) -> bytes:
+    """:func:`accel`, serialized."""
+    v = _check(d, 6, 'd').tolist()
+
+    def make():
+        msg = AccelStamped()
+        msg.header.frame_id = frame_id
+        return CdrTemplate(msg, [f'accel.linear.{a}' for a in _XYZ]
+                           + [f'accel.angular.{a}' for a in _XYZ])
+    return _template(('accel', frame_id), make).encode(t_ns, v)
+
+
+def vector3_cdr(v: Sequence[float], t_ns: int, frame_id: str) -> bytes:
+    """:func:`vector3`, serialized."""
+    vals = _check(v, 3, 'vector').tolist()
+
+    def make():
+        msg = Vector3Stamped()
+        msg.header.frame_id = frame_id
+        return CdrTemplate(msg, [f'vector.{a}' for a in _XYZ])
+    return _template(('vector3', frame_id), make).encode(t_ns, vals)
+
+
+def thrust_cdr(f: float, t_ns: int) -> bytes:
+    """:func:`thrust`, serialized."""
+    return vector3_cdr([0.0, 0.0, float(f)], t_ns, topics.FRAME_BODY)
+
+
+def wind_cdr(w: Sequence[float], t_ns: int) -> bytes:
+    """:func:`wind`, serialized."""
+    return vector3_cdr(w, t_ns, topics.FRAME_WORLD)
+
+
+def quaternion_cdr(q: Sequence[float], t_ns: int, frame_id: str = topics.FRAME_WORLD) -> bytes:
+    """:func:`quaternion`, serialized."""
+    vals = _check(q, 4, 'q_d').tolist()
+
+    def make():
+        msg = QuaternionStamped()
+        msg.header.frame_id = frame_id
+        return CdrTemplate(msg, [f'quaternion.{a}' for a in _XYZ + ('w',)])
+    return _template(('quaternion', frame_id), make).encode(t_ns, vals)
+
+
+def clock_cdr(t_ns: int) -> bytes:
+    """:func:`clock`, serialized."""
+    return _template(('clock',), lambda: CdrTemplate(Clock(), [], stamp='clock')).encode(
+        t_ns, [])
 
 
 # ------------------------------------------------------------------ JSON

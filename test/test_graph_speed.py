@@ -1,10 +1,12 @@
 """The graph-speed changes keep the bytes: message builders, profiler, side-by-side bench.
 
 The builders of aftdo_ros/messages.py (Python floats once, stamps set in
-place) give the same serialized message, byte for byte, as the field-by-field
+place) give the same message, every field bit for bit, as the field-by-field
 builders they replaced (kept in aftdo_ros/bench/_baseline.py as the baseline
-of ``aftdo bench graph --profile --ablate``), for random values and for the
-edge cases (-0.0, NaN, inf, huge and tiny numbers, large stamps).
+of ``aftdo bench graph --profile --ablate``), and the serialized builders
+(``odometry_cdr`` ...) serialize exactly the message of the builder of the
+same name, for random values and for the edge cases (-0.0, NaN, inf, huge
+and tiny numbers, large stamps).
 """
 import math
 
@@ -17,9 +19,32 @@ from aftdo_ros.bench import _baseline, _modes, _profile
 EDGE = [0.0, -0.0, math.nan, math.inf, -math.inf, 1e308, -1e-308, 5e-324, 1.0 / 3.0]
 
 
-def _ser(msg) -> bytes:
-    from rclpy.serialization import serialize_message
-    return bytes(serialize_message(msg))
+def _ser(msg):
+    """Every field of a message (or of a serialized one), doubles as their 8 bytes.
+
+    Not the serialized bytes themselves: the serializer leaves its alignment
+    padding as it finds it in memory (seen: two serializations of one message
+    differing in a padding byte), so the fields are what is compared, bit for bit.
+    """
+    import struct
+
+    def walk(v):
+        if isinstance(v, float):
+            return struct.pack('<d', v)
+        if hasattr(v, 'get_fields_and_field_types'):
+            return tuple((k, walk(getattr(v, k))) for k in v.get_fields_and_field_types())
+        if isinstance(v, (list, tuple)) or hasattr(v, 'tolist'):
+            return tuple(walk(float(x) if isinstance(x, (float, np.floating)) else x)
+                         for x in (v.tolist() if hasattr(v, 'tolist') else v))
+        return v
+    return (type(msg).__name__, walk(msg))
+
+
+def _de(data: bytes, like):
+    """The fields (:func:`_ser`) of serialized ``data`` of the type of message ``like``."""
+    from rclpy.serialization import deserialize_message
+    assert isinstance(data, bytes)
+    return _ser(deserialize_message(data, type(like)))
 
 
 def _inputs(rng, n):
@@ -36,7 +61,7 @@ def test_builders_give_the_bytes_of_the_field_by_field_builders(seed):
         assert _ser(m.clock(t_ns)) == _ser(_baseline.clock(t_ns))
         assert m.to_time(t_ns) == _baseline.to_time(t_ns)
         for x in [rng.standard_normal(17), np.r_[rng.standard_normal(6), 0, 0, 0, 1,
-                                                   rng.standard_normal(7)]]:
+                                                  rng.standard_normal(7)]]:
             assert _ser(m.odometry(x, t_ns)) == _ser(_baseline.odometry(x, t_ns))
         for v in list(_inputs(rng, 6)):
             assert _ser(m.accel(v, t_ns)) == _ser(_baseline.accel(v, t_ns))
@@ -95,3 +120,63 @@ def test_scenario_at_another_control_rate(tmp_path):
     base = load_scenario('paper_b')
     assert sc.control_hz == 500.0 and sc.position_hz == base.position_hz
     assert sc.name == base.name and sc.n_ticks == 2 * base.n_ticks
+
+
+def _same(data: bytes, msg) -> None:
+    assert isinstance(data, bytes)
+    assert _de(data, msg) == _ser(msg)
+
+
+@pytest.mark.parametrize('seed', range(5))
+def test_serialized_builders_give_the_messages_of_the_message_builders(seed):
+    rng = np.random.default_rng(100 + seed)
+    stamps = [0, 1, 999_999_999, 1_000_000_000, 1_797_826_314_652_576_348,
+              int(rng.integers(0, 2 ** 31 - 1)) * 1_000_000_000 + 999_999_999]
+    for t_ns in stamps:
+        _same(m.clock_cdr(t_ns), m.clock(t_ns))
+        for x in [rng.standard_normal(17), np.r_[rng.standard_normal(6), 0, 0, 0, 1,
+                                                  rng.standard_normal(7)],
+                  rng.standard_normal(13)]:
+            _same(m.odometry_cdr(x, t_ns), m.odometry(x, t_ns))
+            _same(m.odometry_cdr(x, t_ns, 'map', 'uav1/base_link'),
+                  m.odometry(x, t_ns, 'map', 'uav1/base_link'))
+        for v in list(_inputs(rng, 6)):
+            _same(m.accel_cdr(v, t_ns), m.accel(v, t_ns))
+        for v in list(_inputs(rng, 4)):
+            _same(m.joint_state_cdr(v, t_ns), m.joint_state(v, t_ns))
+            with np.errstate(invalid='ignore'):
+                _same(m.effectiveness_state_cdr(v, t_ns), m.effectiveness_state(v, t_ns))
+            _same(m.quaternion_cdr(v, t_ns), m.quaternion(v, t_ns))
+        for v in list(_inputs(rng, 3)):
+            _same(m.vector3_cdr(v, t_ns, 'odom'), m.vector3(v, t_ns, 'odom'))
+            _same(m.wind_cdr(v, t_ns), m.wind(v, t_ns))
+            _same(m.thrust_cdr(v[2], t_ns), m.thrust(v[2], t_ns))
+    with pytest.raises(ValueError, match='at least 13'):
+        m.odometry_cdr(np.zeros(12), 0)
+    with pytest.raises(ValueError, match='expected 4'):
+        m.joint_state_cdr(np.zeros(3), 0)
+
+
+def test_serialized_message_reads_back_as_the_message():
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import deserialize_message
+    x = np.r_[1.0, 2.0, 3.0, 0.1, -0.2, 0.3, 0.0, 0.0, np.sin(0.2), np.cos(0.2), 0.01, 0.02,
+              0.03]
+    back = deserialize_message(m.odometry_cdr(x, 4_000_000), Odometry)
+    assert m.from_time(back.header.stamp) == 4_000_000
+    assert back.header.frame_id == 'odom' and back.child_frame_id == 'base_link'
+    np.testing.assert_allclose(m.state_from_odometry(back), x, rtol=0, atol=1e-15)
+
+
+def test_baselines_put_back_the_message_builders(monkeypatch):
+    for name in list(_baseline.SERIALIZED) + list(_baseline.BUILDERS) + ['thrust', 'wind']:
+        monkeypatch.setattr(m, name, getattr(m, name))     # restored after the test
+    x = np.r_[np.zeros(6), 0, 0, 0, 1, np.zeros(7)]
+    fast = m.odometry_cdr(x, 8_000_000)
+    _baseline.install('cdr')
+    msg = m.odometry_cdr(x, 8_000_000)
+    assert not isinstance(msg, bytes) and _ser(msg) == _de(fast, msg)
+    _baseline.install('messages')
+    assert m.odometry is _baseline.odometry and m.odometry_cdr is _baseline.odometry
+    assert _ser(m.thrust_cdr(2.5, 1)) == _ser(_baseline.vector3([0.0, 0.0, 2.5], 1,
+                                                                 'base_link'))

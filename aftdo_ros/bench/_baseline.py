@@ -145,7 +145,25 @@ def vector3(v: Sequence[float], t_ns: int, frame_id: str) -> Vector3Stamped:
     return msg
 
 
-def install() -> None:
-    """Replace the builders of :mod:`aftdo_ros.messages` with these."""
-    for name in BUILDERS:
-        setattr(messages, name, globals()[name])
+#: serialized builder -> the message builder it stands for (same bytes once published)
+SERIALIZED = {'odometry_cdr': 'odometry', 'joint_state_cdr': 'joint_state',
+              'effectiveness_state_cdr': 'effectiveness_state', 'accel_cdr': 'accel',
+              'vector3_cdr': 'vector3', 'thrust_cdr': 'thrust', 'wind_cdr': 'wind',
+              'quaternion_cdr': 'quaternion', 'clock_cdr': 'clock'}
+
+
+def install(which: str = 'messages') -> None:
+    """Put a baseline in place in :mod:`aftdo_ros.messages`.
+
+    ``'cdr'``: the serialized builders (``odometry_cdr`` ...) build the
+    message object instead (``publish`` converts it); ``'messages'``: that,
+    and the message builders are the field-by-field ones of this module.
+    """
+    current = {name: getattr(messages, name) for name in BUILDERS + ('thrust', 'wind')}
+    if which == 'messages':
+        for name in BUILDERS:
+            setattr(messages, name, globals()[name])
+        current.update({name: globals()[name] for name in BUILDERS})
+    for ser, name in SERIALIZED.items():
+        # thrust/wind look vector3 up in the module at call time: the baseline one
+        setattr(messages, ser, current[name])

@@ -39,7 +39,8 @@ MODES = ('separate', 'composed')
 #: optimisation -> environment that switches it off (``--ablate``: before/after)
 ABLATIONS = {
     'run_step throttled': {'AFTDO_CONTAINER_LOOP': 'every'},
-    'fast message builders': {_profile.BASELINE_ENV: 'messages'},
+    'serialized builders': {_profile.BASELINE_ENV: 'cdr'},
+    'serialized and fast message builders': {_profile.BASELINE_ENV: 'messages'},
 }
 
 

@@ -41,13 +41,16 @@ from typing import Dict, List, Tuple
 
 #: environment variable naming the folder of the profile files (unset: no profiling)
 ENV = 'AFTDO_PROFILE_DIR'
-#: environment variable: comma-separated baselines put back in the profiled process
-#: (``messages``: the field-by-field builders of :mod:`aftdo_ros.bench._baseline`)
+#: environment variable: a baseline put back in the profiled process
+#: (:func:`aftdo_ros.bench._baseline.install`: ``cdr``: message objects instead of the
+#: serialized builders; ``messages``: that, with the field-by-field builders)
 BASELINE_ENV = 'AFTDO_PROFILE_BASELINE'
 
 #: message builders (numpy -> message) and readers (message -> numpy) that are timed
 BUILDERS = ('odometry', 'accel', 'joint_state', 'effectiveness_state', 'reference',
-            'quaternion', 'vector3', 'thrust', 'wind', 'clock', 'json_string', 'to_time')
+            'quaternion', 'vector3', 'thrust', 'wind', 'clock', 'json_string', 'to_time',
+            'odometry_cdr', 'joint_state_cdr', 'effectiveness_state_cdr', 'accel_cdr',
+            'vector3_cdr', 'thrust_cdr', 'wind_cdr', 'quaternion_cdr', 'clock_cdr')
 READERS = ('state_from_odometry', 'disturbance_from_accel', 'speeds_from_joint_state',
            'quaternion_from_msg', 'vector_from_msg', 'thrust_from_msg', 'from_time',
            'json_from_string')
@@ -190,9 +193,12 @@ def install(process: str) -> bool:
     folder = os.environ.get(ENV, '')
     if not folder:
         return False
-    if 'messages' in os.environ.get(BASELINE_ENV, '').split(','):
-        from aftdo_ros.bench import _baseline
-        _baseline.install()
+    baselines = os.environ.get(BASELINE_ENV, '').split(',')
+    for which in ('messages', 'cdr'):
+        if which in baselines:
+            from aftdo_ros.bench import _baseline
+            _baseline.install(which)
+            break
     _wrap_messages()
     _wrap_nodes(process)
     atexit.register(dump, folder, process)

@@ -103,7 +103,7 @@ class AttitudeNode(TruthFallbackMixin, IsolationMixin, DhatMixin, TickNode):
         cmd = self.stage.update(self.t_of(t_ns), y, d_hat, self.q_d, self.thrust)
         if len(self.stage.mode_events) > n_modes:
             self.publish(tp.CONTROL_MODE, m.json_string(self.stage.mode_events[-1]), t_ns)
-        self.publish(tp.CONTROL_MOTOR_CMD, m.joint_state(cmd, t_ns), t_ns)
+        self.publish(tp.CONTROL_MOTOR_CMD, m.joint_state_cdr(cmd, t_ns), t_ns)
 
 
 def main(args=None) -> int:

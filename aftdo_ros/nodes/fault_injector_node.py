@@ -76,7 +76,7 @@ class FaultInjectorNode(GraphNode):
         t_ns, t = self._time(msg)
         self.t_ns, self.t = t_ns, t
         y = self.stage.measure(t, x)
-        self.publish(tp.SENSORS_ODOM, m.odometry(y, t_ns), t_ns)
+        self.publish(tp.SENSORS_ODOM, m.odometry_cdr(y, t_ns), t_ns)
         if self.stage.changed(t):
             self._publish_active()
 
@@ -87,8 +87,8 @@ class FaultInjectorNode(GraphNode):
         t_ns, t = self._time(msg)
         app = self.stage.actuate(t, cmd)
         wind = self.stage.wind(t)
-        self.publish(tp.SIM_MOTOR_CMD, m.joint_state(app, t_ns), t_ns)
-        self.publish(tp.DISTURBANCE_WIND, m.wind(wind, t_ns), t_ns)
+        self.publish(tp.SIM_MOTOR_CMD, m.joint_state_cdr(app, t_ns), t_ns)
+        self.publish(tp.DISTURBANCE_WIND, m.wind_cdr(wind, t_ns), t_ns)
 
     def _on_command(self, msg) -> None:
         """Apply one runtime command and answer it on ``fault/status`` (never raises).

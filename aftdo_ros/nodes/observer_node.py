@@ -77,8 +77,8 @@ class ObserverNode(TickNode):
             if self.stage.isolation is not None:
                 self.publish(tp.FAULT_ISOLATION, m.json_string(self.stage.isolation), t_ns)
             self.publish(tp.OBSERVER_EFFECTIVENESS,
-                         m.effectiveness_state(self.stage.effectiveness, t_ns), t_ns)
-            self.publish(tp.OBSERVER_DISTURBANCE, m.accel(d_hat, t_ns), t_ns)
+                         m.effectiveness_state_cdr(self.stage.effectiveness, t_ns), t_ns)
+            self.publish(tp.OBSERVER_DISTURBANCE, m.accel_cdr(d_hat, t_ns), t_ns)
 
 
 def main(args=None) -> int:

@@ -52,8 +52,8 @@ class PositionNode(TruthFallbackMixin, IsolationMixin, DhatMixin, TickNode):
         p_ref, yaw_ref = self.stage.reference(t)
         q_d, thrust = self.stage.update(t, y, d_hat)
         self.publish(tp.CONTROL_REFERENCE, m.reference(p_ref, yaw_ref, t_ns), t_ns)
-        self.publish(tp.CONTROL_ATTITUDE_SETPOINT, m.quaternion(q_d, t_ns), t_ns)
-        self.publish(tp.CONTROL_THRUST_SETPOINT, m.thrust(thrust, t_ns), t_ns)
+        self.publish(tp.CONTROL_ATTITUDE_SETPOINT, m.quaternion_cdr(q_d, t_ns), t_ns)
+        self.publish(tp.CONTROL_THRUST_SETPOINT, m.thrust_cdr(thrust, t_ns), t_ns)
 
 
 def main(args=None) -> int:

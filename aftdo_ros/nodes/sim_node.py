@@ -269,10 +269,10 @@ class SimNode(GraphNode):
         t_ns = self.tick_stamp(self.k)
         x = np.asarray(self.plant.state, dtype=np.float64)
         if self.lockstep:
-            self.publish(tp.CLOCK, m.clock(t_ns), t_ns)
-        self.publish(tp.SIM_ODOM, m.odometry(x, t_ns), t_ns)
-        self.publish(tp.SIM_ROTOR_SPEED, m.joint_state(x[13:17], t_ns), t_ns)
-        self.publish(tp.SIM_DISTURBANCE_TRUE, m.accel(self.plant.d_true, t_ns), t_ns)
+            self.publish(tp.CLOCK, m.clock_cdr(t_ns), t_ns)
+        self.publish(tp.SIM_ODOM, m.odometry_cdr(x, t_ns), t_ns)
+        self.publish(tp.SIM_ROTOR_SPEED, m.joint_state_cdr(x[13:17], t_ns), t_ns)
+        self.publish(tp.SIM_DISTURBANCE_TRUE, m.accel_cdr(self.plant.d_true, t_ns), t_ns)
         self.wait_since = time.monotonic()
         self.tick_walls.append(self.wait_since)
         if self.k % max(1, int(round(self.control_rate_hz))) == 0 and self.k:
