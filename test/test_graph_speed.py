@@ -60,8 +60,8 @@ def test_builders_give_the_bytes_of_the_field_by_field_builders(seed):
     for t_ns in stamps:
         assert _ser(m.clock(t_ns)) == _ser(_baseline.clock(t_ns))
         assert m.to_time(t_ns) == _baseline.to_time(t_ns)
-        for x in [rng.standard_normal(17), np.r_[rng.standard_normal(6), 0, 0, 0, 1,
-                                                  rng.standard_normal(7)]]:
+        unit_q = np.r_[rng.standard_normal(6), 0, 0, 0, 1, rng.standard_normal(7)]
+        for x in [rng.standard_normal(17), unit_q]:
             assert _ser(m.odometry(x, t_ns)) == _ser(_baseline.odometry(x, t_ns))
         for v in list(_inputs(rng, 6)):
             assert _ser(m.accel(v, t_ns)) == _ser(_baseline.accel(v, t_ns))
@@ -134,9 +134,8 @@ def test_serialized_builders_give_the_messages_of_the_message_builders(seed):
               int(rng.integers(0, 2 ** 31 - 1)) * 1_000_000_000 + 999_999_999]
     for t_ns in stamps:
         _same(m.clock_cdr(t_ns), m.clock(t_ns))
-        for x in [rng.standard_normal(17), np.r_[rng.standard_normal(6), 0, 0, 0, 1,
-                                                  rng.standard_normal(7)],
-                  rng.standard_normal(13)]:
+        unit_q = np.r_[rng.standard_normal(6), 0, 0, 0, 1, rng.standard_normal(7)]
+        for x in [rng.standard_normal(17), unit_q, rng.standard_normal(13)]:
             _same(m.odometry_cdr(x, t_ns), m.odometry(x, t_ns))
             _same(m.odometry_cdr(x, t_ns, 'map', 'uav1/base_link'),
                   m.odometry(x, t_ns, 'map', 'uav1/base_link'))
@@ -178,5 +177,5 @@ def test_baselines_put_back_the_message_builders(monkeypatch):
     assert not isinstance(msg, bytes) and _ser(msg) == _de(fast, msg)
     _baseline.install('messages')
     assert m.odometry is _baseline.odometry and m.odometry_cdr is _baseline.odometry
-    assert _ser(m.thrust_cdr(2.5, 1)) == _ser(_baseline.vector3([0.0, 0.0, 2.5], 1,
-                                                                 'base_link'))
+    want = _baseline.vector3([0.0, 0.0, 2.5], 1, 'base_link')
+    assert _ser(m.thrust_cdr(2.5, 1)) == _ser(want)
