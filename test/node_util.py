@@ -19,12 +19,20 @@ def make_node(cls, ctx, defaults=None, **params):
     """Build node ``cls`` with parameter overrides ``defaults`` + ``params``.
 
     Returns ``(node, sent)``; ``node.publish`` is replaced by a capture that
-    appends ``(topic name, message)`` to ``sent``.
+    appends ``(topic name, message)`` to ``sent``. A message published
+    serialized (the nodes' ``*_cdr`` builders) is deserialized into the
+    topic's message type first, so the capture holds what a subscriber takes.
     """
     values = dict(defaults or {})
     values.update(params)
     node = cls(context=ctx, parameter_overrides=[Parameter(k, value=v)
                                                  for k, v in values.items()])
     sent = []
-    node.publish = lambda topic, msg, t_ns=None: sent.append((topic.name, msg))
+    def capture(topic, msg, t_ns=None):
+        if isinstance(msg, bytes):
+            from rclpy.serialization import deserialize_message
+            from aftdo_ros.topics import message_class
+            msg = deserialize_message(msg, message_class(topic))
+        sent.append((topic.name, msg))
+    node.publish = capture
     return node, sent
