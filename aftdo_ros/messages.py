@@ -13,6 +13,7 @@ relative), every other field is copied bit for bit.
 """
 import json
 import math
+import struct
 from typing import Optional, Sequence, Tuple
 
 import numpy as np
@@ -502,6 +503,61 @@ def clock_cdr(t_ns: int) -> bytes:
     """:func:`clock`, serialized."""
     return _template(('clock',), lambda: CdrTemplate(Clock(), [], stamp='clock')).encode(
         t_ns, [])
+
+
+# ------------------------------------------------------------ fast readers
+#
+# ``rclpy.serialization.deserialize_message`` of a nav_msgs/Odometry takes
+# about ten times as long as building one (measured 250 us against 25 us:
+# its two double[36] covariances): a node that subscribes to odometry takes
+# it raw (serialized) and :func:`odometry_from_cdr` builds the message
+# from the bytes.
+
+_POSE_DOUBLES = struct.Struct('<43d')    # position 3, orientation 4, covariance 36
+_TWIST_DOUBLES = struct.Struct('<42d')   # linear 3, angular 3, covariance 36
+
+
+def _cdr_string(data: bytes, off: int) -> tuple:
+    """Return ``(text, offset after it)`` of the CDR string at payload offset ``off``."""
+    off = (off + 3) & ~3
+    (n,) = struct.unpack_from('<I', data, 4 + off)
+    start = 4 + off + 4
+    return data[start:start + n - 1].decode('utf-8'), off + 4 + n
+
+
+def odometry_from_cdr(data: bytes) -> Odometry:
+    """Return the ``nav_msgs/Odometry`` of serialized (CDR) bytes.
+
+    Every field as ``deserialize_message`` gives it, bit for bit
+    (test_graph_speed.py). Bytes that are not little-endian plain CDR
+    (encapsulation other than ``00 01``) go to ``deserialize_message``.
+    """
+    data = bytes(data)
+    if data[:2] != b'\x00\x01':
+        from rclpy.serialization import deserialize_message
+        return deserialize_message(data, Odometry)
+    msg = Odometry()
+    stamp = msg.header.stamp
+    stamp.sec, stamp.nanosec = struct.unpack_from('<iI', data, 4)
+    msg.header.frame_id, off = _cdr_string(data, 8)
+    msg.child_frame_id, off = _cdr_string(data, off)
+    off = 4 + ((off + 7) & ~7)
+    p = _POSE_DOUBLES.unpack_from(data, off)
+    t = _TWIST_DOUBLES.unpack_from(data, off + _POSE_DOUBLES.size)
+    pose, twist = msg.pose.pose, msg.twist.twist
+    pos, ori, lin, ang = pose.position, pose.orientation, twist.linear, twist.angular
+    pos.x, pos.y, pos.z = p[0], p[1], p[2]
+    ori.x, ori.y, ori.z, ori.w = p[3], p[4], p[5], p[6]
+    msg.pose.covariance = np.array(p[7:])
+    lin.x, lin.y, lin.z = t[0], t[1], t[2]
+    ang.x, ang.y, ang.z = t[3], t[4], t[5]
+    msg.twist.covariance = np.array(t[6:])
+    return msg
+
+
+#: message type name -> name of the function here that reads its serialized bytes
+#: (the graph nodes take these subscriptions raw: ``GraphNode.subscribe``)
+FAST_READERS = {'nav_msgs/msg/Odometry': 'odometry_from_cdr'}
 
 
 # ------------------------------------------------------------------ JSON

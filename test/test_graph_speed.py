@@ -179,3 +179,25 @@ def test_baselines_put_back_the_message_builders(monkeypatch):
     assert m.odometry is _baseline.odometry and m.odometry_cdr is _baseline.odometry
     want = _baseline.vector3([0.0, 0.0, 2.5], 1, 'base_link')
     assert _ser(m.thrust_cdr(2.5, 1)) == _ser(want)
+
+
+@pytest.mark.parametrize('frames', [('odom', 'base_link'), ('', ''), ('a', 'uav1/base_link_x'),
+                                    ('abc', 'ab'), ('abcd', 'abcdefg'), ('map', 'é/base')])
+def test_odometry_reader_gives_what_rclpy_deserializes(frames):
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import deserialize_message, serialize_message
+    rng = np.random.default_rng(len(frames[0]) * 7 + len(frames[1]))
+    for k in range(30):
+        edge = np.array([EDGE[(i + k) % len(EDGE)] for i in range(13)])
+        x = rng.standard_normal(13) if k % 3 else edge
+        msg = m.odometry(x, int(rng.integers(0, 2 ** 31 - 1)) * 1_000_000_000 + k, *frames)
+        msg.pose.covariance = rng.standard_normal(36)
+        msg.twist.covariance = rng.standard_normal(36)
+        data = bytes(serialize_message(msg))
+        got = m.odometry_from_cdr(data)
+        assert isinstance(got, Odometry)
+        assert _ser(got) == _ser(deserialize_message(data, Odometry)) == _ser(msg)
+    # what the nodes publish reads back too
+    data = m.odometry_cdr(x, 12_000_000, *frames)
+    assert _ser(m.odometry_from_cdr(data)) == _ser(m.odometry(x, 12_000_000, *frames))
+    assert m.FAST_READERS['nav_msgs/msg/Odometry'] == 'odometry_from_cdr'

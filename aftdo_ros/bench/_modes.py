@@ -39,6 +39,7 @@ MODES = ('separate', 'composed')
 #: optimisation -> environment that switches it off (``--ablate``: before/after)
 ABLATIONS = {
     'run_step throttled': {'AFTDO_CONTAINER_LOOP': 'every'},
+    'raw odometry reader': {_profile.BASELINE_ENV: 'readers'},
     'serialized builders': {_profile.BASELINE_ENV: 'cdr'},
     'serialized and fast message builders': {_profile.BASELINE_ENV: 'messages'},
 }

@@ -41,9 +41,10 @@ from typing import Dict, List, Tuple
 
 #: environment variable naming the folder of the profile files (unset: no profiling)
 ENV = 'AFTDO_PROFILE_DIR'
-#: environment variable: a baseline put back in the profiled process
+#: environment variable: baselines put back in the profiled process, comma-separated
 #: (:func:`aftdo_ros.bench._baseline.install`: ``cdr``: message objects instead of the
-#: serialized builders; ``messages``: that, with the field-by-field builders)
+#: serialized builders; ``messages``: that, with the field-by-field builders;
+#: ``readers``: odometry subscriptions deserialized by rclpy, not taken raw)
 BASELINE_ENV = 'AFTDO_PROFILE_BASELINE'
 
 #: message builders (numpy -> message) and readers (message -> numpy) that are timed
@@ -53,7 +54,7 @@ BUILDERS = ('odometry', 'accel', 'joint_state', 'effectiveness_state', 'referenc
             'vector3_cdr', 'thrust_cdr', 'wind_cdr', 'quaternion_cdr', 'clock_cdr')
 READERS = ('state_from_odometry', 'disturbance_from_accel', 'speeds_from_joint_state',
            'quaternion_from_msg', 'vector_from_msg', 'thrust_from_msg', 'from_time',
-           'json_from_string')
+           'json_from_string', 'odometry_from_cdr')
 
 
 class Profiler:
@@ -194,6 +195,9 @@ def install(process: str) -> bool:
     if not folder:
         return False
     baselines = os.environ.get(BASELINE_ENV, '').split(',')
+    if 'readers' in baselines:
+        from aftdo_ros import messages
+        messages.FAST_READERS.clear()       # odometry deserialized by rclpy again
     for which in ('messages', 'cdr'):
         if which in baselines:
             from aftdo_ros.bench import _baseline

@@ -413,9 +413,19 @@ class GraphNode(RunHooks, WholeNumberDoubles, Node):
         # a user command carries no stamp and is applied at the node's own time, so it
         # never waits for the stamp epoch (holding it could drop it past MAX_HELD_INPUTS)
         held = topic.qos != topics.QOS_COMMAND
+        # odometry is taken serialized and read by messages.odometry_from_cdr (rclpy's
+        # deserialization of its covariances costs several times more)
+        reader = messages.FAST_READERS.get(topic.type_name)
+        reader = getattr(messages, reader) if reader else None
 
         def _cb(msg, _name=topic.name):
             self.sub_counts[_name] += 1
+            if reader is not None:
+                try:
+                    msg = reader(msg)
+                except Exception as exc:  # noqa: BLE001 - no message may kill the node
+                    self.callback_failed(topic, exc)
+                    return
             if held and self.epoch_ns is None:
                 if len(self._held_inputs) < MAX_HELD_INPUTS:
                     self._held_inputs.append((_guarded, msg))
@@ -427,7 +437,8 @@ class GraphNode(RunHooks, WholeNumberDoubles, Node):
                 _cb(msg)
             except Exception as exc:  # noqa: BLE001 - no message may kill the node
                 self.callback_failed(_topic, exc)
-        sub = self.create_subscription(topics.message_class(topic), topic.name, _cb, qos)
+        sub = self.create_subscription(topics.message_class(topic), topic.name, _cb, qos,
+                                       raw=reader is not None)
         self._subs.append(sub)
         if ready_check:
             self._input_subs.append((topic, sub))
