@@ -28,6 +28,7 @@ def make_node(cls, ctx, defaults=None, **params):
     node = cls(context=ctx, parameter_overrides=[Parameter(k, value=v)
                                                  for k, v in values.items()])
     sent = []
+
     def capture(topic, msg, t_ns=None):
         if isinstance(msg, bytes):
             from rclpy.serialization import deserialize_message
