@@ -178,9 +178,12 @@ def assert_closed(bag) -> None:
 @pytest.fixture(scope='module')
 def lockstep(tmp_path_factory):
     out = tmp_path_factory.mktemp('rec_lockstep') / 'run'
+    # composed: the same bytes as separate processes (test_graph_lockstep.py), the
+    # recorder a process of its own as always
     cfg = launcher.GraphConfig(scenario='paper_b', controller='aftdo', mode='lockstep',
                                out=str(out), duration=LOCK_DURATION,
-                               domain_id=graph_util.fresh_domain(), record=True)
+                               domain_id=graph_util.fresh_domain(), record=True,
+                               compose=True)
     res = launcher.run_graph(cfg, timeout=150.0)
     assert res.ok, (res.codes, res.failed)
     return res, read_both(res.bag, keep=True)
