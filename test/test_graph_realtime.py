@@ -5,7 +5,8 @@ scenario; a probe node in this process watches the topics and publishes
 commands; ``aftdo fault`` runs as a subprocess against the live graph. Lockstep
 makes the closed loop immune to the load of the shared 2-core machine (in
 realtime the control quality depends on it). Then a short realtime run for
-the achieved rates.
+the achieved rates, with separate processes and composed (the five nodes in
+one process, their timers on one executor).
 """
 import json
 import math
@@ -176,12 +177,14 @@ def test_faults_bad_inputs_and_sigterm(tmp_path):
         assert 'Traceback' not in log, log
 
 
-def test_realtime_rates_and_clean_stop(tmp_path):
+@pytest.mark.parametrize('compose', [False, True], ids=['separate', 'composed'])
+def test_realtime_rates_and_clean_stop(tmp_path, compose):
     # a 2.2 m/s constant wind, so the closed loop has something to reject
     sc = hover_scenario(tmp_path / 'calm_hover.yaml', 'calm_hover', 6.0, (2.0, 1.0, 0.0))
     cfg = launcher.GraphConfig(scenario=str(sc), controller='aftdo', mode='realtime',
                                out=str(tmp_path / 'rt'),
-                               domain_id=graph_util.fresh_domain(), record=False)
+                               domain_id=graph_util.fresh_domain(), record=False,
+                               compose=compose)
     streams = ['sim/odom', 'sensors/odom', 'observer/disturbance', 'control/motor_cmd',
                'sim/motor_cmd', 'disturbance/wind', 'control/attitude_setpoint',
                'control/thrust_setpoint', 'control/reference']
