@@ -24,7 +24,6 @@ from dataclasses import dataclass, field
 import json
 import os
 from pathlib import Path
-import random
 import signal
 import subprocess
 import sys
@@ -36,17 +35,24 @@ from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.registry import (BAG_DIR, GRAPH_NODES, LOGS_DIR, MODES, RECORDER_NODE,
                                      STATS_DIR)
 from aftdo_ros.launch_support import CONTAINER, NODE_FLAG
+from aftdo_ros.utils import DOMAIN_ID_MAX, fresh_domain_id, progress_bar
 
 RECORDER = RECORDER_NODE
 
 
-def fresh_domain_id() -> int:
-    """Return a random ROS domain id in 5..95 (private to one run)."""
-    return random.SystemRandom().randint(5, 95)
+#: environment variable of a profiled run (``aftdo bench graph --profile``): the graph
+#: processes start through ``aftdo_ros.bench._profile.main``
+PROFILE_ENV = 'AFTDO_PROFILE_DIR'
 
 
-def node_command(name: str) -> List[str]:
-    """Return the argv prefix that starts node ``name`` (its console script, else ``-c``)."""
+def node_command(name: str, profiled: bool = False) -> List[str]:
+    """Return the argv prefix that starts node ``name`` (its console script, else ``-c``).
+
+    ``profiled``: through the profiler's entry point (``aftdo_ros.bench._profile``).
+    """
+    if profiled:
+        return [sys.executable, '-c', 'import sys; from aftdo_ros.bench._profile import main; '
+                f'sys.exit(main({name!r}))']
     script = Path(sys.executable).parent / name
     if script.is_file() and os.access(script, os.X_OK):
         return [str(script)]
@@ -161,8 +167,8 @@ class GraphConfig:
         from aftdo_ros.core.scenario import load_scenario
         check_controller(self.controller)
         self.observer = check_observer(self.observer, self.controller)
-        if self.domain_id is not None and not 0 <= int(self.domain_id) <= 101:
-            raise ConfigError(f'domain_id: {self.domain_id} is not in 0..101')
+        if self.domain_id is not None and not 0 <= int(self.domain_id) <= DOMAIN_ID_MAX:
+            raise ConfigError(f'domain_id: {self.domain_id} is not in 0..{DOMAIN_ID_MAX}')
         if self.seed is not None and int(self.seed) < 0:
             raise ConfigError(f'seed: {self.seed} must be >= 0')
         if self.duration is not None and not float(self.duration) > 0.0:
@@ -247,7 +253,7 @@ class Graph:
         env['ROS_DOMAIN_ID'] = str(self.domain_id)
         if not any(env.get(k) for k in FASTDDS_TRANSPORT_VARS):
             env['FASTDDS_BUILTIN_TRANSPORTS'] = NODE_TRANSPORTS
-        # each node arms prctl(PR_SET_PDEATHSIG) against this process (nodes.common)
+        # each node arms prctl(PR_SET_PDEATHSIG) against this process (nodes.process)
         env['AFTDO_PARENT_PID'] = str(os.getpid())
         env.setdefault('PYTHONUNBUFFERED', '1')
         env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
@@ -256,12 +262,14 @@ class Graph:
 
     def node_argv(self, name: str) -> List[str]:
         """Return the full command line of node ``name`` (or of the container)."""
+        env = dict(os.environ, **self.cfg.env)
+        profiled = name != RECORDER and bool(env.get(PROFILE_ENV))
         if name == CONTAINER:
-            argv = node_command(CONTAINER)
+            argv = node_command(CONTAINER, profiled)
             for node in GRAPH_NODES:
                 argv += [NODE_FLAG, node] + self.node_ros_args(node)
             return argv
-        return node_command(name) + self.node_ros_args(name)
+        return node_command(name, profiled) + self.node_ros_args(name)
 
     def node_ros_args(self, name: str) -> List[str]:
         """Return node ``name``'s ``--ros-args ...`` (parameter file, overrides, namespace)."""
@@ -406,11 +414,10 @@ class Graph:
         ``max_respawns`` times; never the recorder, whose bag folder exists);
         the graph's stale-input policies keep the vehicle flying meanwhile.
         ``progress``: a tqdm bar of the sim time on stderr, shown only when
-        stderr is a terminal (``commands.output.progress_bar``).
+        stderr is a terminal (:func:`aftdo_ros.utils.progress_bar`).
         """
         bar = None
         if progress:
-            from aftdo_ros.commands.output import progress_bar
             bar = progress_bar(self.cfg.duration, desc='sim time', unit='s')
         try:
             return self._wait(timeout, bar)

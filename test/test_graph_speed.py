@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from aftdo_ros import messages as m
+from aftdo_ros import serialized as sz
 from aftdo_ros.bench import _baseline, _modes, _profile
 
 EDGE = [0.0, -0.0, math.nan, math.inf, -math.inf, 1e308, -1e-308, 5e-324, 1.0 / 3.0]
@@ -133,27 +134,27 @@ def test_serialized_builders_give_the_messages_of_the_message_builders(seed):
     stamps = [0, 1, 999_999_999, 1_000_000_000, 1_797_826_314_652_576_348,
               int(rng.integers(0, 2 ** 31 - 1)) * 1_000_000_000 + 999_999_999]
     for t_ns in stamps:
-        _same(m.clock_cdr(t_ns), m.clock(t_ns))
+        _same(sz.clock_cdr(t_ns), m.clock(t_ns))
         unit_q = np.r_[rng.standard_normal(6), 0, 0, 0, 1, rng.standard_normal(7)]
         for x in [rng.standard_normal(17), unit_q, rng.standard_normal(13)]:
-            _same(m.odometry_cdr(x, t_ns), m.odometry(x, t_ns))
-            _same(m.odometry_cdr(x, t_ns, 'map', 'uav1/base_link'),
+            _same(sz.odometry_cdr(x, t_ns), m.odometry(x, t_ns))
+            _same(sz.odometry_cdr(x, t_ns, 'map', 'uav1/base_link'),
                   m.odometry(x, t_ns, 'map', 'uav1/base_link'))
         for v in list(_inputs(rng, 6)):
-            _same(m.accel_cdr(v, t_ns), m.accel(v, t_ns))
+            _same(sz.accel_cdr(v, t_ns), m.accel(v, t_ns))
         for v in list(_inputs(rng, 4)):
-            _same(m.joint_state_cdr(v, t_ns), m.joint_state(v, t_ns))
+            _same(sz.joint_state_cdr(v, t_ns), m.joint_state(v, t_ns))
             with np.errstate(invalid='ignore'):
-                _same(m.effectiveness_state_cdr(v, t_ns), m.effectiveness_state(v, t_ns))
-            _same(m.quaternion_cdr(v, t_ns), m.quaternion(v, t_ns))
+                _same(sz.effectiveness_state_cdr(v, t_ns), m.effectiveness_state(v, t_ns))
+            _same(sz.quaternion_cdr(v, t_ns), m.quaternion(v, t_ns))
         for v in list(_inputs(rng, 3)):
-            _same(m.vector3_cdr(v, t_ns, 'odom'), m.vector3(v, t_ns, 'odom'))
-            _same(m.wind_cdr(v, t_ns), m.wind(v, t_ns))
-            _same(m.thrust_cdr(v[2], t_ns), m.thrust(v[2], t_ns))
+            _same(sz.vector3_cdr(v, t_ns, 'odom'), m.vector3(v, t_ns, 'odom'))
+            _same(sz.wind_cdr(v, t_ns), m.wind(v, t_ns))
+            _same(sz.thrust_cdr(v[2], t_ns), m.thrust(v[2], t_ns))
     with pytest.raises(ValueError, match='at least 13'):
-        m.odometry_cdr(np.zeros(12), 0)
+        sz.odometry_cdr(np.zeros(12), 0)
     with pytest.raises(ValueError, match='expected 4'):
-        m.joint_state_cdr(np.zeros(3), 0)
+        sz.joint_state_cdr(np.zeros(3), 0)
 
 
 def test_serialized_message_reads_back_as_the_message():
@@ -161,24 +162,26 @@ def test_serialized_message_reads_back_as_the_message():
     from rclpy.serialization import deserialize_message
     x = np.r_[1.0, 2.0, 3.0, 0.1, -0.2, 0.3, 0.0, 0.0, np.sin(0.2), np.cos(0.2), 0.01, 0.02,
               0.03]
-    back = deserialize_message(m.odometry_cdr(x, 4_000_000), Odometry)
+    back = deserialize_message(sz.odometry_cdr(x, 4_000_000), Odometry)
     assert m.from_time(back.header.stamp) == 4_000_000
     assert back.header.frame_id == 'odom' and back.child_frame_id == 'base_link'
     np.testing.assert_allclose(m.state_from_odometry(back), x, rtol=0, atol=1e-15)
 
 
 def test_baselines_put_back_the_message_builders(monkeypatch):
-    for name in list(_baseline.SERIALIZED) + list(_baseline.BUILDERS) + ['thrust', 'wind']:
+    for name in list(_baseline.BUILDERS) + ['thrust', 'wind']:
         monkeypatch.setattr(m, name, getattr(m, name))     # restored after the test
+    for name in _baseline.SERIALIZED:
+        monkeypatch.setattr(sz, name, getattr(sz, name))
     x = np.r_[np.zeros(6), 0, 0, 0, 1, np.zeros(7)]
-    fast = m.odometry_cdr(x, 8_000_000)
+    fast = sz.odometry_cdr(x, 8_000_000)
     _baseline.install('cdr')
-    msg = m.odometry_cdr(x, 8_000_000)
+    msg = sz.odometry_cdr(x, 8_000_000)
     assert not isinstance(msg, bytes) and _ser(msg) == _de(fast, msg)
     _baseline.install('messages')
-    assert m.odometry is _baseline.odometry and m.odometry_cdr is _baseline.odometry
+    assert m.odometry is _baseline.odometry and sz.odometry_cdr is _baseline.odometry
     want = _baseline.vector3([0.0, 0.0, 2.5], 1, 'base_link')
-    assert _ser(m.thrust_cdr(2.5, 1)) == _ser(want)
+    assert _ser(sz.thrust_cdr(2.5, 1)) == _ser(want)
 
 
 @pytest.mark.parametrize('frames', [('odom', 'base_link'), ('', ''), ('a', 'uav1/base_link_x'),
@@ -194,10 +197,10 @@ def test_odometry_reader_gives_what_rclpy_deserializes(frames):
         msg.pose.covariance = rng.standard_normal(36)
         msg.twist.covariance = rng.standard_normal(36)
         data = bytes(serialize_message(msg))
-        got = m.odometry_from_cdr(data)
+        got = sz.odometry_from_cdr(data)
         assert isinstance(got, Odometry)
         assert _ser(got) == _ser(deserialize_message(data, Odometry)) == _ser(msg)
     # what the nodes publish reads back too
-    data = m.odometry_cdr(x, 12_000_000, *frames)
-    assert _ser(m.odometry_from_cdr(data)) == _ser(m.odometry(x, 12_000_000, *frames))
-    assert m.FAST_READERS['nav_msgs/msg/Odometry'] == 'odometry_from_cdr'
+    data = sz.odometry_cdr(x, 12_000_000, *frames)
+    assert _ser(sz.odometry_from_cdr(data)) == _ser(m.odometry(x, 12_000_000, *frames))
+    assert sz.FAST_READERS['nav_msgs/msg/Odometry'] == 'odometry_from_cdr'

@@ -10,7 +10,7 @@ from typing import Sequence
 
 import numpy as np
 
-from aftdo_ros import messages, topics
+from aftdo_ros import messages, serialized, topics
 from aftdo_ros.core import rotation
 from aftdo_ros.messages import _check
 from builtin_interfaces.msg import Time
@@ -153,7 +153,7 @@ SERIALIZED = {'odometry_cdr': 'odometry', 'joint_state_cdr': 'joint_state',
 
 
 def install(which: str = 'messages') -> None:
-    """Put a baseline in place in :mod:`aftdo_ros.messages`.
+    """Put a baseline in place in :mod:`aftdo_ros.messages` and :mod:`aftdo_ros.serialized`.
 
     ``'cdr'``: the serialized builders (``odometry_cdr`` ...) build the
     message object instead (``publish`` converts it); ``'messages'``: that,
@@ -166,4 +166,4 @@ def install(which: str = 'messages') -> None:
         current.update({name: globals()[name] for name in BUILDERS})
     for ser, name in SERIALIZED.items():
         # thrust/wind look vector3 up in the module at call time: the baseline one
-        setattr(messages, ser, current[name])
+        setattr(serialized, ser, current[name])

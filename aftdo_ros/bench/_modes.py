@@ -80,7 +80,7 @@ def measure(scenario: str, controller: str, mode: str, compose: bool, record: bo
         ``latency_ms`` (``p50``, ``p99``, ``n``; None in lockstep), ``cpu_pct``
         (process -> % of one core), ``wall_s`` (the whole run, start-up included).
     """
-    from aftdo_ros.bench.graph import latency_ms, Probe, proc_cpu_s
+    from aftdo_ros.bench._probe import latency_ms, Probe, proc_cpu_s
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     os.environ['ROS_DOMAIN_ID'] = str(domain)
     cfg = launcher.GraphConfig(scenario=scenario, controller=controller, mode=mode, out=out,

@@ -1,21 +1,23 @@
 """Where a tick goes: wall and CPU time per callback, publish, message build and executor.
 
-Switched on for a node process (or the composed ``graph_container``) by the
-environment variable ``AFTDO_PROFILE_DIR`` (:data:`ENV`): the node's entry
-point (:mod:`aftdo_ros.nodes.entry`) calls :func:`install` before the node
-exists, which wraps, for every graph node of the process:
+Switched on for the graph's processes (each node, or the composed
+``graph_container``) by the environment variable ``AFTDO_PROFILE_DIR``
+(:data:`ENV`): the launcher then starts them through :func:`main` (the
+profiled entry point), which calls :func:`install` and then the process's
+usual entry point (:func:`aftdo_ros.nodes.entry.main`). :func:`install`
+wraps, for every graph node of the process:
 
 * each subscription callback (``GraphNode.subscribe``): ``callback``,
   keyed by topic; its time is the callback's own code (the stage call, the
   conversions to numpy and the bookkeeping), without what is counted below;
 * ``GraphNode.publish``: ``publish``, keyed by topic (serialisation, the DDS
   write and, within one process, the delivery to the local readers);
-* the message builders and readers of :mod:`aftdo_ros.messages`
-  (``odometry``, ``joint_state``, ``state_from_odometry``, ...): ``build``
-  and ``read``, keyed by function;
+* the message builders and readers of :mod:`aftdo_ros.messages` and
+  :mod:`aftdo_ros.serialized` (``odometry_cdr``, ``state_from_odometry``,
+  ...): ``build`` and ``read``, keyed by function;
 * timer callbacks (``GraphNode.guarded_timer``): ``timer``;
 * ``run_step`` (the loop's per-turn checks): ``step``;
-* the executor's ``spin_once`` (:func:`aftdo_ros.nodes.common.make_executor`
+* the executor's ``spin_once`` (:func:`aftdo_ros.nodes.process.make_executor`
   returns a wrapper): ``executor``, the time inside ``spin_once`` outside
   every callback: waiting for work, taking (and deserialising) the messages,
   dispatching them. Its thread CPU time is the executor's cost; wall minus
@@ -49,12 +51,15 @@ BASELINE_ENV = 'AFTDO_PROFILE_BASELINE'
 
 #: message builders (numpy -> message) and readers (message -> numpy) that are timed
 BUILDERS = ('odometry', 'accel', 'joint_state', 'effectiveness_state', 'reference',
-            'quaternion', 'vector3', 'thrust', 'wind', 'clock', 'json_string', 'to_time',
-            'odometry_cdr', 'joint_state_cdr', 'effectiveness_state_cdr', 'accel_cdr',
-            'vector3_cdr', 'thrust_cdr', 'wind_cdr', 'quaternion_cdr', 'clock_cdr')
+            'quaternion', 'vector3', 'thrust', 'wind', 'clock', 'json_string', 'to_time')
+#: the serialized builders and readers of :mod:`aftdo_ros.serialized` that are timed
+SERIALIZED_BUILDERS = ('odometry_cdr', 'joint_state_cdr', 'effectiveness_state_cdr',
+                       'accel_cdr', 'vector3_cdr', 'thrust_cdr', 'wind_cdr', 'quaternion_cdr',
+                       'clock_cdr')
+SERIALIZED_READERS = ('odometry_from_cdr',)
 READERS = ('state_from_odometry', 'disturbance_from_accel', 'speeds_from_joint_state',
            'quaternion_from_msg', 'vector_from_msg', 'thrust_from_msg', 'from_time',
-           'json_from_string', 'odometry_from_cdr')
+           'json_from_string')
 
 
 class Profiler:
@@ -125,23 +130,25 @@ class ProfiledExecutor:
 
 
 def _wrap_messages() -> None:
-    from aftdo_ros import messages
-    for kind, names in (('build', BUILDERS), ('read', READERS)):
+    from aftdo_ros import messages, serialized
+    for module, kind, names in ((messages, 'build', BUILDERS), (messages, 'read', READERS),
+                                (serialized, 'build', SERIALIZED_BUILDERS),
+                                (serialized, 'read', SERIALIZED_READERS)):
         for name in names:
-            fn = getattr(messages, name)
+            fn = getattr(module, name)
 
             @functools.wraps(fn)
             def timed(*args, _fn=fn, _kind=kind, _name=name, **kwargs):
                 return PROFILER.call('', _kind, _name, _fn, *args, **kwargs)
-            setattr(messages, name, timed)
+            setattr(module, name, timed)
 
 
 def _wrap_nodes(process: str) -> None:
-    from aftdo_ros.nodes import common
-    node_cls = common.GraphNode
+    from aftdo_ros.nodes import graph_node, process
+    node_cls = graph_node.GraphNode
     subscribe, publish = node_cls.subscribe, node_cls.publish
     guarded_timer, run_step = node_cls.guarded_timer, node_cls.run_step
-    make_executor = common.make_executor
+    make_executor = process.make_executor
 
     def p_subscribe(self, topic, callback, *args, **kwargs):
         name = self.get_name()
@@ -167,7 +174,7 @@ def _wrap_nodes(process: str) -> None:
 
     node_cls.subscribe, node_cls.publish = p_subscribe, p_publish
     node_cls.guarded_timer, node_cls.run_step = p_timer, p_step
-    common.make_executor = lambda kind: ProfiledExecutor(make_executor(kind), process)
+    process.make_executor = lambda kind: ProfiledExecutor(make_executor(kind), process)
 
 
 def dump(folder: str, process: str) -> Path:
@@ -196,8 +203,8 @@ def install(process: str) -> bool:
         return False
     baselines = os.environ.get(BASELINE_ENV, '').split(',')
     if 'readers' in baselines:
-        from aftdo_ros import messages
-        messages.FAST_READERS.clear()       # odometry deserialized by rclpy again
+        from aftdo_ros import serialized
+        serialized.FAST_READERS.clear()     # odometry deserialized by rclpy again
     for which in ('messages', 'cdr'):
         if which in baselines:
             from aftdo_ros.bench import _baseline
@@ -207,6 +214,21 @@ def install(process: str) -> bool:
     _wrap_nodes(process)
     atexit.register(dump, folder, process)
     return True
+
+
+def main(name: str) -> int:
+    """The profiled entry point of graph process ``name``: :func:`install`, then
+    :func:`aftdo_ros.nodes.entry.main` (the launcher's command line when profiling)."""
+    install(name)
+    from aftdo_ros.nodes import entry
+    return entry.main(name)
+
+
+def command(name: str) -> list:
+    """Return the argv prefix that starts graph process ``name`` through :func:`main`."""
+    import sys
+    return [sys.executable, '-c',
+            f'import sys; from aftdo_ros.bench._profile import main; sys.exit(main({name!r}))']
 
 
 def load(folder: Path) -> Dict[str, dict]:

@@ -20,7 +20,7 @@ Command line::
 
 Loop: ``spin_once`` of the shared executor (at most 20 ms) until
 :data:`STEP_S` of wall time went by since the last turn, then every node's
-``run_step`` (:class:`~aftdo_ros.nodes.common.RunHooks`: its wall-clock
+``run_step`` (:class:`~aftdo_ros.nodes.process.RunHooks`: its wall-clock
 deadline checks, which a node process makes after each ``spin_once``),
 until ``sim_node`` is done or SIGINT/SIGTERM arrives. With
 ``AFTDO_CONTAINER_LOOP=every`` every ``spin_once`` is followed by every
@@ -31,7 +31,7 @@ node is closed (``sim_node`` first: its final stats and last tick; then the
 others, each flushing to the recorder) and destroyed. The exit code is the
 first non-zero exit code of a node (in the order given), else 0; each
 node's own code is in its stats file. Signals, the launcher's death and the
-bounded teardown are handled as in :func:`aftdo_ros.nodes.common.run`.
+bounded teardown are handled as in :func:`aftdo_ros.nodes.process.run`.
 """
 import faulthandler
 import importlib
@@ -46,7 +46,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 
 from aftdo_ros.launch_support import NODE_FLAG
-from aftdo_ros.nodes import common, entry
+from aftdo_ros.nodes import entry, process
 
 #: node name -> (module, class) of the composable graph nodes
 NODE_CLASSES = {
@@ -133,7 +133,7 @@ def run_composed(specs: Sequence[Tuple[str, List[str]]]) -> int:
     old_int = signal.signal(signal.SIGINT, request_stop)
     old_term = signal.signal(signal.SIGTERM, request_stop)
     stop['flag'] = stop['flag'] or entry.stop_requested()
-    common.die_with_parent(signal.SIGTERM)
+    process.die_with_parent(signal.SIGTERM)
     nodes = []
     live = []
     code = 0
@@ -148,7 +148,7 @@ def run_composed(specs: Sequence[Tuple[str, List[str]]]) -> int:
                 break
         if code == 0:
             lead = next(n for n in nodes if n.get_name() == LEAD_NODE)
-            executor = common.make_executor(lead.executor_kind)
+            executor = process.make_executor(lead.executor_kind)
             for node in nodes:
                 executor.add_node(node)
             for node in nodes:
@@ -186,15 +186,15 @@ def run_composed(specs: Sequence[Tuple[str, List[str]]]) -> int:
         for node in nodes:
             if node.exit_code and not code:
                 code = int(node.exit_code)
-        common.bound_teardown()
-        faulthandler.dump_traceback_later(common.TEARDOWN_REPORT_S, exit=False)
+        process.bound_teardown()
+        faulthandler.dump_traceback_later(process.TEARDOWN_REPORT_S, exit=False)
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
         faulthandler.cancel_dump_traceback_later()
         signal.signal(signal.SIGINT, old_int)
         signal.signal(signal.SIGTERM, old_term)
-    return common.end_process(code)
+    return process.end_process(code)
 
 
 def main(args=None) -> int:

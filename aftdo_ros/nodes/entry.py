@@ -6,7 +6,7 @@ signal's default action (exit -15, no stats, no bag). The entry points here
 import nothing heavy: they catch both signals first, then import the node's
 module and run it. A stop requested before the node exists ends the process
 with exit code 0 without starting the node; one requested while
-:func:`aftdo_ros.nodes.common.run` sets up is seen by its loop
+:func:`aftdo_ros.nodes.process.run` sets up is seen by its loop
 (:func:`stop_requested`). The aftdo launcher starts nodes with both signals
 blocked (:func:`aftdo_ros.launcher.spawn`), so even a stop sent while the
 interpreter starts is kept until these handlers take it. Once the node's
@@ -16,7 +16,6 @@ and a second signal during that teardown turned a clean exit into -15 (the
 launcher still ends a stuck process with SIGKILL).
 """
 import importlib
-import os
 import signal
 import sys
 
@@ -52,9 +51,6 @@ def main(name: str) -> int:
         'aftdo_ros.nodes.' + ('container' if name == CONTAINER else name))
     if stop_requested():
         return 0
-    if name != RECORDER_NODE and os.environ.get('AFTDO_PROFILE_DIR'):
-        from aftdo_ros.bench import _profile   # aftdo bench graph --profile
-        _profile.install(name)
     code = int(module.main() or 0)
     # the interpreter's exit resets Python-handled signals to their default
     # action while DDS threads still run, and a second stop then ended a clean

@@ -18,10 +18,13 @@ messages are dropped and counted.
 
 from aftdo_ros import diagnostics
 from aftdo_ros import messages as m
+from aftdo_ros import serialized as sz
 from aftdo_ros import topics as tp
 from aftdo_ros.core.faults import injector as injmod
 from aftdo_ros.core.pipeline import InjectorStage
-from aftdo_ros.nodes.common import _desc, GraphNode, run
+from aftdo_ros.nodes.graph_node import GraphNode
+from aftdo_ros.nodes.params import desc
+from aftdo_ros.nodes.process import run
 
 
 MAX_ECHO_CHARS = 256   # characters of the request quoted in its fault/status reply
@@ -45,7 +48,7 @@ class FaultInjectorNode(GraphNode):
         self.active_now = None
         self.subscribe(tp.SIM_ODOM, self._on_odom)
         self.subscribe(tp.CONTROL_MOTOR_CMD, self._on_cmd)
-        self.declare_parameter('commands_enabled', True, _desc(
+        self.declare_parameter('commands_enabled', True, desc(
             'accept runtime fault commands on fault/command (false: every command is '
             'refused unparsed, with a reply); aftdo compare turns it off', read_only=True))
         self.commands_enabled = bool(self.get_parameter('commands_enabled').value)
@@ -76,7 +79,7 @@ class FaultInjectorNode(GraphNode):
         t_ns, t = self._time(msg)
         self.t_ns, self.t = t_ns, t
         y = self.stage.measure(t, x)
-        self.publish(tp.SENSORS_ODOM, m.odometry_cdr(y, t_ns), t_ns)
+        self.publish(tp.SENSORS_ODOM, sz.odometry_cdr(y, t_ns), t_ns)
         if self.stage.changed(t):
             self._publish_active()
 
@@ -87,8 +90,8 @@ class FaultInjectorNode(GraphNode):
         t_ns, t = self._time(msg)
         app = self.stage.actuate(t, cmd)
         wind = self.stage.wind(t)
-        self.publish(tp.SIM_MOTOR_CMD, m.joint_state_cdr(app, t_ns), t_ns)
-        self.publish(tp.DISTURBANCE_WIND, m.wind_cdr(wind, t_ns), t_ns)
+        self.publish(tp.SIM_MOTOR_CMD, sz.joint_state_cdr(app, t_ns), t_ns)
+        self.publish(tp.DISTURBANCE_WIND, sz.wind_cdr(wind, t_ns), t_ns)
 
     def _on_command(self, msg) -> None:
         """Apply one runtime command and answer it on ``fault/status`` (never raises).
