@@ -112,6 +112,13 @@ def test_tick_table_per_tick_and_other_threads():
     assert t[('sim_node', 'callback', 'a')] == pytest.approx((2.0, 2000.0, 1000.0))
     assert t[('graph_container', 'process', 'all threads')][2] == pytest.approx(5000.0)
     assert t[('graph_container', 'process', 'other threads')][2] == pytest.approx(2000.0)
+    # medians over rounds, element-wise
+    slow = {'run': {'ticks': 100}, 'profiles': {'graph_container': {
+        'window_cpu_s': 0.9, 'entries': [dict(result['profiles']['graph_container']['entries'][0],
+                                              wall_s=0.6, cpu_s=0.3)]}}}
+    med = _modes.median_table([result, slow, result])
+    assert med[('sim_node', 'callback', 'a')] == pytest.approx((2.0, 2000.0, 1000.0))
+    assert med[('graph_container', 'process', 'all threads')][0] is None
 
 
 def test_scenario_at_another_control_rate(tmp_path):

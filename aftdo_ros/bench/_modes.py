@@ -246,14 +246,29 @@ def tick_table(result: dict) -> Dict[tuple, tuple]:
     return out
 
 
-def print_profiles(results: Dict[str, dict], write=print, top: int = 0) -> None:
-    """Print the per-tick table of each profiled run side by side (wall / CPU us per tick)."""
+def median_table(runs: List[dict]) -> Dict[tuple, tuple]:
+    """The element-wise median of the :func:`tick_table` of several runs of one variant."""
+    tables = [tick_table(r) for r in runs]
+    out = {}
+    for key in {k for t in tables for k in t}:
+        cells = [t[key] for t in tables if key in t]
+        out[key] = tuple(None if any(c[i] is None for c in cells)
+                         else float(np.median([c[i] for c in cells])) for i in range(3))
+    return out
+
+
+def print_profiles(results: Dict[str, List[dict]], write=print, top: int = 0) -> None:
+    """Print the per-tick table of each profiled variant side by side (wall / CPU us per
+    tick; medians over the variant's runs)."""
     labels = list(results)
-    tables = {k: tick_table(r) for k, r in results.items()}
+    tables = {k: median_table(runs) for k, runs in results.items()}
     keys = sorted({k for t in tables.values() for k in t},
                   key=lambda k: -max(t.get(k, (0, 0, 0))[2] or 0 for t in tables.values()))
-    write('lockstep ticks/s: ' + ', '.join(
-        f'{k} {_fmt(r["run"].get("ticks_per_s"), ".1f")}' for k, r in results.items()))
+    def tps(runs):
+        vals = [r['run'].get('ticks_per_s') for r in runs if r['run'].get('ticks_per_s')]
+        return float(np.median(vals)) if vals else None
+    write('lockstep ticks/s (median of the runs): ' + ', '.join(
+        f'{k} {_fmt(tps(runs), ".1f")}' for k, runs in results.items()))
     write('per tick: calls, wall us, CPU us (main thread, exclusive: a callback without its '
           'publishes and message builds; executor = spin_once outside the callbacks: '
           'wait, take, dispatch)')
@@ -275,24 +290,41 @@ def print_profiles(results: Dict[str, dict], write=print, top: int = 0) -> None:
         for (node, kind, _key), c in tables[lab].items():
             if kind != 'process':
                 sums[kind] = sums.get(kind, 0.0) + (c[2] or 0.0)
+        total = sum(c[2] or 0.0 for (_n, kind, key), c in tables[lab].items()
+                    if kind == 'process' and key == 'all threads')
+        body = sums.get('callback', 0.0)
+        # the callbacks' own code (the stages) is the same in every variant: the cost
+        # of everything else per unit of it does not depend on how loaded the machine is
+        norm = f'{(total - body) / body:.2f}' if body > 0 else 'n/a'
         write(f'{lab}: CPU us per tick by kind: ' + ', '.join(
-            f'{k} {v:.0f}' for k, v in sorted(sums.items(), key=lambda kv: -kv[1])))
+            f'{k} {v:.0f}' for k, v in sorted(sums.items(), key=lambda kv: -kv[1]))
+            + f'; all threads {total:.0f}; (all threads - callback) / callback {norm}')
 
 
 def run_profiles(scenario: str, controller: str, modes: List[str], duration: float,
-                 record: bool, ablate: bool, write=print, top: int = 0) -> dict:
-    """Profile each mode (and, with ``ablate``, each optimisation switched off)."""
+                 record: bool, ablate: bool, write=print, top: int = 0,
+                 repeat: int = 1) -> dict:
+    """Profile each mode (and, with ``ablate``, each optimisation switched off).
+
+    ``repeat``: rounds; each round runs every variant once, in turn (so a
+    change of the machine's load falls on all of them), and the table shows
+    the medians. Returns ``{variant: [result of each round]}``.
+    """
     tmp = tempfile.TemporaryDirectory(prefix='aftdo_bench_profile_')
     variants = [(m, m == 'composed', {}) for m in modes]
     if ablate:
         variants += [(f'composed without {name}', True, env)
                      for name, env in ABLATIONS.items()]
-    results = {}
+    results: Dict[str, List[dict]] = {label: [] for label, _c, _e in variants}
+    i = 0
     try:
-        for i, (label, compose, env) in enumerate(variants):
-            write(f'... profiling {label}', flush=True)
-            results[label] = profile_run(scenario, controller, compose, record, duration,
-                                         Path(tmp.name) / f'p{i}', _domain(i), env)
+        for rnd in range(max(1, int(repeat))):
+            for label, compose, env in variants:
+                i += 1
+                write(f'... profiling {label} (round {rnd + 1})', flush=True)
+                results[label].append(profile_run(scenario, controller, compose, record,
+                                                  duration, Path(tmp.name) / f'p{i}',
+                                                  _domain(i), env))
     finally:
         tmp.cleanup()
     print_profiles(results, write, top)

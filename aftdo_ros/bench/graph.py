@@ -69,6 +69,9 @@ def main(argv=None) -> int:
                     help='with --profile: one more composed run per optimisation, switched off')
     ap.add_argument('--top', type=int, default=0,
                     help='with --profile: print only the N costliest rows (0: all)')
+    ap.add_argument('--repeat', type=int, default=1,
+                    help='with --profile: rounds of every variant in turn; the table shows '
+                         'medians (default 1)')
     args = ap.parse_args(argv)
     if args.modes is not None or args.profile:
         return _modes_main(args)
@@ -191,10 +194,10 @@ def _modes_main(args) -> int:
     write(f'aftdo bench graph: {args.scenario}/{args.controller}, {duration:g} s per run, '
           f'modes {", ".join(modes)}')
     if args.profile:
-        res = _modes.run_profiles(args.scenario, args.controller, modes, duration,
-                                  not args.no_record, args.ablate, write, args.top)
-        figures = {k: {'run': v['run'], 'profiles': v['profiles']} for k, v in res.items()}
-        ok = all(v['run']['ok'] for v in res.values())
+        figures = _modes.run_profiles(args.scenario, args.controller, modes, duration,
+                                      not args.no_record, args.ablate, write, args.top,
+                                      args.repeat)
+        ok = all(r['run']['ok'] for runs in figures.values() for r in runs)
     else:
         records = (False,) if args.no_record else (True, False)
         figures = _modes.run_matrix(args.scenario, args.controller, modes, duration,
