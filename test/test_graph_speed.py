@@ -83,7 +83,7 @@ def test_profiler_counts_exclusive_time_per_frame():
     prof = _profile.Profiler()
 
     def inner():
-        return prof.call('', 'build', 'odometry', lambda: sum(range(20000)))
+        return prof.call('', 'build', 'odometry', lambda: sum(range(300000)))
 
     def outer(msg):
         prof.call('', 'publish', 'sim/odom', inner)
@@ -97,7 +97,8 @@ def test_profiler_counts_exclusive_time_per_frame():
     build = rows[('sim_node', 'build', 'odometry')]
     cb = rows[('sim_node', 'callback', 'control/motor_cmd')]
     assert build['wall_s'] > 0 and build['cpu_s'] > 0
-    assert cb['wall_s'] < build['wall_s']        # its own time only, not the nested build
+    # its own time only, not the nested build (thread CPU: a preemption does not count)
+    assert cb['cpu_s'] < build['cpu_s']
     assert prof.window[0] is not None and prof.window[1] is not None
 
 

@@ -264,6 +264,7 @@ def print_profiles(results: Dict[str, List[dict]], write=print, top: int = 0) ->
     tables = {k: median_table(runs) for k, runs in results.items()}
     keys = sorted({k for t in tables.values() for k in t},
                   key=lambda k: -max(t.get(k, (0, 0, 0))[2] or 0 for t in tables.values()))
+
     def tps(runs):
         vals = [r['run'].get('ticks_per_s') for r in runs if r['run'].get('ticks_per_s')]
         return float(np.median(vals)) if vals else None
