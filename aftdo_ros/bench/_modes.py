@@ -122,7 +122,9 @@ def measure(scenario: str, controller: str, mode: str, compose: bool, record: bo
                if cpu0.get(n) is not None and t_end[n] > t_first else None)
            for n in graph.procs}
     lat = latency_ms(probe) if probe is not None else np.array([])
-    return {'ok': ok and all(c == 0 for c in codes.values()), 'codes': codes,
+    hung = set(graph.teardown_hung)     # all output written, then a slow DDS teardown
+    return {'ok': ok and all(c == 0 or n in hung for n, c in codes.items()), 'codes': codes,
+            'teardown_hung': sorted(hung),
             'ticks': sim.get('ticks'), 'ticks_per_s': sim.get('wall_tick_rate_hz'),
             'rtf': sim.get('real_time_factor'), 'degraded': sim.get('degraded'),
             'latency_ms': ({'p50': float(np.percentile(lat, 50)),
