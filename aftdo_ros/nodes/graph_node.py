@@ -197,7 +197,7 @@ class GraphNode(RunHooks, WholeNumberDoubles, Node):
 
         def _cb(msg, _name=topic.name):
             self.sub_counts[_name] += 1
-            if reader is not None:
+            if reader is not None and isinstance(msg, bytes):   # (a message: given as is)
                 try:
                     msg = reader(msg)
                 except Exception as exc:  # noqa: BLE001 - no message may kill the node
