@@ -45,13 +45,21 @@ class CdrTemplate:
         element).
     stamp : str or None
         Dotted path of the ``builtin_interfaces/Time`` field (None: none).
+    trailing_words : int or None
+        When the message ends after ``fields[-1]``: the 4-byte words after it
+        (JointState: 1, the empty ``effort`` length); None: the message ends
+        with doubles (or its serialized size is a multiple of 8), nothing to cut. ``serialize_message`` pads its payload
+        to a multiple of 8 bytes, which ``publish`` does not (a JointState is
+        128 bytes on the wire, 132 from ``serialize_message``) and strict readers
+        (rosbags) refuse: the template ends where the message ends.
 
     The offsets are found by serializing the message with a distinct
     sentinel in each field, so they follow the serializer's own layout
     (alignment, string lengths).
     """
 
-    def __init__(self, msg, fields: Sequence[str], stamp: Optional[str] = 'header.stamp') -> None:
+    def __init__(self, msg, fields: Sequence[str], stamp: Optional[str] = 'header.stamp',
+                 trailing_words: Optional[int] = None) -> None:
         from rclpy.serialization import serialize_message
         sentinels = [float.fromhex(f'0x1.{i + 1:02x}5a3c96e1d7bp+{700 + i}')
                      for i in range(len(fields))]
@@ -67,7 +75,10 @@ class CdrTemplate:
         self.stamp_offset = None
         if stamp is not None:
             self.stamp_offset = _find_once(data, struct.pack('<iI', sec, nsec), stamp)
-        self.template = data
+        end = len(data) if trailing_words is None else offsets[-1] + 8 + 4 * trailing_words
+        if end > len(data):
+            raise RuntimeError('CdrTemplate: the message ends past its serialized bytes')
+        self.template = data[:end]
         # runs of consecutive doubles, each packed by one struct call
         self._runs = []
         i = 0
@@ -154,7 +165,7 @@ def _joint_template(frame_id: str, position: bool) -> CdrTemplate:
     if position:
         msg.position = [0.0] * 4
         fields = [f'position[{i}]' for i in range(4)] + fields
-    return CdrTemplate(msg, fields)
+    return CdrTemplate(msg, fields, trailing_words=1)     # then the empty effort
 
 
 def joint_state_cdr(omega: Sequence[float], t_ns: int,

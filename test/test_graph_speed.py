@@ -212,3 +212,27 @@ def test_odometry_reader_gives_what_rclpy_deserializes(frames):
     data = sz.odometry_cdr(x, 12_000_000, *frames)
     assert _ser(sz.odometry_from_cdr(data)) == _ser(m.odometry(x, 12_000_000, *frames))
     assert sz.FAST_READERS['nav_msgs/msg/Odometry'] == 'odometry_from_cdr'
+
+
+def test_serialized_messages_are_exactly_as_long_as_the_message():
+    """A strict reader (rosbags: no trailing bytes past the last field's padding) takes
+    every serialized builder's bytes: ``serialize_message`` pads a JointState by 4 bytes
+    that ``publish`` does not send, and the recorder's bag must hold what is sent."""
+    from rosbags.typesys import Stores, get_typestore
+    store = get_typestore(Stores.LATEST)
+    w = np.array([1.0, 2.0, 3.0, 4.0])
+    x = np.r_[np.zeros(6), 0.0, 0.0, 0.0, 1.0, np.zeros(3)]
+    cases = [(sz.joint_state_cdr(w, 5), 'sensor_msgs/msg/JointState', 128),
+             (sz.effectiveness_state_cdr(w, 5), 'sensor_msgs/msg/JointState', 160),
+             (sz.odometry_cdr(x, 5), 'nav_msgs/msg/Odometry', 724),
+             (sz.accel_cdr(x[:6], 5), 'geometry_msgs/msg/AccelStamped', 76),
+             (sz.wind_cdr(w[:3], 5), 'geometry_msgs/msg/Vector3Stamped', 52),
+             (sz.thrust_cdr(2.0, 5), 'geometry_msgs/msg/Vector3Stamped', 52),
+             (sz.quaternion_cdr(w, 5), 'geometry_msgs/msg/QuaternionStamped', 60),
+             (sz.clock_cdr(5), 'rosgraph_msgs/msg/Clock', 12)]
+    for data, type_name, size in cases:
+        assert len(data) == size, type_name
+        msg = store.deserialize_cdr(data, type_name)
+        stamp = msg.clock if type_name.endswith('Clock') else msg.header.stamp
+        assert (stamp.sec, stamp.nanosec) == (0, 5), type_name
+    assert list(store.deserialize_cdr(cases[0][0], cases[0][1]).velocity) == [1.0, 2.0, 3.0, 4.0]
