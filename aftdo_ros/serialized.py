@@ -75,7 +75,8 @@ class CdrTemplate:
         self.stamp_offset = None
         if stamp is not None:
             self.stamp_offset = _find_once(data, struct.pack('<iI', sec, nsec), stamp)
-        end = len(data) if trailing_words is None else offsets[-1] + 8 + 4 * trailing_words
+        end = (len(data) if trailing_words is None
+               else offsets[-1] + 8 + 4 * trailing_words)
         if end > len(data):
             raise RuntimeError('CdrTemplate: the message ends past its serialized bytes')
         self.template = data[:end]
