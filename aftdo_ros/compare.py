@@ -27,6 +27,9 @@ from typing import Callable, List, Optional, Sequence, TextIO
 import yaml
 
 from aftdo_ros.analysis import benchmark as bm
+from aftdo_ros.analysis.observers import INPUTS as OBSERVER_INPUTS, observer_table
+from aftdo_ros.analysis.observers import table_lines as observer_table_lines
+from aftdo_ros.analysis.observers import write_observers_json
 from aftdo_ros.analysis.paper import is_paper_scenario
 from aftdo_ros.analysis.report import table3_text, write_report
 from aftdo_ros.analysis.rundata import load_run
@@ -198,8 +201,9 @@ def compare(scenario: str, controllers: 'str | Sequence[str]', out_dir: 'str | P
         ``'exact'``: the controllers' model is the plant (None: the scenario's).
     seeds : int
         Also fly ``seeds`` seeds offline (from the scenario's seed on) and add their
-        median and 10-90 % ranges, the measured observer bandwidths and the paper
-        caveats to the report (``analysis.benchmark``, ``benchmark.json``); 0: not.
+        median and 10-90 % ranges, the measured observer bandwidths, the observer
+        table on common data and the paper caveats to the report
+        (``analysis.benchmark``, ``benchmark.json``, ``observers.json``); 0: not.
     robustness_scales : sequence of float, optional
         Noise scales of the robustness curve over those seeds (None: no curve).
     force : bool
@@ -282,7 +286,7 @@ def compare(scenario: str, controllers: 'str | Sequence[str]', out_dir: 'str | P
     extra = None
     if seeds and int(seeds) > 0:
         bench_out, extra = _benchmark(scenario_arg, names, metrics, int(seeds), seed, duration,
-                                      bench, robustness_scales, stream, out)
+                                      bench, robustness_scales, stream, out, graph=not offline)
     report = write_report(runs, out, metrics=metrics, title=title, extra_sections=extra)
     table = table3_text(metrics)
     return CompareResult(report=report, bags=bags, metrics=metrics, table=table,
@@ -290,8 +294,17 @@ def compare(scenario: str, controllers: 'str | Sequence[str]', out_dir: 'str | P
 
 
 def _benchmark(scenario_arg, names, metrics, n_seeds, seed, duration, bench, scales, stream,
-               out: Path):
-    """The offline multi-seed benchmark of ``analysis.benchmark``; writes benchmark.json."""
+               out: Path, graph: bool = True):
+    """The offline multi-seed benchmark of ``analysis.benchmark``; writes benchmark.json
+    and, for a scenario with a fault, observers.json (``analysis.observers``: every
+    observer replayed on AFTDO-FTC's flight of the first seed, or the first
+    controller's).
+
+    ``metrics`` are those of the comparison's own runs (one per controller); each is
+    compared with the multi-seed run of its seed: ``graph_vs_offline`` (and the report's
+    agreement line) when they were graph runs (``graph``), ``bag_vs_offline`` (the
+    recorded offline bag against the simulator's result, not in the report) otherwise.
+    """
 
     sc0 = load_scenario(scenario_arg, seed=seed, duration=duration, **bench)
     seeds = list(range(sc0.seed, sc0.seed + n_seeds))
@@ -301,6 +314,7 @@ def _benchmark(scenario_arg, names, metrics, n_seeds, seed, duration, bench, sca
     by = bm.run_seeds(scenario_arg, names, seeds, duration=duration, **bench)
     summary = bm.summarise(by)
     agree = {c: bm.agreement(m, by[c][0]) for c, m in zip(names, metrics)}
+    graph_agree = agree if graph else None
     robust = None
     if scales:
         stream.write(f'benchmark: robustness curve over noise scales '
@@ -309,8 +323,18 @@ def _benchmark(scenario_arg, names, metrics, n_seeds, seed, duration, bench, sca
         robust = bm.robustness(scenario_arg, names, seeds, scales=scales,
                                model=bench.get('model'), duration=duration)
     bws = bm.observer_bandwidths(sc0)
+    obs_lines = []
+    flown = 'aftdo' if 'aftdo' in names else names[0]
+    flight = simulate(sc0, flown)
+    if flight.fault_time is not None:
+        stream.write(f'benchmark: every observer on {flown}\'s flight (observers.json)\n')
+        stream.flush()
+        obs_table = observer_table(sc0, flight, inputs=OBSERVER_INPUTS)
+        write_observers_json(obs_table, out)
+        obs_lines = observer_table_lines(obs_table)
     data = {'scenario': sc0.name, 'seeds': seeds, 'noise': sc0.describe_noise(),
-            'model': sc0.describe_model(), 'summary': summary, 'graph_vs_offline': agree,
+            'model': sc0.describe_model(), 'summary': summary, 'graph_vs_offline': graph_agree,
+            'bag_vs_offline': None if graph else agree,
             'observer_bandwidths': bws, 'robustness': robust,
             'per_seed': {c: ms for c, ms in by.items()},
             'wall_time_s': time.monotonic() - t0}
@@ -318,5 +342,5 @@ def _benchmark(scenario_arg, names, metrics, n_seeds, seed, duration, bench, sca
     stream.write(f'benchmark: done in {data["wall_time_s"]:.1f} s\n')
     lines = bm.report_sections(sc0.name, summary, seeds=seeds, noise=sc0.describe_noise(),
                                model=sc0.describe_model(), bandwidths=bws, robust=robust,
-                               graph_agreement=agree, paper=is_paper_scenario(sc0.name))
-    return data, lines
+                               graph_agreement=graph_agree, paper=is_paper_scenario(sc0.name))
+    return data, lines + obs_lines

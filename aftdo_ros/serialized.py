@@ -48,7 +48,8 @@ class CdrTemplate:
     trailing_words : int or None
         When the message ends after ``fields[-1]``: the 4-byte words after it
         (JointState: 1, the empty ``effort`` length); None: the message ends
-        with doubles (or its serialized size is a multiple of 8), nothing to cut. ``serialize_message`` pads its payload
+        with doubles (or its serialized size is a multiple of 8), nothing to cut.
+        ``serialize_message`` pads its payload
         to a multiple of 8 bytes, which ``publish`` does not (a JointState is
         128 bytes on the wire, 132 from ``serialize_message``) and strict readers
         (rosbags) refuse: the template ends where the message ends.
@@ -137,10 +138,13 @@ def _template(key: tuple, make) -> CdrTemplate:
 _XYZ = ('x', 'y', 'z')
 
 
-def _odometry_template(frame_id: str, child_frame_id: str) -> CdrTemplate:
+def _odometry_template(frame_id: str, child_frame_id: str, covariance) -> CdrTemplate:
     msg = Odometry()
     msg.header.frame_id = frame_id
     msg.child_frame_id = child_frame_id
+    if covariance is not None:      # constant per publisher: part of the template
+        msg.pose.covariance = [float(c) for c in covariance[0]]
+        msg.twist.covariance = [float(c) for c in covariance[1]]
     fields = ([f'pose.pose.position.{a}' for a in _XYZ]
               + [f'pose.pose.orientation.{a}' for a in _XYZ + ('w',)]
               + [f'twist.twist.linear.{a}' for a in _XYZ]
@@ -149,11 +153,14 @@ def _odometry_template(frame_id: str, child_frame_id: str) -> CdrTemplate:
 
 
 def odometry_cdr(state: Sequence[float], t_ns: int, frame_id: str = topics.FRAME_WORLD,
-                 child_frame_id: str = topics.FRAME_BODY) -> bytes:
-    """:func:`aftdo_ros.messages.odometry`, serialized (see the section comment)."""
+                 child_frame_id: str = topics.FRAME_BODY, covariance=None) -> bytes:
+    """:func:`aftdo_ros.messages.odometry`, serialized (``covariance``: (pose, twist), 36
+    values each, constant per publisher: one template per value)."""
     s = np.asarray(state, dtype=np.float64).reshape(-1)
-    tpl = _template(('odom', frame_id, child_frame_id),
-                    lambda: _odometry_template(frame_id, child_frame_id))
+    cov = None if covariance is None else (tuple(map(float, covariance[0])),
+                                           tuple(map(float, covariance[1])))
+    tpl = _template(('odom', frame_id, child_frame_id, cov),
+                    lambda: _odometry_template(frame_id, child_frame_id, cov))
     return tpl.encode(t_ns, _odometry_fields(s))
 
 

@@ -5,11 +5,18 @@ recorder_node, each with its parameter file from ``share/aftdo_ros/config/nodes`
 and the run's structural parameters. Arguments::
 
     scenario:=paper_b controller:=aftdo observer:=default mode:=lockstep
-    seed:=-1 duration:=0.0 out:=aftdo_run record:=true namespace:='' compose:=false
+    seed:=-1 duration:=0.0 out:=aftdo_run record:=true namespace:='' params_file:=''
+    compose:=false
+
+``params_file``: a ROS parameters file (``/**:`` or node-name keys) applied to
+every node after its packaged file and before the launch arguments (which win).
+At start the launch writes ``OUT/launch.json`` with the calling shell's
+``ROS_DOMAIN_ID`` and the namespace, as ``aftdo run`` does, so that a second
+shell reaches the graph with ``aftdo fault --run OUT ...``.
 
 ``compose:=true`` starts the five graph nodes in one process on one executor
 (``graph_container``, ``aftdo_ros.nodes.container``) instead of five: the
-same node classes and names, each node with its own parameter file and
+same node classes and names, each node with its own parameter files and
 overrides on its own ``--node NAME --ros-args ...`` section of the
 container's command line; the recorder stays a process of its own.
 
@@ -26,7 +33,8 @@ import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, EmitEvent, LogInfo, RegisterEventHandler
+from launch.actions import (DeclareLaunchArgument, EmitEvent, LogInfo, OpaqueFunction,
+                            RegisterEventHandler)
 from launch.conditions import IfCondition, UnlessCondition
 from launch.event_handlers import OnProcessExit
 from launch.events import Shutdown
@@ -34,7 +42,7 @@ from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, Pyth
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 
-from aftdo_ros.launch_support import CONTAINER, exit_verdict, NODE_FLAG
+from aftdo_ros.launch_support import CONTAINER, exit_verdict, NODE_FLAG, write_run_info
 
 from aftdo_ros.core.registry import (BAG_DIR, CONTROLLERS, GRAPH_NODES, MODES, OBSERVERS,
                                      STATS_DIR)
@@ -64,6 +72,9 @@ def generate_launch_description():
                               description='start recorder_node'),
         DeclareLaunchArgument('namespace', default_value='',
                               description='vehicle namespace'),
+        DeclareLaunchArgument('params_file', default_value='',
+                              description='extra ROS parameters file for every node (after '
+                                          'the packaged ones; launch arguments win)'),
         DeclareLaunchArgument('compose', default_value='false',
                               description='true: the five graph nodes in one process '
                                           '(graph_container), one executor'),
@@ -84,41 +95,66 @@ def generate_launch_description():
     nodes = {}
     container_args = []
     for name in GRAPH_NODES:
-        params = [os.path.join(params_dir, f'{name}.yaml'), dict(common),
-                  {'stats_file': PathJoinSubstitution([out, STATS_DIR, f'{name}.json'])}]
+        files = [os.path.join(params_dir, f'{name}.yaml'),
+                 _user_params(os.path.join(params_dir, f'{name}.yaml'))]
+        params = files + [dict(common),
+                          {'stats_file': PathJoinSubstitution([out, STATS_DIR,
+                                                               f'{name}.json'])}]
         params.append({'expect_recorder': LaunchConfiguration('record')})
         nodes[name] = Node(package='aftdo_ros', executable=name, name=name, namespace=ns,
                            parameters=params, output='screen', emulate_tty=True,
                            condition=UnlessCondition(compose))
         # on a command line a value is typed as YAML (-p seed:=-1 is an integer)
-        raw = dict(params[1], seed=LaunchConfiguration('seed'),
+        raw = dict(common, seed=LaunchConfiguration('seed'),
                    duration=LaunchConfiguration('duration'))
-        container_args += _container_section(name, [params[0], raw] + params[2:], ns)
+        container_args += _container_section(name, files, [raw] + params[3:], ns)
     nodes[CONTAINER] = Node(package='aftdo_ros', executable=CONTAINER, arguments=container_args,
                             output='screen', emulate_tty=True, condition=IfCondition(compose))
     recorder = Node(package='aftdo_ros', executable='recorder_node', name='recorder_node',
                     namespace=ns, output='screen',
                     parameters=[os.path.join(params_dir, 'recorder_node.yaml'),
+                                _user_params(os.path.join(params_dir, 'recorder_node.yaml')),
                                 {'output': PathJoinSubstitution([out, BAG_DIR]),
                                  'use_sim_time': lockstep}],
                     condition=IfCondition(LaunchConfiguration('record')))
     handlers = [RegisterEventHandler(OnProcessExit(target_action=action,
                                                    on_exit=_exit_handler(name)))
                 for name, action in list(nodes.items()) + [('recorder_node', recorder)]]
-    return LaunchDescription(args + [recorder] + list(nodes.values()) + handlers)
+    run_info = OpaqueFunction(function=_write_run_info)
+    return LaunchDescription(args + [run_info, recorder] + list(nodes.values()) + handlers)
 
 
-def _container_section(name, params, ns):
+def _container_section(name, files, overrides, ns):
     """Return node ``name``'s section of the container's command line (module docstring).
 
-    ``params``: the node's parameter file, then dicts of overrides (values may
-    be substitutions); the namespace is given as ``__ns:=/<ns>`` ('' is the root).
+    ``files``: its parameter files in order; ``overrides``: dicts of
+    parameters (values may be substitutions); the namespace is given as
+    ``__ns:=/<ns>`` ('' is the root).
     """
-    args = [NODE_FLAG, name, '--ros-args', '--params-file', params[0]]
-    for group in params[1:]:
+    args = [NODE_FLAG, name, '--ros-args']
+    for f in files:
+        args += ['--params-file', f]
+    for group in overrides:
         for key, value in group.items():
             args += ['-p', [f'{key}:=', value]]
     return args + ['-r', ['__ns:=/', ns]]
+
+
+def _user_params(packaged):
+    """The ``params_file`` argument as a parameters-file entry (``packaged`` when empty).
+
+    An empty argument falls back to the node's packaged file, which is already
+    applied, so it changes nothing.
+    """
+    return PythonExpression(["r'", LaunchConfiguration('params_file'), "' or r'",
+                             packaged, "'"])
+
+
+def _write_run_info(context):
+    """Write OUT/launch.json (domain id, namespace) before any node starts."""
+    write_run_info(context.launch_configurations.get('out', 'aftdo_run'),
+                   dict(context.launch_configurations))
+    return None
 
 
 def _exit_handler(name):

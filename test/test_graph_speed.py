@@ -148,6 +148,9 @@ def test_serialized_builders_give_the_messages_of_the_message_builders(seed):
             _same(sz.odometry_cdr(x, t_ns), m.odometry(x, t_ns))
             _same(sz.odometry_cdr(x, t_ns, 'map', 'uav1/base_link'),
                   m.odometry(x, t_ns, 'map', 'uav1/base_link'))
+            cov = m.odometry_covariance({'scale': 1.5, 'sigma': {
+                'position': 0.01, 'velocity': 0.02, 'attitude': 0.003, 'body_rate': 0.004}})
+            _same(sz.odometry_cdr(x, t_ns, covariance=cov), m.odometry(x, t_ns, covariance=cov))
         for v in list(_inputs(rng, 6)):
             _same(sz.accel_cdr(v, t_ns), m.accel(v, t_ns))
         for v in list(_inputs(rng, 4)):

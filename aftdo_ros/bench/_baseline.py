@@ -37,7 +37,7 @@ def clock(t_ns: int) -> Clock:
 
 def odometry(state: Sequence[float], t_ns: int,
              frame_id: str = topics.FRAME_WORLD,
-             child_frame_id: str = topics.FRAME_BODY) -> Odometry:
+             child_frame_id: str = topics.FRAME_BODY, covariance=None) -> Odometry:
     """Return ``nav_msgs/Odometry`` of a 13-state (``x[:13]`` or ``y``).
 
     Parameters
@@ -64,6 +64,9 @@ def odometry(state: Sequence[float], t_ns: int,
     lin.x, lin.y, lin.z = float(v_body[0]), float(v_body[1]), float(v_body[2])
     ang = msg.twist.twist.angular
     ang.x, ang.y, ang.z = float(s[10]), float(s[11]), float(s[12])
+    if covariance is not None:
+        msg.pose.covariance = [float(c) for c in covariance[0]]
+        msg.twist.covariance = [float(c) for c in covariance[1]]
     return msg
 
 
