@@ -114,7 +114,8 @@ def test_params_file_argument_reaches_every_node(description):
     defaults = {e.args[0]: e.kwargs['default_value'] for e in entities
                 if isinstance(e, kinds['DeclareLaunchArgument'])}
     assert defaults['params_file'] == ''
-    nodes = [e for e in entities if isinstance(e, kinds['Node'])]
+    nodes = [e for e in entities if isinstance(e, kinds['Node'])
+             and e.kwargs['executable'] != 'graph_container']   # its own: compose test
     assert len(nodes) == 6
     for node in nodes:
         params = node.kwargs['parameters']
@@ -241,6 +242,8 @@ def test_compose_argument_one_container_or_five_processes(description):
     for name, args in specs.items():
         assert args[:3] == ['--ros-args', '--params-file', str(Path(args[2]))]
         assert args[2].endswith(f'config/nodes/{name}.yaml')
+        # then the params_file argument's file (or the packaged one again), as a process
+        assert args[3:5] == ['--params-file', '$expr']
         assert f'stats_file:=$out/stats/{name}.json' in args
         assert 'scenario:=$scenario' in args and 'seed:=$seed' in args
         assert 'use_sim_time:=$expr' in args and 'expect_recorder:=$record' in args
