@@ -42,24 +42,18 @@ from aftdo_ros.utils import DOMAIN_ID_MAX, fresh_domain_id, progress_bar
 RECORDER = RECORDER_NODE
 
 
-#: environment variable of a profiled run (``aftdo bench graph --profile``): the graph
-#: processes start through ``aftdo_ros.bench._profile.main``
+#: set: the graph processes start through ``aftdo_ros.bench._profile.main`` (profiled)
 PROFILE_ENV = 'AFTDO_PROFILE_DIR'
 
 
 def node_command(name: str, profiled: bool = False) -> List[str]:
-    """Return the argv prefix that starts node ``name`` (its console script, else ``-c``).
-
-    ``profiled``: through the profiler's entry point (``aftdo_ros.bench._profile``).
-    """
-    if profiled:
-        return [sys.executable, '-c', 'import sys; from aftdo_ros.bench._profile import main; '
-                f'sys.exit(main({name!r}))']
+    """Return the argv prefix that starts node ``name`` (its console script, else ``-c``)."""
     script = Path(sys.executable).parent / name
-    if script.is_file() and os.access(script, os.X_OK):
+    if script.is_file() and os.access(script, os.X_OK) and not profiled:
         return [str(script)]
-    return [sys.executable, '-c',
-            f'import sys; from aftdo_ros.nodes.entry import main; sys.exit(main({name!r}))']
+    module = 'aftdo_ros.bench._profile' if profiled else 'aftdo_ros.nodes.entry'
+    code = f'import sys; from {module} import main; sys.exit(main({name!r}))'
+    return [sys.executable, '-c', code]
 
 
 #: the stop signals a node is started with blocked (see :func:`spawn`)
@@ -133,11 +127,8 @@ class GraphConfig:
         Restart a graph node that dies mid-flight (as ``respawn=True`` in ROS
         launch; at most 3 times per node; not sim_node, not the recorder).
     compose : bool
-        Run the five graph nodes in one process on one executor
-        (``graph_container``, :mod:`aftdo_ros.nodes.container`), each with the
-        command line it has as a process of its own; the recorder stays a
-        process of its own. Its log is ``logs/graph_container.log``, its exit
-        code is reported under ``graph_container``.
+        The five graph nodes in one process, ``graph_container`` (its log and
+        exit code under that name; :mod:`aftdo_ros.nodes.container`).
     """
 
     scenario: str
@@ -240,8 +231,8 @@ class Graph:
     @property
     def processes(self) -> List[str]:
         """Process names of this run, start order (recorder first, so it sees tick 0)."""
-        graph = [CONTAINER] if self.cfg.compose else list(GRAPH_NODES)
-        return ([RECORDER] if self.cfg.record else []) + graph
+        return (([RECORDER] if self.cfg.record else [])
+                + ([CONTAINER] if self.cfg.compose else list(GRAPH_NODES)))
 
     def environment(self) -> Dict[str, str]:
         """Return the environment of the node processes.
@@ -264,8 +255,7 @@ class Graph:
 
     def node_argv(self, name: str) -> List[str]:
         """Return the full command line of node ``name`` (or of the container)."""
-        env = dict(os.environ, **self.cfg.env)
-        profiled = name != RECORDER and bool(env.get(PROFILE_ENV))
+        profiled = name != RECORDER and bool({**os.environ, **self.cfg.env}.get(PROFILE_ENV))
         if name == CONTAINER:
             argv = node_command(CONTAINER, profiled)
             for node in GRAPH_NODES:
