@@ -34,20 +34,27 @@ from typing import Dict, List, Optional
 
 from aftdo_ros.core import paths
 from aftdo_ros.core.errors import ConfigError
-from aftdo_ros.core.registry import (BAG_DIR, GRAPH_NODES, LOGS_DIR, MODES, RECORDER_NODE,
-                                     STATS_DIR)
-from aftdo_ros.utils import DOMAIN_ID_MAX, fresh_domain_id, progress_bar
+from aftdo_ros.core.registry import BAG_DIR, GRAPH_NODES, LOGS_DIR, RECORDER_NODE, STATS_DIR
+# GraphConfig is re-exported: callers import it from here
+from aftdo_ros.graph_config import GraphConfig  # noqa: F401
+from aftdo_ros.launch_support import CONTAINER, NODE_FLAG
+from aftdo_ros.utils import fresh_domain_id, progress_bar
 
 RECORDER = RECORDER_NODE
 
 
-def node_command(name: str) -> List[str]:
+#: set: the graph processes start through ``aftdo_ros.bench._profile.main`` (profiled)
+PROFILE_ENV = 'AFTDO_PROFILE_DIR'
+
+
+def node_command(name: str, profiled: bool = False) -> List[str]:
     """Return the argv prefix that starts node ``name`` (its console script, else ``-c``)."""
     script = Path(sys.executable).parent / name
-    if script.is_file() and os.access(script, os.X_OK):
+    if script.is_file() and os.access(script, os.X_OK) and not profiled:
         return [str(script)]
-    return [sys.executable, '-c',
-            f'import sys; from aftdo_ros.nodes.entry import main; sys.exit(main({name!r}))']
+    module = 'aftdo_ros.bench._profile' if profiled else 'aftdo_ros.nodes.entry'
+    code = f'import sys; from {module} import main; sys.exit(main({name!r}))'
+    return [sys.executable, '-c', code]
 
 
 #: the stop signals a node is started with blocked (see :func:`spawn`)
@@ -77,106 +84,6 @@ def _ros_value(value) -> str:
     if isinstance(value, float):
         return repr(value)
     return str(value)
-
-
-@dataclass
-class GraphConfig:
-    """What to run.
-
-    Attributes
-    ----------
-    scenario : str
-        Scenario name or path.
-    controller, observer : str
-        Controller family (aftdo|smc|adrc|pid) and observer (aftdo|ndo|eso|none).
-    mode : str
-        ``lockstep`` or ``realtime``.
-    out : str
-        Output folder (bag, logs, stats).
-    seed : int or None
-        Seed override.
-    duration : float or None
-        Duration override, s of sim time.
-    noise_scale : float or None
-        Scale of the scenario's sensor noise (0 = off; None = the scenario's).
-    model : str or None
-        ``'exact'``: the controllers' model is the plant (None/'scenario': as written).
-    domain_id : int or None
-        ROS_DOMAIN_ID (None: a fresh one).
-    record : bool
-        Start recorder_node (bag in ``out/bag``).
-    namespace : str
-        Vehicle namespace ('' = root).
-    params : dict
-        Extra parameters per node name: ``{'sim_node': {'hold_s': 1.0}}``.
-    env : dict
-        Extra environment variables of every process.
-    extra_subscribers : list of str
-        Topic names of subscribers outside the graph (a test probe): tick 0
-        waits until each is matched too (one entry per subscriber).
-    force : bool
-        Replace the run already in ``out`` (bag, logs, stats, launch.json);
-        without it such a folder is refused before anything starts.
-    respawn : bool
-        Restart a graph node that dies mid-flight (as ``respawn=True`` in ROS
-        launch; at most 3 times per node; not sim_node, not the recorder).
-    without : list of str
-        Graph nodes not started (:data:`aftdo_ros.outside.REPLACEABLE`): outside
-        nodes replace them (docs/contract.md); tick 0 waits for their markers.
-    outside_nodes : int or None
-        Outside nodes tick 0 waits for (None: 1 when ``without`` is given).
-    controller_name : str
-        Controller name in ``run/info`` ('': the family, or ``external`` when
-        both controller nodes are outside).
-    """
-
-    scenario: str
-    controller: str = 'aftdo'
-    observer: str = 'default'
-    mode: str = 'lockstep'
-    out: str = 'run'
-    seed: Optional[int] = None
-    duration: Optional[float] = None
-    noise_scale: Optional[float] = None
-    model: Optional[str] = None
-    domain_id: Optional[int] = None
-    record: bool = True
-    namespace: str = ''
-    params: Dict[str, dict] = field(default_factory=dict)
-    env: Dict[str, str] = field(default_factory=dict)
-    extra_subscribers: List[str] = field(default_factory=list)
-    respawn: bool = False
-    force: bool = False
-    without: List[str] = field(default_factory=list)
-    outside_nodes: Optional[int] = None
-    controller_name: str = ''
-
-    def validate(self) -> None:
-        """Raise ConfigError naming the first bad field."""
-        if self.mode not in MODES:
-            raise ConfigError(f'mode: {self.mode!r} is not one of lockstep, realtime')
-        # lazy: the pipeline and the scenario loader bring numpy/numba; `aftdo run --help`
-        # and the launch file import this module without them
-        from aftdo_ros.core.pipeline import check_controller, check_observer
-        from aftdo_ros.core.scenario import load_scenario
-        check_controller(self.controller)
-        self.observer = check_observer(self.observer, self.controller)
-        if self.domain_id is not None and not 0 <= int(self.domain_id) <= DOMAIN_ID_MAX:
-            raise ConfigError(f'domain_id: {self.domain_id} is not in 0..{DOMAIN_ID_MAX}')
-        if self.seed is not None and int(self.seed) < 0:
-            raise ConfigError(f'seed: {self.seed} must be >= 0')
-        if self.duration is not None and not float(self.duration) > 0.0:
-            raise ConfigError(f'duration: {self.duration} must be > 0 s')
-        if self.noise_scale is not None and not float(self.noise_scale) >= 0.0:
-            raise ConfigError(f'noise_scale: {self.noise_scale} must be >= 0')
-        from aftdo_ros import outside
-        self.without = list(outside.parse_without(self.without))
-        outside.outside_count(tuple(self.without), self.outside_nodes)
-        if self.model not in (None, '', 'scenario', 'exact'):
-            raise ConfigError(f"model: {self.model!r} is not 'scenario' or 'exact'")
-        # the scenario itself, with the overrides, before any process starts
-        load_scenario(str(paths.resolve('scenarios', self.scenario)), seed=self.seed,
-                      duration=self.duration)
 
 
 #: Fast DDS transports of the node processes (``FASTDDS_BUILTIN_TRANSPORTS``). Not the
@@ -224,12 +131,21 @@ class Graph:
         self._flying = False
         self._env = None
         self.scenario_path = str(paths.resolve('scenarios', cfg.scenario))
+        #: the process that holds sim_node (its end is the end of the run)
+        self.lead = CONTAINER if cfg.compose else 'sim_node'
 
     @property
     def names(self) -> List[str]:
         """Node names of this run, start order."""
         return ([n for n in GRAPH_NODES if n not in self.cfg.without]
                 + ([RECORDER] if self.cfg.record else []))
+
+    @property
+    def processes(self) -> List[str]:
+        """Process names of this run, start order (recorder first, so it sees tick 0)."""
+        return (([RECORDER] if self.cfg.record else [])
+                + ([CONTAINER] if self.cfg.compose
+                   else [n for n in GRAPH_NODES if n not in self.cfg.without]))
 
     def environment(self) -> Dict[str, str]:
         """Return the environment of the node processes.
@@ -251,9 +167,20 @@ class Graph:
         return env
 
     def node_argv(self, name: str) -> List[str]:
-        """Return the full command line of node ``name``."""
+        """Return the full command line of node ``name`` (or of the container)."""
+        profiled = name != RECORDER and bool({**os.environ, **self.cfg.env}.get(PROFILE_ENV))
+        if name == CONTAINER:
+            argv = node_command(CONTAINER, profiled)
+            for node in GRAPH_NODES:
+                if node not in self.cfg.without:
+                    argv += [NODE_FLAG, node] + self.node_ros_args(node)
+            return argv
+        return node_command(name, profiled) + self.node_ros_args(name)
+
+    def node_ros_args(self, name: str) -> List[str]:
+        """Return node ``name``'s ``--ros-args ...`` (parameter file, overrides, namespace)."""
         cfg = self.cfg
-        argv = node_command(name) + ['--ros-args']
+        argv = ['--ros-args']
         params_file = paths.config_dir() / 'nodes' / f'{name}.yaml'
         if params_file.is_file():
             argv += ['--params-file', str(params_file)]
@@ -321,9 +248,7 @@ class Graph:
         self._env = env
         self.t_start = time.monotonic()
         self._write_run_info({'state': 'running', 'pid': os.getpid()})
-        order = ([RECORDER] if self.cfg.record else []) + [
-            n for n in GRAPH_NODES if n not in self.cfg.without]
-        for name in order:
+        for name in self.processes:
             argv = self.node_argv(name)
             log = open(self.out / LOGS_DIR / f'{name}.log', 'wb')
             self._logs[name] = log
@@ -336,12 +261,12 @@ class Graph:
         return {name: p.poll() for name, p in self.procs.items()}
 
     def sim_done(self) -> bool:
-        """True once sim_node has exited."""
-        return self.procs['sim_node'].poll() is not None
+        """True once sim_node's process has exited."""
+        return self.procs[self.lead].poll() is not None
 
     def early_exits(self) -> List[str]:
-        """Nodes other than sim_node that exited before being stopped."""
-        return [n for n, c in self.poll().items() if c is not None and n != 'sim_node']
+        """Processes other than sim_node's that exited before being stopped."""
+        return [n for n, c in self.poll().items() if c is not None and n != self.lead]
 
     def progress(self) -> Optional[float]:
         """Return sim_node's sim time (s) from its stats file, or None before the first.
@@ -360,7 +285,7 @@ class Graph:
         if not self._flying:
             try:
                 self._flying = b'starting tick 0' in (
-                    self.out / LOGS_DIR / 'sim_node.log').read_bytes()
+                    self.out / LOGS_DIR / f'{self.lead}.log').read_bytes()
             except OSError:
                 pass
         return self._flying
@@ -431,7 +356,7 @@ class Graph:
                 self._on_death(name)
             if done:
                 self._show(bar)
-                return self.procs['sim_node'].returncode == 0
+                return self.procs[self.lead].returncode == 0
             now = time.monotonic()
             if timeout is not None and now - self.t_start > timeout:
                 print(f'aftdo run: timeout after {timeout:.0f} s', file=sys.stderr)
@@ -455,7 +380,7 @@ class Graph:
     def stop(self, drain_s: float = 0.5, sigint_timeout: float = 10.0,
              sigterm_timeout: float = 5.0) -> Dict[str, Optional[int]]:
         """Stop every process (SIGINT, then SIGTERM, then SIGKILL); return exit codes."""
-        if self.procs.get('sim_node') and self.procs['sim_node'].poll() is None:
+        if self.procs.get(self.lead) and self.procs[self.lead].poll() is None:
             drain_s = 0.0
         time.sleep(drain_s)
         killed = set()
@@ -530,7 +455,8 @@ class Graph:
 
     def _write_summary(self, killed) -> None:
         wall = time.monotonic() - self.t_start if self.t_start else 0.0
-        self._write_run_info({'state': 'finished', 'wall_s': wall, 'exit_codes': self.codes,
+        self._write_run_info({'state': 'finished', 'compose': self.cfg.compose,
+                              'wall_s': wall, 'exit_codes': self.codes,
                               'sigkilled': sorted(killed), 'failed': self.failed,
                               'argv': self.argv, 'deaths': self.deaths,
                               'respawns': self.respawns,

@@ -6,13 +6,19 @@ and the run's structural parameters. Arguments::
 
     scenario:=paper_b controller:=aftdo observer:=default mode:=lockstep
     seed:=-1 duration:=0.0 out:=aftdo_run record:=true namespace:='' params_file:=''
-    without:='' outside_nodes:=-1
+    without:='' outside_nodes:=-1 compose:=false
 
 ``params_file``: a ROS parameters file (``/**:`` or node-name keys) applied to
 every node after its packaged file and before the launch arguments (which win).
 At start the launch writes ``OUT/launch.json`` with the calling shell's
 ``ROS_DOMAIN_ID`` and the namespace, as ``aftdo run`` does, so that a second
 shell reaches the graph with ``aftdo fault --run OUT ...``.
+
+``compose:=true`` starts the five graph nodes in one process on one executor
+(``graph_container``, ``aftdo_ros.nodes.container``) instead of five: the
+same node classes and names, each node with its own parameter files and
+overrides on its own ``--node NAME --ros-args ...`` section of the
+container's command line; the recorder stays a process of its own.
 
 The run ends when sim_node exits 0 (sim time reached the duration): its
 ``OnProcessExit`` handler then shuts the launch down, which sends SIGINT to
@@ -38,7 +44,7 @@ from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, Pyth
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 
-from aftdo_ros.launch_support import exit_verdict, write_run_info
+from aftdo_ros.launch_support import CONTAINER, exit_verdict, NODE_FLAG, write_run_info
 
 from aftdo_ros.core.registry import (BAG_DIR, CONTROLLERS, GRAPH_NODES, MODES, OBSERVERS,
                                      STATS_DIR)
@@ -78,6 +84,9 @@ def generate_launch_description():
         DeclareLaunchArgument('outside_nodes', default_value='-1',
                               description='outside nodes tick 0 waits for (-1: 1 when '
                                           'without is given, else 0)'),
+        DeclareLaunchArgument('compose', default_value='false',
+                              description='true: the five graph nodes in one process '
+                                          '(graph_container), one executor'),
     ]
     ns = LaunchConfiguration('namespace')
     out = LaunchConfiguration('out')
@@ -105,21 +114,34 @@ def generate_launch_description():
             ["'external' if {'position_node', 'attitude_node'} <= set("] + left_out
             + [") else ''"]),
     }
+    compose = LaunchConfiguration('compose')
+    # one process per node unless compose:=true (the container then holds all five)
+    separate = ["'", compose, "'.lower() not in ('true', '1')"]
     nodes = {}
+    container_args = []
     for name in GRAPH_NODES:
-        params = [os.path.join(params_dir, f'{name}.yaml'),
-                  _user_params(os.path.join(params_dir, f'{name}.yaml')), dict(common),
-                  {'stats_file': PathJoinSubstitution([out, STATS_DIR, f'{name}.json'])}]
+        files = [os.path.join(params_dir, f'{name}.yaml'),
+                 _user_params(os.path.join(params_dir, f'{name}.yaml'))]
+        params = files + [dict(common),
+                          {'stats_file': PathJoinSubstitution([out, STATS_DIR,
+                                                               f'{name}.json'])}]
         params.append({'expect_recorder': LaunchConfiguration('record')})
         if name == 'sim_node':
             params.append(outside)
-            started = None
+            started = IfCondition(PythonExpression(separate))
         else:
             params.append({'absent_nodes': without})
-            started = IfCondition(PythonExpression(["'", name, "' not in "] + left_out))
+            started = IfCondition(PythonExpression(["'", name, "' not in "] + left_out
+                                                   + [' and '] + separate))
         nodes[name] = Node(package='aftdo_ros', executable=name, name=name, namespace=ns,
                            parameters=params, output='screen', emulate_tty=True,
                            condition=started)
+        # on a command line a value is typed as YAML (-p seed:=-1 is an integer)
+        raw = dict(common, seed=LaunchConfiguration('seed'),
+                   duration=LaunchConfiguration('duration'))
+        container_args += _container_section(name, files, [raw] + params[3:], ns)
+    nodes[CONTAINER] = Node(package='aftdo_ros', executable=CONTAINER, arguments=container_args,
+                            output='screen', emulate_tty=True, condition=IfCondition(compose))
     recorder = Node(package='aftdo_ros', executable='recorder_node', name='recorder_node',
                     namespace=ns, output='screen',
                     parameters=[os.path.join(params_dir, 'recorder_node.yaml'),
@@ -134,6 +156,31 @@ def generate_launch_description():
     return LaunchDescription(args + [run_info, recorder] + list(nodes.values()) + handlers)
 
 
+def _check_compose_without(context):
+    """Refuse ``compose:=true`` with ``without:=`` (the container holds all five nodes)."""
+    composed = context.launch_configurations.get('compose', 'false').lower() in ('true', '1')
+    if composed and context.launch_configurations.get('without', '').strip():
+        raise RuntimeError('compose:=true holds all five graph nodes: it cannot be combined '
+                           'with without:= (use `aftdo run --compose --without ...`)')
+    return []
+
+
+def _container_section(name, files, overrides, ns):
+    """Return node ``name``'s section of the container's command line (module docstring).
+
+    ``files``: its parameter files in order; ``overrides``: dicts of
+    parameters (values may be substitutions); the namespace is given as
+    ``__ns:=/<ns>`` ('' is the root).
+    """
+    args = [NODE_FLAG, name, '--ros-args']
+    for f in files:
+        args += ['--params-file', f]
+    for group in overrides:
+        for key, value in group.items():
+            args += ['-p', [f'{key}:=', value]]
+    return args + ['-r', ['__ns:=/', ns]]
+
+
 def _user_params(packaged):
     """The ``params_file`` argument as a parameters-file entry (``packaged`` when empty).
 
@@ -145,7 +192,8 @@ def _user_params(packaged):
 
 
 def _write_run_info(context):
-    """Write OUT/launch.json (domain id, namespace) before any node starts."""
+    """Check the arguments, then write OUT/launch.json (domain id, namespace) before any node."""
+    _check_compose_without(context)
     write_run_info(context.launch_configurations.get('out', 'aftdo_run'),
                    dict(context.launch_configurations))
     return None

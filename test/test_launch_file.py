@@ -54,7 +54,8 @@ def _fake_modules(share: Path):
         return m
     kinds = {n: type(n, (_Rec,), {}) for n in (
         'LaunchDescription', 'DeclareLaunchArgument', 'EmitEvent', 'LogInfo',
-        'RegisterEventHandler', 'OpaqueFunction', 'IfCondition', 'OnProcessExit', 'Shutdown',
+        'RegisterEventHandler', 'OpaqueFunction', 'IfCondition', 'UnlessCondition',
+        'OnProcessExit', 'Shutdown',
         'LaunchConfiguration', 'PathJoinSubstitution', 'PythonExpression', 'Node',
         'ParameterValue')}
     mod('ament_index_python')
@@ -63,7 +64,8 @@ def _fake_modules(share: Path):
     mod('launch.actions', **{k: kinds[k] for k in ('DeclareLaunchArgument', 'EmitEvent',
                                                    'LogInfo', 'OpaqueFunction',
                                                    'RegisterEventHandler')})
-    mod('launch.conditions', IfCondition=kinds['IfCondition'])
+    mod('launch.conditions', IfCondition=kinds['IfCondition'],
+        UnlessCondition=kinds['UnlessCondition'])
     mod('launch.event_handlers', OnProcessExit=kinds['OnProcessExit'])
     mod('launch.events', Shutdown=kinds['Shutdown'])
     mod('launch.substitutions', **{k: kinds[k] for k in (
@@ -88,7 +90,8 @@ def description(monkeypatch, tmp_path):
 def test_nodes_named_after_their_executables_and_typed_arguments(description):
     ld, kinds = description
     entities = ld.args[0]
-    nodes = [e for e in entities if isinstance(e, kinds['Node'])]
+    nodes = [e for e in entities if isinstance(e, kinds['Node'])
+             and e.kwargs['executable'] != 'graph_container']
     names = {n.kwargs['executable']: n.kwargs['name'] for n in nodes}
     assert names == {k: k for k in ('sim_node', 'fault_injector_node', 'observer_node',
                                     'position_node', 'attitude_node', 'recorder_node')}
@@ -111,7 +114,8 @@ def test_params_file_argument_reaches_every_node(description):
     defaults = {e.args[0]: e.kwargs['default_value'] for e in entities
                 if isinstance(e, kinds['DeclareLaunchArgument'])}
     assert defaults['params_file'] == ''
-    nodes = [e for e in entities if isinstance(e, kinds['Node'])]
+    nodes = [e for e in entities if isinstance(e, kinds['Node'])
+             and e.kwargs['executable'] != 'graph_container']   # its own: compose test
     assert len(nodes) == 6
     for node in nodes:
         params = node.kwargs['parameters']
@@ -162,7 +166,7 @@ def test_exit_handlers_shut_down_on_success_and_fail_loudly(description):
         if isinstance(e, kinds['RegisterEventHandler']):
             h = e.args[0]
             handlers[h.kwargs['target_action'].kwargs['executable']] = h.kwargs['on_exit']
-    assert len(handlers) == 6
+    assert len(handlers) == 7
 
     class Event:
         def __init__(self, code):
@@ -171,9 +175,10 @@ def test_exit_handlers_shut_down_on_success_and_fail_loudly(description):
     class Context:
         def __init__(self, down):
             self.is_shutdown = down
-    out = handlers['sim_node'](Event(0), Context(False))
-    emits = [a for a in out if isinstance(a, kinds['EmitEvent'])]
-    assert len(emits) == 1 and isinstance(emits[0].kwargs['event'], kinds['Shutdown'])
+    for lead in ('sim_node', 'graph_container'):
+        out = handlers[lead](Event(0), Context(False))
+        emits = [a for a in out if isinstance(a, kinds['EmitEvent'])]
+        assert len(emits) == 1 and isinstance(emits[0].kwargs['event'], kinds['Shutdown'])
     assert handlers['observer_node'](Event(0), Context(True)) is None
     for name, fn in handlers.items():
         with pytest.raises(NodeFailed, match=name):
@@ -195,3 +200,80 @@ def test_aftdo_run_names_each_failed_node_and_its_error(tmp_path):
                     'is not one of events, single',
         'observer_node': 'exit -9 (killed by SIGKILL): [INFO] still going',
         'attitude_node': 'did not exit'}
+
+
+def _text(arg, kinds):
+    """A command-line argument of the stand-in launch: str, or a list of parts."""
+    if isinstance(arg, list):
+        return ''.join(_text(a, kinds) for a in arg)
+    if isinstance(arg, kinds['LaunchConfiguration']):
+        return '$' + arg.args[0]
+    if isinstance(arg, kinds['PathJoinSubstitution']):
+        return '/'.join(_text(a, kinds) for a in arg.args[0])
+    if isinstance(arg, kinds['PythonExpression']):
+        return '$expr'
+    return str(arg)
+
+
+def test_compose_argument_one_container_or_five_processes(description):
+    ld, kinds = description
+    entities = ld.args[0]
+    defaults = {e.args[0]: e.kwargs['default_value'] for e in entities
+                if isinstance(e, kinds['DeclareLaunchArgument'])}
+    assert defaults['compose'] == 'false'
+    nodes = {e.kwargs['executable']: e for e in entities if isinstance(e, kinds['Node'])}
+    container = nodes['graph_container']
+    assert isinstance(container.kwargs['condition'], kinds['IfCondition'])
+    assert container.kwargs['condition'].args[0].args[0] == 'compose'
+    def started(name, **config):
+        # evaluate the node's condition as launch would: IfCondition(PythonExpression)
+        cond = nodes[name].kwargs['condition']
+        assert isinstance(cond, kinds['IfCondition']), name
+        parts = cond.args[0].args[0]
+        assert isinstance(cond.args[0], kinds['PythonExpression']), name
+        text = ''.join(config[x.args[0]] if isinstance(x, kinds['LaunchConfiguration'])
+                       else x for x in parts)
+        return eval(text)
+
+    for name in ('sim_node', 'fault_injector_node', 'observer_node', 'position_node',
+                 'attitude_node'):
+        # one process per node unless composed (then the container holds it)
+        assert started(name, compose='false', without='')
+        assert not started(name, compose='true', without='')
+        assert not started(name, compose='True', without='')
+    # a node left out (without:=) is not started; the others are
+    assert not started('position_node', compose='false', without='position_node')
+    assert started('attitude_node', compose='false', without='position_node')
+    assert started('sim_node', compose='false', without='position_node,attitude_node')
+    assert 'condition' not in nodes['recorder_node'].kwargs or isinstance(
+        nodes['recorder_node'].kwargs['condition'], kinds['IfCondition'])
+    # the container's command line: one section per node, each with the node's own
+    # parameter file and overrides (parsed by the container itself)
+    from aftdo_ros.nodes.container import parse_argv
+    argv = [_text(a, kinds) for a in container.kwargs['arguments']]
+    specs = dict(parse_argv(argv))
+    assert list(specs) == ['sim_node', 'fault_injector_node', 'observer_node',
+                           'position_node', 'attitude_node']
+    for name, args in specs.items():
+        assert args[:3] == ['--ros-args', '--params-file', str(Path(args[2]))]
+        assert args[2].endswith(f'config/nodes/{name}.yaml')
+        # then the params_file argument's file (or the packaged one again), as a process
+        assert args[3:5] == ['--params-file', '$expr']
+        assert f'stats_file:=$out/stats/{name}.json' in args
+        assert 'scenario:=$scenario' in args and 'seed:=$seed' in args
+        assert 'use_sim_time:=$expr' in args and 'expect_recorder:=$record' in args
+        assert args[-2:] == ['-r', '__ns:=/$namespace']
+
+
+def test_launch_refuses_compose_with_nodes_left_out(description, tmp_path):
+    """compose:=true starts all five nodes in the container, so without:= is refused
+    before anything is written or started."""
+    ld, kinds = description
+    opaque = [e for e in ld.args[0] if isinstance(e, kinds['OpaqueFunction'])][0]
+
+    class Context:
+        launch_configurations = {'out': str(tmp_path / 'run2'), 'compose': 'true',
+                                 'without': 'position_node'}
+    with pytest.raises(RuntimeError, match='without'):
+        opaque.kwargs['function'](Context())
+    assert not (tmp_path / 'run2').exists()

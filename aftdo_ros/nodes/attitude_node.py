@@ -21,6 +21,7 @@ the next tick (:mod:`aftdo_ros.nodes.gain_params`).
 import numpy as np
 
 from aftdo_ros import messages as m
+from aftdo_ros import serialized as sz
 from aftdo_ros import topics as tp
 from aftdo_ros.core.pipeline import AttitudeStage
 from aftdo_ros.nodes.gain_params import GainParameters
@@ -91,7 +92,7 @@ class AttitudeNode(TickNode):
                                 self.setpoints.thrust)
         if len(self.stage.mode_events) > n_modes:
             self.publish(tp.CONTROL_MODE, m.json_string(self.stage.mode_events[-1]), t_ns)
-        self.publish(tp.CONTROL_MOTOR_CMD, m.joint_state(cmd, t_ns), t_ns)
+        self.publish(tp.CONTROL_MOTOR_CMD, sz.joint_state_cdr(cmd, t_ns), t_ns)
 
 
 def main(args=None) -> int:

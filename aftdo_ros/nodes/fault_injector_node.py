@@ -19,6 +19,7 @@ messages are dropped and counted.
 
 from aftdo_ros import diagnostics
 from aftdo_ros import messages as m
+from aftdo_ros import serialized as sz
 from aftdo_ros import topics as tp
 from aftdo_ros.core.faults import injector as injmod
 from aftdo_ros.core.pipeline import InjectorStage
@@ -83,7 +84,8 @@ class FaultInjectorNode(GraphNode):
         t_ns, t = self._time(msg)
         self.t_ns, self.t = t_ns, t
         y = self.stage.measure(t, x)
-        self.publish(tp.SENSORS_ODOM, m.odometry(y, t_ns, covariance=self.meas_cov), t_ns)
+        self.publish(tp.SENSORS_ODOM, sz.odometry_cdr(y, t_ns, covariance=self.meas_cov),
+                     t_ns)
         self.measured_frame.publish(y, t_ns)
         if self.stage.changed(t):
             self._publish_active()
@@ -95,8 +97,8 @@ class FaultInjectorNode(GraphNode):
         t_ns, t = self._time(msg)
         app = self.stage.actuate(t, cmd)
         wind = self.stage.wind(t)
-        self.publish(tp.SIM_MOTOR_CMD, m.joint_state(app, t_ns), t_ns)
-        self.publish(tp.DISTURBANCE_WIND, m.wind(wind, t_ns), t_ns)
+        self.publish(tp.SIM_MOTOR_CMD, sz.joint_state_cdr(app, t_ns), t_ns)
+        self.publish(tp.DISTURBANCE_WIND, sz.wind_cdr(wind, t_ns), t_ns)
 
     def _on_command(self, msg) -> None:
         """Apply one runtime command and answer it on ``fault/status`` (never raises).

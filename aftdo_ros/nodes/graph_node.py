@@ -29,7 +29,7 @@ import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 
-from aftdo_ros import diagnostics, messages, topics
+from aftdo_ros import diagnostics, messages, serialized, topics
 from aftdo_ros.core.registry import CONTROLLERS, MODES
 from aftdo_ros.nodes.params import (choice, declare_common, EXECUTORS, load_scenario_parameter,
                                     OBSERVERS, refuse_change, WholeNumberDoubles)
@@ -193,9 +193,19 @@ class GraphNode(RunHooks, WholeNumberDoubles, Node):
         # a user command carries no stamp and is applied at the node's own time, so it
         # never waits for the stamp epoch (holding it could drop it past MAX_HELD_INPUTS)
         held = topic.qos != topics.QOS_COMMAND
+        # odometry is taken serialized and read by serialized.odometry_from_cdr (rclpy's
+        # deserialization of its covariances costs several times more)
+        reader = serialized.FAST_READERS.get(topic.type_name)
+        reader = getattr(serialized, reader) if reader else None
 
         def _cb(msg, _name=topic.name):
             self.sub_counts[_name] += 1
+            if reader is not None and isinstance(msg, bytes):   # (a message: given as is)
+                try:
+                    msg = reader(msg)
+                except Exception as exc:  # noqa: BLE001 - no message may kill the node
+                    self.callback_failed(topic, exc)
+                    return
             if held and self.epoch_ns is None:
                 if len(self._held_inputs) < MAX_HELD_INPUTS:
                     self._held_inputs.append((_guarded, msg))
@@ -207,7 +217,8 @@ class GraphNode(RunHooks, WholeNumberDoubles, Node):
                 _cb(msg)
             except Exception as exc:  # noqa: BLE001 - no message may kill the node
                 self.callback_failed(_topic, exc)
-        sub = self.create_subscription(topics.message_class(topic), topic.name, _cb, qos)
+        sub = self.create_subscription(topics.message_class(topic), topic.name, _cb, qos,
+                                       raw=reader is not None)
         self._subs.append(sub)
         if ready_check:
             self._input_subs.append((topic, sub))

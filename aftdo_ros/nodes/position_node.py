@@ -22,6 +22,7 @@ parameters ``gains.<key>`` with ranges, applied from the next tick
 import numpy as np
 
 from aftdo_ros import messages as m
+from aftdo_ros import serialized as sz
 from aftdo_ros import topics as tp
 from aftdo_ros.core.pipeline import PositionStage
 from aftdo_ros.nodes.gain_params import GainParameters
@@ -80,8 +81,8 @@ class PositionNode(TickNode):
         p_ref, yaw_ref = self.stage.reference(t)
         q_d, thrust = self.stage.update(t, y, d_hat)
         self.publish(tp.CONTROL_REFERENCE, m.reference(p_ref, yaw_ref, t_ns), t_ns)
-        self.publish(tp.CONTROL_ATTITUDE_SETPOINT, m.quaternion(q_d, t_ns), t_ns)
-        self.publish(tp.CONTROL_THRUST_SETPOINT, m.thrust(thrust, t_ns), t_ns)
+        self.publish(tp.CONTROL_ATTITUDE_SETPOINT, sz.quaternion_cdr(q_d, t_ns), t_ns)
+        self.publish(tp.CONTROL_THRUST_SETPOINT, sz.thrust_cdr(thrust, t_ns), t_ns)
 
 
 def main(args=None) -> int:

@@ -69,6 +69,7 @@ import numpy as np
 
 from aftdo_ros import diagnostics
 from aftdo_ros import messages as m
+from aftdo_ros import serialized as sz
 from aftdo_ros import topics as tp
 from aftdo_ros.core.loss import crash_code, crash_reason
 from aftdo_ros.core.pipeline import PlantStage
@@ -291,10 +292,10 @@ class SimNode(GraphNode):
         t_ns = self.tick_stamp(self.k)
         x = np.asarray(self.plant.state, dtype=np.float64)
         if self.lockstep:
-            self.publish(tp.CLOCK, m.clock(t_ns), t_ns)
-        self.publish(tp.SIM_ODOM, m.odometry(x, t_ns), t_ns)
-        self.publish(tp.SIM_ROTOR_SPEED, m.joint_state(x[13:17], t_ns), t_ns)
-        self.publish(tp.SIM_DISTURBANCE_TRUE, m.accel(self.plant.d_true, t_ns), t_ns)
+            self.publish(tp.CLOCK, sz.clock_cdr(t_ns), t_ns)
+        self.publish(tp.SIM_ODOM, sz.odometry_cdr(x, t_ns), t_ns)
+        self.publish(tp.SIM_ROTOR_SPEED, sz.joint_state_cdr(x[13:17], t_ns), t_ns)
+        self.publish(tp.SIM_DISTURBANCE_TRUE, sz.accel_cdr(self.plant.d_true, t_ns), t_ns)
         self.frames.publish_tick(x, t_ns, joints=self.k % self.position_every == 0)
         self.wait_since = time.monotonic()
         self.tick_walls.append(self.wait_since)
