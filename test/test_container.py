@@ -81,3 +81,24 @@ def test_nodes_in_one_context_take_their_own_parameters(tmp_path):
         for n in made:
             n.destroy_node()
         rclpy.shutdown(context=ctx)
+
+
+def test_launcher_leaves_the_without_nodes_out_of_the_container(tmp_path):
+    """``aftdo run --compose --without position_node,attitude_node``: one container
+    process holding only the nodes that run, each with the outside-node parameters."""
+    from aftdo_ros.nodes.container import parse_argv
+    cfg = launcher.GraphConfig(scenario='paper_b', controller='aftdo', mode='lockstep',
+                               out=str(tmp_path / 'o'), domain_id=42, compose=True,
+                               without=['position_node', 'attitude_node'])
+    g = launcher.Graph(cfg)
+    assert g.processes == ['recorder_node', CONTAINER]
+    assert g.names == ['sim_node', 'fault_injector_node', 'observer_node', 'recorder_node']
+    specs = dict(parse_argv(g.node_argv(CONTAINER)[len(launcher.node_command(CONTAINER)):]))
+    assert list(specs) == ['sim_node', 'fault_injector_node', 'observer_node']
+    sim_args = ' '.join(specs['sim_node'])
+    assert 'absent_nodes:=' in sim_args and 'position_node' in sim_args
+    separate = launcher.Graph(launcher.GraphConfig(
+        scenario='paper_b', controller='aftdo', mode='lockstep', out=str(tmp_path / 'p'),
+        domain_id=42, without=['position_node', 'attitude_node']))
+    assert separate.processes == ['recorder_node', 'sim_node', 'fault_injector_node',
+                                  'observer_node']
