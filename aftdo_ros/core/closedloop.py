@@ -165,7 +165,7 @@ def run_ticks(k0, k1, loop, plan, log, wires, plant, obs, pos, att):
             log.effectiveness[k, i] = obs.eff.norm[i]
         log.thrust[k] = loop.f_T[0]
         log.ptick[k] = is_pos
-        code = tick_check(x, cmd, lo, hi, loop.c[2], loop.c[1], no_off)
+        code = tick_check(x, cmd, lo, hi, loop.c[2], loop.c[1], no_off, False)
         log.codes[k] = code
         crash = code % 10
         if crash != 0 and (loop.n[1] != 0 or crash == 3):

@@ -11,7 +11,11 @@ A run has lost control at the first tick where any of these holds:
   for more than ``saturation_limit_s`` (default 2 s; the event time is the
   first tick past the limit; reason :func:`reason_saturation`); a rotor the
   reduced-attitude mode has switched off (isolated as lost, commanded to
-  zero on purpose) is not a saturated actuator and does not count;
+  zero on purpose) is not a saturated actuator and does not count, and
+  neither is a remaining rotor the mode commands to its minimum (the
+  opposite rotor's trim thrust is zero at low spin by design, and the
+  allocation puts a rotor at zero thrust on purpose): in the mode only the
+  upper limit counts;
 - a non-finite state (:data:`REASON_NONFINITE`; the simulation cannot go on).
 
 Tilt, ground and non-finite are *crashes* (nothing after them is meaningful:
@@ -84,12 +88,13 @@ def crash_code(x, ground_z):
 
 
 @njit(cache=True)
-def tick_check(x, cmd, w_lo, w_hi, tol, ground_z, off):
+def tick_check(x, cmd, w_lo, w_hi, tol, ground_z, off, mode_on):
     """Per-tick checks of the true state ``x`` (17,) and nominal command ``cmd`` (4,).
 
     Returns :func:`crash_code`, plus 10 when a command is within ``tol`` of a
     speed limit (e.g. 10 = only saturated; a non-finite state returns 3);
-    rotors with ``off[i]`` (4,) bool (switched off by the mode) are not tested.
+    rotors with ``off[i]`` (4,) bool (switched off by the mode) are not tested,
+    and with ``mode_on`` (the reduced-attitude mode flies) only the upper limit is.
     """
     code = crash_code(x, ground_z)
     if code == 3:
@@ -97,7 +102,7 @@ def tick_check(x, cmd, w_lo, w_hi, tol, ground_z, off):
     for i in range(4):
         if off[i]:
             continue
-        if cmd[i] >= w_hi - tol or cmd[i] <= w_lo + tol:
+        if cmd[i] >= w_hi - tol or (not mode_on and cmd[i] <= w_lo + tol):
             return code + 10
     return code
 
@@ -136,16 +141,19 @@ class LossMonitor:
         self._sat_reported = False
         self._no_off = np.zeros(4, dtype=np.bool_)
 
-    def check(self, t: float, x: np.ndarray, cmd: np.ndarray, off=None) -> int:
+    def check(self, t: float, x: np.ndarray, cmd: np.ndarray, off=None,
+              mode_on: bool = False) -> int:
         """Check tick ``t`` (s): true state ``x`` (17,), nominal command ``cmd`` (4,) rad/s.
 
         ``off`` (4,) bool, optional: rotors switched off by the reduced-attitude
-        mode (not tested for saturation). Returns the crash code (0 none, 1 tilt,
+        mode (not tested for saturation); ``mode_on``: the mode flies (the lower
+        limit is not tested). Returns the crash code (0 none, 1 tilt,
         2 ground, 3 non-finite); a crash is appended to :attr:`events`, and so is
         a saturation over the limit (once), which does not count as a crash.
         """
         return self.feed(t, tick_check(x, cmd, self.w_lo, self.w_hi, self.tol, self.ground_z,
-                                       self._no_off if off is None else off))
+                                       self._no_off if off is None else off,
+                                       bool(mode_on)))
 
     def feed(self, t: float, code: int) -> int:
         """:meth:`check` with the :func:`tick_check` code of tick ``t`` already known."""
@@ -205,27 +213,74 @@ def off_mask(t: np.ndarray, mode_events) -> Optional[np.ndarray]:
     return off
 
 
-def saturated(motor_cmd: np.ndarray, limits: Optional[tuple],
-              off: Optional[np.ndarray] = None) -> Optional[np.ndarray]:
-    """Ticks (N,) bool with some command ``motor_cmd`` (N, 4) at a limit; None without limits.
+def mode_mask(t: np.ndarray, mode_events) -> Optional[np.ndarray]:
+    """Ticks (N,) bool at which the reduced-attitude mode flies (from its first event on,
+    the tick of the switch included); None without events."""
+    if not mode_events:
+        return None
+    return np.asarray(t, dtype=float) >= min(float(ev['t']) for ev in mode_events) - 1e-9
+
+
+def saturated_rotors(motor_cmd: np.ndarray, limits: Optional[tuple],
+                     off: Optional[np.ndarray] = None,
+                     mode: Optional[np.ndarray] = None) -> Optional[np.ndarray]:
+    """Per rotor and tick (N, 4) bool: command ``motor_cmd`` (N, 4) rad/s at a speed limit
+    as the rule counts it; None without ``limits`` ``(omega_min, omega_max)``.
 
     ``off`` (N, 4) bool, optional: rotors switched off by the mode (:func:`off_mask`),
-    not counted."""
+    not counted; ``mode`` (N,) bool, optional (:func:`mode_mask`): ticks where the mode
+    flies, at which only the upper limit counts."""
     if limits is None:
         return None
     lo, hi = limits
     tol = saturation_tol(hi)
-    at = (motor_cmd >= hi - tol) | (motor_cmd <= lo + tol)
+    at_lo = motor_cmd <= lo + tol
+    if mode is not None:
+        at_lo = at_lo & ~np.asarray(mode, dtype=bool)[:, None]
+    at = (motor_cmd >= hi - tol) | at_lo
     if off is not None:
         at = at & ~off
-    return np.any(at, axis=1)
+    return at
+
+
+def saturated(motor_cmd: np.ndarray, limits: Optional[tuple],
+              off: Optional[np.ndarray] = None,
+              mode: Optional[np.ndarray] = None) -> Optional[np.ndarray]:
+    """Ticks (N,) bool with some command ``motor_cmd`` (N, 4) at a limit; None without limits
+    (``off`` and ``mode`` as :func:`saturated_rotors`)."""
+    at = saturated_rotors(motor_cmd, limits, off, mode)
+    return None if at is None else np.any(at, axis=1)
+
+
+def longest_run_s(t: np.ndarray, flag: np.ndarray) -> float:
+    """Longest stretch (s) of consecutive ticks ``t`` (N,) with ``flag`` (N,) bool true,
+    measured as the rule does: last tick minus first tick of the stretch."""
+    flag = np.asarray(flag, dtype=bool)
+    if not np.any(flag):
+        return 0.0
+    edges = np.diff(np.concatenate([[0], flag.astype(np.int8), [0]]))
+    starts = np.flatnonzero(edges == 1)
+    stops = np.flatnonzero(edges == -1) - 1
+    return float(np.max(t[stops] - t[starts]))
+
+
+def longest_saturation(t: np.ndarray, motor_cmd: np.ndarray, limits: Optional[tuple],
+                       off: Optional[np.ndarray] = None,
+                       mode: Optional[np.ndarray] = None) -> Optional[list]:
+    """Longest continuous saturation (s) of each rotor, as the rule counts it (4 floats);
+    None without ``limits`` (arguments as :func:`saturated_rotors`)."""
+    at = saturated_rotors(motor_cmd, limits, off, mode)
+    if at is None:
+        return None
+    return [longest_run_s(np.asarray(t, dtype=float), at[:, i]) for i in range(4)]
 
 
 def loss_of_control(t: np.ndarray, tilt_cos: np.ndarray, z: np.ndarray,
                     motor_cmd: np.ndarray, *, limits: Optional[tuple] = None,
                     ground_z: float = 0.0,
                     saturation_limit_s: float = SATURATION_LIMIT_S,
-                    off: Optional[np.ndarray] = None) -> tuple:
+                    off: Optional[np.ndarray] = None,
+                    mode: Optional[np.ndarray] = None) -> tuple:
     """The rule over a whole run; return ``(lost, time_s | None, reason | None)``.
 
     Parameters
@@ -244,6 +299,8 @@ def loss_of_control(t: np.ndarray, tilt_cos: np.ndarray, z: np.ndarray,
         As :class:`LossMonitor`.
     off : ndarray (N, 4) bool, optional
         Rotors switched off by the reduced-attitude mode (:func:`off_mask`).
+    mode : ndarray (N,) bool, optional
+        Ticks where the mode flies (:func:`mode_mask`): only the upper limit counts.
     """
     found = []
     k = np.flatnonzero(tilt_cos < 0.0)
@@ -252,7 +309,7 @@ def loss_of_control(t: np.ndarray, tilt_cos: np.ndarray, z: np.ndarray,
     k = np.flatnonzero(z < ground_z)
     if k.size:
         found.append((float(t[k[0]]), reason_ground(ground_z)))
-    sat = saturated(motor_cmd, limits, off)
+    sat = saturated(motor_cmd, limits, off, mode)
     if sat is not None and np.any(sat):
         edges = np.diff(np.concatenate([[0], sat.astype(np.int8), [0]]))
         starts = np.flatnonzero(edges == 1)

@@ -49,6 +49,13 @@ file; z = true altitude, z_ref = reference altitude, both per tick):
   controller holds the measurement and the true altitude is off.
 - ``max_tilt_deg``: max over the run of the tilt ``acos(cos(roll) cos(pitch))``
   (angle between body z and world z).
+- The post-fault transient (:func:`fault_transient`; None without a fault),
+  all from t_f on (the fault tick included) with the true position:
+  ``horizontal_error_peak_m`` the largest horizontal distance
+  ``|p_xy - p_ref,xy|`` to the reference (m), ``max_tilt_post_fault_deg`` the
+  largest tilt (deg), ``reentry_time_0p5_s`` the first tick time t >= t_f after
+  which the horizontal distance stays within 0.5 m for the rest of the run,
+  minus t_f (0 if it never leaves the band; None if the last tick is outside).
 - ``control_effort_rad2_s2``: mean over ticks of ``sum_i omega_cmd_i^2`` (is
   proportional to the mean commanded thrust); ``control_variation_rad_s``:
   mean over ticks of ``sum_i |omega_cmd_i(k) - omega_cmd_i(k-1)|`` (chattering).
@@ -60,7 +67,12 @@ file; z = true altitude, z_ref = reference altitude, both per tick):
   the earliest of tilt > 90 deg, altitude below ground (z < ``ground_z``,
   default 0 m) and continuous saturation for more than ``saturation_limit_s``
   (run/info ``limits.saturation_limit_s``, default 2 s; its time is when the
-  limit is exceeded).
+  limit is exceeded). A rotor the reduced-attitude mode switched off is not
+  tested, and while the mode flies a remaining rotor at its minimum is not
+  counted (only the upper limit is: :mod:`aftdo_ros.core.loss`).
+- ``saturation_longest_s``: per rotor (4 floats, motor 1..4) the longest
+  continuous time its command sits at a limit as the loss rule counts it, s;
+  None when the limits are unknown.
 
 Without any fault event, t_f is replaced by the first tick for the windows,
 ``fault_time_s`` is None and ``estimation_error_pct`` is None.
@@ -93,8 +105,10 @@ METRIC_KEYS = (
     'recovery_time_s', 'recovery_time_0p1_s',
     'rms_error_m', 'rms_error_z_m', 'rms_error_post_fault_m',
     'final_error_z_m', 'final_meas_error_z_m', 'max_tilt_deg',
+    'horizontal_error_peak_m', 'max_tilt_post_fault_deg', 'reentry_time_0p5_s',
     'control_effort_rad2_s2', 'control_variation_rad_s', 'saturation_time_s',
     'loss_of_control', 'loss_of_control_time_s', 'loss_of_control_reason',
+    'saturation_longest_s',
     'max_altitude_loss_m', 'horizontal_error_max_m', 'spin_rate_rad_s',
     'fault_detected_motor', 'fault_detected_motors', 'fault_detection_delay_s',
     'fault_mode_switch_s', 'fault_mode_recoverable', 'fault_mode_reason',
@@ -172,6 +186,39 @@ def recovery_time(t: np.ndarray, err: np.ndarray, t_f: float, band: float) -> Op
     if last == ts.size - 1:
         return None
     return float(ts[last + 1] - t_f)
+
+
+def fault_transient(t: np.ndarray, pos_true: np.ndarray, pos_ref: np.ndarray,
+                    euler_true: np.ndarray, t_f: Optional[float],
+                    band: float = 0.5) -> dict:
+    """The post-fault transient of the module docstring, every window from ``t_f`` on.
+
+    Parameters
+    ----------
+    t : (N,) s;  pos_true, pos_ref : (N, 3) world m;  euler_true : (N, 3) rad (ZYX).
+    t_f : float or None
+        Fault time, s (None: every figure None).
+    band : float
+        Horizontal re-entry band, m.
+
+    Returns
+    -------
+    dict
+        ``horizontal_error_peak_m`` (m), ``max_tilt_post_fault_deg`` (deg),
+        ``reentry_time_0p5_s`` (s after t_f).
+    """
+    out = {'horizontal_error_peak_m': None, 'max_tilt_post_fault_deg': None,
+           'reentry_time_0p5_s': None}
+    t = np.asarray(t, dtype=float)
+    if t_f is None or not np.any(t >= t_f):
+        return out
+    post = t >= t_f
+    e = np.asarray(pos_true, dtype=float)[:, 0:2] - np.asarray(pos_ref, dtype=float)[:, 0:2]
+    h = np.hypot(e[:, 0], e[:, 1])
+    out['horizontal_error_peak_m'] = float(np.max(h[post]))
+    out['max_tilt_post_fault_deg'] = float(np.max(tilt_deg(np.asarray(euler_true)[post])))
+    out['reentry_time_0p5_s'] = recovery_time(t, h, float(t_f), band)
+    return out
 
 
 def estimation_error(run: RunData, t_f: float, *, start: float = 0.5, end: float = 5.0,
@@ -278,7 +325,8 @@ def loss_of_control(run: RunData, *, limits: Optional[tuple] = None, ground_z: f
     return loss.loss_of_control(run.t, np.cos(eul[:, 0]) * np.cos(eul[:, 1]),
                                 run.pos_true[:, 2], run.motor_cmd, limits=limits,
                                 ground_z=ground_z, saturation_limit_s=saturation_limit_s,
-                                off=loss.off_mask(run.t, run.mode_events))
+                                off=loss.off_mask(run.t, run.mode_events),
+                                mode=loss.mode_mask(run.t, run.mode_events))
 
 
 def compute_metrics(run: RunData, *, band: float = 0.05, band2: float = 0.1,
@@ -336,7 +384,8 @@ def compute_metrics(run: RunData, *, band: float = 0.05, band2: float = 0.1,
     post = t >= t_ref
     last = t >= t[-1] - 1.0
     limits = omega_limits(info)
-    sat = loss.saturated(run.motor_cmd, limits, loss.off_mask(t, run.mode_events))
+    off, mode = loss.off_mask(t, run.mode_events), loss.mode_mask(t, run.mode_events)
+    sat = loss.saturated(run.motor_cmd, limits, off, mode)
     dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
     lost, t_loc, reason = loss_of_control(run, limits=limits, ground_z=ground_z,
                                           saturation_limit_s=saturation_limit_s)
@@ -377,12 +426,15 @@ def compute_metrics(run: RunData, *, band: float = 0.05, band2: float = 0.1,
         'final_error_z_m': _num(np.mean((z - z_ref)[last])),
         'final_meas_error_z_m': _num(np.mean((run.pos_meas[:, 2] - z_ref)[last])),
         'max_tilt_deg': _num(np.max(tilt_deg(run.euler_true))),
+        **{k: _num(v) for k, v in fault_transient(t, run.pos_true, run.pos_ref,
+                                                  run.euler_true, t_f).items()},
         'control_effort_rad2_s2': _num(np.mean(np.sum(cmd ** 2, axis=1))),
         'control_variation_rad_s': _num(variation),
         'saturation_time_s': None if sat is None else float(np.count_nonzero(sat) * dt),
         'loss_of_control': bool(lost),
         'loss_of_control_time_s': _num(t_loc),
         'loss_of_control_reason': reason,
+        'saturation_longest_s': loss.longest_saturation(t, cmd, limits, off, mode),
     }
     # complete motor loss (diagnosis.isolation.motor_loss_metrics): altitude loss after t_f,
     # horizontal error from t_f + 3 s, spin rate, isolation and the mode switch

@@ -240,7 +240,7 @@ def simulate(scenario, controller: str = 'aftdo', observer: Optional[str] = None
         if att.reduced is not None:
             off[:] = False
             off[[m - 1 for m in att.reduced.failed]] = True
-        crash = monitor.check(t, x, cmd, off)
+        crash = monitor.check(t, x, cmd, off, att.reduced is not None)
         if crash and (stop_on_loss or crash == CODE_NONFINITE):
             stopped = True
             break

@@ -1,0 +1,109 @@
+"""Per-rotor survival table of a complete motor loss (docs/motor_loss.md#results-measured).
+
+``python bench/motor_loss_table.py [--omega-max W] [--motors 1 2 3 4] [--seeds 1-10]
+[--jobs 2] [--json]``: scenario ``paper_a`` (default noise and model mismatch,
+offline) with the lost motor replaced by each of ``--motors`` and the preset's
+``omega_max`` by ``W`` (rad/s); per rotor: runs that keep control, altitude loss
+median and max, horizontal peak from t_f (median, max), max tilt after the
+fault (median, max), the longest saturation of a rotor (max over runs).
+"""
+import argparse
+import json
+import statistics
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
+
+
+def scenario(motor: int, seed: int, omega_max=None, scen: str = 'paper_a'):
+    """paper_a with motor ``motor`` lost (and ``omega_max`` rad/s when given)."""
+    from aftdo_ros.core.scenario import load_scenario
+    sc = load_scenario(scen, seed=seed)
+    faults = []
+    for f in sc.faults:
+        if f.kind == 'motor_failure':
+            f = replace(f, motor=int(motor))
+        faults.append(f)
+    sc = sc.with_overrides(faults=faults)
+    if omega_max is not None:
+        sc = sc.with_overrides(params=replace(sc.params, omega_max=float(omega_max)))
+    return sc
+
+
+def one(job):
+    """Metrics of one run (motor, seed, omega_max)."""
+    motor, seed, omega_max = job
+    from aftdo_ros.core.simulator import simulate
+    m = simulate(scenario(motor, seed, omega_max), 'aftdo').metrics()
+    m['motor'], m['seed_run'] = motor, seed
+    return m
+
+
+def _med(xs):
+    xs = [x for x in xs if x is not None]
+    return statistics.median(xs) if xs else None
+
+
+def _max(xs):
+    xs = [x for x in xs if x is not None]
+    return max(xs) if xs else None
+
+
+def table(rows, motors) -> list:
+    """One summary dict per motor."""
+    out = []
+    for mot in motors:
+        r = [m for m in rows if m['motor'] == mot]
+        sat = [max(m.get('saturation_longest_s') or [0.0]) for m in r]
+        out.append({
+            'motor': mot, 'runs': len(r),
+            'survived': sum(not m['loss_of_control'] for m in r),
+            'lost_seeds': [m['seed_run'] for m in r if m['loss_of_control']],
+            'alt_loss_median_m': _med([m['max_altitude_loss_m'] for m in r]),
+            'alt_loss_max_m': _max([m['max_altitude_loss_m'] for m in r]),
+            'hpeak_median_m': _med([m.get('horizontal_error_peak_m') for m in r]),
+            'hpeak_max_m': _max([m.get('horizontal_error_peak_m') for m in r]),
+            'tilt_post_median_deg': _med([m.get('max_tilt_post_fault_deg') for m in r]),
+            'tilt_post_max_deg': _max([m.get('max_tilt_post_fault_deg') for m in r]),
+            'reentry_median_s': _med([m.get('reentry_time_0p5_s') for m in r]),
+            'sat_longest_max_s': _max(sat)})
+    return out
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument('--omega-max', type=float, default=None)
+    p.add_argument('--motors', type=int, nargs='+', default=[1, 2, 3, 4])
+    p.add_argument('--seeds', default='1-10', help='first-last')
+    p.add_argument('--jobs', type=int, default=2)
+    p.add_argument('--scenario', default='paper_a')
+    p.add_argument('--json', action='store_true')
+    a = p.parse_args(argv)
+    s0, s1 = (int(v) for v in a.seeds.split('-'))
+    jobs = [(mot, s, a.omega_max) for mot in a.motors for s in range(s0, s1 + 1)]
+    with ProcessPoolExecutor(a.jobs) as ex:
+        rows = list(ex.map(one, jobs))
+    tab = table(rows, a.motors)
+    if a.json:
+        json.dump({'rows': rows, 'table': tab}, sys.stdout, default=str)
+        print()
+        return 0
+    f = (lambda v, d=2: '-' if v is None else f'{v:.{d}f}')
+    print('| motor | survived | alt loss median / max (m) | horizontal peak median / max (m)'
+          ' | max tilt after t_f median / max (deg) | re-entry 0.5 m median (s)'
+          ' | longest saturation (s) |')
+    print('| --- | --- | --- | --- | --- | --- | --- |')
+    for t in tab:
+        print(f"| {t['motor']} | {t['survived']}/{t['runs']} | {f(t['alt_loss_median_m'], 3)}"
+              f" / {f(t['alt_loss_max_m'], 3)} | {f(t['hpeak_median_m'])} / "
+              f"{f(t['hpeak_max_m'])} | {f(t['tilt_post_median_deg'], 1)} / "
+              f"{f(t['tilt_post_max_deg'], 1)} | {f(t['reentry_median_s'])} | "
+              f"{f(t['sat_longest_max_s'])} |")
+        if t['lost_seeds']:
+            print(f"  motor {t['motor']} lost control: seeds {t['lost_seeds']}",
+                  file=sys.stderr)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
