@@ -49,8 +49,11 @@ further motor, e.g. the second of two adjacent rotors, only within
 or pitch torque (their deficits cancel), so no single-rotor fit sees them: the
 pair hypotheses (1, 3) and (2, 4) are fitted the same way with the column
 ``B_i + B_o`` (equal deficits) and isolate both motors at once when their fit
-stays below ``threshold`` for ``pair_persistence_s``. A one-tick spike (a gyro-bias step gives
-one ``0.05 / dt`` rad/s^2 sample) does not pass the persistence. The decision
+stays below ``threshold`` for ``pair_persistence_s`` as the lowest of all
+hypotheses (the pairs' fits have no gyro signal and are noisy, so a pair that
+dips below a single rotor does not restart that rotor's count). A one-tick
+spike (a gyro-bias step gives one ``0.05 / dt`` rad/s^2 sample) does not pass
+the persistence. The decision
 is a dict ``{"motor": i (1..4), "effectiveness": lambda_i (thrust, the
 filtered d_hat estimate), "efficiency": sqrt(lambda_i) (speed), "fit": mu_i,
 "t_detect": s, "motors": [all isolated so far]}``.
@@ -240,11 +243,45 @@ class IsoState(NamedTuple):
 
 
 @njit(cache=True, inline='always')
+def count_step(fits, free, count, n_single, n_pair, threshold):
+    """Persistence counts (H,) int of the hypotheses after one tick of ``fits`` (H,).
+
+    Rows 0..3 are single rotors, the rest pairs. A single rotor counts a tick when
+    it is the lowest of the free single rotors and below ``threshold`` (the pairs'
+    fits have no gyro signal: their noise must not restart a single rotor's count),
+    a pair when it is the lowest of all free hypotheses and below ``threshold``;
+    any other tick resets the count. Returns the hypothesis whose count reaches its
+    persistence (``n_single`` or ``n_pair`` ticks), else -1.
+    """
+    low = -1
+    low1 = -1
+    for j in range(fits.shape[0]):
+        if free[j] != 0 and (low < 0 or fits[j] < fits[low]):
+            low = j
+        if j < 4 and free[j] != 0 and (low1 < 0 or fits[j] < fits[low1]):
+            low1 = j
+    if low < 0:
+        return -1
+    new = -1
+    for j in range(fits.shape[0]):
+        if free[j] == 0:
+            continue
+        if (j == low1 if j < 4 else j == low) and fits[j] < threshold:
+            count[j] += 1
+            if count[j] >= (n_single if j < 4 else n_pair):
+                new = j
+        else:
+            count[j] = 0
+    return new
+
+
+@njit(cache=True, inline='always')
 def isolation_step(s, t, y, x2, a_nom, u, paired):
     """One tick of the isolator's fits and persistence counts on its record ``s``.
 
     Returns the hypothesis (row of ``s.hyp``) whose fit has been the lowest of the
-    free ones and below ``threshold`` for its persistence, else -1. A tick that is
+    free ones (a single rotor: of the free single rotors) and below ``threshold``
+    for its persistence (:func:`count_step`), else -1. A tick that is
     not ``paired`` (``LossIsolator.update``) resets the residual pair and the counts;
     after ``window_s`` from the first decision no further hypothesis is returned.
     """
@@ -261,24 +298,7 @@ def isolation_step(s, t, y, x2, a_nom, u, paired):
     fit = s.fit
     for i in range(4):
         fit[i] = fits[i]
-    low = -1
-    for j in range(fits.shape[0]):
-        if free[j] != 0 and (low < 0 or fits[j] < fits[low]):
-            low = j
-    if low < 0:
-        return -1
-    new = -1
-    n_single, n_pair, threshold = s.n[0], s.n[1], c[4]
-    for j in range(fits.shape[0]):
-        if free[j] == 0:
-            continue
-        if j == low and fits[j] < threshold:
-            count[j] += 1
-            if count[j] >= (n_single if j < 4 else n_pair):
-                new = j
-        else:
-            count[j] = 0
-    return new
+    return count_step(fits, free, count, s.n[0], s.n[1], c[4])
 
 
 class _NominalVehicle:
