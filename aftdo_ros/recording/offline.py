@@ -32,7 +32,7 @@ from aftdo_ros import topics
 from aftdo_ros.core.run import RunData
 from aftdo_ros.recording import qos as qosmod
 from aftdo_ros.recording import tf as tfmod
-from aftdo_ros.recording.bag import BagWriter, DEFAULT_CHUNK_SIZE, bag_files
+from aftdo_ros.recording.bag import BagWriter, DEFAULT_CHUNK_SIZE, DEFAULT_COMPRESSION, bag_files
 from aftdo_ros.recording.cdr import serialize as serialize_message  # exact-length CDR
 
 # Topics an offline run writes (no /clock, no fault/command, no fault/status).
@@ -82,7 +82,8 @@ class OfflineBagRecorder:
     """
 
     def __init__(self, folder, info: Optional[dict] = None, namespace: str = '/',
-                 compression: str = 'none', chunk_size: int = DEFAULT_CHUNK_SIZE,
+                 compression: str = DEFAULT_COMPRESSION,
+                 chunk_size: int = DEFAULT_CHUNK_SIZE,
                  omit_topics: Iterable[str] = (), topic_ticks: Optional[dict] = None) -> None:
         # chunks hold whole ticks: a crash loses whole ticks only (BagWriter.group_chunks)
         self._bag = BagWriter(folder, compression=compression, flush_period=None,
@@ -99,6 +100,8 @@ class OfflineBagRecorder:
         self._tf_frames = {t.name: tfmod.split_odometry_topic(self._names[t.name])
                            for t in (topics.SIM_ODOM, topics.SENSORS_ODOM)}
         self._info_written = False
+        # sensors/odom carries the covariance of the run's sensor noise (as the injector's)
+        self._meas_cov = m.odometry_covariance(self._info.get('noise'))
         self.ticks = 0
 
     @property
@@ -136,7 +139,8 @@ class OfflineBagRecorder:
         self._write(topics.SIM_DISTURBANCE_TRUE, m.accel(rec.d_true, t_ns), t_ns)
         if rec.fault_active is not None:
             self._write(topics.FAULT_ACTIVE, m.json_string(rec.fault_active), t_ns)
-        self._write(topics.SENSORS_ODOM, m.odometry(rec.y, t_ns), t_ns)
+        self._write(topics.SENSORS_ODOM, m.odometry(rec.y, t_ns, covariance=self._meas_cov),
+                    t_ns)
         self._write_tf(topics.SENSORS_ODOM, rec.y, t_ns)
         if rec.d_hat is not None:
             if getattr(rec, 'isolation', None) is not None:
