@@ -197,6 +197,14 @@ def test_observer_stage_object_and_step_agree_on_random_inputs(observer):
             continue
         assert np.array_equal(d, rec.d)
         assert np.array_equal(a.effectiveness, rec.eff.norm)
+        if j >= 0:
+            # the step returns the isolator's hypothesis and the compiled loop hands the
+            # run to the stage objects there; the object decides on the same hypothesis
+            # (or waits for the d_hat estimate, LossIsolator.consistent)
+            dec = a.isolation
+            hyp = [m + 1 for m in a._iso.hyp[j]]
+            assert dec is None or sorted(dec['motors']) == hyp
+            break
         for p, q in zip(_leaves(a.record), _leaves(rec)):
             assert np.array_equal(p, q, equal_nan=True)
 
