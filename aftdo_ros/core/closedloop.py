@@ -176,7 +176,7 @@ def run_ticks(k0, k1, loop, plan, log, wires, plant, obs, pos, att):
             Leff[k, i] = eff[i]
         Lthrust[k] = f_T[0]
         Lptick[k] = is_pos
-        code = tick_check(x, cmd, lo, hi, tol, ground_z, no_off)
+        code = tick_check(x, cmd, lo, hi, tol, ground_z, no_off, False)
         Lcodes[k] = code
         crash = code % 10
         if crash != 0 and (stop_crash or crash == 3):
