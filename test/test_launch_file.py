@@ -225,6 +225,7 @@ def test_compose_argument_one_container_or_five_processes(description):
     container = nodes['graph_container']
     assert isinstance(container.kwargs['condition'], kinds['IfCondition'])
     assert container.kwargs['condition'].args[0].args[0] == 'compose'
+
     def started(name, **config):
         # evaluate the node's condition as launch would: IfCondition(PythonExpression)
         cond = nodes[name].kwargs['condition']
