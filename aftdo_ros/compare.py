@@ -33,9 +33,8 @@ from aftdo_ros.analysis.rundata import load_run
 from aftdo_ros.core import paths
 from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.metrics import compute_metrics
-from aftdo_ros.core.pipeline import check_observer
 from aftdo_ros.core.plant.params import load_preset
-from aftdo_ros.core.registry import CONTROLLERS, MODES
+from aftdo_ros.core.registry import check_controller, check_observer, MODES
 from aftdo_ros.core.scenario import load_scenario
 from aftdo_ros.core.simulator import run_info, simulate
 from aftdo_ros.launcher import GraphConfig, run_graph
@@ -81,8 +80,7 @@ def parse_controllers(text: 'str | Sequence[str]') -> list:
     if not names:
         raise ConfigError('controllers: empty list')
     for n in names:
-        if n not in CONTROLLERS:
-            raise ConfigError(f'controllers: {n!r} unknown (one of: {", ".join(CONTROLLERS)})')
+        check_controller(n, 'controllers')
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise ConfigError(f'controllers: listed twice: {", ".join(dup)}')

@@ -31,8 +31,10 @@ import time
 from typing import Dict, List, Optional
 
 from aftdo_ros.core import paths
+from aftdo_ros.core.checks import finite_real, integer
 from aftdo_ros.core.errors import ConfigError
-from aftdo_ros.core.registry import (BAG_DIR, GRAPH_NODES, LOGS_DIR, MODES, RECORDER_NODE,
+from aftdo_ros.core.registry import (BAG_DIR, check_controller, check_observer, GRAPH_NODES,
+                                     LOGS_DIR, MODES, RECORDER_NODE,
                                      STATS_DIR)
 from aftdo_ros.utils import DOMAIN_ID_MAX, fresh_domain_id, progress_bar
 
@@ -86,7 +88,7 @@ class GraphConfig:
     scenario : str
         Scenario name or path.
     controller, observer : str
-        Controller family (aftdo|smc|adrc|pid) and observer (aftdo|ndo|eso|none).
+        Controller family and observer, names of ``core.registry`` (checked there).
     mode : str
         ``lockstep`` or ``realtime``.
     out : str
@@ -142,20 +144,19 @@ class GraphConfig:
         """Raise ConfigError naming the first bad field."""
         if self.mode not in MODES:
             raise ConfigError(f'mode: {self.mode!r} is not one of lockstep, realtime')
-        # lazy: the pipeline and the scenario loader bring numpy/numba; `aftdo run --help`
-        # and the launch file import this module without them
-        from aftdo_ros.core.pipeline import check_controller, check_observer
+        # lazy: the scenario loader brings numpy/numba; `aftdo run --help` and the launch
+        # file import this module without them
         from aftdo_ros.core.scenario import load_scenario
         check_controller(self.controller)
         self.observer = check_observer(self.observer, self.controller)
-        if self.domain_id is not None and not 0 <= int(self.domain_id) <= DOMAIN_ID_MAX:
-            raise ConfigError(f'domain_id: {self.domain_id} is not in 0..{DOMAIN_ID_MAX}')
-        if self.seed is not None and int(self.seed) < 0:
-            raise ConfigError(f'seed: {self.seed} must be >= 0')
-        if self.duration is not None and not float(self.duration) > 0.0:
-            raise ConfigError(f'duration: {self.duration} must be > 0 s')
-        if self.noise_scale is not None and not float(self.noise_scale) >= 0.0:
-            raise ConfigError(f'noise_scale: {self.noise_scale} must be >= 0')
+        if self.domain_id is not None:
+            integer(self.domain_id, 'domain_id', 0, DOMAIN_ID_MAX)
+        if self.seed is not None:
+            integer(self.seed, 'seed', 0)
+        if self.duration is not None:
+            finite_real(self.duration, 'duration', 0.0, strict=True)
+        if self.noise_scale is not None:
+            finite_real(self.noise_scale, 'noise_scale', 0.0)
         if self.model not in (None, '', 'scenario', 'exact'):
             raise ConfigError(f"model: {self.model!r} is not 'scenario' or 'exact'")
         # the scenario itself, with the overrides, before any process starts

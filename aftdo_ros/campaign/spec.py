@@ -44,10 +44,10 @@ from typing import Any, Optional
 import numpy as np
 
 from aftdo_ros.core import paths
-from aftdo_ros.core.controllers import DEFAULT_OBSERVER, FAMILIES
+from aftdo_ros.core.checks import integer, is_finite_real
 from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.faults.schedule import ACTUATOR_KINDS
-from aftdo_ros.core.pipeline import OBSERVER_NAMES
+from aftdo_ros.core.registry import check_controller, check_observer, DEFAULT_OBSERVER
 from aftdo_ros.core.scenario import fault_specs, scenario_from_dict
 
 KNOWN_KEYS = ('name', 'description', 'scenario', 'preset', 'seed', 'seeds', 'controllers',
@@ -186,7 +186,7 @@ def _in_domain(name: str, v, where: str) -> None:
 
 
 def _scalar(name: str, v, where: str):
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+    if not is_finite_real(v):
         if name in AXES or not isinstance(v, str):
             raise ConfigError(f'{where}: must be a number, got {v!r}')
         return v    # e.g. faults[2].channel: q (checked by the scenario parser)
@@ -271,14 +271,8 @@ def _controllers(v) -> list:
         if extra:
             raise ConfigError(f'{where}.{sorted(extra)[0]}: unknown key '
                               '(controller, observer, label)')
-        name = c['controller']
-        if name not in FAMILIES:
-            raise ConfigError(f'{where}: unknown controller {name!r} (one of: '
-                              f'{", ".join(FAMILIES)})')
-        obs = c.get('observer') or DEFAULT_OBSERVER[name]
-        if obs not in OBSERVER_NAMES:
-            raise ConfigError(f'{where}.observer: unknown observer {obs!r} (one of: '
-                              f'{", ".join(OBSERVER_NAMES)})')
+        name = check_controller(c['controller'], where)
+        obs = check_observer(c.get('observer'), name, f'{where}.observer')
         label = str(c.get('label') or (name if obs == DEFAULT_OBSERVER[name]
                                        else f'{name}+{obs}'))
         out.append(Controller(name, obs, label))
@@ -290,10 +284,7 @@ def _controllers(v) -> list:
 
 
 def _int(data: dict, key: str, default: int, lo: int) -> int:
-    v = data.get(key, default)
-    if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-        raise ConfigError(f'{key}: must be an integer >= {lo}, got {v!r}')
-    return int(v)
+    return integer(data.get(key, default), key, lo)
 
 
 def load_base(scenario: str, folder: Optional[Path] = None) -> tuple:

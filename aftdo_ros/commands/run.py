@@ -15,7 +15,7 @@ import time
 from aftdo_ros.commands.sim import add_benchmark_args
 from aftdo_ros.commands.status import CODES, lost_control_text, outcome_code
 from aftdo_ros.commands.output import add_force_flag, add_json_flag
-from aftdo_ros.core.registry import MODES
+from aftdo_ros.core.registry import CONTROLLERS, MODES, OBSERVER_CHOICES
 from aftdo_ros.launcher import GraphConfig, run_graph
 from aftdo_ros.utils import print_json
 
@@ -31,9 +31,9 @@ def add_parser(subparsers) -> None:
                     'counts to DIR/stats.')
     p.add_argument('scenario', help='scenario name (config/scenarios) or YAML path')
     p.add_argument('--controller', required=True,
-                   help='controller family: aftdo, smc, smc_robust, adrc or pid')
+                   help=f'controller family: {", ".join(CONTROLLERS)}')
     p.add_argument('--observer', default='default',
-                   help='observer: aftdo, ndo, eso, none (default: the family default)')
+                   help=f'observer: {", ".join(OBSERVER_CHOICES)} (default: the family default)')
     p.add_argument('--mode', choices=MODES, default='lockstep',
                    help='lockstep: sim time, plant waits for every command (reproducible); '
                         'realtime: wall clock (default lockstep)')

@@ -13,7 +13,7 @@ import shutil
 from aftdo_ros.commands.output import add_force_flag, add_json_flag
 from aftdo_ros.commands.status import lost_control_text, outcome_code
 from aftdo_ros.core.errors import ConfigError
-from aftdo_ros.core.registry import CONTROLLERS, OBSERVER_CHOICES
+from aftdo_ros.core.registry import check_observer, CONTROLLERS, OBSERVER_CHOICES
 from aftdo_ros.utils import print_json, progress_bar
 
 
@@ -103,7 +103,6 @@ def run(args) -> int:
     """
     from aftdo_ros.core.scenario import load_scenario
     from aftdo_ros.core.simulator import run_info, simulate
-    from aftdo_ros.core.pipeline import check_observer
 
     scen = load_scenario(args.scenario, preset=args.preset, seed=args.seed,
                          duration=args.duration, noise_scale=args.noise_scale, model=args.model)

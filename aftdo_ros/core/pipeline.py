@@ -22,12 +22,10 @@ world m/s^2 and Euler rad/s^2; motor commands rad/s; thrust N (body z).
 """
 import numpy as np
 
-from aftdo_ros.core import registry
 from aftdo_ros.core.controllers.attitude import AttitudeController
 from aftdo_ros.core.controllers.laws import G, gain_array
 from aftdo_ros.core.controllers.position import PositionController
 from aftdo_ros.core.controllers.reduced_attitude import ReducedAttitudeController, recoverable
-from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.faults.injector import FaultInjector
 from aftdo_ros.core.faults.isolation import (EffectivenessEstimator, LossIsolator,
                                              isolation_params)
@@ -36,29 +34,11 @@ from aftdo_ros.core.observers.bandwidth import matched_to_aftdo
 from aftdo_ros.core.observers.model import MotorModel, observer_inputs
 from aftdo_ros.core.plant.disturbance import lumped_disturbance_kernel
 from aftdo_ros.core.plant.quadrotor import Quadrotor, pack_params
+from aftdo_ros.core.registry import check_controller, check_observer
 from aftdo_ros.core.rotation import quat_to_rot
-
-CONTROLLERS = registry.CONTROLLERS
-OBSERVER_NAMES = registry.OBSERVER_CHOICES
 
 #: The ESO's bandwidth as a multiple of its loop's (``equal_bandwidth: false`` only).
 ESO_BANDWIDTH_RATIO = eso.BANDWIDTH_RATIO
-
-
-def check_controller(name: str) -> str:
-    """Validate a controller family name (ConfigError naming it)."""
-    if name not in CONTROLLERS:
-        raise ConfigError(f'controller: {name!r} unknown (one of: {", ".join(CONTROLLERS)})')
-    return name
-
-
-def check_observer(name, controller: str | None = None) -> str:
-    """Validate an observer name; ``None``/``'default'`` -> the family default."""
-    if name in (None, '', 'default'):
-        return registry.DEFAULT_OBSERVER[check_controller(controller or 'aftdo')]
-    if name not in OBSERVER_NAMES:
-        raise ConfigError(f'observer: {name!r} unknown (one of: {", ".join(OBSERVER_NAMES)})')
-    return name
 
 
 def observer_params(scenario, name: str) -> dict:

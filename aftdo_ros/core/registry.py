@@ -2,9 +2,12 @@
 
 Everything that lists or validates one of these names (the pipeline, the
 scenario loader, the controller laws, the nodes' parameters, the launcher,
-the launch file and the CLI choices) takes it from here. Pure Python: the
-launch file and the CLI import it without numpy or rclpy costs.
+the launch file and the CLI choices) takes it from here, and a name given by
+a user is checked at one door, :func:`check_controller` / :func:`check_observer`.
+Pure Python: the launch file and the CLI import it without numpy or rclpy costs.
 """
+
+from aftdo_ros.core.errors import ConfigError
 
 #: Controller families (``core.controllers.laws``): AFTDO-FTC, SMC with the
 #: paper's eta = 0.1, SMC with a robust fixed eta, linear ADRC, cascaded PID.
@@ -36,6 +39,28 @@ RECORDER_NODE = 'recorder_node'
 BAG_DIR = 'bag'
 LOGS_DIR = 'logs'
 STATS_DIR = 'stats'
+
+
+def check_controller(name, where: str = 'controller') -> str:
+    """Return ``name`` if it is a controller family, else a ConfigError naming ``where``."""
+    if name not in CONTROLLERS:
+        raise ConfigError(f'{where}: unknown controller {name!r} '
+                          f'(one of: {", ".join(CONTROLLERS)})')
+    return name
+
+
+def check_observer(name, controller: str | None = None, where: str = 'observer') -> str:
+    """Return an observer choice; ``None``/``''``/``'default'`` -> ``controller``'s default.
+
+    Raises ConfigError naming ``where`` for a name outside :data:`OBSERVER_CHOICES`.
+    """
+    if name in (None, '', 'default'):
+        return DEFAULT_OBSERVER[check_controller(controller or 'aftdo')]
+    if name not in OBSERVER_CHOICES:
+        raise ConfigError(f'{where}: unknown observer {name!r} '
+                          f'(one of: {", ".join(OBSERVER_CHOICES)})')
+    return name
+
 
 assert set(DEFAULT_OBSERVER) == set(CONTROLLERS)
 assert set(DEFAULT_OBSERVER.values()) <= set(OBSERVER_CHOICES)

@@ -51,6 +51,7 @@ from typing import Any, Optional
 import numpy as np
 
 from aftdo_ros.core import paths, registry
+from aftdo_ros.core.checks import finite_real, integer, is_finite_real
 from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.faults.noise import GROUPS, UNITS, parse_noise
 from aftdo_ros.core.faults.schedule import (ACTUATOR_KINDS, SENSOR_KINDS, WIND_KINDS,
@@ -72,8 +73,6 @@ KNOWN_KEYS = ('name', 'description', 'preset', 'duration', 'seed', 'rates', 'ref
               'command_filter', 'sweep', 'notes', 'noise', 'model', 'fault_time')
 #: Vehicle parameters a ``model:`` section may scale (factor x the truth).
 MODEL_KEYS = ('mass', 'inertia', 'k_f', 'k_m', 'motor_time_constant')
-FAMILY_KEYS = registry.CONTROLLERS
-OBSERVER_KEYS = registry.OBSERVERS
 
 
 @dataclass
@@ -265,9 +264,7 @@ def _num(d: dict, key: str, where: str, default=None, positive=False, nonneg=Fal
         if default is None:
             raise ConfigError(f'{where}.{key}: required')
         return float(default)
-    v = d[key]
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise ConfigError(f'{where}.{key}: must be a number, got {v!r}')
+    v = finite_real(d[key], f'{where}.{key}')
     if positive and v <= 0:
         raise ConfigError(f'{where}.{key}: must be > 0, got {v!r}')
     if nonneg and v < 0:
@@ -348,8 +345,7 @@ def _parse_model(v) -> dict:
     for key, f in v.items():
         if key not in MODEL_KEYS:
             raise ConfigError(f'model.{key}: unknown key (known: {", ".join(MODEL_KEYS)})')
-        if isinstance(f, bool) or not isinstance(f, (int, float)) or not math.isfinite(f) \
-                or f <= 0:
+        if not is_finite_real(f) or f <= 0:
             raise ConfigError(f'model.{key}: must be a factor > 0, got {f!r}')
         out[key] = float(f)
     return out
@@ -371,9 +367,7 @@ def scenario_from_dict(data: dict, source: str = 'scenario', preset: Optional[st
         dur = _num(data, 'duration', 'scenario', positive=True)
     if not (math.isfinite(dur) and 0 < dur <= MAX_DURATION_S):
         raise ConfigError(f'duration: must be in (0, {MAX_DURATION_S:g}] s, got {dur!r}')
-    sd = data.get('seed', 0) if seed is None else seed
-    if isinstance(sd, bool) or not isinstance(sd, int) or sd < 0:
-        raise ConfigError(f'seed: must be an integer >= 0, got {sd!r}')
+    sd = integer(data.get('seed', 0) if seed is None else seed, 'seed', 0)
     rates = _mapping(data.get('rates'), 'rates')
     for key in rates:
         if key not in ('plant_dt', 'control_hz', 'position_hz'):
@@ -401,8 +395,7 @@ def scenario_from_dict(data: dict, source: str = 'scenario', preset: Optional[st
     sat_s = _num(limits, 'saturation_limit_s', 'limits', 2.0, positive=True)
     gains = _mapping(data.get('gains'), 'gains')
     for fam, g in gains.items():
-        if fam not in FAMILY_KEYS:
-            raise ConfigError(f'gains.{fam}: unknown controller (one of {", ".join(FAMILY_KEYS)})')
+        registry.check_controller(fam, f'gains.{fam}')
         for loop in _mapping(g, f'gains.{fam}'):
             if loop not in ('position', 'attitude'):
                 raise ConfigError(f'gains.{fam}.{loop}: unknown loop (position, attitude)')
@@ -412,9 +405,9 @@ def scenario_from_dict(data: dict, source: str = 'scenario', preset: Optional[st
                        where=f'gains.{fam}.{loop}', preset=params.name)
     observers = _mapping(data.get('observers'), 'observers')
     for obs in observers:
-        if obs not in OBSERVER_KEYS:
+        if obs not in registry.OBSERVERS:
             raise ConfigError(f'observers.{obs}: unknown observer (one of '
-                              f'{", ".join(OBSERVER_KEYS)})')
+                              f'{", ".join(registry.OBSERVERS)})')
         try:
             kw = dict(_mapping(observers[obs], f'observers.{obs}'))
             if obs in ('eso', 'ndo'):

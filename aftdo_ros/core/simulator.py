@@ -40,7 +40,8 @@ import numpy as np
 from aftdo_ros.core.loss import CODE_NONFINITE, LossMonitor
 from aftdo_ros.core.metrics import compute_metrics, saturation_limit
 from aftdo_ros.core.pipeline import (AttitudeStage, InjectorStage, ObserverStage, PlantStage,
-                                     PositionStage, check_controller, check_observer)
+                                     PositionStage)
+from aftdo_ros.core.registry import check_controller, check_observer
 from aftdo_ros.core.run import RunData, TickRecord
 
 
@@ -120,10 +121,10 @@ def simulate(scenario, controller: str = 'aftdo', observer: Optional[str] = None
     scenario : Scenario
         From :func:`aftdo_ros.core.scenario.load_scenario`.
     controller : str
-        ``aftdo``, ``smc``, ``smc_robust``, ``adrc`` or ``pid``.
+        One of ``registry.CONTROLLERS``.
     observer : str, optional
-        ``aftdo``, ``ndo``, ``eso`` or ``none``; default per family
-        (aftdo -> aftdo, smc -> none, adrc -> eso, pid -> none).
+        One of ``registry.OBSERVER_CHOICES``; default: the family's
+        (``registry.DEFAULT_OBSERVER``).
     sink : object, optional
         Gets ``sink.tick(TickRecord)`` every tick and ``sink.close()`` at the end
         (e.g. ``aftdo_ros.recording.offline.OfflineBagRecorder``).

@@ -30,9 +30,9 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 
 from aftdo_ros import diagnostics, messages, topics
-from aftdo_ros.core.registry import CONTROLLERS, MODES
+from aftdo_ros.core.registry import check_observer, CONTROLLERS, MODES
 from aftdo_ros.nodes.params import (choice, declare_common, EXECUTORS, load_scenario_parameter,
-                                    OBSERVERS, refuse_change, WholeNumberDoubles)
+                                    OBSERVER_PARAM_VALUES, refuse_change, WholeNumberDoubles)
 from aftdo_ros.nodes.process import launcher_died, RunHooks
 
 MAX_HELD_INPUTS = 1000        # realtime: inputs held until the stamp epoch is known
@@ -99,10 +99,8 @@ class GraphNode(RunHooks, WholeNumberDoubles, Node):
 
         self.mode = choice(self, 'mode', MODES)
         self.controller = choice(self, 'controller', CONTROLLERS)
-        self.observer = choice(self, 'observer', OBSERVERS)
-        if self.observer == 'default':
-            from aftdo_ros.core.pipeline import check_observer
-            self.observer = check_observer('default', self.controller)
+        self.observer = choice(self, 'observer', OBSERVER_PARAM_VALUES)
+        self.observer = check_observer(self.observer, self.controller)
         self.executor_kind = choice(self, 'executor', EXECUTORS)
         self.sensor_qos = choice(self, 'sensor_qos', ('auto',) + topics.SENSOR_QOS)
         self.lockstep = self.mode == 'lockstep'

@@ -19,11 +19,12 @@ from rclpy.parameter import Parameter
 
 from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.paths import resolve
-from aftdo_ros.core.registry import OBSERVER_CHOICES
+from aftdo_ros.core.registry import CONTROLLERS, OBSERVER_CHOICES
 from aftdo_ros.core.scenario import load_scenario
 
 EXECUTORS = ('events', 'single')
-OBSERVERS = ('default',) + OBSERVER_CHOICES
+#: values of the nodes' ``observer`` parameter: a registry choice or ``default``
+OBSERVER_PARAM_VALUES = ('default',) + OBSERVER_CHOICES
 DEFAULT_SCENARIO = 'paper_b'   # what a bare `ros2 run aftdo_ros sim_node` flies (launch default)
 
 
@@ -87,9 +88,9 @@ def declare_common(node) -> None:
         'lockstep (plant waits for each tick\'s commands, /clock published) or realtime '
         '(wall-clock timer)', read_only=True))
     node.declare_parameter('controller', 'aftdo', desc(
-        'controller family: aftdo|smc|smc_robust|adrc|pid', read_only=True))
+        f'controller family: {"|".join(CONTROLLERS)}', read_only=True))
     node.declare_parameter('observer', 'default', desc(
-        'disturbance observer: aftdo|ndo|eso|none|default (the family\'s default)',
+        f'disturbance observer: {"|".join(OBSERVER_PARAM_VALUES)} (default: the family\'s)',
         read_only=True))
     node.declare_parameter('seed', -1, desc(
         'random seed of the run (-1 = the scenario\'s seed)', read_only=True,

@@ -16,6 +16,7 @@ from typing import Iterable, List, Optional
 
 import yaml
 
+from aftdo_ros.core.checks import is_int
 from aftdo_ros.core.errors import ConfigError
 
 # RMW_DURATION_INFINITE as rmw reports it: {sec: 9223372036, nsec: 854775807}.
@@ -71,7 +72,7 @@ def validate_dict(d: dict) -> dict:
             raise ConfigError(f'offered_qos_profiles: missing field {key!r}')
         value = d[key]
         if key in _POLICIES:
-            if isinstance(value, int) and not isinstance(value, bool):
+            if is_int(value):
                 names = _POLICIES[key]
                 value = names[value] if 0 <= value < len(names) else 'unknown'
             value = str(value).lower()

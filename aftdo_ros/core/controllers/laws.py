@@ -35,13 +35,13 @@ saturations, rates and allocator.
 import numpy as np
 from numba import njit
 
-from aftdo_ros.core.registry import CONTROLLERS
+from aftdo_ros.core.registry import CONTROLLERS, check_controller
 from aftdo_ros.core.errors import ConfigError
 
 from .surfaces import beta, dbeta, sat, linear_poles
 
-FAMILIES = CONTROLLERS
 FAM_CODE = {'aftdo': 0, 'smc': 1, 'smc_robust': 1, 'adrc': 2, 'pid': 3}
+assert tuple(FAM_CODE) == CONTROLLERS
 
 # column layout of the (3, NG) gain array of one loop
 GAIN_KEYS = ('delta', 'k', 'sigma', 'a', 'eps', 'phi', 'eta', 'gamma_eta', 'eta_min',
@@ -109,15 +109,14 @@ def gain_array(loop: str, family: str, overrides: dict | None = None,
     loop : str
         ``'position'`` or ``'attitude'``.
     family : str
-        One of :data:`FAMILIES`.
+        One of ``registry.CONTROLLERS``.
     overrides : dict, optional
         Values replacing the defaults (a number, or 3 numbers per channel);
         unknown keys raise ConfigError naming ``<where>.<key>``.
     preset : str, optional
         Preset name: its :data:`PRESET_GAINS` replace the defaults first.
     """
-    if family not in FAM_CODE:
-        raise ConfigError(f'controller {family!r} unknown (one of: {", ".join(FAMILIES)})')
+    check_controller(family)
     g = dict(DEFAULT_GAINS[loop])
     g.update(PRESET_GAINS.get(preset or '', {}).get(loop, {}))
     for key, value in (overrides or {}).items():

@@ -34,6 +34,7 @@ from typing import Any, Iterable, List, Optional, Tuple, Union
 
 import numpy as np
 
+from aftdo_ros.core.checks import integer, is_finite_real
 from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.faults.actuator import ActuatorFault, apply_actuator_faults
 from aftdo_ros.core.faults.schedule import (ACTUATOR_KINDS, KINDS, RANDOM_KINDS,
@@ -212,10 +213,8 @@ class FaultInjector:
                  schedule: Union[None, FaultSchedule, Iterable[dict], str] = None,
                  wind_specs: Optional[Iterable[dict]] = None, seed: int = 0,
                  dt_control: float = 0.004, noise: Optional[dict] = None) -> None:
-        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-            raise ConfigError(f'seed: must be a non-negative integer, got {seed!r}')
-        if not (isinstance(dt_control, (int, float)) and math.isfinite(dt_control)
-                and dt_control > 0.0):
+        integer(seed, 'seed', 0)
+        if not (is_finite_real(dt_control) and dt_control > 0.0):
             raise ConfigError(f'dt_control: must be a positive number of seconds, '
                               f'got {dt_control!r}')
         self.params = params
@@ -345,8 +344,7 @@ class FaultInjector:
         at = cmd.get('at')
         if at is None:
             at = self._t_latest
-        elif (isinstance(at, bool) or not isinstance(at, (int, float))
-              or not math.isfinite(at) or at < 0.0):
+        elif not is_finite_real(at) or at < 0.0:
             raise ConfigError(f'command.at: must be a time >= 0 s, got {at!r}')
         at = float(at)
         fid = cmd.get('id')

@@ -26,6 +26,7 @@ import math
 import numpy as np
 from numba import njit
 
+from aftdo_ros.core.checks import is_finite_real
 from aftdo_ros.core.errors import ConfigError
 
 #: Noise groups, their units, in the order of the 12 columns of a draw.
@@ -55,8 +56,7 @@ def parse_noise(data, where: str = 'noise') -> dict:
             raise ConfigError(f'{where}.{key}: unknown key (known: {", ".join(GROUPS)}, scale)')
     for key in GROUPS + ('scale',):
         v = data.get(key, 1.0 if key == 'scale' else 0.0)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
-                or v < 0:
+        if not is_finite_real(v) or v < 0:
             raise ConfigError(f'{where}.{key}: must be a number >= 0, got {v!r}')
         out[key] = float(v)
     return out

@@ -44,8 +44,7 @@ import math
 from pathlib import Path
 from typing import Any, Dict, Iterable, List, Optional, Sequence, Union
 
-import numpy as np
-
+from aftdo_ros.core.checks import integer, is_finite_real, is_real
 from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.faults.specs import SPEC_TYPES, FaultSpec
 
@@ -98,7 +97,7 @@ def _num(spec: dict, key: str, where: str, lo: float = -math.inf, hi: float = ma
         if default is ...:
             raise ConfigError(f'{where}.{key}: missing')
         return default
-    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+    if not is_real(v):
         raise ConfigError(f'{where}.{key}: must be a number{hint}, got {v!r}')
     v = float(v)
     if not math.isfinite(v):
@@ -129,8 +128,7 @@ def _vec(spec: dict, key: str, where: str, n: int = 3, default: Any = ...,
         raise ConfigError(f'{where}.{key}: must be a list of {n} numbers, got {v!r}')
     out = []
     for i, e in enumerate(v):
-        if isinstance(e, bool) or not isinstance(e, (int, float, np.integer, np.floating)) \
-                or not math.isfinite(float(e)):
+        if not is_finite_real(e):
             raise ConfigError(f'{where}.{key}[{i}]: must be a finite number, got {e!r}')
         if nonneg and float(e) < 0.0:
             raise ConfigError(f'{where}.{key}[{i}]: must be >= 0, got {float(e):g}')
@@ -194,11 +192,7 @@ def validate_spec(raw: Any, index: Optional[int], prefix: str = 'fault',
         spec['id'] = raw['id']
     keys = _KEYS[kind]
     if 'motor' in keys:
-        m = raw['motor']
-        if isinstance(m, bool) or not isinstance(m, (int, np.integer)) or not 1 <= m <= 4:
-            raise ConfigError(f'{where}.motor: must be an integer motor number 1..4, '
-                              f'got {m!r}')
-        spec['motor'] = int(m)
+        spec['motor'] = integer(raw['motor'], f'{where}.motor', 1, 4)
     if 'ramp' in keys:
         spec['ramp'] = _num(raw, 'ramp', where, lo=0.0, hi=MAX_TIME_S, default=0.0)
     if kind == 'loe':
@@ -231,10 +225,7 @@ def validate_spec(raw: Any, index: Optional[int], prefix: str = 'fault',
         _dryden(raw, spec, where)
     if 'seed' in keys:
         s = raw.get('seed')
-        if s is not None and (isinstance(s, bool) or not isinstance(s, (int, np.integer))
-                              or s < 0):
-            raise ConfigError(f'{where}.seed: must be a non-negative integer, got {s!r}')
-        spec['seed'] = None if s is None else int(s)
+        spec['seed'] = None if s is None else integer(s, f'{where}.seed', 0)
     return _typed(spec)
 
 

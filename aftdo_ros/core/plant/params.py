@@ -38,6 +38,7 @@ from typing import Any, Mapping, Optional, Tuple, Union
 import numpy as np
 
 from aftdo_ros.core import paths
+from aftdo_ros.core.checks import is_real
 from aftdo_ros.core.errors import ConfigError
 
 DEFAULT_PRESET = 'realistic'
@@ -199,7 +200,7 @@ class VehicleParams:
 
 
 def _number(value: Any, what: str, positive: bool) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+    if not is_real(value):
         raise ConfigError(f'{what}: must be a number, got {value!r}')
     v = float(value)
     if not math.isfinite(v):
