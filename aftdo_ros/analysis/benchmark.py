@@ -24,6 +24,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from aftdo_ros.analysis.columns import columns
 from aftdo_ros.analysis.paper import CONTROLLER_NAMES
 from aftdo_ros.core.observers import bandwidth
 from aftdo_ros.core.pipeline import observer_params
@@ -33,16 +34,10 @@ from aftdo_ros.core.simulator import simulate
 __all__ = ['SUMMARY_KEYS', 'run_seeds', 'summarise', 'robustness', 'observer_bandwidths',
            'report_sections', 'ROBUSTNESS_SCALES', 'agreement']
 
-#: Metrics summarised over seeds, with their table headers and decimals.
-SUMMARY_KEYS = (
-    ('overshoot_pct', 'overshoot %', 2),
-    ('estimation_error_pct', 'est. error % (t_f+0.5..5 s)', 2),
-    ('estimation_error_transient_pct', 'est. error % (t_f..t_f+2 s)', 1),
-    ('estimation_peak_pct', 'est. peak %', 0),
-    ('estimation_time_90_s', 'est. 90 % time s', 2),
-    ('recovery_time_s', 'recovery 0.05 m s', 2),
-    ('max_tilt_deg', 'max tilt deg', 1),
-)
+#: Metrics summarised over seeds, with their table headers and decimals (``columns``).
+SUMMARY_KEYS = columns(('overshoot_pct', 'estimation_error_pct', 'estimation_error_transient_pct',
+                        'estimation_peak_pct', 'estimation_time_90_s', 'recovery_time_s',
+                        'max_tilt_deg'))
 #: Noise scales of the robustness curve (x the scenario's sigmas).
 ROBUSTNESS_SCALES = (1.0, 2.0, 3.0, 4.0, 6.0, 8.0)
 

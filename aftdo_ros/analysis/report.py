@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Optional, Sequence
 
 from aftdo_ros import diagnostics
+from aftdo_ros.analysis.columns import columns
 from aftdo_ros.core.metrics import compute_metrics
 from aftdo_ros.analysis.paper import (CONTROLLER_NAMES, is_paper_scenario, PAPER_FAULT_TIME_S,
                                       paper_row)
@@ -23,18 +24,10 @@ from aftdo_ros.core.run import RunData
 __all__ = ['write_report', 'metrics_table', 'table3_rows', 'table3_markdown', 'table3_text',
            'fmt', 'TABLE_COLUMNS']
 
-#: (metric key, header, decimals) of the main table, in order.
-TABLE_COLUMNS = (
-    ('overshoot_pct', 'overshoot %', 2),
-    ('overshoot_m', 'overshoot m', 3),
-    ('estimation_error_pct', 'est. error %', 2),
-    ('recovery_time_s', 'recovery 0.05 m [s after t_f]', 2),
-    ('recovery_time_0p1_s', 'recovery 0.1 m [s after t_f]', 2),
-    ('rms_error_m', 'RMS error m', 4),
-    ('max_tilt_deg', 'max tilt deg', 2),
-    ('saturation_time_s', 'saturation s', 2),
-    ('loss_of_control_time_s', 'loss of control [s]', 2),
-)
+#: (metric key, header, decimals) of the main table, in order (``columns``).
+TABLE_COLUMNS = columns(('overshoot_pct', 'overshoot_m', 'estimation_error_pct',
+                         'recovery_time_s', 'recovery_time_0p1_s', 'rms_error_m', 'max_tilt_deg',
+                         'saturation_time_s', 'loss_of_control_time_s'))
 
 
 def fmt(value, decimals: int = 2, none: str = 'n/a') -> str:
