@@ -186,7 +186,7 @@ def test_sim_json_names_noise_model_and_transient_metrics(capsys):
 def test_observer_bandwidths_equal_within_20_percent():
     """The hard comparison's observers have equal measured small-signal bandwidths
     (63 % rise time within 20 % of the AFTDO's on every channel)."""
-    from aftdo_ros.analysis.benchmark import observer_bandwidths
+    from aftdo_ros.analysis.seeds import observer_bandwidths
     bw = observer_bandwidths(load_scenario('paper_b'))
     ref = np.array(bw['aftdo']['t63_s'])
     assert np.all(np.isfinite(ref)) and np.all(ref > 0)
@@ -199,7 +199,7 @@ def test_compare_seeds_summary_agreement_and_report(tmp_path):
     """aftdo compare --offline --seeds N: per controller median and 10-90 % range over N
     seeds, the one-seed run equal to the offline run of its seed, the measured bandwidths
     and the paper caveats in the report."""
-    from aftdo_ros.compare import compare
+    from aftdo_ros.comparison import compare
     res = compare('paper_b', 'aftdo,pid', tmp_path / 'cmp', offline=True, duration=10.0,
                   seeds=3, stream=open('/dev/null', 'w'))
     b = res.benchmark
@@ -225,7 +225,7 @@ def test_hard_paper_b_claims_on_two_seeds():
     mismatch, equal bandwidths), seeds 1-2: nobody loses control at noise scale 1,
     AFTDO-FTC has the lowest overshoot and a lower transient estimation error than
     ADRC, and survives noise scale 2."""
-    from aftdo_ros.analysis.benchmark import run_seeds, summarise
+    from aftdo_ros.analysis.seeds import run_seeds, summarise
     by = run_seeds('paper_b', ['aftdo', 'smc', 'adrc', 'pid'], [1, 2], workers=1)
     s = summarise(by)
     assert all(row['loss_of_control'] == 0 for row in s.values())
@@ -243,7 +243,7 @@ def test_aftdo_ftc_steady_estimation_error_below_2_percent():
     also fails without the attitude prefilter of the aftdo family (docs/controllers.md;
     measured on seeds 1-4: 1.55 % with it, 1.97 % without it, 2.17 % with neither it
     nor the slower x y position prefilter)."""
-    from aftdo_ros.analysis.benchmark import run_seeds
+    from aftdo_ros.analysis.seeds import run_seeds
     by = run_seeds('paper_b', ['aftdo'], [1, 2, 3, 4], workers=1)
     err = [m['estimation_error_pct'] for m in by['aftdo']]
     assert all(e is not None for e in err)

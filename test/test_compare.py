@@ -5,7 +5,7 @@ import math
 import pytest
 
 from aftdo_ros import cli
-from aftdo_ros.compare import parse_controllers
+from aftdo_ros.comparison import parse_controllers
 from aftdo_ros.core.metrics import compute_metrics
 from aftdo_ros.analysis.paper import PAPER_TABLE3
 from aftdo_ros.analysis.rundata import load_run
@@ -127,10 +127,10 @@ def test_compare_preset_override(tmp_path, capsys):
     assert run.info['preset'] == 'paper' and run.info['scenario'] == 'paper_b'
     assert (out / 'paper_b.yaml').is_file()
     with pytest.raises(ConfigError, match='preset'):
-        from aftdo_ros.compare import compare
+        from aftdo_ros.comparison import compare
         compare('paper_b', 'pid', tmp_path / 'bad', offline=True, preset='nope')
     with pytest.raises(ConfigError, match='mode'):
-        from aftdo_ros.compare import compare
+        from aftdo_ros.comparison import compare
         compare('paper_b', 'pid', tmp_path / 'bad', mode='fast')
 
 

@@ -2,7 +2,7 @@
 import re
 
 from aftdo_ros.analysis import columns
-from aftdo_ros.analysis.benchmark import SUMMARY_KEYS
+from aftdo_ros.analysis.seeds import SUMMARY_KEYS
 from aftdo_ros.analysis.report import TABLE_COLUMNS
 from test_structure import PKG
 

@@ -7,6 +7,9 @@ function-level import is an arrow like any other, only paid later).
 import ast
 from pathlib import Path
 
+from aftdo_ros import cli
+from aftdo_ros.commands import bench
+
 ROOT = Path(__file__).resolve().parent.parent
 PKG = ROOT / 'aftdo_ros'
 MAX_LINES = 600
@@ -117,3 +120,34 @@ def test_no_module_over_600_lines():
     long = [f'{p.relative_to(ROOT)}: {n} lines' for p in sorted(PKG.rglob('*.py'))
             for n in [len(p.read_text().splitlines())] if n > MAX_LINES]
     assert not long, f'modules over {MAX_LINES} lines:\n' + '\n'.join(long)
+
+
+def _cli_named_modules() -> set:
+    """Modules whose file name *is* a CLI word: the CLI imports them by that name.
+
+    ``aftdo VERB`` runs ``commands/VERB.py`` (``cli.COMMANDS``) and ``aftdo bench NAME``
+    runs ``bench/NAME.py`` (``commands.bench.available()``), so their names mirror the
+    command line instead of what they hold; they are the one exception to one name
+    per module.
+    """
+    return ({PKG / 'commands' / f'{v}.py' for v in cli.COMMANDS}
+            | {PKG / 'bench' / f'{n}.py' for n in bench.available()})
+
+
+def test_no_two_modules_of_one_name():
+    """No module or package name of the package is used twice (a reader knows which)."""
+    exempt = _cli_named_modules()
+    names = {}
+    for path in sorted(PKG.rglob('*.py')):
+        if path.name != '__init__.py' and path not in exempt:
+            names.setdefault(path.stem, []).append(path.relative_to(ROOT))
+    for path in sorted(PKG.rglob('__init__.py')):
+        if path.parent != PKG:
+            names.setdefault(path.parent.name, []).append(path.parent.relative_to(ROOT))
+    twice = {n: [str(p) for p in ps] for n, ps in names.items() if len(ps) > 1}
+    assert not twice, f'names used by several modules or packages: {twice}'
+
+
+def test_the_cli_named_modules_exist():
+    assert all(p.is_file() for p in _cli_named_modules())
+    assert PKG / 'commands' / 'report.py' in _cli_named_modules()

@@ -11,6 +11,6 @@ report     write_report(runs, out_dir): report.md + metrics.json + figures
 A RunData goes back to a bag through the one offline bag writer,
 ``aftdo_ros.recording.offline.write_bag`` (fed by ``RunData.records()``).
 The analysis itself works without rclpy. The orchestration of comparisons (it runs the
-launcher or the offline simulator, then this analysis) is ``aftdo_ros.compare``,
+launcher or the offline simulator, then this analysis) is ``aftdo_ros.comparison``,
 beside the launcher.
 """

@@ -197,7 +197,7 @@ def write_report(runs: Sequence[RunData], out_dir: 'str | Path', *,
         Report title.
     extra_sections : list of str, optional
         Markdown lines inserted after the Table 3 section (the multi-seed benchmark of
-        ``analysis.benchmark``).
+        ``analysis.seeds``).
 
     Returns
     -------

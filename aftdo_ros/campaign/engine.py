@@ -39,7 +39,7 @@ import time
 import traceback
 from typing import Callable, Optional
 
-from aftdo_ros.campaign.report import write_report, write_scenario
+from aftdo_ros.campaign.summary import write_summary, write_scenario
 from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.scenario import load_scenario, scenario_from_dict
 from aftdo_ros.core.simulator import run_info, simulate
@@ -397,7 +397,7 @@ def run_campaign(camp, out, scheduler: Optional[str] = None, workers: Optional[i
         bags = record_bags(runs_by_index, select_bag_runs(df, camp.bags), out, log)
     report_path = None
     if report:
-        report_path = write_report(camp, df, out, runs_by_index)
+        report_path = write_summary(camp, df, out, runs_by_index)
     return {'table': df, 'ran': len(todo), 'skipped': len(done), 'failed': failed,
             'lost': lost, 'wall_s': wall, 'run_s': run_s, 'dashboard': link,
             'addresses': addresses, 'bags': bags, 'report': report_path}

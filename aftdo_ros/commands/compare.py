@@ -62,8 +62,8 @@ def run(args) -> int:
     0; 3 when a controller's flight lost control (one ``<controller>: lost
     control at t = ... s (reason)`` line each); 1 when a run failed.
     """
-    from aftdo_ros.analysis.benchmark import ROBUSTNESS_SCALES
-    from aftdo_ros.compare import compare
+    from aftdo_ros.analysis.seeds import ROBUSTNESS_SCALES
+    from aftdo_ros.comparison import compare
     from aftdo_ros.analysis.paper import is_paper_scenario
 
     res = compare(args.scenario, args.controllers, args.out, offline=args.offline,

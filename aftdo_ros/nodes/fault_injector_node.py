@@ -22,7 +22,7 @@ from aftdo_ros import topics as tp
 from aftdo_ros.core.faults import injector as injmod
 from aftdo_ros.core.pipeline import InjectorStage
 from aftdo_ros.nodes.graph_node import GraphNode
-from aftdo_ros.nodes.params import desc
+from aftdo_ros.nodes.parameters import desc
 from aftdo_ros.nodes.process import run
 
 

@@ -2,7 +2,7 @@
 
 Every node is a thin adapter (message -> numpy -> pipeline stage -> message).
 :class:`GraphNode` is what they have in common: an ``rclpy`` Node that
-declares the common parameters (:mod:`aftdo_ros.nodes.params`), validates
+declares the common parameters (:mod:`aftdo_ros.nodes.parameters`), validates
 runtime changes in an on-set callback, creates publishers/subscriptions from
 :mod:`aftdo_ros.topics` (so names and QoS come from one table), counts
 publishes and receptions per topic, rejects non-finite inputs, and writes a
@@ -31,8 +31,9 @@ from rclpy.node import Node
 
 from aftdo_ros import diagnostics, messages, topics
 from aftdo_ros.core.registry import check_observer, CONTROLLERS, MODES
-from aftdo_ros.nodes.params import (choice, declare_common, EXECUTORS, load_scenario_parameter,
-                                    OBSERVER_PARAM_VALUES, refuse_change, WholeNumberDoubles)
+from aftdo_ros.nodes.parameters import (choice, declare_common, EXECUTORS,
+                                        load_scenario_parameter, OBSERVER_PARAM_VALUES,
+                                        refuse_change, WholeNumberDoubles)
 from aftdo_ros.nodes.process import launcher_died, RunHooks
 
 MAX_HELD_INPUTS = 1000        # realtime: inputs held until the stamp epoch is known

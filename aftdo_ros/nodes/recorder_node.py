@@ -87,7 +87,7 @@ from rcl_interfaces.msg import ParameterType
 
 from aftdo_ros import diagnostics, topics
 from aftdo_ros.core.errors import ConfigError
-from aftdo_ros.nodes.params import WholeNumberDoubles
+from aftdo_ros.nodes.parameters import WholeNumberDoubles
 from aftdo_ros.nodes.process import launcher_died, run, RunHooks
 from aftdo_ros.recording import qos as qosmod
 from aftdo_ros.recording import tf as tfmod

@@ -69,7 +69,7 @@ from aftdo_ros.core.loss import crash_code, crash_reason
 from aftdo_ros.core.pipeline import PlantStage
 from aftdo_ros.nodes.graph_node import GraphNode
 from aftdo_ros.nodes.inbox import Inbox
-from aftdo_ros.nodes.params import desc
+from aftdo_ros.nodes.parameters import desc
 from aftdo_ros.nodes.process import run
 
 

@@ -1,7 +1,7 @@
 """Inputs a node owns: each subscribes its topics on the node and turns messages into values.
 
 * :class:`~aftdo_ros.nodes.inputs.dhat.DhatInput`: ``observer/disturbance``.
-* :class:`~aftdo_ros.nodes.inputs.isolation.IsolationInput`: ``fault/isolation``.
+* :class:`~aftdo_ros.nodes.inputs.isolation_input.IsolationInput`: ``fault/isolation``.
 * :class:`~aftdo_ros.nodes.inputs.measurement.MeasurementInput`: ``sensors/odom``,
   with the realtime truth fallback on ``sim/odom``.
 * :class:`~aftdo_ros.nodes.inputs.setpoints.SetpointsInput`:

@@ -5,7 +5,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from aftdo_ros import messages, topics
-from aftdo_ros.nodes.params import desc
+from aftdo_ros.nodes.parameters import desc
 
 
 class MeasurementInput:

@@ -26,7 +26,7 @@ from typing import Callable, List, Optional, Sequence, TextIO
 
 import yaml
 
-from aftdo_ros.analysis import benchmark as bm
+from aftdo_ros.analysis import seeds as bm
 from aftdo_ros.analysis.paper import is_paper_scenario
 from aftdo_ros.analysis.report import table3_text, write_report
 from aftdo_ros.analysis.rundata import load_run
@@ -195,7 +195,7 @@ def compare(scenario: str, controllers: 'str | Sequence[str]', out_dir: 'str | P
     seeds : int
         Also fly ``seeds`` seeds offline (from the scenario's seed on) and add their
         median and 10-90 % ranges, the measured observer bandwidths and the paper
-        caveats to the report (``analysis.benchmark``, ``benchmark.json``); 0: not.
+        caveats to the report (``analysis.seeds``, ``benchmark.json``); 0: not.
     robustness_scales : sequence of float, optional
         Noise scales of the robustness curve over those seeds (None: no curve).
     force : bool
@@ -283,7 +283,7 @@ def compare(scenario: str, controllers: 'str | Sequence[str]', out_dir: 'str | P
 
 def _benchmark(scenario_arg, names, metrics, n_seeds, seed, duration, bench, scales, stream,
                out: Path):
-    """The offline multi-seed benchmark of ``analysis.benchmark``; writes benchmark.json."""
+    """The offline multi-seed benchmark of ``analysis.seeds``; writes benchmark.json."""
 
     sc0 = load_scenario(scenario_arg, seed=seed, duration=duration, **bench)
     seeds = list(range(sc0.seed, sc0.seed + n_seeds))

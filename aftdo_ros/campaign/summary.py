@@ -1,4 +1,4 @@
-"""Campaign report: ``report.md`` with PNG figures beside it, from the result table.
+"""Campaign summary: ``report.md`` with PNG figures beside it, from the result table.
 
 - Summary per controller label: runs, survival rate (no loss of control, no
   error), median and 90th percentile overshoot, median recovery time and
@@ -201,7 +201,7 @@ def replay_command(path: Path, spec: dict) -> str:
             f"--observer {spec['observer']} --json")
 
 
-def write_report(camp, df, out: Path, runs_by_index: dict) -> Path:
+def write_summary(camp, df, out: Path, runs_by_index: dict) -> Path:
     """Write ``report.md`` and its PNGs into ``out``; return the Markdown path."""
     out = Path(out)
     lines = [f'# Campaign {camp.name}', '']
