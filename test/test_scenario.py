@@ -6,7 +6,7 @@ import pytest
 import yaml
 
 from aftdo_ros.core.errors import ConfigError
-from aftdo_ros.core.scenario import load_scenario, scenario_from_dict, sweep_scenarios
+from aftdo_ros.core.scenario import load_scenario, scenario_from_dict
 
 SHIPPED = ['paper_a', 'paper_b', 'loe_sweep', 'circle_gusts', 'sensor_bias']
 
@@ -59,13 +59,11 @@ def test_circle_reference_derivatives():
     assert math.hypot(p[0], p[1]) == pytest.approx(2.0)
 
 
-def test_sweep():
-    sc = load_scenario('loe_sweep')
-    runs = sweep_scenarios(sc)
-    assert [r.faults[-1].efficiency for r in runs] == sc.sweep['efficiency']
-    assert all(r.faults[-1].motor == 1 for r in runs)
-    with pytest.raises(ConfigError, match='sweep'):
-        sweep_scenarios(load_scenario('paper_b'))
+def test_a_scenario_is_one_flight():
+    """Sweeps are campaigns: a scenario has no ``sweep`` block."""
+    with pytest.raises(ConfigError, match="unknown key 'sweep'"):
+        scenario_from_dict({'duration': 1.0, 'sweep': {'motor': 1, 'efficiency': [0.9]}})
+    assert load_scenario('loe_sweep').faults[0].kind == 'loe'
 
 
 BASE = {'preset': 'realistic', 'duration': 5.0,

@@ -1,4 +1,5 @@
 """Offline closed loop: tick order, determinism, loss of control, scenario A/B numbers."""
+import dataclasses
 import json
 import re
 
@@ -210,10 +211,11 @@ def test_loe_sweep_threshold():
     realistic preset), loss of control below it without the reduced-attitude mode
     (ADRC); AFTDO-FTC isolates such a rotor as lost (thrust effectiveness < 0.5) and
     flies the mode (docs/faults.md#actuator-faults)."""
-    from aftdo_ros.core.scenario import sweep_scenarios
     base = load_scenario('loe_sweep', duration=12.0)
     eff_min = (1.0 / base.params.thrust_headroom) ** 0.5
-    runs = {sc.faults[-1].efficiency: sc for sc in sweep_scenarios(base)}
+    loe = base.faults[0]
+    runs = {eff: base.with_overrides(faults=[dataclasses.replace(loe, efficiency=eff)])
+            for eff in (0.8, 0.75, 0.6)}
     for eff, sc in runs.items():
         if eff in (0.8, 0.75, 0.6):
             r = simulate(sc, 'aftdo')

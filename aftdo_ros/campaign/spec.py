@@ -297,7 +297,6 @@ def load_base(scenario: str, folder: Optional[Path] = None) -> tuple:
         raise ConfigError(f'scenario {path.stem!r}: must be a mapping')
     data = copy.deepcopy(data)
     data.setdefault('name', path.stem)
-    data.pop('sweep', None)     # a campaign replaces the scenario's own sweep
     return data, path
 
 

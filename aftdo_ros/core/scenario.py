@@ -22,7 +22,6 @@ A scenario is a YAML mapping (``config/scenarios/<name>.yaml``)::
     observers:                    # per observer, constructor keywords
       aftdo: {L_min: 5.0, mu: 0.01}
     command_filter: 40.0          # optional: command-filter bandwidth (rad/s), attitude.py
-    sweep: {motor: 1, efficiency: [1.0, 0.9, ...], start: 8.5}   # optional
     noise:                        # sensor noise (core/faults/noise.py), 1 sigma; not a fault
       {position: 0.005, velocity: 0.010, attitude: 0.002, body_rate: 0.003}
     model:                        # controllers' + observers' nominal model, factor x truth
@@ -55,7 +54,7 @@ from aftdo_ros.core.checks import finite_real, integer, is_finite_real
 from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.faults.noise import GROUPS, UNITS, parse_noise
 from aftdo_ros.core.faults.schedule import (ACTUATOR_KINDS, SENSOR_KINDS, WIND_KINDS,
-                                            parse_specs, validate_spec)
+                                            parse_specs)
 from aftdo_ros.core.faults.specs import FaultSpec
 from aftdo_ros.core.plant.quadrotor import hover_state
 from aftdo_ros.core.plant.params import load_preset
@@ -70,7 +69,7 @@ MAX_DURATION_S = 3600.0
 
 KNOWN_KEYS = ('name', 'description', 'preset', 'duration', 'seed', 'rates', 'reference',
               'initial', 'wind', 'faults', 'limits', 'gains', 'observers',
-              'command_filter', 'sweep', 'notes', 'noise', 'model', 'fault_time')
+              'command_filter', 'notes', 'noise', 'model', 'fault_time')
 #: Vehicle parameters a ``model:`` section may scale (factor x the truth).
 MODEL_KEYS = ('mass', 'inertia', 'k_f', 'k_m', 'motor_time_constant')
 
@@ -95,7 +94,6 @@ class Scenario:
     gains: dict = field(default_factory=dict)
     observers: dict = field(default_factory=dict)
     command_filter: float = 40.0
-    sweep: Optional[dict] = None
     description: str = ''
     source: str = ''
     params: Any = None          # VehicleParams (loaded from `preset`): the TRUE plant
@@ -431,7 +429,7 @@ def scenario_from_dict(data: dict, source: str = 'scenario', preset: Optional[st
         initial={}, wind=wind, faults=faults, tilt_max_deg=tilt, saturation_limit_s=sat_s,
         gains=copy.deepcopy(gains), observers=copy.deepcopy(observers),
         command_filter=_num(data, 'command_filter', 'scenario', 40.0, positive=True),
-        sweep=copy.deepcopy(data.get('sweep')), description=str(data.get('description', '')),
+        description=str(data.get('description', '')),
         source=str(source), params=params, noise=noise, model=model,
         explicit_fault_time=t_f)
     if ref_p is None:
@@ -442,12 +440,6 @@ def scenario_from_dict(data: dict, source: str = 'scenario', preset: Optional[st
             raise ConfigError(f'initial.{key}: unknown key (position, yaw)')
     scen.initial = {'position': _vec(init, 'position', 'initial', 3, ref_p),
                     'yaw': _num(init, 'yaw', 'initial', reference['yaw'])}
-    if scen.sweep is not None:
-        sw = _mapping(scen.sweep, 'sweep')
-        effs = sw.get('efficiency')
-        if not isinstance(effs, list) or not effs or not all(
-                isinstance(e, (int, float)) and 0.0 <= e <= 1.0 for e in effs):
-            raise ConfigError('sweep.efficiency: must be a list of numbers in [0, 1]')
     return scen
 
 
@@ -476,24 +468,3 @@ def load_scenario(name_or_path: str, preset: Optional[str] = None, seed: Optiona
     scen = scenario_from_dict(data, source=path.stem, preset=preset, seed=seed,
                               duration=duration, name=None)
     return scen.with_benchmark(noise_scale=noise_scale, model=model)
-
-
-def sweep_scenarios(scen: Scenario) -> list:
-    """Expand a scenario's ``sweep`` into one scenario per efficiency value.
-
-    The sweep ``{motor, efficiency: [...], start, ramp}`` replaces the LOE
-    faults of the scenario by one LOE of that motor per value.
-    """
-    if not scen.sweep:
-        raise ConfigError(f'scenario {scen.name!r}: has no sweep')
-    sw = scen.sweep
-    motor = int(sw.get('motor', 1))
-    start = float(sw.get('start', scen.fault_time or 0.0))
-    others = [f for f in scen.faults if f.kind != 'loe']
-    out = []
-    for eff in sw['efficiency']:
-        spec = validate_spec({'kind': 'loe', 'motor': motor, 'efficiency': float(eff),
-                              'start': start, 'ramp': float(sw.get('ramp', 0.0))}, None, 'sweep')
-        out.append(scen.with_overrides(faults=others + [spec],
-                                       name=f'{scen.name}[{eff:g}]'))
-    return out

@@ -1,7 +1,7 @@
 # Single-motor loss of effectiveness (motor 1) at 8.5 s, hover at 5 m, no wind.
-# `aftdo sim loe_sweep` runs the LOE listed under `faults` (70 % speed); the
-# `sweep` block lists the efficiencies (SPEED, thrust = efficiency^2) that a
-# bench or test runs one by one (core.scenario.sweep_scenarios). With the
+# `aftdo sim loe_sweep` runs the LOE listed under `faults` (70 % speed); a campaign
+# with a `loe` axis (SPEED, thrust = efficiency^2) sweeps it
+# (config/campaigns/loe_wind.yaml, docs/campaigns.md). With the
 # realistic preset's thrust headroom r = 2.20 the largest LOE full attitude
 # control recovers is about lambda_min = 1 / r = 0.45 in thrust, i.e.
 # efficiency ~ 0.67 in speed (docs/faults.md#actuator-faults).
@@ -19,10 +19,6 @@ rates: {plant_dt: 0.001, control_hz: 250.0, position_hz: 50.0}
 reference: {kind: hover, position: [0.0, 0.0, 5.0], yaw: 0.0}
 faults:
   - {kind: loe, motor: 1, efficiency: 0.7, start: 8.5}
-sweep:
-  motor: 1
-  start: 8.5
-  efficiency: [1.0, 0.95, 0.9, 0.85, 0.8, 0.75, 0.7, 0.6, 0.5]
 # Sensor noise (benchmark, docs/faults.md#sensor-noise; not a fault, never the fault
 # time): seeded white Gaussian, 1 sigma, on the measured outputs, the output of
 # a good onboard estimator; `--noise-scale K` scales all of them (0 = off).
