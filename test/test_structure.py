@@ -5,6 +5,7 @@ The import graph is read from the source (``ast``), every ``import`` and
 function-level import is an arrow like any other, only paid later).
 """
 import ast
+import re
 from pathlib import Path
 
 from aftdo_ros import cli
@@ -151,3 +152,59 @@ def test_no_two_modules_of_one_name():
 def test_the_cli_named_modules_exist():
     assert all(p.is_file() for p in _cli_named_modules())
     assert PKG / 'commands' / 'report.py' in _cli_named_modules()
+
+
+#: a module named in a map description (not part of a path or a pattern such as <name>.py)
+_MODULE_TOKEN = re.compile(r'(?<![\w./<>-])(\w+\.py)\b')
+
+
+def layout_map() -> dict:
+    """Return ``{path under the repository: description}`` of docs/internals.md's map.
+
+    The map is the indented block under ``## Layout``: a name at depth d (2 d
+    spaces) is a module (``x.py``) or a package (``x/``) of the entry above it at
+    depth d - 1; the description runs from column 31 over the continuation lines.
+    """
+    text = (ROOT / 'docs' / 'internals.md').read_text()
+    block = text.split('\n## Layout\n', 1)[1].split('\n## ', 1)[0]
+    entries, stack, last = {}, [], None
+    for line in block.splitlines():
+        if not line.startswith('    ') or not line.strip():
+            continue
+        body = line[4:]
+        indent = len(body) - len(body.lstrip())
+        if indent <= 8:
+            name, _, desc = body.strip().partition(' ')
+            stack = stack[:indent // 2] + [name]
+            last = ''.join(stack)
+            entries[last] = desc.strip()
+        elif last is not None:
+            entries[last] += ' ' + body.strip()
+    return {path: desc for path, desc in entries.items() if path.startswith('aftdo_ros/')}
+
+
+def test_the_layout_map_is_read():
+    entries = layout_map()
+    assert 'aftdo_ros/core/registry.py' in entries
+    assert 'aftdo_ros/nodes/inputs/' in entries
+    assert 'plant.py' in entries['aftdo_ros/bench/']
+    assert _MODULE_TOKEN.findall('see commands/<name>.py and launch/aftdo.launch.py, x.py') \
+        == ['x.py']
+
+
+def test_the_layout_map_is_the_tree_on_disk():
+    """docs/internals.md's map names every package and nothing that does not exist."""
+    entries = layout_map()
+    missing = []
+    for path, desc in entries.items():
+        target = ROOT / path
+        ok = (target / '__init__.py').is_file() if path.endswith('/') else target.is_file()
+        if not ok:
+            missing.append(path)
+        folder = target if path.endswith('/') else target.parent
+        missing += [f'{path}: {tok}' for tok in _MODULE_TOKEN.findall(desc)
+                    if not (folder / tok).is_file()]
+    assert not missing, f'named in the layout map but not on disk: {missing}'
+    packages = {str(p.parent.relative_to(ROOT)) + '/' for p in PKG.rglob('__init__.py')}
+    unnamed = sorted(packages - set(entries))
+    assert not unnamed, f'packages the layout map does not name: {unnamed}'
