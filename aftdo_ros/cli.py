@@ -9,6 +9,9 @@ import argparse
 import importlib
 import sys
 
+from aftdo_ros import __version__
+from aftdo_ros.commands.status import guard
+
 # Order shown in --help.
 COMMANDS = ['sim', 'run', 'campaign', 'analyze', 'report', 'compare', 'fault', 'bag', 'bench']
 
@@ -19,7 +22,6 @@ def build_parser() -> argparse.ArgumentParser:
         prog='aftdo',
         description='Fault-tolerant quadrotor control: simulate, run the ROS 2 node '
                     'graph, record, analyze and compare controllers.')
-    from aftdo_ros import __version__
     parser.add_argument('--version', action='version', version=f'aftdo {__version__}')
     sub = parser.add_subparsers(dest='command', metavar='COMMAND')
     sub.required = True
@@ -36,7 +38,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     """Run the ``aftdo`` command line; return the process exit code."""
-    from aftdo_ros.commands.status import guard
     parser = build_parser()
     args = parser.parse_args(argv)
     # exit codes and the one-line error convention: aftdo_ros/commands/status.py

@@ -36,6 +36,9 @@ from dataclasses import dataclass, field
 import json
 from typing import Dict, List, Optional, Tuple
 
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+
 from aftdo_ros import topics
 from aftdo_ros.recording.bag import bag_files
 
@@ -172,8 +175,9 @@ def diagnostic_array(node_name: str, window: Window, stamp_ns: int):
     stamp_ns : int
         Header stamp, ns (the node's ROS clock: sim time in lockstep).
     """
+    # ROS messages: the bag analysis runs without rclpy
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-    from aftdo_ros.messages import to_time
+    from aftdo_ros.messages import to_time   # rclpy messages, as above
     level, message = window.level_and_message()
     status = DiagnosticStatus(level=bytes([level]), name=node_name, message=message,
                               hardware_id=HARDWARE_ID,
@@ -329,8 +333,6 @@ def read_bag(bag_path, topic: str = topics.DIAGNOSTICS.name) -> List[Tuple[int, 
 
     Empty when the bag has no ``/diagnostics`` (offline bags) or cannot be read.
     """
-    from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
     out = []
     for path in bag_files(bag_path):
         try:

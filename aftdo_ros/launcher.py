@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import json
 import os
 from pathlib import Path
+import shutil
 import signal
 import subprocess
 import sys
@@ -36,6 +37,7 @@ from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.registry import (BAG_DIR, check_controller, check_observer, GRAPH_NODES,
                                      LOGS_DIR, MODES, RECORDER_NODE,
                                      STATS_DIR)
+from aftdo_ros.launch_support import describe_exit
 from aftdo_ros.utils import DOMAIN_ID_MAX, fresh_domain_id, progress_bar
 
 RECORDER = RECORDER_NODE
@@ -281,7 +283,6 @@ class Graph:
         if old and not self.cfg.force:
             raise ConfigError(f'out: {out} already holds a run ({", ".join(p.name for p in old)}'
                               '): choose a new --out or give --force to replace it')
-        import shutil
         for p in old:
             if p.is_dir() and not p.is_symlink():
                 shutil.rmtree(p)
@@ -499,7 +500,6 @@ def failure_reasons(out: Path, codes: Dict[str, Optional[int]]) -> Dict[str, str
     The line is the last one of ``out/logs/<node>.log`` that mentions an
     error (``error``, ``Error``, ``Traceback``, ``ERROR``), else its last line.
     """
-    from aftdo_ros.launch_support import describe_exit
     out_map = {}
     for node, code in codes.items():
         if code == 0:

@@ -58,6 +58,7 @@ starts tick 0 when it has discovered all of these marker subscriptions and its
 own publishers are matched the same way.
 """
 from dataclasses import dataclass
+import importlib
 from typing import Dict, Iterator, List, Optional, Tuple
 
 # Rate keys: the nominal rate of a topic, resolved against the scenario's rates.
@@ -306,6 +307,7 @@ def qos_profile(topic: Topic, reliability: Optional[str] = None):
     reliability : {'reliable', 'best_effort'}, optional
         Override of the table's reliability (a consumer's ``sensor_qos``).
     """
+    # rclpy: the table is read without it
     from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile,
                            ReliabilityPolicy)
     table_reliability, depth, durability = QOS_TABLE[topic.qos]
@@ -323,7 +325,6 @@ def qos_profile(topic: Topic, reliability: Optional[str] = None):
 
 def message_class(topic: Topic):
     """Return the Python message class of ``topic`` (imports the ROS message package)."""
-    import importlib
     pkg, _msg, cls = topic.type_name.split('/')
     return getattr(importlib.import_module(f'{pkg}.msg'), cls)
 

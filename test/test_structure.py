@@ -208,3 +208,47 @@ def test_the_layout_map_is_the_tree_on_disk():
     packages = {str(p.parent.relative_to(ROOT)) + '/' for p in PKG.rglob('__init__.py')}
     unnamed = sorted(packages - set(entries))
     assert not unnamed, f'packages the layout map does not name: {unnamed}'
+
+
+#: function-level imports the package may hold (each where it breaks a real cost or cycle)
+MAX_FUNCTION_IMPORTS = 40
+
+
+def function_imports() -> list:
+    """Return ``[(path, line, has a reason comment)]`` of every import inside a function.
+
+    The reason is a ``#`` comment on the import's first line or on the line above
+    it (a comment line, or an import of the same function that has one: a group).
+    """
+    out = []
+    for path in sorted(PKG.rglob('*.py')):
+        src = path.read_text()
+        lines = src.splitlines()
+        tree = ast.parse(src, str(path))
+        seen = set()
+        for fn in ast.walk(tree):
+            if not isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                continue
+            for node in ast.walk(fn):
+                if isinstance(node, (ast.Import, ast.ImportFrom)) and node not in seen:
+                    seen.add(node)
+                    n = node.lineno
+                    above = lines[n - 2].strip() if n >= 2 else ''
+                    ok = ('#' in lines[n - 1] or above.startswith('#')
+                          or (above.startswith(('import ', 'from ')) and '#' in above))
+                    out.append((path.relative_to(ROOT), n, ok))
+    return out
+
+
+def test_function_level_imports_are_few_and_give_a_reason():
+    found = function_imports()
+    assert len(found) <= MAX_FUNCTION_IMPORTS, (
+        f'{len(found)} function-level imports (at most {MAX_FUNCTION_IMPORTS}; move the '
+        'others to the top of their module):\n' + '\n'.join(f'{p}:{n}' for p, n, _ in found))
+    bare = [f'{p}:{n}' for p, n, ok in found if not ok]
+    assert not bare, 'function-level imports without a one-line reason:\n' + '\n'.join(bare)
+
+
+def test_function_imports_are_read():
+    found = {(str(p), n) for p, n, _ in function_imports()}
+    assert any(p.endswith('analysis/plots.py') for p, _ in found)

@@ -34,10 +34,11 @@ _UNITS = ('m/s$^2$',) * 3 + ('rad/s$^2$',) * 3
 _DPI = 110
 
 
-def _plt():
-    import matplotlib
+def pyplot():
+    """``matplotlib.pyplot`` on the Agg backend, imported where a figure is made."""
+    import matplotlib   # matplotlib costs seconds: only figure makers pay it
     matplotlib.use('Agg', force=False)
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt   # after use("Agg"), as above
     return plt
 
 
@@ -87,7 +88,7 @@ def _finish(fig, axes, runs, path: Path, title: str) -> Path:
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=_DPI)
-    _plt().close(fig)
+    pyplot().close(fig)
     return path
 
 
@@ -113,7 +114,7 @@ def plot_disturbance(runs: Sequence[RunData], path: 'str | Path',
     Left column: the whole run; right column (when there is a fault): the
     window ``[t_f + zoom[0], t_f + zoom[1]]`` s around the first fault.
     """
-    plt = _plt()
+    plt = pyplot()
     chans = _channels(runs, metrics)
     faults = [r.fault_time for r in runs if r.fault_time is not None]
     ncol = 2 if faults else 1
@@ -154,7 +155,7 @@ def plot_disturbance(runs: Sequence[RunData], path: 'str | Path',
 
 def plot_position(runs: Sequence[RunData], path: 'str | Path') -> Path:
     """Position x, y, z (true) and the reference."""
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
     for run, lab, col in zip(runs, run_labels(runs), _colors(len(runs))):
         for i, ax in enumerate(axes):
@@ -168,7 +169,7 @@ def plot_position(runs: Sequence[RunData], path: 'str | Path') -> Path:
 
 def plot_altitude(runs: Sequence[RunData], path: 'str | Path') -> Path:
     """Altitude error z - z_ref with the 0.05 m and 0.1 m recovery bands."""
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 1, figsize=(8, 3.6), squeeze=False)
     ax = axes[0, 0]
     for run, lab, col in zip(runs, run_labels(runs), _colors(len(runs))):
@@ -184,7 +185,7 @@ def plot_altitude(runs: Sequence[RunData], path: 'str | Path') -> Path:
 
 def plot_attitude(runs: Sequence[RunData], path: 'str | Path') -> Path:
     """Roll, pitch, yaw (deg), true (solid) and desired (dotted)."""
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
     names = ('roll', 'pitch', 'yaw')
     for run, lab, col in zip(runs, run_labels(runs), _colors(len(runs))):
@@ -204,7 +205,7 @@ def _wrap(a: np.ndarray) -> np.ndarray:
 
 def plot_errors(runs: Sequence[RunData], path: 'str | Path') -> Path:
     """Attitude errors (true - desired, deg) and position errors (true - reference, m)."""
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(3, 2, figsize=(11, 7), sharex=True)
     names = ('roll', 'pitch', 'yaw')
     for run, lab, col in zip(runs, run_labels(runs), _colors(len(runs))):
@@ -228,7 +229,7 @@ def plot_errors(runs: Sequence[RunData], path: 'str | Path') -> Path:
 
 def plot_motors(runs: Sequence[RunData], path: 'str | Path') -> Path:
     """Rotor speeds (solid) and nominal commands (dotted) per motor, rad/s."""
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(2, 2, figsize=(11, 6), sharex=True)
     axes_f = axes.ravel()
     for run, lab, col in zip(runs, run_labels(runs), _colors(len(runs))):
@@ -243,7 +244,7 @@ def plot_motors(runs: Sequence[RunData], path: 'str | Path') -> Path:
 
 def plot_effectiveness(runs: Sequence[RunData], path: 'str | Path') -> Path:
     """Per-motor thrust effectiveness estimate (1 healthy, 0 lost); isolations marked."""
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(2, 2, figsize=(11, 6), sharex=True)
     axes_f = axes.ravel()
     for run, lab, col in zip(runs, run_labels(runs), _colors(len(runs))):
@@ -279,7 +280,7 @@ def _rotation_axis_tilt_deg(run: RunData) -> np.ndarray:
 
 def plot_motor_loss(runs: Sequence[RunData], path: 'str | Path') -> Path:
     """Altitude error, horizontal error, rotation-axis tilt and spin rate (body z rate)."""
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
     for run, lab, col in zip(runs, run_labels(runs), _colors(len(runs))):
         err = run.pos_true - run.pos_ref

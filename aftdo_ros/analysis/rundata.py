@@ -34,6 +34,8 @@ import json
 from pathlib import Path
 from typing import Any, Optional
 
+from mcap.reader import make_reader, NonSeekingReader
+from mcap_ros2.decoder import DecoderFactory
 import numpy as np
 
 from aftdo_ros import topics as tp
@@ -97,8 +99,6 @@ def _read_messages(files: list, namespace: Optional[str]) -> tuple:
     (a crash) is read again from the start with the streaming reader, keeping
     every message before the damage.
     """
-    from mcap.reader import make_reader, NonSeekingReader
-    from mcap_ros2.decoder import DecoderFactory
 
     wanted = REQUIRED_TOPICS + OPTIONAL_TOPICS
     out = {w: [] for w in wanted}

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from concurrent.futures import ProcessPoolExecutor
 import math
+import multiprocessing as mp
 from typing import Optional, Sequence
 
 import numpy as np
@@ -53,7 +54,6 @@ def _one(job):
 def _map(jobs, workers: int):
     if workers <= 1 or len(jobs) <= 1:
         return [_one(j) for j in jobs]
-    import multiprocessing as mp
     ctx = mp.get_context('spawn')
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as ex:
         return list(ex.map(_one, jobs, chunksize=max(1, len(jobs) // (4 * workers))))

@@ -100,7 +100,7 @@ def write_csv(run, path) -> int:
 def write_parquet(run, path) -> int:
     """Write the table of ``run`` as Parquet (pyarrow), ``run/info`` in its metadata; rows."""
     try:
-        import pyarrow as pa
+        import pyarrow as pa   # optional: only Parquet export needs it
         import pyarrow.parquet as pq
     except ImportError as exc:  # pragma: no cover - pyarrow is in requirements.txt
         raise ValueError('format parquet: pyarrow is not installed (pip install pyarrow)'

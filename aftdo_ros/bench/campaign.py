@@ -33,11 +33,14 @@ import time
 
 import yaml
 
+from aftdo_ros.campaign.engine import run_campaign, run_one, warm_kernels
+from aftdo_ros.campaign.spec import campaign_from_dict
+from aftdo_ros.core import paths
+from aftdo_ros.core.scenario import scenario_from_dict
+
 
 def bench_campaign(runs: int):
     """The benchmark campaign (paper_b_mc, 20 s runs, ``runs`` samples)."""
-    from aftdo_ros.core import paths
-    from aftdo_ros.campaign.spec import campaign_from_dict
     path = paths.resolve('campaigns', 'paper_b_mc')
     data = yaml.safe_load(path.read_text())
     data['seeds'] = int(runs)
@@ -50,8 +53,6 @@ def bench_campaign(runs: int):
 
 def single_run(repeats: int) -> dict:
     """Median wall time of one 20 s run (simulate + metrics) in this process."""
-    from aftdo_ros.campaign.engine import run_one, warm_kernels
-    from aftdo_ros.core.scenario import scenario_from_dict
     camp = bench_campaign(1)
     spec = camp.runs()[0]
     substeps = scenario_from_dict(spec['scenario']).substeps
@@ -68,7 +69,6 @@ def single_run(repeats: int) -> dict:
 
 def campaign_run(runs: int, workers: int) -> dict:
     """Run the benchmark campaign on ``workers`` workers; wall and run-phase times."""
-    from aftdo_ros.campaign.engine import run_campaign
     camp = bench_campaign(runs)
     out = tempfile.mkdtemp(prefix='aftdo-bench-campaign-')
     try:

@@ -26,9 +26,12 @@ import time
 from typing import Dict, List, Optional
 
 import numpy as np
+import rclpy
+from rclpy.node import Node
 import yaml
 
 from aftdo_ros import launcher, topics
+from aftdo_ros import messages as m
 from aftdo_ros.bench import summary
 from aftdo_ros.core.scenario import load_scenario
 from aftdo_ros.utils import clean, env_domain_id, fresh_domain_id, injector_matched, print_json
@@ -64,8 +67,6 @@ class Probe:
     """
 
     def __init__(self, topic_names: List[str], namespace: str = '') -> None:
-        import rclpy
-        from rclpy.node import Node
 
         self._rclpy = rclpy
         self._ctx = rclpy.Context()
@@ -88,7 +89,7 @@ class Probe:
         self.node.create_subscription(topics.message_class(topics.RUN_INFO),
                                       topics.RUN_INFO.name, self._on_run_info,
                                       topics.qos_profile(topics.RUN_INFO))
-        from rclpy.experimental import EventsExecutor
+        from rclpy.experimental import EventsExecutor   # experimental: may be missing
         self._ex = EventsExecutor(context=self._ctx)
         self._ex.add_node(self.node)
         self._stop = False
@@ -96,7 +97,6 @@ class Probe:
         self._thread.start()
 
     def _cb(self, topic):
-        from aftdo_ros import messages as m
         conv = {
             'nav_msgs/msg/Odometry': m.state_from_odometry,
             'sensor_msgs/msg/JointState': m.speeds_from_joint_state,

@@ -29,6 +29,8 @@ from typing import Optional
 
 import yaml
 
+from aftdo_ros.utils import print_json
+
 TOPIC = '/bench/rec'
 
 PUBLISHER = r'''
@@ -194,7 +196,6 @@ def main(argv=None) -> int:
               'sustained_zero_loss_msg_per_s': sustained,
               'sustained_zero_loss_all_repeats_msg_per_s': strict}
     if args.json:
-        from aftdo_ros.utils import print_json
         print_json(result)
     else:
         print(f'sustained with zero loss (median of {args.repeats} repeats): {sustained:.0f} '

@@ -23,17 +23,34 @@ import argparse
 import json
 import os
 import platform
+import shutil
 import statistics
 import sys
+import tempfile
 import time
 
+import numpy as np
+import yaml
+
 from aftdo_ros.bench import summary
+from aftdo_ros.campaign.engine import run_campaign
+from aftdo_ros.campaign.spec import campaign_from_dict
+from aftdo_ros.core import paths
+from aftdo_ros.core.scenario import load_scenario
+from aftdo_ros.core.simulator import simulate
+
+try:    # the optional peer simulator; bench_rotorpy reports why it is missing
+    import rotorpy
+    from rotorpy.controllers.quadrotor_control import SE3Control
+    from rotorpy.vehicles.crazyflie_params import quad_params
+    from rotorpy.vehicles.multirotor import Multirotor
+    ROTORPY_ERROR = None
+except Exception as exc:  # noqa: BLE001 - any failure of the peer's import is reported
+    ROTORPY_ERROR = f'rotorpy not importable: {type(exc).__name__}: {exc}'
 
 
 def bench_ours(duration: float, repeats: int) -> dict:
     """Median wall time of scenario B closed loop offline."""
-    from aftdo_ros.core.scenario import load_scenario
-    from aftdo_ros.core.simulator import simulate
     sc = load_scenario('paper_b', duration=duration)
     simulate(sc.with_overrides(duration=0.2), 'aftdo')   # compile / load kernels
     walls = []
@@ -50,14 +67,8 @@ def bench_ours(duration: float, repeats: int) -> dict:
 
 def bench_rotorpy(steps: int, repeats: int) -> dict:
     """Median wall time of RotorPy SE3Control + Multirotor.step at 1 ms, 5 m hover."""
-    try:
-        import numpy as np
-        from rotorpy.controllers.quadrotor_control import SE3Control
-        from rotorpy.vehicles.crazyflie_params import quad_params
-        from rotorpy.vehicles.multirotor import Multirotor
-        import rotorpy
-    except Exception as exc:  # noqa: BLE001 - report why the peer is missing
-        return {'error': f'rotorpy not importable: {type(exc).__name__}: {exc}'}
+    if ROTORPY_ERROR is not None:
+        return {'error': ROTORPY_ERROR}
     dt = 0.001
     flat = {'x': np.array([0.0, 0.0, 5.0]), 'x_dot': np.zeros(3), 'x_ddot': np.zeros(3),
             'x_dddot': np.zeros(3), 'x_ddddot': np.zeros(3), 'yaw': 0.0, 'yaw_dot': 0.0,
@@ -84,15 +95,6 @@ def bench_rotorpy(steps: int, repeats: int) -> dict:
 def montecarlo(runs: int, seed: int, workers: int, progress) -> dict:
     """The paper_b_mc campaign with ``runs`` samples and campaign seed ``seed``
     (``progress``: tqdm bar on, off, or None = when stderr is a terminal)."""
-    import shutil
-    import tempfile
-
-    import numpy as np
-    import yaml
-
-    from aftdo_ros.core import paths
-    from aftdo_ros.campaign.engine import run_campaign
-    from aftdo_ros.campaign.spec import campaign_from_dict
     path = paths.resolve('campaigns', 'paper_b_mc')
     data = yaml.safe_load(path.read_text())
     data.update(seeds=int(runs), seed=int(seed))

@@ -39,10 +39,21 @@ import time
 import traceback
 from typing import Callable, Optional
 
+from tqdm import tqdm
+
 from aftdo_ros.campaign.summary import write_summary, write_scenario
 from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.scenario import load_scenario, scenario_from_dict
 from aftdo_ros.core.simulator import run_info, simulate
+from aftdo_ros.recording.offline import OfflineBagRecorder
+
+try:    # the `campaign` extra (Dask, and pandas with it): open_client names what is missing
+    import dask
+    from distributed import as_completed, Client, LocalCluster
+    import pandas as pd
+    DASK_ERROR = None
+except ImportError as exc:
+    DASK_ERROR = str(exc)
 
 RESULTS_JSONL = 'runs.jsonl'
 WALL_COLUMNS = ('wall_time_s', 'sim_wall_s', 'real_time_factor')
@@ -146,12 +157,10 @@ class WarmKernels(_WorkerPlugin):
 
 # ------------------------------------------------------------- client side
 def _require_dask():
-    try:
-        import distributed   # noqa: F401
-    except ImportError as exc:
+    if DASK_ERROR is not None:
         raise ConfigError('aftdo campaign needs Dask distributed (the `campaign` extra: '
                           'pip install "dask[distributed]" pyarrow; scripts/setup.sh '
-                          f'installs it): {exc}') from None
+                          f'installs it): {DASK_ERROR}')
 
 
 @contextmanager
@@ -162,8 +171,6 @@ def open_client(scheduler: Optional[str] = None, workers: Optional[int] = None,
     processes (default: one per core) bound to 127.0.0.1, dashboard on
     127.0.0.1:8787 (or the next free port) or off."""
     _require_dask()
-    import dask
-    from distributed import Client, LocalCluster
     if scheduler:
         if os.path.isfile(scheduler):
             client = Client(scheduler_file=scheduler, timeout='30s')
@@ -234,7 +241,6 @@ class Checkpoint:
 def write_table(rows: list, out: Path, axis_names: list):
     """Write ``results.parquet`` and ``results.csv`` (sorted by run); return the
     ``pandas.DataFrame``."""
-    import pandas as pd
     # rows in run order first: the column order (first appearance) is then fixed too
     df = pd.DataFrame(sorted(rows, key=lambda r: r['run']))
     if len(df):
@@ -276,7 +282,6 @@ def record_bags(runs_by_index: dict, indices: list, out: Path, log: Callable) ->
     """Fly the chosen runs again in this process through ``aftdo sim --out``'s bag
     writer (``recording.offline.OfflineBagRecorder``) into ``bags/``; return
     ``[(run, bag folder, metrics equal to the row)]``."""
-    from aftdo_ros.recording.offline import OfflineBagRecorder
     done = []
     for i in indices:
         spec = runs_by_index[i]
@@ -351,7 +356,6 @@ def run_campaign(camp, out, scheduler: Optional[str] = None, workers: Optional[i
     addresses = []
     run_s = 0.0
     if todo:
-        from tqdm import tqdm
         with open_client(scheduler, workers, dashboard) as client:
             # without a dashboard the scheduler still serves its HTTP endpoints
             # (health, metrics) on 127.0.0.1: not a dashboard to advertise
@@ -365,7 +369,6 @@ def run_campaign(camp, out, scheduler: Optional[str] = None, workers: Optional[i
             pairs = sorted({(r['controller'], r['observer']) for r in todo})
             client.register_plugin(WarmKernels(pairs), name=WarmKernels.name)
             t_run = time.perf_counter()
-            from distributed import as_completed
             size = chunk_size(len(todo), n_workers)
             chunks = [todo[i:i + size] for i in range(0, len(todo), size)]
             futures = client.map(run_chunk, chunks, pure=False,

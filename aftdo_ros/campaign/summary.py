@@ -19,6 +19,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from aftdo_ros.analysis.plots import pyplot
+
 SURVIVAL_NOTE = 'survival = no loss of control (simulator verdict) and no error'
 
 
@@ -61,9 +63,7 @@ def _bins(camp, df, name):
 
 def heatmaps(camp, df, out: Path) -> list:
     """Survival and median-overshoot heatmaps over ``report.heatmap``; the PNG names."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     ax_x, ax_y = camp.report['heatmap']
     xl, xi = _bins(camp, df, ax_x)
     yl, yi = _bins(camp, df, ax_y)
@@ -115,9 +115,7 @@ def heatmaps(camp, df, out: Path) -> list:
 
 def cdfs(camp, df, out: Path) -> str:
     """CDFs of overshoot (runs that kept control) and recovery time per controller."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.8), layout='constrained')
     ok = _ok(df).to_numpy()
     for c in [c.label for c in camp.controllers]:
@@ -157,7 +155,7 @@ def worst_runs(df, k: int):
     for _, g in d.groupby('label', sort=False):
         parts.append(g.sort_values(['_bad', '_m', 'run'], ascending=[False, False, True])
                      .head(k))
-    import pandas as pd
+    import pandas as pd   # the campaign extra: this module loads without it
     return pd.concat(parts).drop(columns=['_bad', '_m'])
 
 

@@ -28,7 +28,7 @@ def add_parser(subparsers) -> None:
 
 def format_metrics(metrics: list) -> str:
     """A readable multi-run table: one column per bag, one row per metric."""
-    from aftdo_ros.core.metrics import METRIC_KEYS
+    from aftdo_ros.core.metrics import METRIC_KEYS   # numba: paid by this verb only
     from aftdo_ros.analysis.report import fmt
 
     skip = {'label', 'source', 'estimation_error_pct_per_channel', 'estimation_channels',
@@ -56,7 +56,7 @@ def format_metrics(metrics: list) -> str:
 
 def run(args) -> int:
     """Analyze each bag; print JSON or a table; return 0."""
-    from aftdo_ros.core.metrics import compute_metrics
+    from aftdo_ros.core.metrics import compute_metrics   # numba: paid by this verb only
     from aftdo_ros.analysis.rundata import load_run
 
     results = []

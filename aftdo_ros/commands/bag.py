@@ -9,7 +9,10 @@ run table (:mod:`aftdo_ros.analysis.table`: the columns the analysis uses).
 """
 import os
 
+from mcap.reader import make_reader
+
 from aftdo_ros.commands.output import add_force_flag, add_json_flag
+from aftdo_ros.core.errors import ConfigError
 
 from aftdo_ros.recording.bag import bag_files
 from aftdo_ros.recording.recover import is_complete, recover_bag
@@ -68,7 +71,6 @@ def add_parser(subparsers) -> None:
 
 def bag_summary(bag: str) -> dict:
     """Return the summary ``aftdo bag info`` prints (files, topics, span, completeness)."""
-    from mcap.reader import make_reader
     files = [str(f) for f in bag_files(bag, use_metadata=False)]
     not_mcap = [f for f in files if not _has_mcap_magic(f)]
     if not_mcap:
@@ -160,13 +162,11 @@ def run_recover(args) -> int:
 
 def run_export(args) -> int:
     """Write the run table of a bag; print where; return 0."""
-    from aftdo_ros.analysis import table
-    from aftdo_ros.analysis.rundata import load_run
+    from aftdo_ros.analysis import rundata, table   # numpy, numba: paid by this verb only
     out = args.out or (os.path.abspath(args.bag).rstrip(os.sep) + '.' + args.format)
     if os.path.exists(out) and not args.force:
-        from aftdo_ros.core.errors import ConfigError
         raise ConfigError(f'out: {out} exists (use --force to replace it)')
-    run = load_run(args.bag, namespace=args.namespace)
+    run = rundata.load_run(args.bag, namespace=args.namespace)
     names, _cols = table.run_table(run)
     write = table.write_parquet if args.format == 'parquet' else table.write_csv
     rows = write(run, out)

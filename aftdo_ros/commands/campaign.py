@@ -12,6 +12,7 @@ from pathlib import Path
 import sys
 
 from aftdo_ros.commands.output import add_json_flag
+from aftdo_ros.core import paths
 from aftdo_ros.utils import print_json
 
 
@@ -41,8 +42,7 @@ def add_parser(subparsers) -> None:
 
 def run(args) -> int:
     """Validate, run, summarise; return 0 (1 when some run raised, 2 on bad input)."""
-    from aftdo_ros.core import paths
-    from aftdo_ros.campaign.spec import load_campaign
+    from aftdo_ros.campaign.spec import load_campaign   # numba: paid by this verb only
     camp = load_campaign(args.spec)
     if args.workers is not None and args.workers < 1:
         raise ValueError('--workers: must be >= 1')
@@ -53,7 +53,7 @@ def run(args) -> int:
         if args.json:
             print_json({'campaign': camp.name, 'runs': camp.n_runs, 'dry_run': True})
         return 0
-    from aftdo_ros.campaign.engine import run_campaign
+    from aftdo_ros.campaign.engine import run_campaign   # Dask: not paid by --dry-run
     text = Path(paths.resolve('campaigns', args.spec)).read_text()
     res = run_campaign(camp, args.out, scheduler=args.scheduler, workers=args.workers,
                        resume=args.resume, progress=False if args.no_progress else None,

@@ -8,7 +8,9 @@ to stderr.
 """
 import sys
 
+from aftdo_ros.analysis.paper import is_paper_scenario
 from aftdo_ros.commands.output import add_force_flag, add_json_flag
+from aftdo_ros.commands.sim import add_benchmark_args
 from aftdo_ros.commands.status import lost_control_text, outcome_code
 
 from aftdo_ros.core.registry import MODES
@@ -44,7 +46,6 @@ def add_parser(subparsers) -> None:
                                                        'realistic or a YAML file)')
     parser.add_argument('--duration', type=float, default=None, metavar='S',
                         help='duration override, s of sim time')
-    from aftdo_ros.commands.sim import add_benchmark_args
     add_benchmark_args(parser)
     parser.add_argument('--out', required=True, metavar='DIR', help='output folder')
     add_force_flag(parser, 'existing DIR/<controller> run folders')
@@ -62,9 +63,8 @@ def run(args) -> int:
     0; 3 when a controller's flight lost control (one ``<controller>: lost
     control at t = ... s (reason)`` line each); 1 when a run failed.
     """
-    from aftdo_ros.analysis.seeds import ROBUSTNESS_SCALES
+    from aftdo_ros.analysis.seeds import ROBUSTNESS_SCALES   # numba: paid by this verb only
     from aftdo_ros.comparison import compare
-    from aftdo_ros.analysis.paper import is_paper_scenario
 
     res = compare(args.scenario, args.controllers, args.out, offline=args.offline,
                   mode=args.mode, seed=args.seed, preset=args.preset, duration=args.duration,

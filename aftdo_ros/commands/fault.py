@@ -15,6 +15,7 @@ import os
 import sys
 import time
 
+from aftdo_ros import topics
 from aftdo_ros.utils import check_domain_id, env_domain_id, injector_matched
 
 
@@ -83,11 +84,11 @@ def send(text: str, namespace: str = '', timeout: float = 10.0):
 
     Returns None when no reply arrived within ``timeout`` wall seconds.
     """
-    import rclpy
-    from rclpy.node import Node
-    from std_msgs.msg import String
+    import rclpy   # rclpy and its messages: only a command that is sent pays them
+    from rclpy.executors import SingleThreadedExecutor   # as above
+    from rclpy.node import Node   # as above
+    from std_msgs.msg import String   # as above
 
-    from aftdo_ros import topics
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     node = Node(f'aftdo_fault_cli_{os.getpid()}', namespace=namespace or '/', context=ctx)
@@ -106,7 +107,6 @@ def send(text: str, namespace: str = '', timeout: float = 10.0):
                                        topics.qos_profile(topics.FAULT_STATUS))
         pub = node.create_publisher(String, topics.FAULT_COMMAND.name,
                                     topics.qos_profile(topics.FAULT_COMMAND))
-        from rclpy.executors import SingleThreadedExecutor
         ex = SingleThreadedExecutor(context=ctx)
         ex.add_node(node)
         deadline = time.monotonic() + timeout
@@ -126,7 +126,7 @@ def send(text: str, namespace: str = '', timeout: float = 10.0):
 
 def run(args) -> int:
     """Send the command and print the injector's reply."""
-    from aftdo_ros.core.faults.injector import check_command
+    from aftdo_ros.core.faults.injector import check_command   # numba: paid by this verb only
     cmd = build_command(args)
     check_command(cmd)     # refused here, before waiting for an injector (ConfigError: 2)
     text = json.dumps(cmd, separators=(',', ':'))

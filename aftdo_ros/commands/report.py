@@ -4,6 +4,7 @@ Writes ``DIR/report.md`` (metrics table; the paper's Table 3 beside ours for the
 paper_a/paper_b scenarios), ``DIR/metrics.json`` and PNG figures like the
 paper's Figs. 5-16, one line per bag.
 """
+import json
 import sys
 
 from aftdo_ros.commands.output import add_json_flag
@@ -29,19 +30,16 @@ def add_parser(subparsers) -> None:
 
 def run(args) -> int:
     """Load the bags, write the report, print where it is; return 0."""
-    from aftdo_ros.analysis.report import write_report
-    from aftdo_ros.analysis.rundata import load_run
-
+    from aftdo_ros.analysis import report, rundata   # numpy, numba: paid by this verb only
     runs = []
     for i, bag in enumerate(args.bags):
         print(f'aftdo report: reading {bag} ({i + 1}/{len(args.bags)})', file=sys.stderr)
-        runs.append(load_run(bag, namespace=args.namespace))
+        runs.append(rundata.load_run(bag, namespace=args.namespace))
         for note in runs[-1].info.get('_truncated', []):
             print(f'aftdo report: warning: {bag}: truncated file read up to the damage '
                   f'({note})', file=sys.stderr)
-    path = write_report(runs, args.out, title=args.title)
+    path = report.write_report(runs, args.out, title=args.title)
     if args.json:
-        import json
         print_json({'report': str(path),
                     'metrics': json.loads((path.parent / 'metrics.json').read_text())})
     else:

@@ -9,6 +9,7 @@ of control (``lost control at t = ... s (reason)`` in the summary and JSON), 1
 the run failed (a node exited early or non-zero, a timeout), 2 bad input, 130
 interrupted.
 """
+from pathlib import Path
 import sys
 import time
 
@@ -16,7 +17,7 @@ from aftdo_ros.commands.sim import add_benchmark_args
 from aftdo_ros.commands.status import CODES, lost_control_text, outcome_code
 from aftdo_ros.commands.output import add_force_flag, add_json_flag
 from aftdo_ros.core.registry import CONTROLLERS, MODES, OBSERVER_CHOICES
-from aftdo_ros.launcher import GraphConfig, run_graph
+from aftdo_ros.launcher import failure_reasons, Graph, GraphConfig, run_graph
 from aftdo_ros.utils import print_json
 
 
@@ -73,7 +74,6 @@ def injector_silent_text(summary: dict) -> str:
 
 def run(args) -> int:
     """Run the graph; return 0 when every node exited cleanly."""
-    from pathlib import Path
     out = args.out
     if out is None:
         stem = Path(args.scenario).stem
@@ -84,7 +84,6 @@ def run(args) -> int:
                       model=args.model, domain_id=args.domain_id,
                       record=not args.no_record, namespace=args.namespace,
                       respawn=args.respawn, force=args.force)
-    from aftdo_ros.launcher import Graph
     graph = Graph(cfg)          # config and scenario checked: errors before any process starts
     if not args.force:
         graph.check_out()       # an existing run is refused (with --force: replaced at start)
@@ -92,7 +91,6 @@ def run(args) -> int:
           file=sys.stderr)
     res = run_graph(cfg, timeout=args.timeout, progress=True)
     sim = res.stats.get('sim_node', {})
-    from aftdo_ros.launcher import failure_reasons
     loss = sim.get('loss_of_control')
     lost = lost_control_text(loss)
     interrupted = 'interrupted' in res.failed

@@ -101,11 +101,11 @@ def run(args) -> int:
     0, or 3 (``status.EXIT_LOST_CONTROL``) when the flight lost control; bad
     input is 2 (``status.guard``).
     """
-    from aftdo_ros.core.scenario import load_scenario
-    from aftdo_ros.core.simulator import run_info, simulate
+    from aftdo_ros.core import scenario, simulator   # numba: paid by this verb only
 
-    scen = load_scenario(args.scenario, preset=args.preset, seed=args.seed,
-                         duration=args.duration, noise_scale=args.noise_scale, model=args.model)
+    scen = scenario.load_scenario(args.scenario, preset=args.preset, seed=args.seed,
+                                  duration=args.duration, noise_scale=args.noise_scale,
+                                  model=args.model)
     observer = check_observer(args.observer, args.controller)
     sink = None
     if args.out and os.path.exists(args.out):
@@ -113,14 +113,15 @@ def run(args) -> int:
             raise ConfigError(f'out: {args.out} exists (use --force to replace it)')
         shutil.rmtree(args.out) if os.path.isdir(args.out) else os.remove(args.out)
     if args.out:
-        from aftdo_ros.recording.offline import OfflineBagRecorder
-        sink = OfflineBagRecorder(args.out, info=run_info(scen, args.controller, observer))
+        from aftdo_ros.recording.offline import OfflineBagRecorder   # only with --out
+        sink = OfflineBagRecorder(args.out,
+                                  info=simulator.run_info(scen, args.controller, observer))
     bar = progress_bar(scen.n_ticks, f'{scen.name} {args.controller}', unit='tick',
                        enabled=not args.no_progress)
     progress_cb = None if bar.disable else _progress(bar)
     try:
-        res = simulate(scen, args.controller, observer=observer, sink=sink,
-                       progress=progress_cb)
+        res = simulator.simulate(scen, args.controller, observer=observer, sink=sink,
+                                 progress=progress_cb)
     finally:
         if bar is not None:
             bar.close()

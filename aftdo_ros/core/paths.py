@@ -22,6 +22,7 @@ def config_dir() -> Path:
     # colcon install: <prefix>/lib/pythonX.Y/site-packages/aftdo_ros/core/paths.py
     candidates += [p / 'share' / PACKAGE / 'config' for p in here.parents[2:7]]
     try:
+        # optional: a ROS install
         from ament_index_python.packages import get_package_share_directory
         candidates.append(Path(get_package_share_directory(PACKAGE)) / 'config')
     except Exception:  # noqa: BLE001 - ament index absent or package not indexed

@@ -92,6 +92,7 @@ def run_info(scenario, controller: str, observer: str) -> dict:
 
 def _compiled_result(scenario, controller, observer, stages, monitor, progress,
                      wall0) -> Optional[SimResult]:
+    # its numba loop compiles: only the compiled path pays it
     from aftdo_ros.core import closedloop
     r = closedloop.run(scenario, stages, monitor.stop_on_crash, monitor.ground_z, progress)
     if r is None:
@@ -166,6 +167,7 @@ def simulate(scenario, controller: str = 'aftdo', observer: Optional[str] = None
     (Lt, Lstate, Ldtrue, Ly, Ldhat, Lpref, Lyaw, Lqd, Lthrust, Lptick, Lcmd, Lapp,
      Lwind) = L.values()
     if compiled is not False:
+        # its numba loop compiles: only the compiled path pays it
         from aftdo_ros.core import closedloop
         stages = {'plant': plant, 'injector': inj, 'observer': obs, 'position': pos,
                   'attitude': att}

@@ -23,10 +23,13 @@ import json
 import os
 import sys
 import time
+import traceback
 from typing import Callable, Dict, Optional
 
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 
 from aftdo_ros import diagnostics, messages, topics
@@ -127,7 +130,6 @@ class GraphNode(RunHooks, WholeNumberDoubles, Node):
             self._run_info_sub = self.create_subscription(
                 topics.message_class(topics.RUN_INFO), topics.RUN_INFO.name, self._on_run_info,
                 topics.qos_profile(topics.RUN_INFO))
-        from rclpy.clock import Clock, ClockType
         self._diag_timer = self.guarded_timer(
             1.0 / topics.DIAGNOSTICS_HZ, self.publish_diagnostics,
             clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -279,7 +281,6 @@ class GraphNode(RunHooks, WholeNumberDoubles, Node):
         included, instead of dying with the writer. Returns False (and logs)
         when some publisher was not fully acknowledged in time.
         """
-        from rclpy.duration import Duration
         if launcher_died():
             timeout_s = 0.0     # every peer dies with the launcher: nobody left to ack
         deadline = time.monotonic() + timeout_s
@@ -304,7 +305,6 @@ class GraphNode(RunHooks, WholeNumberDoubles, Node):
         input can end the node; the count is in the stats (``rejected`` and
         ``events.callback_error``).
         """
-        import traceback
         n = self.events.get('callback_error', 0) + 1
         self.events['callback_error'] = n
         if topic is not None:

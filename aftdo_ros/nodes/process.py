@@ -15,6 +15,7 @@ ROS 2 composition). What a console script's process does around its node:
   (:func:`bound_teardown`, ``setitimer``), dump the stacks of a teardown that
   hangs (``faulthandler``) and leave at once (:func:`end_process`).
 """
+import ctypes
 import faulthandler
 import os
 import signal
@@ -83,7 +84,6 @@ def die_with_parent(sig: int = signal.SIGTERM) -> bool:
     if not want.isdigit():
         return False
     try:
-        import ctypes
         libc = ctypes.CDLL(None, use_errno=True)
         libc.prctl(PR_SET_PDEATHSIG, int(sig), 0, 0, 0)
     except (OSError, AttributeError):

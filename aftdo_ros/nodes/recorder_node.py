@@ -80,10 +80,14 @@ import sys
 import time
 from typing import Dict, List, Optional
 
+from diagnostic_msgs.msg import DiagnosticArray
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rcl_interfaces.msg import ParameterType
+from rosgraph_msgs.msg import Clock as ClockMsg
 
 from aftdo_ros import diagnostics, topics
 from aftdo_ros.core.errors import ConfigError
@@ -242,13 +246,9 @@ class RecorderNode(RunHooks, WholeNumberDoubles, Node):
         self._sim_ns = None
         self._clock_sub = None
         if self.use_sim_time:
-            from rclpy.qos import QoSProfile, ReliabilityPolicy
-            from rosgraph_msgs.msg import Clock
             self._clock_sub = self.create_subscription(
-                Clock, topics.CLOCK.name, self._on_clock,
+                ClockMsg, topics.CLOCK.name, self._on_clock,
                 QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT), raw=True)
-        from diagnostic_msgs.msg import DiagnosticArray
-        from rclpy.clock import Clock, ClockType
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS.name,
                                                topics.qos_profile(topics.DIAGNOSTICS))
         self._diag_prev = diagnostics.first_snapshot(time.monotonic())

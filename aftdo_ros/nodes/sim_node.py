@@ -61,6 +61,7 @@ import time
 from typing import Optional
 
 import numpy as np
+from rclpy.clock import Clock, ClockType
 
 from aftdo_ros import diagnostics
 from aftdo_ros import messages as m
@@ -221,7 +222,6 @@ class SimNode(GraphNode):
         Tick 0 is advanced now and tick 1 published now, so the schedule is
         ``t0_wall + k Tc`` with ``t0_wall`` one period back.
         """
-        from rclpy.clock import Clock, ClockType
         self.handshake = False
         self.tick_walls = []
         self._advance()

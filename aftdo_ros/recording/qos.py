@@ -215,20 +215,18 @@ def profiles_to_yaml(profiles: Iterable) -> str:
 
 def profile_from_dict(d: dict):
     """Return an rclpy ``QoSProfile`` for a profile map (needs rclpy)."""
-    from rclpy.duration import Duration
-    from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
-                           ReliabilityPolicy)
+    from rclpy import duration, qos as rq   # rclpy: bag reading and writing work without it
     d = validate_dict(d)
 
-    def dur(t: dict) -> Duration:
-        return Duration(seconds=t['sec'], nanoseconds=t['nsec'])
+    def dur(t: dict) -> duration.Duration:
+        return duration.Duration(seconds=t['sec'], nanoseconds=t['nsec'])
 
-    return QoSProfile(
-        history=HistoryPolicy[d['history'].upper()], depth=max(d['depth'], 1),
-        reliability=ReliabilityPolicy[d['reliability'].upper()],
-        durability=DurabilityPolicy[d['durability'].upper()],
+    return rq.QoSProfile(
+        history=rq.HistoryPolicy[d['history'].upper()], depth=max(d['depth'], 1),
+        reliability=rq.ReliabilityPolicy[d['reliability'].upper()],
+        durability=rq.DurabilityPolicy[d['durability'].upper()],
         deadline=dur(d['deadline']), lifespan=dur(d['lifespan']),
-        liveliness=LivelinessPolicy[d['liveliness'].upper()],
+        liveliness=rq.LivelinessPolicy[d['liveliness'].upper()],
         liveliness_lease_duration=dur(d['liveliness_lease_duration']),
         avoid_ros_namespace_conventions=d['avoid_ros_namespace_conventions'])
 
@@ -247,7 +245,8 @@ def adapt_request_to_offers(offers: List, depth: int = 1000):
     depth : int
         History depth of the subscription (>= 1).
     """
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile,   # as above
+                           ReliabilityPolicy)
     reliable = bool(offers) and all(
         o.reliability == ReliabilityPolicy.RELIABLE for o in offers)
     latched = bool(offers) and all(

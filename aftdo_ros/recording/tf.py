@@ -15,6 +15,7 @@ from typing import Optional, Sequence, Tuple
 
 from aftdo_ros import topics
 from aftdo_ros.recording import cdr
+from aftdo_ros.recording import qos as qosmod
 
 TF_TOPIC = topics.TF.name
 TF_TYPE = topics.TF.type_name
@@ -25,7 +26,6 @@ CHILD_FRAMES = {topics.SIM_ODOM.name: topics.FRAME_BODY,
 
 def tf_qos_yaml() -> str:
     """Return the ``offered_qos_profiles`` YAML recorded for ``/tf`` (the table's profile)."""
-    from aftdo_ros.recording import qos as qosmod
     return qosmod.profiles_to_yaml([topics.qos_profile(topics.TF)])
 
 

@@ -185,7 +185,7 @@ def relaxed_hover(params, failed=(1,), eps_max: float | None = None,
     """
     eps_max = DEFAULT_GAINS['eps_max'] if eps_max is None else eps_max
     opp_max_frac = DEFAULT_GAINS['opp_max_frac'] if opp_max_frac is None else opp_max_frac
-    from scipy.optimize import brentq
+    from scipy.optimize import brentq   # scipy.optimize: paid at the first use only
     B = allocation_matrix(params)
     kz = float(params.drag_rotational[2])
     W = float(params.weight)
@@ -335,6 +335,7 @@ class ReducedAttitudeController:
         K = self._gains.get(key)
         if K is not None:
             return K
+        # scipy.linalg: paid at the first use only
         from scipy.linalg import expm, solve_discrete_are
         rq = key * self.gains['gain_step']
         I = self.I  # noqa: E741 (inertia)

@@ -327,7 +327,7 @@ class FaultSchedule:
 
 
 def _read_text_or_file(source: Union[str, Path]) -> Any:
-    import yaml
+    import yaml   # YAML only for a fault file
     path = Path(source)
     try:
         is_file = path.is_file()

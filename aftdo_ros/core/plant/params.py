@@ -236,7 +236,7 @@ def load_preset(name_or_path: Union[str, Path] = DEFAULT_PRESET,
     ConfigError
         Unknown preset, unreadable YAML, or a bad/missing/unknown key (named).
     """
-    import yaml
+    import yaml   # YAML only for a preset file
 
     try:
         path = paths.resolve('presets', str(name_or_path))

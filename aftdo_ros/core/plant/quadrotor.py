@@ -296,6 +296,7 @@ class Quadrotor:
             raise ValueError(f'n_steps: must be >= 0, got {n_steps!r}')
         if self.backend == 'numba':
             if self._kernel is None:
+                # numba kernel: the numpy backend does not compile it
                 from aftdo_ros.core.plant import _kernel
                 self._kernel = _kernel.rk4_n
             self._kernel(self._x, cmd, wnd, self._P, self.dt, n)
