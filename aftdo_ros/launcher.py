@@ -167,14 +167,12 @@ class GraphConfig:
 
 
 #: Fast DDS transports of the node processes (``FASTDDS_BUILTIN_TRANSPORTS``). Not the
-#: default SHM + UDP: with shared memory, a node that died (SIGKILL, crash) left its
-#: port behind, and the live nodes' writers that still had it matched blocked in
-#: publish() on it (Fast DDS port health check): measured under two busy loops, 0.26 s
-#: and 0.20 s stalls of observer/disturbance and of the injector's sim/motor_cmd after
-#: the recorder was SIGKILLed (11 and 25 "commands arriving again" of the plant in the
-#: run), 0.045 s at most with UDPv4. A stall of the command path longer than the
-#: plant's hold_s cuts the motors. UDP did not remove every such stall: a 1 s stall of
-#: the injector's output after a node's SIGKILL was still seen once (docs/nodes.md).
+#: default SHM + UDP: with shared memory, a node that dies (SIGKILL, crash) leaves its
+#: port behind, and the live nodes' writers still matched to it block in publish() on
+#: it (Fast DDS port health check), and a stall of the command path longer than the
+#: plant's hold_s cuts the motors. Stalls after a SIGKILL of the recorder, under two
+#: busy loops: 0.26 s with shared memory, 0.045 s with UDPv4; UDP does not remove
+#: every such stall (docs/nodes.md).
 NODE_TRANSPORTS = 'UDPv4'
 #: environment variables by which a user chose the Fast DDS transports (left alone)
 FASTDDS_TRANSPORT_VARS = ('FASTDDS_BUILTIN_TRANSPORTS', 'FASTRTPS_DEFAULT_PROFILES_FILE',

@@ -17,8 +17,8 @@ QoS classes
     ``/diagnostics``: RELIABLE, KEEP_LAST depth 100, TRANSIENT_LOCAL, so a late
     subscriber (recorder, analysis tool) still gets every change so far (the
     recorder subscribes to ``/diagnostics`` when it discovers it, which is not
-    part of the readiness handshake: volatile, the first 3 reports of a node
-    were missing from a bag).
+    part of the readiness handshake: with volatile durability the first reports
+    of a node would be missing from a bag).
 ``command``
     User commands and replies (``fault/command``, ``fault/status``):
     RELIABLE, KEEP_LAST depth 1000, VOLATILE (deep enough that a burst of

@@ -1,4 +1,4 @@
-"""The hard benchmark of issue 9: many seeds, measured observer bandwidths, a robustness
+"""The multi-seed benchmark: many seeds, measured observer bandwidths, a robustness
 curve, and the report sections that say what the paper comparison does and does not mean.
 
 Everything runs offline (:func:`aftdo_ros.core.simulator.simulate`, the same

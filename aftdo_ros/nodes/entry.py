@@ -1,7 +1,7 @@
 """Console entry points of the node executables (``ros2 run aftdo_ros sim_node`` ...).
 
 A node's module imports rclpy and numpy, which takes seconds on a loaded
-machine; a SIGINT or SIGTERM in that time used to end the process with the
+machine; a SIGINT or SIGTERM in that time would end the process with the
 signal's default action (exit -15, no stats, no bag). The entry points here
 import nothing heavy: they catch both signals first, then import the node's
 module and run it. A stop requested before the node exists ends the process
@@ -12,7 +12,7 @@ blocked (:func:`aftdo_ros.launcher.spawn`), so even a stop sent while the
 interpreter starts is kept until these handlers take it. Once the node's
 ``main`` returned, both are ignored: the interpreter's exit resets the
 signals Python handles to their default action while DDS threads still run,
-and a second signal during that teardown turned a clean exit into -15 (the
+and a second signal during that teardown would turn a clean exit into -15 (the
 launcher still ends a stuck process with SIGKILL).
 """
 import importlib
@@ -50,7 +50,7 @@ def main(name: str) -> int:
         return 0
     code = int(module.main() or 0)
     # the interpreter's exit resets Python-handled signals to their default
-    # action while DDS threads still run, and a second stop then ended a clean
+    # action while DDS threads still run, and a second stop would end a clean
     # exit with -15: from here both are ignored (Python leaves SIG_IGN alone;
     # a mask would cover only this thread), SIGKILL still ends the process
     for sig in STOP_SIGNALS:

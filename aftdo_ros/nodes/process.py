@@ -213,14 +213,14 @@ def run(node_factory: Callable, args=None) -> int:
                 node.run_close()
             finally:
                 bound_teardown()    # launcher dead: the DDS teardown gets TEARDOWN_GRACE_S
-                # a DDS teardown that hangs (seen: > 15 s once in a loaded suite run)
+                # a DDS teardown that hangs (it can take > 15 s on a loaded machine)
                 # leaves every thread's stack in the node's log
                 faulthandler.dump_traceback_later(TEARDOWN_REPORT_S, exit=False)
                 node.destroy_node()
         rclpy.try_shutdown()
         faulthandler.cancel_dump_traceback_later()   # the teardown is over: no report
-        # put the previous handlers back only now: rclpy's shutdown resets SIGINT and
-        # SIGTERM to the default action (a second SIGTERM during the exit gave -15)
+        # the previous handlers go back after rclpy's shutdown, which resets SIGINT and
+        # SIGTERM to the default action (a second SIGTERM during the exit would give -15)
         signal.signal(signal.SIGINT, old_int)
         signal.signal(signal.SIGTERM, old_term)
     return end_process(code)

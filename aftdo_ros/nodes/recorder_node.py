@@ -98,8 +98,8 @@ from aftdo_ros.recording import tf as tfmod
 from aftdo_ros.recording.bag import DEFAULT_CHUNK_SIZE, BagWriter
 
 EXECUTOR_ENV = 'AFTDO_RECORDER_EXECUTOR'
-# Subscription history (keep last). 1000 lost messages at 15k msg/s on a loaded 2-core
-# machine (a 67 ms stall); 10000 did not. Memory is only used while a backlog exists.
+# Subscription history (keep last): 10000 rides out a 67 ms stall at 15k msg/s on a loaded
+# 2-core machine (1000 loses messages). Memory is only used while a backlog exists.
 DEFAULT_DEPTH = 10000
 # Messages held (sim time) until the first /clock; beyond this they are dropped.
 MAX_HELD = 10000
