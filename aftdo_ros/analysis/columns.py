@@ -12,6 +12,7 @@ from typing import Sequence, Tuple
 METRIC_COLUMNS = (
     ('overshoot_pct', 'overshoot %', 2),
     ('overshoot_m', 'overshoot m', 3),
+    ('fault_response_pct', 'fault response %', 2),
     ('estimation_error_pct', 'est. error % (t_f+0.5..5 s)', 2),
     ('estimation_error_transient_pct', 'est. error % (t_f..t_f+2 s)', 1),
     ('estimation_peak_pct', 'est. peak %', 0),

@@ -25,9 +25,10 @@ __all__ = ['write_report', 'metrics_table', 'table3_rows', 'table3_markdown', 't
            'fmt', 'TABLE_COLUMNS']
 
 #: (metric key, header, decimals) of the main table, in order (``columns``).
-TABLE_COLUMNS = columns(('overshoot_pct', 'overshoot_m', 'estimation_error_pct',
-                         'recovery_time_s', 'recovery_time_0p1_s', 'rms_error_m', 'max_tilt_deg',
-                         'saturation_time_s', 'loss_of_control_time_s'))
+TABLE_COLUMNS = columns(('overshoot_pct', 'overshoot_m', 'fault_response_pct',
+                         'estimation_error_pct', 'recovery_time_s', 'recovery_time_0p1_s',
+                         'rms_error_m', 'max_tilt_deg', 'saturation_time_s',
+                         'loss_of_control_time_s'))
 
 
 def fmt(value, decimals: int = 2, none: str = 'n/a') -> str:
@@ -277,8 +278,8 @@ def write_report(runs: Sequence[RunData], out_dir: 'str | Path', *,
 
     lines += ['## Figures', '']
     captions = {
-        'disturbance': 'Lumped disturbance: estimate (solid) vs truth (dashed), per faulted '
-                       'channel.',
+        'disturbance': 'Lumped disturbance: estimate (colour) vs truth (black), one row '
+                       'per faulted channel, one column per run.',
         'position': 'Position x, y, z (true) and the reference (dotted).',
         'altitude': 'Altitude error with the 0.05 m and 0.1 m recovery bands.',
         'attitude': 'Roll, pitch, yaw (true solid, desired dotted).',
@@ -295,7 +296,13 @@ def write_report(runs: Sequence[RunData], out_dir: 'str | Path', *,
     lines += ['## Definitions', '',
               '- t_f: time of the first recorded `fault/active` event with a (non-wind) '
               'fault.',
-              '- Overshoot: max over [t_f, t_f + 10 s] of |z - z_ref| / z_ref x 100 (and in m).',
+              '- Overshoot: max over [t_f, t_f + 10 s] of |z - z_ref| / z_ref x 100 (and in m): '
+              'absolute, so an altitude offset the controller already had before the fault '
+              'counts in it.',
+              '- Fault response: max over [t_f, t_f + 10 s] of |e - e_pre| / z_ref x 100, '
+              'e = z - z_ref and e_pre its mean over [t_f - 1 s, t_f): the deviation caused '
+              'by the fault, referred to the pre-fault offset (equal to the overshoot when '
+              'the controller held the reference before the fault).',
               '- Estimation error: RMS(d_hat - d_true) / RMS(d_true - d_pre) x 100 over '
               '[t_f + 0.5 s, t_f + 5 s] per faulted channel (RMS change above 10 % of the '
               'largest of its group, translational or rotational, and above 0.05 m/s^2 or '

@@ -36,9 +36,9 @@ __all__ = ['SUMMARY_KEYS', 'run_seeds', 'summarise', 'robustness', 'observer_ban
            'report_sections', 'ROBUSTNESS_SCALES', 'agreement']
 
 #: Metrics summarised over seeds, with their table headers and decimals (``columns``).
-SUMMARY_KEYS = columns(('overshoot_pct', 'estimation_error_pct', 'estimation_error_transient_pct',
-                        'estimation_peak_pct', 'estimation_time_90_s', 'recovery_time_s',
-                        'max_tilt_deg'))
+SUMMARY_KEYS = columns(('overshoot_pct', 'fault_response_pct', 'estimation_error_pct',
+                        'estimation_error_transient_pct', 'estimation_peak_pct',
+                        'estimation_time_90_s', 'recovery_time_s', 'max_tilt_deg'))
 #: Noise scales of the robustness curve (x the scenario's sigmas).
 ROBUSTNESS_SCALES = (1.0, 2.0, 3.0, 4.0, 6.0, 8.0)
 
