@@ -27,9 +27,9 @@ from typing import Callable, List, Optional, Sequence, TextIO
 import yaml
 
 from aftdo_ros.analysis import seeds as bm
-from aftdo_ros.analysis.observers import INPUTS as OBSERVER_INPUTS, observer_table
-from aftdo_ros.analysis.observers import table_lines as observer_table_lines
-from aftdo_ros.analysis.observers import write_observers_json
+from aftdo_ros.analysis.observer_table import INPUTS as OBSERVER_INPUTS, observer_table
+from aftdo_ros.analysis.observer_table import table_lines as observer_table_lines
+from aftdo_ros.analysis.observer_table import write_observers_json
 from aftdo_ros.analysis.paper import is_paper_scenario
 from aftdo_ros.analysis.report import table3_text, write_report
 from aftdo_ros.analysis.rundata import load_run
@@ -288,7 +288,7 @@ def compare(scenario: str, controllers: 'str | Sequence[str]', out_dir: 'str | P
 def _benchmark(scenario_arg, names, metrics, n_seeds, seed, duration, bench, scales, stream,
                out: Path, graph: bool = True):
     """The offline multi-seed benchmark of ``analysis.seeds``; writes benchmark.json
-    and, for a scenario with a fault, observers.json (``analysis.observers``: every
+    and, for a scenario with a fault, observers.json (``analysis.observer_table``: every
     observer replayed on AFTDO-FTC's flight of the first seed, or the first
     controller's).
 

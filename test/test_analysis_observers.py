@@ -1,12 +1,12 @@
-"""The observer table on common data (analysis.observers) and the estimator replay
-(analysis.estimation) on recorded offline flights."""
+"""The observer table on common data (analysis.observer_table) and the estimator replay
+(analysis.nees) on recorded offline flights."""
 import json
 
 import numpy as np
 import pytest
 
-from aftdo_ros.analysis.observers import (observer_table, replay_observer, table_lines,
-                                          write_observers_json)
+from aftdo_ros.analysis.observer_table import (observer_table, replay_observer, table_lines,
+                                               write_observers_json)
 from aftdo_ros.core.metrics import estimation_error
 from aftdo_ros.core.scenario import load_scenario
 from aftdo_ros.core.simulator import simulate
@@ -62,8 +62,8 @@ def test_noise_std_is_zero_without_noise():
 
 
 def test_estimation_replay_nees_matches_an_independent_replay():
-    """analysis.estimation.replay gives the NEES of test_estimation's own replay."""
-    from aftdo_ros.analysis.estimation import nees_summary, no_fault_scenario, replay
+    """analysis.nees.replay gives the NEES of test_estimation's own replay."""
+    from aftdo_ros.analysis.nees import nees_summary, no_fault_scenario, replay
     from test_estimation import replay_nees
     sc = no_fault_scenario(seed=2, duration=6.0)
     run = simulate(sc, 'pid')

@@ -2,7 +2,7 @@
 
 - :mod:`~aftdo_ros.core.estimation.translation`: per-axis Kalman filter on
   ``[p, v, b_a]`` driven by the nominal thrust acceleration;
-- :mod:`~aftdo_ros.core.estimation.attitude`: multiplicative EKF of the
+- :mod:`~aftdo_ros.core.estimation.mekf`: multiplicative EKF of the
   attitude with a gyro-bias state;
 - :mod:`~aftdo_ros.core.estimation.estimator`: both in one state record and
   one compiled step, :class:`StateEstimator`.

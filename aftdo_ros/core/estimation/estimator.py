@@ -16,7 +16,7 @@ Per period ``T``:
    nominal ``k_f``, ``m``, ``g``).
 3. Per world axis: :func:`~aftdo_ros.core.estimation.translation.kf_axis_step`
    on ``[p, v, b_a]`` with ``a``.
-4. Attitude: :func:`~aftdo_ros.core.estimation.attitude.mekf_step` with the
+4. Attitude: :func:`~aftdo_ros.core.estimation.mekf.mekf_step` with the
    gyro samples of the two ends of the period and the measured attitude.
 5. Body rates: ``w_hat = w_meas - b_g`` (the gyro at the tick, bias removed).
 
@@ -30,7 +30,7 @@ from typing import NamedTuple, Optional
 import numpy as np
 from numba import njit
 
-from aftdo_ros.core.estimation.attitude import mekf_step
+from aftdo_ros.core.estimation.mekf import mekf_step
 from aftdo_ros.core.estimation.translation import axis_model, kf_axis_step
 from aftdo_ros.core.observers.model import motor_lag_step
 from aftdo_ros.core.rotation import quat_to_rot

@@ -48,7 +48,7 @@ def steady_state_gain(F: np.ndarray, Q: np.ndarray, H: np.ndarray, R: np.ndarray
     ``P = F P F' - F P H' (H P H' + R)^-1 H P F' + Q``, ``K = P H' (H P H' + R)^-1``
     (the gain of the measurement update of the prior ``P``).
     """
-    from scipy.linalg import solve_discrete_are
+    from scipy.linalg import solve_discrete_are   # scipy.linalg: paid at the first use only
     P = solve_discrete_are(F.T, H.T, Q, R)
     K = P @ H.T @ np.linalg.inv(H @ P @ H.T + R)
     return K, P

@@ -172,7 +172,7 @@ def write_observers_json(table: dict, out_dir: 'str | Path') -> Path:
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    """``python -m aftdo_ros.analysis.observers [OUT_DIR]``: the table of paper_b, seed 1,
+    """``python -m aftdo_ros.analysis.observer_table [OUT_DIR]``: the table of paper_b, seed 1,
     AFTDO-FTC's flight, raw and estimated inputs; prints it, writes observers.json."""
     argv = sys.argv[1:] if argv is None else list(argv)
     sc = load_scenario('paper_b')

@@ -8,7 +8,7 @@ states its consistency: the normalised estimation error squared of
 ``[p, v]`` (6 degrees of freedom) and of the attitude (3) per tick, its mean and
 the share of ticks inside the two-sided 95 % chi-square band.
 
-``python -m aftdo_ros.analysis.estimation [SEEDS]`` prints the NEES table of
+``python -m aftdo_ros.analysis.nees [SEEDS]`` prints the NEES table of
 docs/estimation.md (paper_b without its faults, every family, seeds 1..SEEDS).
 """
 from __future__ import annotations
