@@ -62,7 +62,7 @@ def parse_noise(data, where: str = 'noise') -> dict:
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def apply_noise(y, n, s_pos, s_vel, s_att, s_rate, out):
     """Noisy copy of ``y`` (13,) into ``out``: ``n`` (12,) standard normals."""
     for i in range(3):
@@ -112,9 +112,22 @@ class SensorNoise:
         self._out = np.empty(13)
 
     @property
+    def sigmas(self) -> np.ndarray:
+        """Scaled sigmas (4,): position (m), velocity (m/s), attitude (rad), body rate (rad/s)."""
+        return self._s.copy()
+
+    @property
     def enabled(self) -> bool:
         """True when any scaled sigma is > 0."""
         return bool(np.any(self._s > 0.0))
+
+    def draws(self, n: int) -> np.ndarray:
+        """The standard normals (n, 12) of ticks ``0 .. n - 1`` (rows of :meth:`draw`)."""
+        blocks = []
+        for b in range((int(n) + BLOCK - 1) // BLOCK):
+            self.draw(b * BLOCK)
+            blocks.append(self._draws.copy())
+        return np.concatenate(blocks)[:n] if blocks else np.zeros((0, 12))
 
     def draw(self, k: int) -> np.ndarray:
         """The 12 standard normals of tick ``k`` (a view; do not modify)."""

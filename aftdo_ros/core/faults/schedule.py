@@ -327,7 +327,7 @@ class FaultSchedule:
 
 
 def _read_text_or_file(source: Union[str, Path]) -> Any:
-    import yaml   # YAML only for a fault file
+    import yaml    # lazy: only a schedule given as a file or text needs the parser
     path = Path(source)
     try:
         is_file = path.is_file()
