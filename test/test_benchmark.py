@@ -12,7 +12,7 @@ import pytest
 import yaml
 
 from aftdo_ros import cli
-from aftdo_ros.analysis.benchmark import SUMMARY_KEYS
+from aftdo_ros.analysis.seeds import SUMMARY_KEYS
 from aftdo_ros.core.faults.noise import DEFAULT_SIGMA, SensorNoise
 from aftdo_ros.core.pipeline import (AttitudeStage, InjectorStage, ObserverStage, PlantStage,
                                      PositionStage)
@@ -235,7 +235,7 @@ def test_compare_seeds_summary_agreement_and_report(tmp_path):
 def test_graph_agreement_line_only_with_a_graph_run():
     """The report's "Graph run vs the offline run" line is written when graph runs were
     compared (their agreement given), and not for an offline comparison (None)."""
-    from aftdo_ros.analysis.benchmark import report_sections
+    from aftdo_ros.analysis.seeds import report_sections
     sc = load_scenario('paper_b')
     row = {key: {'median': 1.0, 'p10': 0.5, 'p90': 1.5, 'n': 2} for key, _h, _d in SUMMARY_KEYS}
     row.update(runs=2, loss_of_control=0, seeds=[1, 2])

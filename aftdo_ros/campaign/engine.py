@@ -18,7 +18,7 @@ Results in the output folder::
     campaign.yaml     the campaign file as run
     scenarios/        the scenario file of every reported or kept run (replay)
     bags/             MCAP bags of the selected runs (``bags:`` in the campaign)
-    report.md, *.png  the campaign report (``campaign.report``)
+    report.md, *.png  the campaign report (``campaign.summary``)
 
 A row holds the run index, sample, replicate, scenario seed, controller,
 observer and label, every axis value, the run hash, every metric of
