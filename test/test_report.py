@@ -154,7 +154,7 @@ def test_disturbance_figure_has_a_panel_per_controller():
     """One column per run (controller) and one row per faulted channel: each panel holds
     only its own run's estimate (in the run's colour) and truth (black, drawn on top), so
     a noisy estimate of one controller cannot cover another's curves."""
-    from aftdo_ros.analysis.plots import disturbance_figure, _plt
+    from aftdo_ros.analysis.plots import disturbance_figure, pyplot
     runs = [hover_run('aftdo', 'paper_b', 0.2, 0.4, True, 1),
             hover_run('adrc', 'paper_b', 0.3, 0.4, True, 2),
             hover_run('smc', 'paper_b', 0.5, 1.5, False, 3)]
@@ -181,4 +181,4 @@ def test_disturbance_figure_has_a_panel_per_controller():
         lo_b, hi_b = axes[0, 1].get_ylim()
         assert hi_b - lo_b > 5 * (hi_a - lo_a)
     finally:
-        _plt().close(fig)
+        pyplot().close(fig)
