@@ -33,6 +33,7 @@ import sys
 import time
 from typing import Dict, List, Optional
 
+from aftdo_ros import outside
 from aftdo_ros.core import paths
 from aftdo_ros.core.checks import finite_real, integer
 from aftdo_ros.core.errors import ConfigError
@@ -124,6 +125,14 @@ class GraphConfig:
     respawn : bool
         Restart a graph node that dies mid-flight (as ``respawn=True`` in ROS
         launch; at most 3 times per node; not sim_node, not the recorder).
+    without : list of str
+        Graph nodes not started (:data:`aftdo_ros.outside.REPLACEABLE`): outside
+        nodes replace them (docs/contract.md); tick 0 waits for their markers.
+    outside_nodes : int or None
+        Outside nodes tick 0 waits for (None: 1 when ``without`` is given).
+    controller_name : str
+        Controller name in ``run/info`` ('': the family, or ``external`` when
+        both controller nodes are outside).
     """
 
     scenario: str
@@ -143,6 +152,9 @@ class GraphConfig:
     extra_subscribers: List[str] = field(default_factory=list)
     respawn: bool = False
     force: bool = False
+    without: List[str] = field(default_factory=list)
+    outside_nodes: Optional[int] = None
+    controller_name: str = ''
 
     def validate(self) -> None:
         """Raise ConfigError naming the first bad field."""
@@ -161,6 +173,8 @@ class GraphConfig:
             finite_real(self.duration, 'duration', 0.0, strict=True)
         if self.noise_scale is not None:
             finite_real(self.noise_scale, 'noise_scale', 0.0)
+        self.without = list(outside.parse_without(self.without))
+        outside.outside_count(tuple(self.without), self.outside_nodes)
         if self.model not in (None, '', 'scenario', 'exact'):
             raise ConfigError(f"model: {self.model!r} is not 'scenario' or 'exact'")
         # the scenario itself, with the overrides, before any process starts
@@ -215,7 +229,8 @@ class Graph:
     @property
     def names(self) -> List[str]:
         """Node names of this run, start order."""
-        return list(GRAPH_NODES) + ([RECORDER] if self.cfg.record else [])
+        return ([n for n in GRAPH_NODES if n not in self.cfg.without]
+                + ([RECORDER] if self.cfg.record else []))
 
     def environment(self) -> Dict[str, str]:
         """Return the environment of the node processes.
@@ -261,6 +276,8 @@ class Graph:
             params['expect_recorder'] = bool(cfg.record)
             if cfg.extra_subscribers:
                 params['extra_subscribers'] = ','.join(cfg.extra_subscribers)
+            if cfg.without:
+                params.update(self.outside_params(name))
         params['use_sim_time'] = cfg.mode == 'lockstep'
         params.update(cfg.params.get(name, {}))
         for key, value in params.items():
@@ -268,6 +285,11 @@ class Graph:
         if cfg.namespace:
             argv += ['-r', f'__ns:=/{cfg.namespace.strip("/")}']
         return argv
+
+    def outside_params(self, name: str) -> dict:
+        """Parameters of graph node ``name`` in a run with nodes left out (aftdo_ros.outside)."""
+        return outside.node_params(name, tuple(self.cfg.without), self.cfg.outside_nodes,
+                                   self.cfg.controller, self.cfg.controller_name)
 
     def check_out(self) -> None:
         """Refuse an output folder that is a file or holds a run (unless ``force``).
@@ -298,7 +320,8 @@ class Graph:
         self._env = env
         self.t_start = time.monotonic()
         self._write_run_info({'state': 'running', 'pid': os.getpid()})
-        order = ([RECORDER] if self.cfg.record else []) + list(GRAPH_NODES)
+        order = ([RECORDER] if self.cfg.record else []) + [
+            n for n in GRAPH_NODES if n not in self.cfg.without]
         for name in order:
             argv = self.node_argv(name)
             log = open(self.out / LOGS_DIR / f'{name}.log', 'wb')
@@ -497,7 +520,8 @@ class Graph:
         """
         info = {'domain_id': self.domain_id, 'namespace': self.namespace,
                 'mode': self.cfg.mode, 'scenario': self.scenario_path,
-                'controller': self.cfg.controller, 'observer': self.cfg.observer}
+                'controller': self.cfg.controller, 'observer': self.cfg.observer,
+                'without': list(self.cfg.without)}
         info.update(extra)
         tmp = self.out / 'launch.json.tmp'
         tmp.write_text(json.dumps(info, indent=1))

@@ -46,6 +46,9 @@ ROS_PACKAGES = {'rclpy', 'builtin_interfaces', 'std_msgs', 'geometry_msgs', 'sen
 #: ROS packages that a pip venv gets from neither the ROS wheels nor setup.py: they
 #: exist only on a ROS 2 install, where only the launch file (ros2 launch) imports them
 ROS_INSTALL_ONLY = {'launch', 'launch_ros'}
+#: ROS interface packages without a wheel: scripts/setup.sh builds each into the venv
+#: (a rosdep key on a ROS 2 install, like any ROS package)
+VENV_BUILT = {'tf2_msgs': 'scripts/build_tf2_msgs.sh'}
 
 
 def imported_modules():
@@ -161,7 +164,7 @@ def test_every_import_is_reached_from_setup_py():
     owners = metadata.packages_distributions()
     bad = []
     for module, files in sorted(third_party().items()):
-        if module in ROS_INSTALL_ONLY:
+        if module in ROS_INSTALL_ONLY or module in VENV_BUILT:
             continue
         dists = {_req_name(d) for d in owners.get(module, [])}
         if not dists:
@@ -213,3 +216,12 @@ def test_the_walk_sees_nested_imports(tmp_path, monkeypatch):
                                            / 'package.xml').read_text())
     with pytest.raises(AssertionError, match='not_declared_lib'):
         test_every_import_has_a_rosdep_declaration()
+
+
+def test_interfaces_without_a_wheel_are_built_by_setup():
+    """Each of :data:`VENV_BUILT` is built by a script setup.sh runs, and is imported."""
+    setup = (ROOT / 'scripts' / 'setup.sh').read_text()
+    for module, script in VENV_BUILT.items():
+        assert (ROOT / script).is_file(), script
+        assert f'bash {script}' in setup, script
+        assert module in third_party(), module

@@ -15,6 +15,7 @@ from pathlib import Path
 import sys
 import time
 
+from aftdo_ros import outside
 from aftdo_ros.commands.sim import add_benchmark_args
 from aftdo_ros.commands.status import CODES, lost_control_text, outcome_code
 from aftdo_ros.commands.output import add_force_flag, add_json_flag
@@ -34,7 +35,8 @@ def add_parser(subparsers) -> None:
                     'counts to DIR/stats.')
     p.add_argument('scenario', help='scenario name (config/scenarios) or YAML path')
     p.add_argument('--controller', required=True,
-                   help=f'controller family: {", ".join(CONTROLLERS)}')
+                   help=f'controller family: {", ".join(CONTROLLERS)} (with --without: the '
+                        'family whose defaults the nodes left running use)')
     p.add_argument('--observer', default='default',
                    help=f'observer: {", ".join(OBSERVER_CHOICES)} (default: the family default)')
     p.add_argument('--mode', choices=MODES, default='lockstep',
@@ -56,6 +58,15 @@ def add_parser(subparsers) -> None:
                    help='restart a node that dies mid-flight (as respawn=True in ROS launch; '
                         'at most 3 times, not sim_node or the recorder); without it the '
                         'flight goes on without the node')
+    p.add_argument('--without', default='', metavar='NODES',
+                   help='comma-separated graph nodes not to start (position_node, '
+                        'attitude_node, observer_node): your own nodes replace them and the '
+                        'run waits for them (docs/contract.md)')
+    p.add_argument('--outside-nodes', type=int, default=None, metavar='N',
+                   help='with --without: how many outside nodes tick 0 waits for (default 1)')
+    p.add_argument('--controller-name', default='', metavar='NAME',
+                   help='controller name recorded in run/info (default: the family, or '
+                        '"external" when both controller nodes are outside)')
     add_json_flag(p, 'the run summary')
     add_force_flag(p, 'an existing output folder DIR (its bag, logs and stats)')
     p.set_defaults(func=run)
@@ -88,11 +99,16 @@ def first_line(domain_id: int, namespace: str, scenario: str, controller: str, m
 
 def run(args) -> int:
     """Run the graph; return 0 when every node exited cleanly."""
+    without = outside.parse_without(args.without)
+    label = outside.controller_name(without, args.controller, args.controller_name)
     out = args.out
     if out is None:
         stem = Path(args.scenario).stem
-        out = str(Path('runs') / f'{stem}_{args.controller}_{time.strftime("%Y%m%dT%H%M%S")}')
+        out = str(Path('runs') / f'{stem}_{label}_'
+                  f'{time.strftime("%Y%m%dT%H%M%S")}')
     cfg = GraphConfig(scenario=args.scenario, controller=args.controller,
+                      without=list(without), outside_nodes=args.outside_nodes,
+                      controller_name=args.controller_name,
                       observer=args.observer, mode=args.mode, out=out, seed=args.seed,
                       duration=args.duration, noise_scale=args.noise_scale,
                       model=args.model, domain_id=args.domain_id,
@@ -102,8 +118,12 @@ def run(args) -> int:
     if not args.force:
         graph.check_out()       # an existing run is refused (with --force: replaced at start)
     cfg.domain_id = graph.domain_id     # the domain announced here is the one the run uses
-    print(first_line(graph.domain_id, graph.namespace, args.scenario, args.controller,
+    print(first_line(graph.domain_id, graph.namespace, args.scenario, label,
                      args.mode, out), file=sys.stderr, flush=True)
+    if without:
+        n = outside.outside_count(without, args.outside_nodes)
+        print(f'aftdo run: without {", ".join(without)}: tick 0 waits (at most 120 s) for '
+              f'{n} outside node(s) (docs/contract.md)', file=sys.stderr, flush=True)
     res = run_graph(cfg, timeout=args.timeout, progress=True)
     sim = res.stats.get('sim_node', {})
     loss = sim.get('loss_of_control')

@@ -15,16 +15,19 @@ the reduced-attitude mode from the tick after the detection time (as offline);
 the switch is published on ``control/mode``. Realtime, ``sensors/odom``
 silent for ``truth_fallback_s``: the ticks run on ``sim/odom`` until it is
 back (:class:`aftdo_ros.nodes.inputs.measurement.MeasurementInput`).
+The law's gains are runtime parameters ``gains.<key>`` with ranges, applied from
+the next tick (:mod:`aftdo_ros.nodes.gain_params`).
 """
 import numpy as np
 
 from aftdo_ros import messages as m
 from aftdo_ros import topics as tp
 from aftdo_ros.core.pipeline import AttitudeStage
+from aftdo_ros.nodes.gain_params import GainParameters
 from aftdo_ros.nodes.inputs.dhat import DhatInput
 from aftdo_ros.nodes.inputs.isolation_input import IsolationInput
 from aftdo_ros.nodes.inputs.measurement import MeasurementInput
-from aftdo_ros.nodes.inputs.setpoints import SetpointsInput
+from aftdo_ros.nodes.inputs.setpoints_input import SetpointsInput
 from aftdo_ros.nodes.process import run
 from aftdo_ros.nodes.tick_node import TickNode
 
@@ -42,6 +45,7 @@ class AttitudeNode(TickNode):
     def __init__(self, **kwargs) -> None:
         super().__init__('attitude_node', **kwargs)
         self.stage = AttitudeStage(self.scenario, self.controller)
+        self.gain_params = GainParameters(self, self.stage.ctrl, 'attitude')  # gains.*
         self.warm_up(lambda x0: AttitudeStage(self.scenario, self.controller).update(
             0.0, x0[:13], np.zeros(6), np.array([0.0, 0.0, 0.0, 1.0]),
             float(self.scenario.params.mass) * 9.81))

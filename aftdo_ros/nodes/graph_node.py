@@ -96,6 +96,9 @@ class GraphNode(RunHooks, WholeNumberDoubles, Node):
         self.extra_subscribers = [n.strip() for n in
                                   str(self.get_parameter('extra_subscribers').value).split(',')
                                   if n.strip()]
+        self.absent_nodes = tuple(n.strip() for n in
+                                  str(self.get_parameter('absent_nodes').value).split(',')
+                                  if n.strip())
         self.ready = False
         self._ready_sub = None
         self._validators: Dict[str, Callable] = {}
@@ -237,7 +240,8 @@ class GraphNode(RunHooks, WholeNumberDoubles, Node):
             if t.qos == topics.QOS_LATCHED or t.name in (topics.CLOCK.name,
                                                          topics.DIAGNOSTICS.name):
                 continue   # /diagnostics: health reports, no reason to hold the start
-            out[name] = topics.graph_subscribers(t) + rec + self.extra_subscribers.count(name)
+            out[name] = (topics.graph_subscribers(t, self.absent_nodes) + rec
+                         + self.extra_subscribers.count(name))
         return out
 
     def unmatched(self) -> list:
