@@ -100,17 +100,17 @@ def write_csv(run, path) -> int:
 def write_parquet(run, path) -> int:
     """Write the table of ``run`` as Parquet (pyarrow), ``run/info`` in its metadata; rows."""
     try:
-        import pyarrow as pa   # optional: only Parquet export needs it
-        import pyarrow.parquet as pq
+        import pyarrow.parquet   # optional: only Parquet export needs it
     except ImportError as exc:  # pragma: no cover - pyarrow: extra `parquet`, requirements.txt
         raise ValueError('format parquet: pyarrow is not installed (pip install pyarrow)'
                          ) from exc
     names, cols = run_table(run)
+    pa = pyarrow
     arrays = [pa.array(cols[n].tolist(), type=pa.string()) if n == 'faults'
               else pa.array(cols[n], type=pa.float64()) for n in names]
     table = pa.Table.from_arrays(arrays, names=names)
     meta = {b'aftdo.run_info': json.dumps(run.info, default=str).encode('utf-8'),
             b'aftdo.source': str(run.source).encode('utf-8')}
     table = table.replace_schema_metadata(meta)
-    pq.write_table(table, path)
+    pyarrow.parquet.write_table(table, path)
     return run.n

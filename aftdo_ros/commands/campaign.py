@@ -42,8 +42,8 @@ def add_parser(subparsers) -> None:
 
 def run(args) -> int:
     """Validate, run, summarise; return 0 (1 when some run raised, 2 on bad input)."""
-    from aftdo_ros.campaign.spec import load_campaign   # numba: paid by this verb only
-    camp = load_campaign(args.spec)
+    from aftdo_ros.campaign import engine, spec   # numba, Dask: paid by this verb only
+    camp = spec.load_campaign(args.spec)
     if args.workers is not None and args.workers < 1:
         raise ValueError('--workers: must be >= 1')
     print(f'campaign {camp.name}: {camp.n_samples} samples x {len(camp.controllers)} '
@@ -53,12 +53,11 @@ def run(args) -> int:
         if args.json:
             print_json({'campaign': camp.name, 'runs': camp.n_runs, 'dry_run': True})
         return 0
-    from aftdo_ros.campaign.engine import run_campaign   # Dask: not paid by --dry-run
     text = Path(paths.resolve('campaigns', args.spec)).read_text()
-    res = run_campaign(camp, args.out, scheduler=args.scheduler, workers=args.workers,
-                       resume=args.resume, progress=False if args.no_progress else None,
-                       dashboard=not args.no_dashboard, report=not args.no_report,
-                       source_text=text)
+    res = engine.run_campaign(camp, args.out, scheduler=args.scheduler, workers=args.workers,
+                              resume=args.resume, progress=False if args.no_progress else None,
+                              dashboard=not args.no_dashboard, report=not args.no_report,
+                              source_text=text)
     df = res['table']
     if args.json:
         print_json({'campaign': camp.name, 'ran': res['ran'], 'resumed': res['skipped'],

@@ -81,13 +81,11 @@ def send(position, yaw_rad: float, at_s, namespace: str, timeout: float):
     ``at_s`` (sim s) or None (at once: stamp 0). With a time, the stamp is
     ``run/info``'s ``stamp_epoch_ns`` + ``at_s`` (the epoch is 0 in lockstep).
     """
-    import rclpy
-    from geometry_msgs.msg import PoseStamped
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.node import Node
-    from std_msgs.msg import String
-
-    from aftdo_ros import messages as m
+    import rclpy   # rclpy and the messages: only a goal that is sent pays them
+    from rclpy import duration, executors, node as rclpy_node   # as above
+    from geometry_msgs.msg import PoseStamped   # as above
+    from std_msgs.msg import String   # as above
+    from aftdo_ros import messages as m   # as above
     msg = PoseStamped()
     msg.header.frame_id = topics.FRAME_WORLD
     msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = position
@@ -96,7 +94,8 @@ def send(position, yaw_rad: float, at_s, namespace: str, timeout: float):
     want = [msg.pose.position.x, msg.pose.position.y, msg.pose.position.z]
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
-    node = Node(f'aftdo_goto_cli_{os.getpid()}', namespace=namespace or '/', context=ctx)
+    node = rclpy_node.Node(f'aftdo_goto_cli_{os.getpid()}', namespace=namespace or '/',
+                           context=ctx)
     replies, infos = [], []
     stamp = [0]
 
@@ -121,7 +120,7 @@ def send(position, yaw_rad: float, at_s, namespace: str, timeout: float):
                                  topics.qos_profile(topics.CONTROL_GOAL_STATUS))
         pub = node.create_publisher(PoseStamped, topics.CONTROL_GOAL.name,
                                     topics.qos_profile(topics.CONTROL_GOAL))
-        ex = SingleThreadedExecutor(context=ctx)
+        ex = executors.SingleThreadedExecutor(context=ctx)
         ex.add_node(node)
         deadline = time.monotonic() + timeout
         if at_s is not None:
@@ -151,8 +150,8 @@ def send(position, yaw_rad: float, at_s, namespace: str, timeout: float):
         while not replies and time.monotonic() < deadline:
             ex.spin_once(timeout_sec=0.05)
         # reliable delivery needs this writer alive until every reader (the recorder) has it
-        from rclpy.duration import Duration
-        pub.wait_for_all_acked(Duration(seconds=max(0.5, min(3.0, deadline - time.monotonic()))))
+        left = max(0.5, min(3.0, deadline - time.monotonic()))
+        pub.wait_for_all_acked(duration.Duration(seconds=left))
         return replies[0] if replies else None
     finally:
         node.destroy_node()
