@@ -18,7 +18,7 @@ from typing import List
 from aftdo_ros import messages as m
 from aftdo_ros import setpoints as sp
 from aftdo_ros import topics as tp
-from aftdo_ros.nodes.params import desc
+from aftdo_ros.nodes.parameters import desc
 
 
 class GoalInput:
