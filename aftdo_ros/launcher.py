@@ -26,18 +26,20 @@ from dataclasses import dataclass, field
 import json
 import os
 from pathlib import Path
+import shutil
 import signal
 import subprocess
 import sys
 import time
 from typing import Dict, List, Optional
 
+from aftdo_ros import outside
 from aftdo_ros.core import paths
 from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.registry import BAG_DIR, GRAPH_NODES, LOGS_DIR, RECORDER_NODE, STATS_DIR
 # GraphConfig is re-exported: callers import it from here
 from aftdo_ros.graph_config import GraphConfig  # noqa: F401
-from aftdo_ros.launch_support import CONTAINER, NODE_FLAG
+from aftdo_ros.launch_support import CONTAINER, describe_exit, NODE_FLAG
 from aftdo_ros.utils import fresh_domain_id, progress_bar
 
 RECORDER = RECORDER_NODE
@@ -87,14 +89,12 @@ def _ros_value(value) -> str:
 
 
 #: Fast DDS transports of the node processes (``FASTDDS_BUILTIN_TRANSPORTS``). Not the
-#: default SHM + UDP: with shared memory, a node that died (SIGKILL, crash) left its
-#: port behind, and the live nodes' writers that still had it matched blocked in
-#: publish() on it (Fast DDS port health check): measured under two busy loops, 0.26 s
-#: and 0.20 s stalls of observer/disturbance and of the injector's sim/motor_cmd after
-#: the recorder was SIGKILLed (11 and 25 "commands arriving again" of the plant in the
-#: run), 0.045 s at most with UDPv4. A stall of the command path longer than the
-#: plant's hold_s cuts the motors. UDP did not remove every such stall: a 1 s stall of
-#: the injector's output after a node's SIGKILL was still seen once (docs/nodes.md).
+#: default SHM + UDP: with shared memory, a node that dies (SIGKILL, crash) leaves its
+#: port behind, and the live nodes' writers still matched to it block in publish() on
+#: it (Fast DDS port health check), and a stall of the command path longer than the
+#: plant's hold_s cuts the motors. Stalls after a SIGKILL of the recorder, under two
+#: busy loops: 0.26 s with shared memory, 0.045 s with UDPv4; UDP does not remove
+#: every such stall (docs/nodes.md).
 NODE_TRANSPORTS = 'UDPv4'
 #: environment variables by which a user chose the Fast DDS transports (left alone)
 FASTDDS_TRANSPORT_VARS = ('FASTDDS_BUILTIN_TRANSPORTS', 'FASTRTPS_DEFAULT_PROFILES_FILE',
@@ -214,7 +214,6 @@ class Graph:
 
     def outside_params(self, name: str) -> dict:
         """Parameters of graph node ``name`` in a run with nodes left out (aftdo_ros.outside)."""
-        from aftdo_ros import outside
         return outside.node_params(name, tuple(self.cfg.without), self.cfg.outside_nodes,
                                    self.cfg.controller, self.cfg.controller_name)
 
@@ -232,7 +231,6 @@ class Graph:
         if old and not self.cfg.force:
             raise ConfigError(f'out: {out} already holds a run ({", ".join(p.name for p in old)}'
                               '): choose a new --out or give --force to replace it')
-        import shutil
         for p in old:
             if p.is_dir() and not p.is_symlink():
                 shutil.rmtree(p)
@@ -469,7 +467,6 @@ def failure_reasons(out: Path, codes: Dict[str, Optional[int]]) -> Dict[str, str
     The line is the last one of ``out/logs/<node>.log`` that mentions an
     error (``error``, ``Error``, ``Traceback``, ``ERROR``), else its last line.
     """
-    from aftdo_ros.launch_support import describe_exit
     out_map = {}
     for node, code in codes.items():
         if code == 0:

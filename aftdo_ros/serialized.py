@@ -27,6 +27,7 @@ from aftdo_ros import topics
 from aftdo_ros.messages import _check, _odometry_fields
 from geometry_msgs.msg import AccelStamped, QuaternionStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
+from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
@@ -61,7 +62,6 @@ class CdrTemplate:
 
     def __init__(self, msg, fields: Sequence[str], stamp: Optional[str] = 'header.stamp',
                  trailing_words: Optional[int] = None) -> None:
-        from rclpy.serialization import serialize_message
         sentinels = [float.fromhex(f'0x1.{i + 1:02x}5a3c96e1d7bp+{700 + i}')
                      for i in range(len(fields))]
         for path, v in zip(fields, sentinels):
@@ -265,7 +265,6 @@ def odometry_from_cdr(data: bytes) -> Odometry:
     """
     data = bytes(data)
     if data[:2] != b'\x00\x01':
-        from rclpy.serialization import deserialize_message
         return deserialize_message(data, Odometry)
     msg = Odometry()
     stamp = msg.header.stamp

@@ -17,8 +17,8 @@ QoS classes
     ``/diagnostics``: RELIABLE, KEEP_LAST depth 100, TRANSIENT_LOCAL, so a late
     subscriber (recorder, analysis tool) still gets every change so far (the
     recorder subscribes to ``/diagnostics`` when it discovers it, which is not
-    part of the readiness handshake: volatile, the first 3 reports of a node
-    were missing from a bag).
+    part of the readiness handshake: with volatile durability the first reports
+    of a node would be missing from a bag).
 ``command``
     User commands and replies (``fault/command``, ``fault/status``):
     RELIABLE, KEEP_LAST depth 1000, VOLATILE (deep enough that a burst of
@@ -63,6 +63,7 @@ starts tick 0 when it has discovered all of these marker subscriptions and its
 own publishers are matched the same way.
 """
 from dataclasses import dataclass
+import importlib
 from typing import Dict, Iterator, List, Optional, Tuple
 
 # Rate keys: the nominal rate of a topic, resolved against the scenario's rates.
@@ -338,6 +339,7 @@ def qos_profile(topic: Topic, reliability: Optional[str] = None):
     reliability : {'reliable', 'best_effort'}, optional
         Override of the table's reliability (a consumer's ``sensor_qos``).
     """
+    # rclpy: the table is read without it
     from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile,
                            ReliabilityPolicy)
     table_reliability, depth, durability = QOS_TABLE[topic.qos]
@@ -355,7 +357,6 @@ def qos_profile(topic: Topic, reliability: Optional[str] = None):
 
 def message_class(topic: Topic):
     """Return the Python message class of ``topic`` (imports the ROS message package)."""
-    import importlib
     pkg, _msg, cls = topic.type_name.split('/')
     return getattr(importlib.import_module(f'{pkg}.msg'), cls)
 

@@ -33,6 +33,9 @@ import yaml
 
 from aftdo_ros import launcher, topics
 from aftdo_ros.bench import _profile
+from aftdo_ros.bench._probe import latency_ms, Probe, proc_cpu_s
+from aftdo_ros.core import paths
+from aftdo_ros.core.scenario import load_scenario
 
 MODES = ('separate', 'composed')
 
@@ -52,7 +55,6 @@ def scenario_at(scenario: str, control_hz: float, folder: Path) -> str:
     rate and the plant step are kept (``control_hz`` must be a whole multiple
     of the position rate and ``1 / control_hz`` of the plant step).
     """
-    from aftdo_ros.core import paths
     src = Path(paths.resolve('scenarios', scenario))
     doc = yaml.safe_load(src.read_text())
     doc.setdefault('rates', {})['control_hz'] = float(control_hz)
@@ -80,7 +82,6 @@ def measure(scenario: str, controller: str, mode: str, compose: bool, record: bo
         ``latency_ms`` (``p50``, ``p99``, ``n``; None in lockstep), ``cpu_pct``
         (process -> % of one core), ``wall_s`` (the whole run, start-up included).
     """
-    from aftdo_ros.bench._probe import latency_ms, Probe, proc_cpu_s
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     os.environ['ROS_DOMAIN_ID'] = str(domain)
     cfg = launcher.GraphConfig(scenario=scenario, controller=controller, mode=mode, out=out,
@@ -139,7 +140,6 @@ def run_matrix(scenario: str, controller: str, modes: List[str], duration: float
 
     ``rates``: the realtime control rates (None: the scenario's own).
     """
-    from aftdo_ros.core.scenario import load_scenario
     tmp = tempfile.TemporaryDirectory(prefix='aftdo_bench_modes_')
     base_hz = float(load_scenario(scenario).control_hz)
     runs = []

@@ -38,8 +38,14 @@ import functools
 import json
 import os
 from pathlib import Path
+import sys
 import time
 from typing import Dict, List, Tuple
+
+from aftdo_ros import messages, serialized
+from aftdo_ros.bench import _baseline
+from aftdo_ros.nodes import entry, graph_node
+from aftdo_ros.nodes import process as node_process
 
 #: environment variable naming the folder of the profile files (unset: no profiling)
 ENV = 'AFTDO_PROFILE_DIR'
@@ -130,7 +136,6 @@ class ProfiledExecutor:
 
 
 def _wrap_messages() -> None:
-    from aftdo_ros import messages, serialized
     for module, kind, names in ((messages, 'build', BUILDERS), (messages, 'read', READERS),
                                 (serialized, 'build', SERIALIZED_BUILDERS),
                                 (serialized, 'read', SERIALIZED_READERS)):
@@ -144,11 +149,10 @@ def _wrap_messages() -> None:
 
 
 def _wrap_nodes(process: str) -> None:
-    from aftdo_ros.nodes import graph_node, process
     node_cls = graph_node.GraphNode
     subscribe, publish = node_cls.subscribe, node_cls.publish
     guarded_timer, run_step = node_cls.guarded_timer, node_cls.run_step
-    make_executor = process.make_executor
+    make_executor = node_process.make_executor
 
     def p_subscribe(self, topic, callback, *args, **kwargs):
         name = self.get_name()
@@ -174,7 +178,7 @@ def _wrap_nodes(process: str) -> None:
 
     node_cls.subscribe, node_cls.publish = p_subscribe, p_publish
     node_cls.guarded_timer, node_cls.run_step = p_timer, p_step
-    process.make_executor = lambda kind: ProfiledExecutor(make_executor(kind), process)
+    node_process.make_executor = lambda kind: ProfiledExecutor(make_executor(kind), process)
 
 
 def dump(folder: str, process: str) -> Path:
@@ -203,11 +207,9 @@ def install(process: str) -> bool:
         return False
     baselines = os.environ.get(BASELINE_ENV, '').split(',')
     if 'readers' in baselines:
-        from aftdo_ros import serialized
         serialized.FAST_READERS.clear()     # odometry deserialized by rclpy again
     for which in ('messages', 'cdr'):
         if which in baselines:
-            from aftdo_ros.bench import _baseline
             _baseline.install(which)
             break
     _wrap_messages()
@@ -220,13 +222,11 @@ def main(name: str) -> int:
     """The profiled entry point of graph process ``name``: :func:`install`, then
     :func:`aftdo_ros.nodes.entry.main` (the launcher's command line when profiling)."""
     install(name)
-    from aftdo_ros.nodes import entry
     return entry.main(name)
 
 
 def command(name: str) -> list:
     """Return the argv prefix that starts graph process ``name`` through :func:`main`."""
-    import sys
     return [sys.executable, '-c',
             f'import sys; from aftdo_ros.bench._profile import main; sys.exit(main({name!r}))']
 

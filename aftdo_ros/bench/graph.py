@@ -33,7 +33,7 @@ import time
 import numpy as np
 
 from aftdo_ros import launcher, topics
-from aftdo_ros.bench import summary
+from aftdo_ros.bench import _modes, summary
 from aftdo_ros.core.scenario import load_scenario
 from aftdo_ros.bench._probe import (latency_ms, Probe, PROBE_DEPTH, proc_cpu_s,  # noqa: F401
                                     publisher_rates, rate_table, recorded_counts)
@@ -182,7 +182,6 @@ def main(argv=None) -> int:
 
 def _modes_main(args) -> int:
     """``--modes`` / ``--profile`` (:mod:`aftdo_ros.bench._modes`)."""
-    from aftdo_ros.bench import _modes
     modes = [m.strip() for m in (args.modes or ','.join(_modes.MODES)).split(',') if m.strip()]
     bad = [m for m in modes if m not in _modes.MODES]
     if bad or not modes:

@@ -20,6 +20,7 @@ import os
 import sys
 import time
 
+from aftdo_ros import topics
 from aftdo_ros.commands.output import add_json_flag
 from aftdo_ros.commands.status import CODES, EXIT_FAILED, EXIT_OK
 from aftdo_ros.commands.target import add_target_args, resolve_target
@@ -91,14 +92,14 @@ def send(text: str, namespace: str = '', timeout: float = 10.0):
 
     Returns None when no reply arrived within ``timeout`` wall seconds.
     """
-    import rclpy
-    from rclpy.node import Node
-    from std_msgs.msg import String
+    import rclpy.executors   # rclpy and its messages: only a command that is sent pays them
+    import rclpy.node   # as above
+    from std_msgs.msg import String   # as above
 
-    from aftdo_ros import topics
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
-    node = Node(f'aftdo_fault_cli_{os.getpid()}', namespace=namespace or '/', context=ctx)
+    node = rclpy.node.Node(f'aftdo_fault_cli_{os.getpid()}', namespace=namespace or '/',
+                           context=ctx)
     replies = []
 
     def on_status(msg):
@@ -114,8 +115,7 @@ def send(text: str, namespace: str = '', timeout: float = 10.0):
                                        topics.qos_profile(topics.FAULT_STATUS))
         pub = node.create_publisher(String, topics.FAULT_COMMAND.name,
                                     topics.qos_profile(topics.FAULT_COMMAND))
-        from rclpy.executors import SingleThreadedExecutor
-        ex = SingleThreadedExecutor(context=ctx)
+        ex = rclpy.executors.SingleThreadedExecutor(context=ctx)
         ex.add_node(node)
         deadline = time.monotonic() + timeout
         # the injector itself matched both ways (not just the recorder's reader)
@@ -134,7 +134,7 @@ def send(text: str, namespace: str = '', timeout: float = 10.0):
 
 def run(args) -> int:
     """Send the command and print the injector's reply (one line of JSON on stdout)."""
-    from aftdo_ros.core.faults.injector import check_command
+    from aftdo_ros.core.faults.injector import check_command   # numba: paid by this verb only
     cmd = build_command(args)
     check_command(cmd)     # refused here, before waiting for an injector (ConfigError: 2)
     text = json.dumps(cmd, separators=(',', ':'))

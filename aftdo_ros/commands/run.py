@@ -11,14 +11,16 @@ kept control, 3 sim_node reported a loss of control (``lost control at t =
 ... s (reason)`` in the summary and JSON), 1 the run failed (a node exited
 early or non-zero, a timeout), 2 bad input, 130 interrupted.
 """
+from pathlib import Path
 import sys
 import time
 
+from aftdo_ros import outside
 from aftdo_ros.commands.sim import add_benchmark_args
 from aftdo_ros.commands.status import CODES, lost_control_text, outcome_code
 from aftdo_ros.commands.output import add_force_flag, add_json_flag
-from aftdo_ros.core.registry import MODES
-from aftdo_ros.launcher import GraphConfig, run_graph
+from aftdo_ros.core.registry import CONTROLLERS, MODES, OBSERVER_CHOICES
+from aftdo_ros.launcher import failure_reasons, Graph, GraphConfig, run_graph
 from aftdo_ros.utils import print_json
 
 
@@ -33,10 +35,10 @@ def add_parser(subparsers) -> None:
                     'counts to DIR/stats.')
     p.add_argument('scenario', help='scenario name (config/scenarios) or YAML path')
     p.add_argument('--controller', required=True,
-                   help='controller family: aftdo, smc, smc_robust, adrc or pid (with '
-                        '--without: the family whose defaults the nodes left running use)')
+                   help=f'controller family: {", ".join(CONTROLLERS)} (with --without: the '
+                        'family whose defaults the nodes left running use)')
     p.add_argument('--observer', default='default',
-                   help='observer: aftdo, ndo, eso, none (default: the family default)')
+                   help=f'observer: {", ".join(OBSERVER_CHOICES)} (default: the family default)')
     p.add_argument('--mode', choices=MODES, default='lockstep',
                    help='lockstep: sim time, plant waits for every command (reproducible); '
                         'realtime: wall clock (default lockstep)')
@@ -101,8 +103,6 @@ def first_line(domain_id: int, namespace: str, scenario: str, controller: str, m
 
 def run(args) -> int:
     """Run the graph; return 0 when every node exited cleanly."""
-    from pathlib import Path
-    from aftdo_ros import outside
     without = outside.parse_without(args.without)
     label = outside.controller_name(without, args.controller, args.controller_name)
     out = args.out
@@ -118,7 +118,6 @@ def run(args) -> int:
                       model=args.model, domain_id=args.domain_id,
                       record=not args.no_record, namespace=args.namespace,
                       respawn=args.respawn, force=args.force, compose=args.compose)
-    from aftdo_ros.launcher import Graph
     graph = Graph(cfg)          # config and scenario checked: errors before any process starts
     if not args.force:
         graph.check_out()       # an existing run is refused (with --force: replaced at start)
@@ -131,7 +130,6 @@ def run(args) -> int:
               f'{n} outside node(s) (docs/contract.md)', file=sys.stderr, flush=True)
     res = run_graph(cfg, timeout=args.timeout, progress=True)
     sim = res.stats.get('sim_node', {})
-    from aftdo_ros.launcher import failure_reasons
     loss = sim.get('loss_of_control')
     lost = lost_control_text(loss)
     interrupted = 'interrupted' in res.failed

@@ -22,7 +22,6 @@ A scenario is a YAML mapping (``config/scenarios/<name>.yaml``)::
     observers:                    # per observer, constructor keywords
       aftdo: {L_min: 5.0, mu: 0.01}
     command_filter: 40.0          # optional: command-filter bandwidth (rad/s), attitude.py
-    sweep: {motor: 1, efficiency: [1.0, 0.9, ...], start: 8.5}   # optional
     noise:                        # sensor noise (core/faults/noise.py), 1 sigma; not a fault
       {position: 0.005, velocity: 0.010, attitude: 0.002, body_rate: 0.003}
     model:                        # controllers' + observers' nominal model, factor x truth
@@ -51,10 +50,11 @@ from typing import Any, Optional
 import numpy as np
 
 from aftdo_ros.core import paths, registry
+from aftdo_ros.core.checks import finite_real, integer, is_finite_real
 from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.faults.noise import GROUPS, UNITS, parse_noise
 from aftdo_ros.core.faults.schedule import (ACTUATOR_KINDS, SENSOR_KINDS, WIND_KINDS,
-                                            parse_specs, validate_spec)
+                                            parse_specs)
 from aftdo_ros.core.faults.specs import FaultSpec
 from aftdo_ros.core.plant.quadrotor import hover_state
 from aftdo_ros.core.plant.params import load_preset
@@ -69,11 +69,9 @@ MAX_DURATION_S = 3600.0
 
 KNOWN_KEYS = ('name', 'description', 'preset', 'duration', 'seed', 'rates', 'reference',
               'initial', 'wind', 'faults', 'limits', 'gains', 'observers',
-              'command_filter', 'sweep', 'notes', 'noise', 'model', 'fault_time')
+              'command_filter', 'notes', 'noise', 'model', 'fault_time')
 #: Vehicle parameters a ``model:`` section may scale (factor x the truth).
 MODEL_KEYS = ('mass', 'inertia', 'k_f', 'k_m', 'motor_time_constant')
-FAMILY_KEYS = registry.CONTROLLERS
-OBSERVER_KEYS = registry.OBSERVERS
 
 
 @dataclass
@@ -96,7 +94,6 @@ class Scenario:
     gains: dict = field(default_factory=dict)
     observers: dict = field(default_factory=dict)
     command_filter: float = 40.0
-    sweep: Optional[dict] = None
     description: str = ''
     source: str = ''
     params: Any = None          # VehicleParams (loaded from `preset`): the TRUE plant
@@ -265,9 +262,7 @@ def _num(d: dict, key: str, where: str, default=None, positive=False, nonneg=Fal
         if default is None:
             raise ConfigError(f'{where}.{key}: required')
         return float(default)
-    v = d[key]
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise ConfigError(f'{where}.{key}: must be a number, got {v!r}')
+    v = finite_real(d[key], f'{where}.{key}')
     if positive and v <= 0:
         raise ConfigError(f'{where}.{key}: must be > 0, got {v!r}')
     if nonneg and v < 0:
@@ -348,8 +343,7 @@ def _parse_model(v) -> dict:
     for key, f in v.items():
         if key not in MODEL_KEYS:
             raise ConfigError(f'model.{key}: unknown key (known: {", ".join(MODEL_KEYS)})')
-        if isinstance(f, bool) or not isinstance(f, (int, float)) or not math.isfinite(f) \
-                or f <= 0:
+        if not is_finite_real(f) or f <= 0:
             raise ConfigError(f'model.{key}: must be a factor > 0, got {f!r}')
         out[key] = float(f)
     return out
@@ -371,9 +365,7 @@ def scenario_from_dict(data: dict, source: str = 'scenario', preset: Optional[st
         dur = _num(data, 'duration', 'scenario', positive=True)
     if not (math.isfinite(dur) and 0 < dur <= MAX_DURATION_S):
         raise ConfigError(f'duration: must be in (0, {MAX_DURATION_S:g}] s, got {dur!r}')
-    sd = data.get('seed', 0) if seed is None else seed
-    if isinstance(sd, bool) or not isinstance(sd, int) or sd < 0:
-        raise ConfigError(f'seed: must be an integer >= 0, got {sd!r}')
+    sd = integer(data.get('seed', 0) if seed is None else seed, 'seed', 0)
     rates = _mapping(data.get('rates'), 'rates')
     for key in rates:
         if key not in ('plant_dt', 'control_hz', 'position_hz'):
@@ -401,8 +393,7 @@ def scenario_from_dict(data: dict, source: str = 'scenario', preset: Optional[st
     sat_s = _num(limits, 'saturation_limit_s', 'limits', 2.0, positive=True)
     gains = _mapping(data.get('gains'), 'gains')
     for fam, g in gains.items():
-        if fam not in FAMILY_KEYS:
-            raise ConfigError(f'gains.{fam}: unknown controller (one of {", ".join(FAMILY_KEYS)})')
+        registry.check_controller(fam, f'gains.{fam}')
         for loop in _mapping(g, f'gains.{fam}'):
             if loop not in ('position', 'attitude'):
                 raise ConfigError(f'gains.{fam}.{loop}: unknown loop (position, attitude)')
@@ -412,9 +403,9 @@ def scenario_from_dict(data: dict, source: str = 'scenario', preset: Optional[st
                        where=f'gains.{fam}.{loop}', preset=params.name)
     observers = _mapping(data.get('observers'), 'observers')
     for obs in observers:
-        if obs not in OBSERVER_KEYS:
+        if obs not in registry.OBSERVERS:
             raise ConfigError(f'observers.{obs}: unknown observer (one of '
-                              f'{", ".join(OBSERVER_KEYS)})')
+                              f'{", ".join(registry.OBSERVERS)})')
         try:
             kw = dict(_mapping(observers[obs], f'observers.{obs}'))
             if obs in ('eso', 'ndo'):
@@ -438,7 +429,7 @@ def scenario_from_dict(data: dict, source: str = 'scenario', preset: Optional[st
         initial={}, wind=wind, faults=faults, tilt_max_deg=tilt, saturation_limit_s=sat_s,
         gains=copy.deepcopy(gains), observers=copy.deepcopy(observers),
         command_filter=_num(data, 'command_filter', 'scenario', 40.0, positive=True),
-        sweep=copy.deepcopy(data.get('sweep')), description=str(data.get('description', '')),
+        description=str(data.get('description', '')),
         source=str(source), params=params, noise=noise, model=model,
         explicit_fault_time=t_f)
     if ref_p is None:
@@ -449,12 +440,6 @@ def scenario_from_dict(data: dict, source: str = 'scenario', preset: Optional[st
             raise ConfigError(f'initial.{key}: unknown key (position, yaw)')
     scen.initial = {'position': _vec(init, 'position', 'initial', 3, ref_p),
                     'yaw': _num(init, 'yaw', 'initial', reference['yaw'])}
-    if scen.sweep is not None:
-        sw = _mapping(scen.sweep, 'sweep')
-        effs = sw.get('efficiency')
-        if not isinstance(effs, list) or not effs or not all(
-                isinstance(e, (int, float)) and 0.0 <= e <= 1.0 for e in effs):
-            raise ConfigError('sweep.efficiency: must be a list of numbers in [0, 1]')
     return scen
 
 
@@ -483,24 +468,3 @@ def load_scenario(name_or_path: str, preset: Optional[str] = None, seed: Optiona
     scen = scenario_from_dict(data, source=path.stem, preset=preset, seed=seed,
                               duration=duration, name=None)
     return scen.with_benchmark(noise_scale=noise_scale, model=model)
-
-
-def sweep_scenarios(scen: Scenario) -> list:
-    """Expand a scenario's ``sweep`` into one scenario per efficiency value.
-
-    The sweep ``{motor, efficiency: [...], start, ramp}`` replaces the LOE
-    faults of the scenario by one LOE of that motor per value.
-    """
-    if not scen.sweep:
-        raise ConfigError(f'scenario {scen.name!r}: has no sweep')
-    sw = scen.sweep
-    motor = int(sw.get('motor', 1))
-    start = float(sw.get('start', scen.fault_time or 0.0))
-    others = [f for f in scen.faults if f.kind != 'loe']
-    out = []
-    for eff in sw['efficiency']:
-        spec = validate_spec({'kind': 'loe', 'motor': motor, 'efficiency': float(eff),
-                              'start': start, 'ramp': float(sw.get('ramp', 0.0))}, None, 'sweep')
-        out.append(scen.with_overrides(faults=others + [spec],
-                                       name=f'{scen.name}[{eff:g}]'))
-    return out

@@ -26,9 +26,9 @@ from aftdo_ros import topics as tp
 from aftdo_ros.core.pipeline import AttitudeStage
 from aftdo_ros.nodes.gain_params import GainParameters
 from aftdo_ros.nodes.inputs.dhat import DhatInput
-from aftdo_ros.nodes.inputs.isolation import IsolationInput
+from aftdo_ros.nodes.inputs.isolation_input import IsolationInput
 from aftdo_ros.nodes.inputs.measurement import MeasurementInput
-from aftdo_ros.nodes.inputs.setpoints import SetpointsInput
+from aftdo_ros.nodes.inputs.setpoints_input import SetpointsInput
 from aftdo_ros.nodes.process import run
 from aftdo_ros.nodes.tick_node import TickNode
 

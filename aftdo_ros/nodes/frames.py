@@ -15,20 +15,25 @@ derives ``/tf`` from the odometry for the bag (:mod:`aftdo_ros.recording.tf`).
 """
 from typing import Optional
 
+from geometry_msgs.msg import TransformStamped
 import numpy as np
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 
 from aftdo_ros import messages as m
 from aftdo_ros import topics as tp
 from aftdo_ros import vehicle_model as vm
+from aftdo_ros.core.plant.rotors import rotor_positions
+
+try:    # an optional interface: without tf2_msgs the node publishes no /tf
+    from tf2_msgs.msg import TFMessage
+except ImportError:
+    TFMessage = None
 
 
 def tf_available() -> bool:
     """True when the ``tf2_msgs`` Python interface can be imported."""
-    try:
-        import tf2_msgs.msg  # noqa: F401
-    except ImportError:
-        return False
-    return True
+    return TFMessage is not None
 
 
 def frame_prefix(namespace: str) -> str:
@@ -39,7 +44,6 @@ def frame_prefix(namespace: str) -> str:
 
 def transform(parent: str, child: str, t_ns: int, xyz, quat):
     """Return a ``geometry_msgs/TransformStamped`` (translation m, rotation ``[x, y, z, w]``)."""
-    from geometry_msgs.msg import TransformStamped
     tr = TransformStamped()
     tr.header.stamp = m.to_time(t_ns)
     tr.header.frame_id = parent
@@ -69,7 +73,6 @@ class MeasuredFrame:
         """Publish the measured pose ``y[0:3]`` (m, odom), ``y[6:10]`` (xyzw) stamped ``t_ns``."""
         if not self.enabled:
             return
-        from tf2_msgs.msg import TFMessage
         tr = transform(self.prefix + tp.FRAME_WORLD, self.prefix + tp.FRAME_BODY_MEASURED,
                        t_ns, y[0:3], y[6:10])
         self.node.publish(tp.TF, TFMessage(transforms=[tr]), t_ns)
@@ -79,7 +82,6 @@ class VehicleFrames:
     """The vehicle model and its true pose on the graph (sim_node's part)."""
 
     def __init__(self, node, params, tc: float) -> None:
-        from aftdo_ros.core.plant.rotors import rotor_positions
         self.node = node
         self.tc = float(tc)
         self.prefix = frame_prefix(node.get_namespace())
@@ -103,10 +105,8 @@ class VehicleFrames:
 
     def publish_model(self, t_ns: int) -> None:
         """Publish ``robot_description`` and ``/tf_static`` (once, transient local)."""
-        from std_msgs.msg import String
         self.node.publish(tp.ROBOT_DESCRIPTION, String(data=self.urdf))
         if self.enabled and not self._static_sent:
-            from tf2_msgs.msg import TFMessage
             trs = [transform(p, c, t_ns, xyz, q)
                    for p, c, xyz, q in vm.static_transforms(self.rotors, self.prefix)]
             self.node.publish(tp.TF_STATIC, TFMessage(transforms=trs))
@@ -132,7 +132,6 @@ class VehicleFrames:
         """
         omega = np.asarray(x[13:17], dtype=float)
         if joints:
-            from sensor_msgs.msg import JointState
             js = JointState()
             js.header.stamp = m.to_time(t_ns)
             js.name = list(vm.ROTOR_JOINTS)
@@ -140,7 +139,6 @@ class VehicleFrames:
             js.velocity = [float(s * w) for s, w in zip(self.spin, omega)]
             self.node.publish(tp.JOINT_STATES, js, t_ns)
         if self.enabled:
-            from tf2_msgs.msg import TFMessage
             p = self.prefix
             trs = [transform(p + tp.FRAME_WORLD, p + tp.FRAME_BODY, t_ns, x[0:3], x[6:10])]
             if joints:

@@ -2,7 +2,7 @@
 
 Every node is a thin adapter (message -> numpy -> pipeline stage -> message).
 :class:`GraphNode` is what they have in common: an ``rclpy`` Node that
-declares the common parameters (:mod:`aftdo_ros.nodes.params`), validates
+declares the common parameters (:mod:`aftdo_ros.nodes.parameters`), validates
 runtime changes in an on-set callback, creates publishers/subscriptions from
 :mod:`aftdo_ros.topics` (so names and QoS come from one table), counts
 publishes and receptions per topic, rejects non-finite inputs, and writes a
@@ -23,16 +23,20 @@ import json
 import os
 import sys
 import time
+import traceback
 from typing import Callable, Dict, Optional
 
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 
 from aftdo_ros import diagnostics, messages, serialized, topics
-from aftdo_ros.core.registry import CONTROLLERS, MODES
-from aftdo_ros.nodes.params import (choice, declare_common, EXECUTORS, load_scenario_parameter,
-                                    OBSERVERS, refuse_change, WholeNumberDoubles)
+from aftdo_ros.core.registry import check_observer, CONTROLLERS, MODES
+from aftdo_ros.nodes.parameters import (choice, declare_common, EXECUTORS,
+                                        load_scenario_parameter, OBSERVER_PARAM_VALUES,
+                                        refuse_change, WholeNumberDoubles)
 from aftdo_ros.nodes.process import launcher_died, RunHooks
 
 MAX_HELD_INPUTS = 1000        # realtime: inputs held until the stamp epoch is known
@@ -102,10 +106,8 @@ class GraphNode(RunHooks, WholeNumberDoubles, Node):
 
         self.mode = choice(self, 'mode', MODES)
         self.controller = choice(self, 'controller', CONTROLLERS)
-        self.observer = choice(self, 'observer', OBSERVERS)
-        if self.observer == 'default':
-            from aftdo_ros.core.pipeline import check_observer
-            self.observer = check_observer('default', self.controller)
+        self.observer = choice(self, 'observer', OBSERVER_PARAM_VALUES)
+        self.observer = check_observer(self.observer, self.controller)
         self.executor_kind = choice(self, 'executor', EXECUTORS)
         self.sensor_qos = choice(self, 'sensor_qos', ('auto',) + topics.SENSOR_QOS)
         self.lockstep = self.mode == 'lockstep'
@@ -131,7 +133,6 @@ class GraphNode(RunHooks, WholeNumberDoubles, Node):
             self._run_info_sub = self.create_subscription(
                 topics.message_class(topics.RUN_INFO), topics.RUN_INFO.name, self._on_run_info,
                 topics.qos_profile(topics.RUN_INFO))
-        from rclpy.clock import Clock, ClockType
         self._diag_timer = self.guarded_timer(
             1.0 / topics.DIAGNOSTICS_HZ, self.publish_diagnostics,
             clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -295,7 +296,6 @@ class GraphNode(RunHooks, WholeNumberDoubles, Node):
         included, instead of dying with the writer. Returns False (and logs)
         when some publisher was not fully acknowledged in time.
         """
-        from rclpy.duration import Duration
         if launcher_died():
             timeout_s = 0.0     # every peer dies with the launcher: nobody left to ack
         deadline = time.monotonic() + timeout_s
@@ -320,7 +320,6 @@ class GraphNode(RunHooks, WholeNumberDoubles, Node):
         input can end the node; the count is in the stats (``rejected`` and
         ``events.callback_error``).
         """
-        import traceback
         n = self.events.get('callback_error', 0) + 1
         self.events['callback_error'] = n
         if topic is not None:

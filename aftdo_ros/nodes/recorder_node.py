@@ -83,22 +83,26 @@ import sys
 import time
 from typing import Dict, List, Optional
 
+from diagnostic_msgs.msg import DiagnosticArray
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rcl_interfaces.msg import ParameterType
+from rosgraph_msgs.msg import Clock as ClockMsg
 
 from aftdo_ros import diagnostics, topics
 from aftdo_ros.core.errors import ConfigError
-from aftdo_ros.nodes.params import WholeNumberDoubles
+from aftdo_ros.nodes.parameters import WholeNumberDoubles
 from aftdo_ros.nodes.process import launcher_died, run, RunHooks
 from aftdo_ros.recording import qos as qosmod
 from aftdo_ros.recording import tf as tfmod
 from aftdo_ros.recording.bag import DEFAULT_CHUNK_SIZE, DEFAULT_COMPRESSION, BagWriter
 
 EXECUTOR_ENV = 'AFTDO_RECORDER_EXECUTOR'
-# Subscription history (keep last). 1000 lost messages at 15k msg/s on a loaded 2-core
-# machine (a 67 ms stall); 10000 did not. Memory is only used while a backlog exists.
+# Subscription history (keep last): 10000 rides out a 67 ms stall at 15k msg/s on a loaded
+# 2-core machine (1000 loses messages). Memory is only used while a backlog exists.
 DEFAULT_DEPTH = 10000
 # Messages held (sim time) until the first /clock; beyond this they are dropped.
 MAX_HELD = 10000
@@ -247,13 +251,9 @@ class RecorderNode(RunHooks, WholeNumberDoubles, Node):
         self._sim_ns = None
         self._clock_sub = None
         if self.use_sim_time:
-            from rclpy.qos import QoSProfile, ReliabilityPolicy
-            from rosgraph_msgs.msg import Clock
             self._clock_sub = self.create_subscription(
-                Clock, topics.CLOCK.name, self._on_clock,
+                ClockMsg, topics.CLOCK.name, self._on_clock,
                 QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT), raw=True)
-        from diagnostic_msgs.msg import DiagnosticArray
-        from rclpy.clock import Clock, ClockType
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS.name,
                                                topics.qos_profile(topics.DIAGNOSTICS))
         self._diag_prev = diagnostics.first_snapshot(time.monotonic())

@@ -66,6 +66,7 @@ import time
 from typing import Optional
 
 import numpy as np
+from rclpy.clock import Clock, ClockType
 
 from aftdo_ros import diagnostics
 from aftdo_ros import messages as m
@@ -76,7 +77,7 @@ from aftdo_ros.core.pipeline import PlantStage
 from aftdo_ros.nodes.frames import VehicleFrames
 from aftdo_ros.nodes.graph_node import GraphNode
 from aftdo_ros.nodes.inbox import Inbox
-from aftdo_ros.nodes.params import desc
+from aftdo_ros.nodes.parameters import desc
 from aftdo_ros.nodes.process import run
 
 
@@ -240,7 +241,6 @@ class SimNode(GraphNode):
         Tick 0 is advanced now and tick 1 published now, so the schedule is
         ``t0_wall + k Tc`` with ``t0_wall`` one period back.
         """
-        from rclpy.clock import Clock, ClockType
         self.handshake = False
         self.tick_walls = []
         self._advance()

@@ -28,6 +28,7 @@ from __future__ import annotations
 from dataclasses import replace
 import json
 from pathlib import Path
+import sys
 from typing import Optional, Sequence
 
 import numpy as np
@@ -37,6 +38,8 @@ from aftdo_ros.core.metrics import CHANNELS, estimation_error
 from aftdo_ros.core.observers import bandwidth
 from aftdo_ros.core.pipeline import ObserverStage, observer_params
 from aftdo_ros.core.registry import OBSERVERS
+from aftdo_ros.core.scenario import load_scenario
+from aftdo_ros.core.simulator import simulate
 
 __all__ = ['replay_observer', 'observer_table', 'table_lines', 'write_observers_json',
            'INPUTS']
@@ -169,11 +172,8 @@ def write_observers_json(table: dict, out_dir: 'str | Path') -> Path:
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    """``python -m aftdo_ros.analysis.observers [OUT_DIR]``: the table of paper_b, seed 1,
+    """``python -m aftdo_ros.analysis.observer_table [OUT_DIR]``: the table of paper_b, seed 1,
     AFTDO-FTC's flight, raw and estimated inputs; prints it, writes observers.json."""
-    import sys
-    from aftdo_ros.core.scenario import load_scenario
-    from aftdo_ros.core.simulator import simulate
     argv = sys.argv[1:] if argv is None else list(argv)
     sc = load_scenario('paper_b')
     table = observer_table(sc, simulate(sc, 'aftdo'), inputs=INPUTS)

@@ -1,4 +1,4 @@
-"""The hard benchmark of issue 9: many seeds, measured observer bandwidths, a robustness
+"""The multi-seed benchmark: many seeds, measured observer bandwidths, a robustness
 curve, and the report sections that say what the paper comparison does and does not mean.
 
 Everything runs offline (:func:`aftdo_ros.core.simulator.simulate`, the same
@@ -20,10 +20,12 @@ from __future__ import annotations
 
 from concurrent.futures import ProcessPoolExecutor
 import math
+import multiprocessing as mp
 from typing import Optional, Sequence
 
 import numpy as np
 
+from aftdo_ros.analysis.columns import columns
 from aftdo_ros.analysis.paper import CONTROLLER_NAMES
 from aftdo_ros.core.observers import bandwidth, make_observer
 from aftdo_ros.core.pipeline import observer_params
@@ -33,17 +35,10 @@ from aftdo_ros.core.simulator import simulate
 __all__ = ['SUMMARY_KEYS', 'run_seeds', 'summarise', 'robustness', 'observer_bandwidths',
            'report_sections', 'ROBUSTNESS_SCALES', 'agreement']
 
-#: Metrics summarised over seeds, with their table headers and decimals.
-SUMMARY_KEYS = (
-    ('overshoot_pct', 'overshoot %', 2),
-    ('fault_response_pct', 'fault response %', 2),
-    ('estimation_error_pct', 'est. error % (t_f+0.5..5 s)', 2),
-    ('estimation_error_transient_pct', 'est. error % (t_f..t_f+2 s)', 1),
-    ('estimation_peak_pct', 'est. peak %', 0),
-    ('estimation_time_90_s', 'est. 90 % time s', 2),
-    ('recovery_time_s', 'recovery 0.05 m s', 2),
-    ('max_tilt_deg', 'max tilt deg', 1),
-)
+#: Metrics summarised over seeds, with their table headers and decimals (``columns``).
+SUMMARY_KEYS = columns(('overshoot_pct', 'fault_response_pct', 'estimation_error_pct',
+                        'estimation_error_transient_pct', 'estimation_peak_pct',
+                        'estimation_time_90_s', 'recovery_time_s', 'max_tilt_deg'))
 #: Noise scales of the robustness curve (x the scenario's sigmas).
 ROBUSTNESS_SCALES = (1.0, 2.0, 3.0, 4.0, 6.0, 8.0)
 
@@ -59,7 +54,6 @@ def _one(job):
 def _map(jobs, workers: int):
     if workers <= 1 or len(jobs) <= 1:
         return [_one(j) for j in jobs]
-    import multiprocessing as mp
     ctx = mp.get_context('spawn')
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as ex:
         return list(ex.map(_one, jobs, chunksize=max(1, len(jobs) // (4 * workers))))

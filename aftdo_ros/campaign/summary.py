@@ -1,4 +1,4 @@
-"""Campaign report: ``report.md`` with PNG figures beside it, from the result table.
+"""Campaign summary: ``report.md`` with PNG figures beside it, from the result table.
 
 - Summary per controller label: runs, survival rate (no loss of control, no
   error), median and 90th percentile overshoot, median recovery time and
@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+
+from aftdo_ros.analysis.plots import pyplot
 
 SURVIVAL_NOTE = 'survival = no loss of control (simulator verdict) and no error'
 
@@ -61,9 +63,7 @@ def _bins(camp, df, name):
 
 def heatmaps(camp, df, out: Path) -> list:
     """Survival and median-overshoot heatmaps over ``report.heatmap``; the PNG names."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     ax_x, ax_y = camp.report['heatmap']
     xl, xi = _bins(camp, df, ax_x)
     yl, yi = _bins(camp, df, ax_y)
@@ -115,9 +115,7 @@ def heatmaps(camp, df, out: Path) -> list:
 
 def cdfs(camp, df, out: Path) -> str:
     """CDFs of overshoot (runs that kept control) and recovery time per controller."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.8), layout='constrained')
     ok = _ok(df).to_numpy()
     for c in [c.label for c in camp.controllers]:
@@ -157,7 +155,7 @@ def worst_runs(df, k: int):
     for _, g in d.groupby('label', sort=False):
         parts.append(g.sort_values(['_bad', '_m', 'run'], ascending=[False, False, True])
                      .head(k))
-    import pandas as pd
+    import pandas as pd   # the campaign extra: this module loads without it
     return pd.concat(parts).drop(columns=['_bad', '_m'])
 
 
@@ -201,7 +199,7 @@ def replay_command(path: Path, spec: dict) -> str:
             f"--observer {spec['observer']} --json")
 
 
-def write_report(camp, df, out: Path, runs_by_index: dict) -> Path:
+def write_summary(camp, df, out: Path, runs_by_index: dict) -> Path:
     """Write ``report.md`` and its PNGs into ``out``; return the Markdown path."""
     out = Path(out)
     lines = [f'# Campaign {camp.name}', '']

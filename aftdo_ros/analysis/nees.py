@@ -8,7 +8,7 @@ states its consistency: the normalised estimation error squared of
 ``[p, v]`` (6 degrees of freedom) and of the attitude (3) per tick, its mean and
 the share of ticks inside the two-sided 95 % chi-square band.
 
-``python -m aftdo_ros.analysis.estimation [SEEDS]`` prints the NEES table of
+``python -m aftdo_ros.analysis.nees [SEEDS]`` prints the NEES table of
 docs/estimation.md (paper_b without its faults, every family, seeds 1..SEEDS).
 """
 from __future__ import annotations
@@ -16,9 +16,14 @@ from __future__ import annotations
 import sys
 
 import numpy as np
+from scipy.stats import chi2
+import yaml
 
 from aftdo_ros.core.estimation import COV_INDEX, StateEstimator
+from aftdo_ros.core.paths import config_dir
 from aftdo_ros.core.rotation import quat_multiply
+from aftdo_ros.core.scenario import scenario_from_dict
+from aftdo_ros.core.simulator import simulate
 
 __all__ = ['replay', 'nees_summary', 'no_fault_scenario']
 
@@ -80,7 +85,6 @@ def nees_summary(rep: dict, t0: float = 2.0) -> dict:
     """``{'pv': {...}, 'att': {...}}``: per group the degrees of freedom, mean NEES over
     ``t >= t0`` (s), the share of ticks inside the two-sided 95 % chi-square band and
     the share above it."""
-    from scipy.stats import chi2
     sel = rep['t'] >= t0
     out = {}
     for key, dof in (('pv', 6), ('att', 3)):
@@ -94,9 +98,6 @@ def nees_summary(rep: dict, t0: float = 2.0) -> dict:
 
 def no_fault_scenario(name: str = 'paper_b', seed: int = 1, duration: float | None = None):
     """Scenario ``name`` without its ``faults`` (noise, wind and mismatch kept)."""
-    import yaml
-    from aftdo_ros.core.paths import config_dir
-    from aftdo_ros.core.scenario import scenario_from_dict
     data = yaml.safe_load((config_dir() / 'scenarios' / f'{name}.yaml').read_text())
     data.pop('faults', None)
     return scenario_from_dict(data, name=f'{name}_no_fault', seed=seed, duration=duration)
@@ -104,7 +105,6 @@ def no_fault_scenario(name: str = 'paper_b', seed: int = 1, duration: float | No
 
 def main(argv=None) -> int:
     """Print the NEES table of docs/estimation.md."""
-    from aftdo_ros.core.simulator import simulate
     argv = sys.argv[1:] if argv is None else argv
     seeds = int(argv[0]) if argv else 3
     print('| controller | seed | NEES p,v mean (6 dof) | inside 95 % band | above | '

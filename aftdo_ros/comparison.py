@@ -26,19 +26,18 @@ from typing import Callable, List, Optional, Sequence, TextIO
 
 import yaml
 
-from aftdo_ros.analysis import benchmark as bm
-from aftdo_ros.analysis.observers import INPUTS as OBSERVER_INPUTS, observer_table
-from aftdo_ros.analysis.observers import table_lines as observer_table_lines
-from aftdo_ros.analysis.observers import write_observers_json
+from aftdo_ros.analysis import seeds as bm
+from aftdo_ros.analysis.observer_table import INPUTS as OBSERVER_INPUTS, observer_table
+from aftdo_ros.analysis.observer_table import table_lines as observer_table_lines
+from aftdo_ros.analysis.observer_table import write_observers_json
 from aftdo_ros.analysis.paper import is_paper_scenario
 from aftdo_ros.analysis.report import table3_text, write_report
 from aftdo_ros.analysis.rundata import load_run
 from aftdo_ros.core import paths
 from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.metrics import compute_metrics
-from aftdo_ros.core.pipeline import check_observer
 from aftdo_ros.core.plant.params import load_preset
-from aftdo_ros.core.registry import CONTROLLERS, MODES
+from aftdo_ros.core.registry import check_controller, check_observer, MODES
 from aftdo_ros.core.scenario import load_scenario
 from aftdo_ros.core.simulator import run_info, simulate
 from aftdo_ros.launcher import GraphConfig, run_graph
@@ -84,8 +83,7 @@ def parse_controllers(text: 'str | Sequence[str]') -> list:
     if not names:
         raise ConfigError('controllers: empty list')
     for n in names:
-        if n not in CONTROLLERS:
-            raise ConfigError(f'controllers: {n!r} unknown (one of: {", ".join(CONTROLLERS)})')
+        check_controller(n, 'controllers')
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise ConfigError(f'controllers: listed twice: {", ".join(dup)}')
@@ -203,7 +201,7 @@ def compare(scenario: str, controllers: 'str | Sequence[str]', out_dir: 'str | P
         Also fly ``seeds`` seeds offline (from the scenario's seed on) and add their
         median and 10-90 % ranges, the measured observer bandwidths, the observer
         table on common data and the paper caveats to the report
-        (``analysis.benchmark``, ``benchmark.json``, ``observers.json``); 0: not.
+        (``analysis.seeds``, ``benchmark.json``, ``observers.json``); 0: not.
     robustness_scales : sequence of float, optional
         Noise scales of the robustness curve over those seeds (None: no curve).
     force : bool
@@ -295,8 +293,8 @@ def compare(scenario: str, controllers: 'str | Sequence[str]', out_dir: 'str | P
 
 def _benchmark(scenario_arg, names, metrics, n_seeds, seed, duration, bench, scales, stream,
                out: Path, graph: bool = True):
-    """The offline multi-seed benchmark of ``analysis.benchmark``; writes benchmark.json
-    and, for a scenario with a fault, observers.json (``analysis.observers``: every
+    """The offline multi-seed benchmark of ``analysis.seeds``; writes benchmark.json
+    and, for a scenario with a fault, observers.json (``analysis.observer_table``: every
     observer replayed on AFTDO-FTC's flight of the first seed, or the first
     controller's).
 
