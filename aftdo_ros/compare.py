@@ -171,7 +171,7 @@ def compare(scenario: str, controllers: 'str | Sequence[str]', out_dir: 'str | P
             preset: Optional[str] = None, duration: Optional[float] = None,
             force: bool = False, timeout: Optional[float] = None,
             noise_scale: Optional[float] = None, model: Optional[str] = None,
-            seeds: int = 0, robustness_scales: Optional[Sequence[float]] = None,
+            estimator: Optional[str] = None, seeds: int = 0, robustness_scales: Optional[Sequence[float]] = None,
             stream: Optional[TextIO] = None,
             title: Optional[str] = None,
             on_run: Optional[Callable[[str, Path], None]] = None) -> CompareResult:
@@ -197,6 +197,9 @@ def compare(scenario: str, controllers: 'str | Sequence[str]', out_dir: 'str | P
         Scale of the scenario's sensor noise (0 = off; None = the scenario's).
     model : str, optional
         ``'exact'``: the controllers' model is the plant (None: the scenario's).
+    estimator : str, optional
+        ``'shared'`` or ``'none'``: the controllers' and the observer's input (None:
+        the scenario's; docs/estimation.md).
     seeds : int
         Also fly ``seeds`` seeds offline (from the scenario's seed on) and add their
         median and 10-90 % ranges, the measured observer bandwidths, the observer
@@ -239,7 +242,7 @@ def compare(scenario: str, controllers: 'str | Sequence[str]', out_dir: 'str | P
                 raise ConfigError(f'out: {run_dir} already exists (use --force to replace it)')
             shutil.rmtree(run_dir)
     scenario_arg = _scenario_arg(scenario, preset, out)
-    bench = {'noise_scale': noise_scale, 'model': model}
+    bench = {'noise_scale': noise_scale, 'model': model, 'estimator': estimator}
     if offline:  # validate the scenario before the first run
         load_scenario(scenario_arg, seed=seed, duration=duration, **bench)
 
@@ -315,7 +318,8 @@ def _benchmark(scenario_arg, names, metrics, n_seeds, seed, duration, bench, sca
                      f'{", ".join(f"{k:g}" for k in scales)}\n')
         stream.flush()
         robust = bm.robustness(scenario_arg, names, seeds, scales=scales,
-                               model=bench.get('model'), duration=duration)
+                               model=bench.get('model'), duration=duration,
+                               estimator=bench.get('estimator'))
     bws = bm.observer_bandwidths(sc0)
     obs_lines = []
     flown = 'aftdo' if 'aftdo' in names else names[0]

@@ -101,6 +101,8 @@ class GraphConfig:
         Scale of the scenario's sensor noise (0 = off; None = the scenario's).
     model : str or None
         ``'exact'``: the controllers' model is the plant (None/'scenario': as written).
+    estimator : str or None
+        ``'shared'`` or ``'none'``: the state estimator (None: the scenario's).
     domain_id : int or None
         ROS_DOMAIN_ID (None: a fresh one).
     record : bool
@@ -131,6 +133,7 @@ class GraphConfig:
     duration: Optional[float] = None
     noise_scale: Optional[float] = None
     model: Optional[str] = None
+    estimator: Optional[str] = None
     domain_id: Optional[int] = None
     record: bool = True
     namespace: str = ''
@@ -160,6 +163,9 @@ class GraphConfig:
             raise ConfigError(f'noise_scale: {self.noise_scale} must be >= 0')
         if self.model not in (None, '', 'scenario', 'exact'):
             raise ConfigError(f"model: {self.model!r} is not 'scenario' or 'exact'")
+        if self.estimator not in (None, ''):
+            from aftdo_ros.core.scenario import check_estimator
+            check_estimator(self.estimator)
         # the scenario itself, with the overrides, before any process starts
         load_scenario(str(paths.resolve('scenarios', self.scenario)), seed=self.seed,
                       duration=self.duration)
@@ -257,6 +263,8 @@ class Graph:
                 params['noise_scale'] = float(cfg.noise_scale)
             if cfg.model:
                 params['model'] = str(cfg.model)
+            if cfg.estimator:
+                params['estimator'] = str(cfg.estimator)
             params['expect_recorder'] = bool(cfg.record)
             if cfg.extra_subscribers:
                 params['extra_subscribers'] = ','.join(cfg.extra_subscribers)

@@ -49,9 +49,9 @@ ROBUSTNESS_SCALES = (1.0, 2.0, 3.0, 4.0, 6.0, 8.0)
 
 
 def _one(job):
-    scenario, controller, seed, noise_scale, model, duration = job
+    scenario, controller, seed, noise_scale, model, duration, estimator = job
     sc = load_scenario(scenario, seed=seed, noise_scale=noise_scale, model=model,
-                       duration=duration)
+                       duration=duration, estimator=estimator)
     m = simulate(sc, controller).metrics()
     return controller, seed, noise_scale, m
 
@@ -67,10 +67,12 @@ def _map(jobs, workers: int):
 
 def run_seeds(scenario: str, controllers: Sequence[str], seeds: Sequence[int], *,
               noise_scale: Optional[float] = None, model: Optional[str] = None,
-              duration: Optional[float] = None, workers: int = 2) -> dict:
-    """``{controller: [metrics of seed s, ...]}`` (seed order) of the offline runs."""
-    jobs = [(scenario, c, int(s), noise_scale, model, duration) for c in controllers
-            for s in seeds]
+              duration: Optional[float] = None, estimator: Optional[str] = None,
+              workers: int = 2) -> dict:
+    """``{controller: [metrics of seed s, ...]}`` (seed order) of the offline runs
+    (``estimator``: ``shared`` or ``none``, None: the scenario's)."""
+    jobs = [(scenario, c, int(s), noise_scale, model, duration, estimator)
+            for c in controllers for s in seeds]
     out = {c: [] for c in controllers}
     for c, _s, _k, m in _map(jobs, workers):
         out[c].append(m)
@@ -100,7 +102,8 @@ def summarise(by_controller: dict) -> dict:
 
 def robustness(scenario: str, controllers: Sequence[str], seeds: Sequence[int], *,
                scales: Sequence[float] = ROBUSTNESS_SCALES, model: Optional[str] = None,
-               duration: Optional[float] = None, workers: int = 2) -> dict:
+               duration: Optional[float] = None, estimator: Optional[str] = None,
+               workers: int = 2) -> dict:
     """Per controller: ``{'survived': highest scale with no loss over the seeds (0.0 if
     none), 'first_loss': scale of the first loss or None, 'losses': {scale: n}}``."""
     out = {c: {'survived': 0.0, 'first_loss': None, 'losses': {}} for c in controllers}
@@ -108,7 +111,7 @@ def robustness(scenario: str, controllers: Sequence[str], seeds: Sequence[int], 
     for k in scales:
         if not alive:
             break
-        jobs = [(scenario, c, int(s), float(k), model, duration) for c in alive
+        jobs = [(scenario, c, int(s), float(k), model, duration, estimator) for c in alive
                 for s in seeds]
         lost = {c: 0 for c in alive}
         for c, _s, _k, m in _map(jobs, workers):

@@ -69,7 +69,8 @@ def run(args) -> int:
     res = compare(args.scenario, args.controllers, args.out, offline=args.offline,
                   mode=args.mode, seed=args.seed, preset=args.preset, duration=args.duration,
                   force=args.force, timeout=args.timeout, title=args.title,
-                  noise_scale=args.noise_scale, model=args.model, seeds=args.seeds,
+                  noise_scale=args.noise_scale, model=args.model,
+                  estimator=args.estimator, seeds=args.seeds,
                   robustness_scales=ROBUSTNESS_SCALES if args.robustness else None)
     out = sys.stderr if args.json else sys.stdout
     print(res.table, file=out)

@@ -95,7 +95,7 @@ def run(args) -> int:
     cfg = GraphConfig(scenario=args.scenario, controller=args.controller,
                       observer=args.observer, mode=args.mode, out=out, seed=args.seed,
                       duration=args.duration, noise_scale=args.noise_scale,
-                      model=args.model, domain_id=args.domain_id,
+                      model=args.model, estimator=args.estimator, domain_id=args.domain_id,
                       record=not args.no_record, namespace=args.namespace,
                       respawn=args.respawn, force=args.force)
     from aftdo_ros.launcher import Graph

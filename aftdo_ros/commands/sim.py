@@ -13,18 +13,24 @@ import shutil
 from aftdo_ros.commands.output import add_force_flag, add_json_flag
 from aftdo_ros.commands.status import lost_control_text, outcome_code
 from aftdo_ros.core.errors import ConfigError
-from aftdo_ros.core.registry import CONTROLLERS, OBSERVER_CHOICES
+from aftdo_ros.core.registry import (CONTROLLERS, DEFAULT_ESTIMATOR, ESTIMATORS,
+                                     OBSERVER_CHOICES)
 from aftdo_ros.utils import print_json, progress_bar
 
 
 def add_benchmark_args(p) -> None:
-    """``--noise-scale K`` and ``--model {scenario,exact}`` (sim, run, compare)."""
+    """``--noise-scale K``, ``--model {scenario,exact}`` and ``--estimator {shared,none}``
+    (sim, run, compare)."""
     p.add_argument('--noise-scale', type=float, default=None, metavar='K',
                    help='scale the scenario\'s sensor noise sigmas by K (0 = no noise; '
                         'default: the scenario\'s, 1)')
     p.add_argument('--model', choices=['scenario', 'exact'], default=None,
                    help='controllers\' nominal model: the scenario\'s model: section '
                         '(default, mismatched in the paper scenarios) or exact (the plant)')
+    p.add_argument('--estimator', choices=list(ESTIMATORS), default=None,
+                   help='state estimator: shared (one estimate for every controller and '
+                        'the observer, docs/estimation.md) or none (the raw measurement); '
+                        f'default: the scenario\'s, else {DEFAULT_ESTIMATOR}')
 
 
 def add_parser(subparsers) -> None:
@@ -108,7 +114,8 @@ def run(args) -> int:
     from aftdo_ros.core.pipeline import check_observer
 
     scen = load_scenario(args.scenario, preset=args.preset, seed=args.seed,
-                         duration=args.duration, noise_scale=args.noise_scale, model=args.model)
+                         duration=args.duration, noise_scale=args.noise_scale, model=args.model,
+                         estimator=args.estimator)
     observer = check_observer(args.observer, args.controller)
     sink = None
     if args.out and os.path.exists(args.out):

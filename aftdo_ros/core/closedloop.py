@@ -105,12 +105,13 @@ def new_log(N: int) -> Log:
 
 
 @njit(cache=True)
-def run_ticks(k0, k1, loop, plan, log, wires, plant, obs, pos, att):
+def run_ticks(k0, k1, loop, plan, log, wires, plant, est, obs, pos, att):
     """Ticks ``k0 .. k1 - 1`` of the closed loop (module docstring), in place.
 
     ``loop`` a :class:`LoopState`, ``plan`` the :class:`Plan` rows of these ticks,
-    ``log`` the :class:`Log`; ``wires``, ``plant``, ``obs``, ``pos``, ``att`` the
-    records of the stages (``stages``). Returns the number of ticks run (less than
+    ``log`` the :class:`Log`; ``wires``, ``plant``, ``est``, ``obs``, ``pos``, ``att``
+    the records of the stages (``stages``). The observer and the controllers read
+    ``est.y``, the estimator stage's output (the shared estimate or ``y``). Returns the number of ticks run (less than
     ``k1 - k0`` after a crash with ``stop_on_crash`` or a non-finite state), or -1
     when the loss isolator reaches a decision (left to the stage loop).
     """
@@ -125,6 +126,7 @@ def run_ticks(k0, k1, loop, plan, log, wires, plant, obs, pos, att):
                                           loop.yaw_ref)
     x, d_true = plant.x, plant.d_true
     d, eff, p_out, a_out = obs.d, obs.eff.norm, pos.ctrl.out, att.ctrl.out
+    yh = est.y
     Tc, ground_z, tol = loop.c[0], loop.c[1], loop.c[2]
     every, stop_crash = loop.n[0], loop.n[1] != 0
     lo, hi = wires.lim[0], wires.lim[1]
@@ -139,7 +141,8 @@ def run_ticks(k0, k1, loop, plan, log, wires, plant, obs, pos, att):
         for i in range(17):
             Lstate[k, i] = x[i]
         st.measure_step(wires, x, draw[j], s_on[j], s_off[j], y)
-        hyp = st.observer_stage_step(obs, t, y, cmd_prev, math.nan)
+        st.estimator_stage_step(est, t, y, cmd_prev)
+        hyp = st.observer_stage_step(obs, t, yh, cmd_prev, math.nan)
         if hyp >= 0:
             return -1
         for i in range(3):
@@ -150,11 +153,11 @@ def run_ticks(k0, k1, loop, plan, log, wires, plant, obs, pos, att):
             for i in range(3):
                 p_ref[i] = r[i]
             yaw_ref[0] = r[9]
-            st.position_stage_step(pos, t, y, r, d)
+            st.position_stage_step(pos, t, yh, r, d)
             for i in range(4):
                 q_d[i] = p_out[i]
             f_T[0] = p_out[4]
-        st.attitude_stage_step(att, t, y, q_d, f_T[0], dha)
+        st.attitude_stage_step(att, t, yh, q_d, f_T[0], dha)
         for i in range(4):
             cmd[i] = a_out[i]
         st.actuate_step(wires, cmd, alpha[j], app)
@@ -290,8 +293,8 @@ def plan(scenario, injector, N: int):
 def run(scenario, stages: dict, stop_on_loss: bool, ground_z: float, progress=None) -> dict:
     """Run the whole scenario through :func:`run_ticks` on the stage objects' records.
 
-    ``stages``: ``plant``, ``injector``, ``observer``, ``position``, ``attitude``
-    (pipeline stage objects, fresh). Returns the per-tick arrays of :class:`Log`
+    ``stages``: ``plant``, ``injector``, ``estimator``, ``observer``, ``position``,
+    ``attitude`` (pipeline stage objects, fresh). Returns the per-tick arrays of :class:`Log`
     (``codes`` the loss-of-control codes of ``tick_check``), ``n`` (ticks run) and
     ``events`` (``injector.active`` dicts where the active set changed); None when
     the loss isolator reaches a decision (the stages are then spent: ``reset()``
@@ -317,7 +320,8 @@ def run(scenario, stages: dict, stop_on_loss: bool, ground_z: float, progress=No
                      np.array([float(params.weight)]), np.array(p0, dtype=float),
                      np.array([float(yaw0)]))
     log = new_log(N)
-    records = (wires, plant.record, obs.record, pos.record, att.record)
+    records = (wires, plant.record, stages['estimator'].record, obs.record, pos.record,
+               att.record)
     events = []
     n_done = 0
     for k0, k1, changed in segments:

@@ -1,4 +1,4 @@
-"""The five pipeline stages: the only thing the nodes and the offline simulator call.
+"""The six pipeline stages: the only thing the nodes and the offline simulator call.
 
 One class per node (docs/internals.md "Pipeline stages"); the offline
 simulator (``core.simulator``) calls them in exactly the order of the
@@ -6,11 +6,16 @@ lockstep graph, so an offline run and a lockstep run agree. One control tick
 ``k`` at ``t_k``::
 
     y     = injector.measure(t_k, plant.state[:13])
-    d_hat = observer.update(t_k, y, cmd_prev)          # cmd applied over [t_{k-1}, t_k]
-    if k % (Tp/Tc) == 0: q_d, f = position.update(t_k, y, d_hat)
-    cmd   = attitude.update(t_k, y, d_hat, q_d, f)
+    y_hat = estimator.update(t_k, y, cmd_prev)         # cmd applied over [t_{k-1}, t_k]
+    d_hat = observer.update(t_k, y_hat, cmd_prev)
+    if k % (Tp/Tc) == 0: q_d, f = position.update(t_k, y_hat, d_hat)
+    cmd   = attitude.update(t_k, y_hat, d_hat, q_d, f)
     app   = injector.actuate(t_k, cmd); w = injector.wind(t_k)
     plant.advance(app, cmd, w)                          # -> t_{k+1}
+
+``y_hat`` is the shared state estimate (``scenario.estimator == 'shared'``,
+docs/estimation.md) or ``y`` itself (``'none'``): every controller family and
+the observer get the same input.
 
 Periods: ``Tc = 1 / scenario.control_hz``, ``Tp = 1 / scenario.position_hz``,
 plant step ``scenario.plant_dt``. The stages take the time of each call and
@@ -36,6 +41,7 @@ from aftdo_ros.core.controllers.laws import G, gain_array
 from aftdo_ros.core.controllers.position import PositionController
 from aftdo_ros.core.controllers.reduced_attitude import ReducedAttitudeController, recoverable
 from aftdo_ros.core.errors import ConfigError
+from aftdo_ros.core.estimation import StateEstimator
 from aftdo_ros.core.faults.injector import FaultInjector
 from aftdo_ros.core.diagnosis.isolation import (EffectivenessEstimator, LossIsolator,
                                                 isolation_params)
@@ -228,6 +234,62 @@ class InjectorStage:
     def changed(self, t: float) -> bool:
         """True when the active set changed since the last call."""
         return self._inj.changed(t)
+
+
+class EstimatorStage:
+    """The shared state estimator (estimator_node; docs/estimation.md).
+
+    ``update(t, y13, omega_cmd_prev4) -> y_hat13``: the estimate in the measurement
+    layout ``[p, v, q, w]`` from the raw measurement and the command applied over
+    ``[t_prev, t]``, or the raw measurement itself for ``scenario.estimator ==
+    'none'``. The position and attitude controllers of every family and the
+    observer read ``y_hat`` where they would read ``y``.
+
+    Attributes
+    ----------
+    name : str
+        ``'shared'`` or ``'none'``.
+    estimator : StateEstimator
+        The filter (``core.estimation``), sharing the stage's record ``record.est``.
+    """
+
+    def __init__(self, scenario, estimator: str | None = None) -> None:
+        self.scenario = scenario
+        self.name = str(estimator or scenario.estimator)
+        if self.name not in st.EST_CODE:
+            raise ConfigError(f'estimator: {self.name!r} unknown (one of: '
+                              f'{", ".join(registry.ESTIMATORS)})')
+        self.estimator = StateEstimator(scenario.nominal_params, scenario.control_dt,
+                                        noise=scenario.noise)
+        self.record = st.EstimatorStageState(
+            np.array([st.EST_CODE[self.name]], dtype=np.int64), self.estimator.state,
+            np.zeros(13))
+        self._initial = st.copy_record(self.record)
+
+    @property
+    def shared(self) -> bool:
+        """True when the stage runs the shared estimator."""
+        return self.name == 'shared'
+
+    def reset(self) -> None:
+        """Back to the state at construction."""
+        st.restore_record(self.record, self._initial)
+
+    def update(self, t: float, y13, omega_cmd_prev4) -> np.ndarray:
+        """The controllers' input (13,) at ``t`` (s): the estimate, or ``y13``."""
+        st.estimator_stage_step(self.record, float(t), np.asarray(y13, dtype=float),
+                                np.asarray(omega_cmd_prev4, dtype=float))
+        return self.record.y.copy()
+
+    @property
+    def gyro_bias(self) -> np.ndarray:
+        """The gyro bias estimate (3,), rad/s, body (zeros for ``none``)."""
+        return self.estimator.gyro_bias
+
+    def odometry_covariance(self) -> tuple:
+        """``(pose, twist)`` 6 x 6 covariances of the estimate
+        (``StateEstimator.odometry_covariance``)."""
+        return self.estimator.odometry_covariance()
 
 
 class ObserverStage:

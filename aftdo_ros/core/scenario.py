@@ -28,6 +28,7 @@ A scenario is a YAML mapping (``config/scenarios/<name>.yaml``)::
     model:                        # controllers' + observers' nominal model, factor x truth
       {mass: 1.10, inertia: 0.85, k_f: 0.95, motor_time_constant: 1.5}   # or: exact
     fault_time: 8.5               # optional explicit fault time t_f (s) of the metrics
+    estimator: none               # or shared: the state estimator (docs/estimation.md)
 
 Benchmark conditions (docs/faults.md#sensor-noise). ``noise`` and ``model`` are not
 faults: the fault time is the explicit ``fault_time`` or else the earliest
@@ -69,7 +70,7 @@ MAX_DURATION_S = 3600.0
 
 KNOWN_KEYS = ('name', 'description', 'preset', 'duration', 'seed', 'rates', 'reference',
               'initial', 'wind', 'faults', 'limits', 'gains', 'observers',
-              'command_filter', 'sweep', 'notes', 'noise', 'model', 'fault_time')
+              'command_filter', 'sweep', 'notes', 'noise', 'model', 'fault_time', 'estimator')
 #: Vehicle parameters a ``model:`` section may scale (factor x the truth).
 MODEL_KEYS = ('mass', 'inertia', 'k_f', 'k_m', 'motor_time_constant')
 FAMILY_KEYS = registry.CONTROLLERS
@@ -103,6 +104,7 @@ class Scenario:
     noise: dict = field(default_factory=dict)   # faults.noise.parse_noise of `noise:`
     model: dict = field(default_factory=dict)   # factors of MODEL_KEYS; {} = exact
     explicit_fault_time: Optional[float] = None
+    estimator: str = registry.DEFAULT_ESTIMATOR   # registry.ESTIMATORS: the controllers' and observer's input
 
     # ---------------------------------------------------------------- rates
     @property
@@ -172,10 +174,14 @@ class Scenario:
         return replace(p.with_overrides(ch), name=p.name)
 
     def with_benchmark(self, noise_scale: Optional[float] = None,
-                       model: Optional[str] = None) -> 'Scenario':
-        """Copy with the noise scaled to ``noise_scale`` (None: unchanged) and, for
-        ``model='exact'``, the exact nominal model (``'scenario'``/None: unchanged)."""
+                       model: Optional[str] = None,
+                       estimator: Optional[str] = None) -> 'Scenario':
+        """Copy with the noise scaled to ``noise_scale`` (None: unchanged), for
+        ``model='exact'`` the exact nominal model (``'scenario'``/None: unchanged), and
+        the state estimator ``estimator`` (``shared`` or ``none``; None: unchanged)."""
         changes = {}
+        if estimator not in (None, ''):
+            changes['estimator'] = check_estimator(estimator)
         if noise_scale is not None:
             k = float(noise_scale)
             if not (math.isfinite(k) and k >= 0.0):
@@ -248,6 +254,7 @@ class Scenario:
             'fault_time_source': self.fault_time_source,
             'noise': self.describe_noise(),
             'model': self.describe_model(),
+            'estimator': self.estimator,
             'reference': copy.deepcopy(self.reference),
             'faults': [f.to_dict() for f in self.faults],
             'wind': [w.to_dict() for w in self.wind],
@@ -440,7 +447,7 @@ def scenario_from_dict(data: dict, source: str = 'scenario', preset: Optional[st
         command_filter=_num(data, 'command_filter', 'scenario', 40.0, positive=True),
         sweep=copy.deepcopy(data.get('sweep')), description=str(data.get('description', '')),
         source=str(source), params=params, noise=noise, model=model,
-        explicit_fault_time=t_f)
+        explicit_fault_time=t_f, estimator=check_estimator(data.get('estimator', registry.DEFAULT_ESTIMATOR)))
     if ref_p is None:
         ref_p = [float(v) for v in scen.reference_at(0.0)[0]]
     init = _mapping(data.get('initial'), 'initial')
@@ -460,7 +467,7 @@ def scenario_from_dict(data: dict, source: str = 'scenario', preset: Optional[st
 
 def load_scenario(name_or_path: str, preset: Optional[str] = None, seed: Optional[int] = None,
                   duration: Optional[float] = None, noise_scale: Optional[float] = None,
-                  model: Optional[str] = None) -> Scenario:
+                  model: Optional[str] = None, estimator: Optional[str] = None) -> Scenario:
     """Load and validate a scenario by name (``config/scenarios/``) or path.
 
     Parameters
@@ -473,6 +480,8 @@ def load_scenario(name_or_path: str, preset: Optional[str] = None, seed: Optiona
         Scale every noise sigma (0 = no noise); see :meth:`Scenario.with_benchmark`.
     model : str, optional
         ``'exact'``: the controllers' model is the plant (``'scenario'``: as written).
+    estimator : str, optional
+        ``'shared'`` or ``'none'`` (overrides the scenario's ``estimator:``).
 
     Raises
     ------
@@ -482,7 +491,15 @@ def load_scenario(name_or_path: str, preset: Optional[str] = None, seed: Optiona
     data, path = paths.load_yaml('scenarios', name_or_path)
     scen = scenario_from_dict(data, source=path.stem, preset=preset, seed=seed,
                               duration=duration, name=None)
-    return scen.with_benchmark(noise_scale=noise_scale, model=model)
+    return scen.with_benchmark(noise_scale=noise_scale, model=model, estimator=estimator)
+
+
+def check_estimator(name) -> str:
+    """Validate a state-estimator name (``registry.ESTIMATORS``; ConfigError naming it)."""
+    if name not in registry.ESTIMATORS:
+        raise ConfigError(f'estimator: {name!r} unknown (one of: '
+                          f'{", ".join(registry.ESTIMATORS)})')
+    return str(name)
 
 
 def sweep_scenarios(scen: Scenario) -> list:

@@ -5,9 +5,10 @@ order of docs/internals.md (the lockstep graph's order), so an offline run and
 a lockstep run of the same scenario and seed agree::
 
     y     = injector.measure(t_k, plant.state[:13])
-    d_hat = observer.update(t_k, y, cmd_prev)
-    if k % (Tp/Tc) == 0: q_d, f = position.update(t_k, y, d_hat)
-    cmd   = attitude.update(t_k, y, d_hat, q_d, f)
+    y_hat = estimator.update(t_k, y, cmd_prev)    # the shared estimate, or y ('none')
+    d_hat = observer.update(t_k, y_hat, cmd_prev)
+    if k % (Tp/Tc) == 0: q_d, f = position.update(t_k, y_hat, d_hat)
+    cmd   = attitude.update(t_k, y_hat, d_hat, q_d, f)
     app   = injector.actuate(t_k, cmd); w = injector.wind(t_k)
     record tick k (state, d_true at t_k, ...); plant.advance(app, cmd, w)
 
@@ -40,8 +41,9 @@ import numpy as np
 from aftdo_ros.core import closedloop
 from aftdo_ros.core.loss import CODE_NONFINITE, LossMonitor
 from aftdo_ros.core.metrics import compute_metrics, saturation_limit
-from aftdo_ros.core.pipeline import (AttitudeStage, InjectorStage, ObserverStage, PlantStage,
-                                     PositionStage, check_controller, check_observer)
+from aftdo_ros.core.pipeline import (AttitudeStage, EstimatorStage, InjectorStage,
+                                     ObserverStage, PlantStage, PositionStage,
+                                     check_controller, check_observer)
 from aftdo_ros.core.run import RunData, TickRecord
 
 
@@ -149,6 +151,7 @@ def simulate(scenario, controller: str = 'aftdo', observer: Optional[str] = None
     wall0 = time.perf_counter()
     plant = PlantStage(scenario)
     inj = InjectorStage(scenario)
+    est = EstimatorStage(scenario)
     obs = ObserverStage(scenario, observer)
     pos = PositionStage(scenario, controller)
     att = AttitudeStage(scenario, controller)
@@ -165,8 +168,8 @@ def simulate(scenario, controller: str = 'aftdo', observer: Optional[str] = None
     (Lt, Lstate, Ldtrue, Ly, Ldhat, Lpref, Lyaw, Lqd, Lthrust, Lptick, Lcmd, Lapp,
      Lwind) = L.values()
     if compiled is not False:
-        stages = {'plant': plant, 'injector': inj, 'observer': obs, 'position': pos,
-                  'attitude': att}
+        stages = {'plant': plant, 'injector': inj, 'estimator': est, 'observer': obs,
+                  'position': pos, 'attitude': att}
         why = 'a sink' if sink is not None else closedloop.unsupported(stages, observer)
         if why is None:
             res = _compiled_result(scenario, controller, observer, stages, monitor, progress,
@@ -195,7 +198,8 @@ def simulate(scenario, controller: str = 'aftdo', observer: Optional[str] = None
         t = k * Tc
         x = plant.state
         y = inj.measure(t, x[:13])
-        d_hat = obs.update(t, y, cmd_prev)
+        y_hat = est.update(t, y, cmd_prev)
+        d_hat = obs.update(t, y_hat, cmd_prev)
         dec = obs.isolation
         if dec is not None:
             iso_events.append(dec)
@@ -204,9 +208,9 @@ def simulate(scenario, controller: str = 'aftdo', observer: Optional[str] = None
         n_modes = len(att.mode_events)
         is_pos = (k % every) == 0
         if is_pos:
-            q_d, f_T = pos.update(t, y, d_hat)
+            q_d, f_T = pos.update(t, y_hat, d_hat)
             p_ref, yaw_ref = pos.last_reference
-        cmd = att.update(t, y, d_hat, q_d, f_T)
+        cmd = att.update(t, y_hat, d_hat, q_d, f_T)
         app = inj.actuate(t, cmd)
         wind = inj.wind(t)
         fa = None

@@ -10,6 +10,8 @@ stage (pipeline.py)     record                   step
 ======================  =======================  ===================================
 ``InjectorStage``       :class:`WireState`       :func:`measure_step`,
                                                  :func:`actuate_step`
+``EstimatorStage``      :class:`EstimatorStageState`  :func:`estimator_stage_step`
+                        (``estimation.EstimatorState``)
 ``ObserverStage``       :class:`ObserverStageState`  :func:`observer_stage_step`
                         (observer, effectiveness,
                         loss isolator)
@@ -37,6 +39,7 @@ from numba import njit
 from aftdo_ros.core.clock import fresh_tick
 from aftdo_ros.core.controllers.attitude import AttitudeState, attitude_step
 from aftdo_ros.core.controllers.position import PositionState, position_step
+from aftdo_ros.core.estimation.estimator import EstimatorState, estimator_step
 from aftdo_ros.core.diagnosis.isolation import (EffState, IsoState, effectiveness_step,
                                                 isolation_step)
 from aftdo_ros.core.faults.noise import apply_noise
@@ -52,6 +55,8 @@ OBS_NONE, OBS_AFTDO, OBS_NDO, OBS_ESO = 0, 1, 2, 3
 OBS_CODE = {'none': OBS_NONE, 'aftdo': OBS_AFTDO, 'ndo': OBS_NDO, 'eso': OBS_ESO}
 #: :func:`observer_stage_step` results besides a hypothesis of the loss isolator (>= 0).
 NO_DECISION, CACHED, NO_OBSERVER = -1, -2, -3
+EST_NONE, EST_SHARED = 0, 1
+EST_CODE = {'none': EST_NONE, 'shared': EST_SHARED}
 
 
 class MotorState(NamedTuple):
@@ -102,6 +107,32 @@ def actuate_step(w, cmd, alpha, app):
     """``injector.actuate``: ``app`` (4,) <- ``cmd`` times ``alpha[a]`` on motor
     ``a_mot[a]`` in schedule order, then clipped to ``lim`` (rad/s)."""
     actuate_kernel(cmd, w.a_mot, alpha, w.lim[0], w.lim[1], app)
+
+
+class EstimatorStageState(NamedTuple):
+    """The estimator stage's record: ``kind`` (1,) int (:data:`EST_CODE`); ``est`` the
+    shared estimator's record (``estimation.EstimatorState``, unused for ``none``);
+    ``y`` (13,) the controllers' and the observer's input of the last tick (the
+    estimate in the measurement layout, or the raw measurement for ``none``)."""
+
+    kind: np.ndarray
+    est: EstimatorState
+    y: np.ndarray
+
+
+@njit(cache=True, inline='always')
+def estimator_stage_step(s, t, y, u_prev):
+    """One estimator tick at ``t`` (s): ``s.y`` (13,) <- the estimate from the raw
+    measurement ``y`` (13,) and the command ``u_prev`` (4,) rad/s applied over the
+    period ending at ``t`` (``estimation.estimator_step``; a call at a time not after
+    the last tick keeps the last estimate), or ``y`` itself for ``none``."""
+    if s.kind[0] == EST_NONE:
+        for i in range(13):
+            s.y[i] = y[i]
+        return
+    out = estimator_step(s.est, y, u_prev, t)
+    for i in range(13):
+        s.y[i] = out[i]
 
 
 class ObserverStageState(NamedTuple):

@@ -103,6 +103,9 @@ def declare_common(node) -> None:
     node.declare_parameter('model', 'scenario', desc(
         'nominal model of the controllers: scenario (its model: section) or exact '
         '(the plant itself)', read_only=True))
+    node.declare_parameter('estimator', '', desc(
+        'state estimator: shared (the controllers and the observer read estimator/odom) '
+        'or none (sensors/odom); empty: the scenario\'s', read_only=True))
     node.declare_parameter('executor', os.environ.get('AFTDO_EXECUTOR', 'events'), desc(
         'executor: events (rclpy.experimental.EventsExecutor) or single '
         '(SingleThreadedExecutor)', read_only=True))
@@ -171,7 +174,8 @@ def load_scenario_parameter(node):
     duration = float(node.get_parameter('duration').value)
     noise_scale = float(node.get_parameter('noise_scale').value)
     model = str(node.get_parameter('model').value)
+    estimator = str(node.get_parameter('estimator').value) or None
     sc = load_scenario(str(resolve('scenarios', path)), seed=None if seed < 0 else seed,
                        duration=None if duration <= 0 else duration)
     return sc.with_benchmark(noise_scale=None if noise_scale < 0 else noise_scale,
-                             model=model)
+                             model=model, estimator=estimator)
