@@ -49,6 +49,12 @@ CASES = {
                                'ndo'),
     'paper_b adrc (eso)': (lambda: load_scenario('paper_b', duration=10.0), 'adrc', None),
     'loe_sweep pid with eso': (lambda: load_scenario('loe_sweep'), 'pid', 'eso'),
+    'paper_b aftdo, shared estimator': (lambda: load_scenario('paper_b', estimator='shared'),
+                                        'aftdo', None),
+    'paper_b adrc (eso), shared estimator': (lambda: load_scenario(
+        'paper_b', duration=10.0, estimator='shared'), 'adrc', None),
+    'loe_sweep pid with ndo, shared estimator': (lambda: load_scenario(
+        'loe_sweep', estimator='shared'), 'pid', 'ndo'),
     'paper_a (loss of control, stops)': (lambda: load_scenario('paper_a'), 'aftdo', None),
     'loe_sweep smc_robust': (lambda: load_scenario('loe_sweep'), 'smc_robust', None),
     'circle_gusts (gust, dryden, circle)': (lambda: load_scenario('circle_gusts',
