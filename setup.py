@@ -10,6 +10,7 @@ PACKAGE = 'aftdo_ros'
 NODES = [
     'sim_node',
     'fault_injector_node',
+    'estimator_node',
     'observer_node',
     'position_node',
     'attitude_node',

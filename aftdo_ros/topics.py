@@ -149,8 +149,18 @@ TOPICS: Tuple[Topic, ...] = (
           'actual rotor speeds (velocity), motor1..motor4'),
     Topic('SENSORS_ODOM', 'sensors/odom', 'nav_msgs/msg/Odometry', 'm, m/s, rad/s',
           'odom -> base_link', RATE_CONTROL, QOS_STREAM, 'fault_injector_node',
+          ('estimator_node', 'observer_node', 'position_node', 'attitude_node',
+           'recorder_node'),
+          'measured state y (after sensor faults); the controllers\' and the observer\'s '
+          'input with estimator none'),
+    Topic('ESTIMATOR_ODOM', 'estimator/odom', 'nav_msgs/msg/Odometry', 'm, m/s, rad/s',
+          'odom -> base_link', RATE_CONTROL, QOS_STREAM, 'estimator_node',
           ('observer_node', 'position_node', 'attitude_node', 'recorder_node'),
-          'measured state y (after sensor faults)'),
+          'shared state estimate with its covariance; the controllers\' and the observer\'s '
+          'input with estimator shared'),
+    Topic('ESTIMATOR_GYRO_BIAS', 'estimator/gyro_bias', 'geometry_msgs/msg/Vector3Stamped',
+          'rad/s', 'base_link', RATE_CONTROL, QOS_STREAM, 'estimator_node', ('recorder_node',),
+          'gyro bias estimate of the shared estimator'),
     Topic('OBSERVER_DISTURBANCE', 'observer/disturbance', 'geometry_msgs/msg/AccelStamped',
           'm/s^2, rad/s^2', 'odom', RATE_CONTROL, QOS_STREAM, 'observer_node',
           ('position_node', 'attitude_node', 'recorder_node'), 'estimated lumped d_hat'),
@@ -175,7 +185,8 @@ TOPICS: Tuple[Topic, ...] = (
           ('attitude_node', 'recorder_node'), 'z = collective thrust along body z'),
     Topic('CONTROL_MOTOR_CMD', 'control/motor_cmd', 'sensor_msgs/msg/JointState', 'rad/s',
           'base_link', RATE_CONTROL, QOS_STREAM, 'attitude_node',
-          ('fault_injector_node', 'observer_node', 'sim_node', 'recorder_node'),
+          ('fault_injector_node', 'estimator_node', 'observer_node', 'sim_node',
+           'recorder_node'),
           'nominal rotor speed commands (velocity), motor1..motor4'),
     Topic('SIM_MOTOR_CMD', 'sim/motor_cmd', 'sensor_msgs/msg/JointState', 'rad/s', 'base_link',
           RATE_CONTROL, QOS_STREAM, 'fault_injector_node', ('sim_node', 'recorder_node'),
@@ -184,7 +195,8 @@ TOPICS: Tuple[Topic, ...] = (
           'odom', RATE_CONTROL, QOS_STREAM, 'fault_injector_node', ('sim_node', 'recorder_node'),
           'wind velocity, world frame'),
     Topic('RUN_READY', 'run/ready', 'std_msgs/msg/String', '-', '-', RATE_NEVER, QOS_COMMAND,
-          '-', ('fault_injector_node', 'observer_node', 'position_node', 'attitude_node'),
+          '-', ('fault_injector_node', 'estimator_node', 'observer_node', 'position_node',
+                'attitude_node'),
           'readiness marker, never published: a node subscribes once its endpoints are '
           'matched; sim_node starts tick 0 when all have'),
     Topic('FAULT_COMMAND', 'fault/command', 'std_msgs/msg/String', '-', '-', RATE_EVENT,
@@ -217,6 +229,8 @@ SIM_ODOM = BY_KEY['SIM_ODOM']
 SIM_DISTURBANCE_TRUE = BY_KEY['SIM_DISTURBANCE_TRUE']
 SIM_ROTOR_SPEED = BY_KEY['SIM_ROTOR_SPEED']
 SENSORS_ODOM = BY_KEY['SENSORS_ODOM']
+ESTIMATOR_ODOM = BY_KEY['ESTIMATOR_ODOM']
+ESTIMATOR_GYRO_BIAS = BY_KEY['ESTIMATOR_GYRO_BIAS']
 OBSERVER_DISTURBANCE = BY_KEY['OBSERVER_DISTURBANCE']
 OBSERVER_EFFECTIVENESS = BY_KEY['OBSERVER_EFFECTIVENESS']
 FAULT_ISOLATION = BY_KEY['FAULT_ISOLATION']
@@ -261,14 +275,29 @@ def recorded() -> Iterator[Topic]:
     return iter(TOPICS)
 
 
-def graph_subscribers(topic: Topic) -> int:
+#: The nodes that read the run's measurement topic (:func:`measurement_topic`).
+MEASUREMENT_READERS = ('observer_node', 'position_node', 'attitude_node')
+
+
+def measurement_topic(estimator: str = 'none') -> Topic:
+    """Return the topic the observer and the controllers read: ``estimator/odom`` for a
+    run with the ``shared`` estimator, else ``sensors/odom`` (the raw measurement)."""
+    return ESTIMATOR_ODOM if estimator == 'shared' else SENSORS_ODOM
+
+
+def graph_subscribers(topic: Topic, estimator: str = 'none') -> int:
     """Return how many graph nodes subscribe to ``topic`` (its ``*_node`` sinks, no recorder).
 
-    The readiness handshake expects this many matched subscriptions on a
-    publisher of ``topic``, plus one for the recorder when the run records and
+    ``estimator``: the run's estimator; of ``sensors/odom`` and ``estimator/odom``
+    only :func:`measurement_topic` has the :data:`MEASUREMENT_READERS` as
+    subscribers. The readiness handshake expects this many matched subscriptions
+    on a publisher of ``topic``, plus one for the recorder when the run records and
     one per extra subscriber (``extra_subscribers`` parameter).
     """
-    return sum(1 for s in topic.sinks if s.endswith('_node') and s != 'recorder_node')
+    unused = (topic in (SENSORS_ODOM, ESTIMATOR_ODOM)
+              and topic.name != measurement_topic(estimator).name)
+    return sum(1 for s in topic.sinks if s.endswith('_node') and s != 'recorder_node'
+               and not (unused and s in MEASUREMENT_READERS))
 
 
 def nominal_rate_hz(topic: Topic, control_rate_hz: float = 250.0,

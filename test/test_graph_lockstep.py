@@ -111,3 +111,54 @@ def test_publish_counts_match_nominal_rates_and_recorder(run_a):
             assert counts.get('/' + t.name, 0) == pub[t.name], t.name
     assert counts['/run/info'] == 1
     assert counts['/fault/active'] == pub['fault/active']
+
+
+@pytest.fixture(scope='module')
+def run_shared(tmp_path_factory):
+    out = tmp_path_factory.mktemp('lockstep_shared') / 'run'
+    cfg = launcher.GraphConfig(scenario='paper_b', controller='aftdo', mode='lockstep',
+                               out=str(out), duration=DURATION, estimator='shared',
+                               domain_id=graph_util.fresh_domain(), record=True)
+    return graph_util.run_probed(cfg, PROBED + ['estimator/odom', 'estimator/gyro_bias'],
+                                 timeout=150.0)
+
+
+def test_lockstep_shared_estimator_matches_offline(run_shared):
+    """``--estimator shared``: the graph's estimate and commands are the offline run's.
+
+    The odometry message carries the body-frame velocity, so the estimate reaches the
+    consumers through the few-ulp round trip ``R (R^T v)`` (messages.py), as the
+    measurement does with ``none``: equal to the offline run to a tolerance, not bits.
+    """
+    from aftdo_ros.core.estimation import StateEstimator
+    from aftdo_ros.core.scenario import load_scenario
+    from aftdo_ros.core.simulator import simulate
+    res, data = run_shared
+    assert res.ok, (res.codes, res.failed)
+    assert 'estimator_node' in res.codes and res.codes['estimator_node'] == 0
+    sc = load_scenario('paper_b', duration=DURATION, estimator='shared')
+    off = simulate(sc, 'aftdo')
+    assert off.info['estimator'] == 'shared'
+    cmd_stamps, cmd = data['control/motor_cmd']
+    assert len(cmd_stamps) == N_TICKS
+    np.testing.assert_allclose(cmd, off.motor_cmd, rtol=0, atol=1e-3)
+    _s, odom = data['sim/odom']
+    np.testing.assert_allclose(odom[:, 2], off.state[:, 2], rtol=0, atol=1e-5)
+    # the published estimate is the filter of the offline run's measurements
+    est = StateEstimator(sc.nominal_params, sc.control_dt, noise=sc.noise)
+    prev = np.full(4, float(sc.params.hover_speed))
+    ref = []
+    for k in range(off.n):
+        est.step(off.y[k], prev, float(off.t[k]))
+        ref.append(est.measurement())
+        prev = off.motor_cmd[k]
+    e_stamps, e = data['estimator/odom']
+    assert len(e_stamps) == N_TICKS
+    np.testing.assert_allclose(e, np.array(ref), rtol=0, atol=1e-6)
+    _b, bias = data['estimator/gyro_bias']
+    assert len(bias) == N_TICKS and np.all(np.isfinite(bias))
+    # the run names its estimator (run/info in the bag)
+    infos = [msg for topic, _schema, _t, msg in graph_util.iter_mcap(res.bag)
+             if topic == '/run/info']
+    import json
+    assert json.loads(infos[0].data)['estimator'] == 'shared'

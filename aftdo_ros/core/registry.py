@@ -31,8 +31,8 @@ DEFAULT_ESTIMATOR = 'none'
 MODES = ('lockstep', 'realtime')
 
 #: The nodes of one vehicle's control graph, in start order.
-GRAPH_NODES = ('sim_node', 'fault_injector_node', 'observer_node', 'position_node',
-               'attitude_node')
+GRAPH_NODES = ('sim_node', 'fault_injector_node', 'estimator_node', 'observer_node',
+               'position_node', 'attitude_node')
 
 #: The recorder node (optional in a graph run).
 RECORDER_NODE = 'recorder_node'

@@ -1,6 +1,7 @@
 """attitude_node: attitude controller and allocation (``core.pipeline.AttitudeStage``).
 
-Runs on every ``sensors/odom`` tick; publishes ``control/motor_cmd`` (nominal
+Runs on every ``sensors/odom`` tick (``estimator/odom`` with ``estimator: shared``,
+:func:`aftdo_ros.topics.measurement_topic`); publishes ``control/motor_cmd`` (nominal
 rotor speed commands, rad/s, stamp t_k). Inputs: ``control/attitude_setpoint``
 and ``control/thrust_setpoint`` (required on position ticks: lockstep waits
 ``input_timeout_s`` wall, then reuses the last setpoints; between position

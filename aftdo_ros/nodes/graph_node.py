@@ -236,7 +236,8 @@ class GraphNode(RunHooks, WholeNumberDoubles, Node):
             if t.qos == topics.QOS_LATCHED or t.name in (topics.CLOCK.name,
                                                          topics.DIAGNOSTICS.name):
                 continue   # /diagnostics: health reports, no reason to hold the start
-            out[name] = topics.graph_subscribers(t) + rec + self.extra_subscribers.count(name)
+            out[name] = (topics.graph_subscribers(t, self.scenario.estimator) + rec
+                         + self.extra_subscribers.count(name))
         return out
 
     def unmatched(self) -> list:

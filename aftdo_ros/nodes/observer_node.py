@@ -1,6 +1,7 @@
 """observer_node: the disturbance observer (``core.pipeline.ObserverStage``) on the graph.
 
-Subscribes ``sensors/odom`` (measured state y, tick k) and ``control/motor_cmd``
+Subscribes ``sensors/odom`` (measured state y, tick k; ``estimator/odom``, the shared
+estimate, in a run with ``estimator: shared``) and ``control/motor_cmd``
 (the nominal command); publishes ``observer/disturbance`` (d_hat, stamp t_k),
 ``observer/effectiveness`` (per-motor thrust effectiveness from d_hat, stamp
 t_k) and, once per isolated motor, ``fault/isolation`` (JSON decision,
@@ -37,7 +38,8 @@ class ObserverNode(TickNode):
         # Command before tick 0: the hover speed (the plant starts at hover).
         self.cmd_prev = np.full(4, float(self.scenario.params.hover_speed))
         self.cmd_prev_ns = None  # stamp of cmd_prev (None: the hover command)
-        self.subscribe(tp.SENSORS_ODOM, self._on_y)
+        self.y_topic = tp.measurement_topic(self.scenario.estimator)
+        self.subscribe(self.y_topic, self._on_y)
         self.subscribe(tp.CONTROL_MOTOR_CMD, self._on_cmd)
         self.publisher(tp.OBSERVER_DISTURBANCE)
         self.publisher(tp.OBSERVER_EFFECTIVENESS)
@@ -45,7 +47,7 @@ class ObserverNode(TickNode):
 
     def _on_y(self, msg) -> None:
         y = m.state_from_odometry(msg)
-        if self.finite_or_reject(tp.SENSORS_ODOM, y):
+        if self.finite_or_reject(self.y_topic, y):
             self.trigger(m.from_time(msg.header.stamp), y)
 
     def _on_cmd(self, msg) -> None:

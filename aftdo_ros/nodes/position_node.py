@@ -1,7 +1,8 @@
 """position_node: reference trajectory and position controller (``core.pipeline.PositionStage``).
 
 Runs on every position tick (k a multiple of ``control_rate / position_rate``,
-default 250/50 = 5) of ``sensors/odom``; publishes ``control/reference``,
+default 250/50 = 5) of ``sensors/odom`` (``estimator/odom`` with ``estimator: shared``,
+:func:`aftdo_ros.topics.measurement_topic`); publishes ``control/reference``,
 ``control/attitude_setpoint`` (q_d) and ``control/thrust_setpoint`` (N, body z)
 stamped t_k. ``fault/isolation`` puts AFTDO-FTC's position loop into the
 reduced-attitude mode (tilt from the reference yaw, yaw given up).

@@ -1,4 +1,9 @@
-"""``sensors/odom`` of a controller node, with the realtime truth fallback on ``sim/odom``."""
+"""The measurement of a controller node, with the realtime truth fallback on ``sim/odom``.
+
+The measurement is ``sensors/odom``, or ``estimator/odom`` (the shared estimate) in a
+run with ``estimator: shared`` (:func:`aftdo_ros.topics.measurement_topic`); "sensors/odom"
+below stands for either.
+"""
 import time
 from typing import Callable, Optional
 
@@ -45,12 +50,14 @@ class MeasurementInput:
         self._last_y_ns: Optional[int] = None
         #: ticks run on sim/odom
         self.truth_ticks = 0
-        node.subscribe(topics.SENSORS_ODOM, self.on_sensors)
+        #: the measurement topic of the run (``topics.measurement_topic``)
+        self.topic = topics.measurement_topic(node.scenario.estimator)
+        node.subscribe(self.topic, self.on_sensors)
 
     def on_sensors(self, msg) -> None:
         """A ``sensors/odom`` message: ends a fallback, runs its tick."""
         y = messages.state_from_odometry(msg)
-        if not self.node.finite_or_reject(topics.SENSORS_ODOM, y):
+        if not self.node.finite_or_reject(self.topic, y):
             return
         self.meas_wall = time.monotonic()
         if self._truth_on:
