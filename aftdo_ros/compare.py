@@ -171,7 +171,8 @@ def compare(scenario: str, controllers: 'str | Sequence[str]', out_dir: 'str | P
             preset: Optional[str] = None, duration: Optional[float] = None,
             force: bool = False, timeout: Optional[float] = None,
             noise_scale: Optional[float] = None, model: Optional[str] = None,
-            estimator: Optional[str] = None, seeds: int = 0, robustness_scales: Optional[Sequence[float]] = None,
+            estimator: Optional[str] = None, seeds: int = 0,
+            robustness_scales: Optional[Sequence[float]] = None,
             stream: Optional[TextIO] = None,
             title: Optional[str] = None,
             on_run: Optional[Callable[[str, Path], None]] = None) -> CompareResult:

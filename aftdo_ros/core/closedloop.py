@@ -111,9 +111,10 @@ def run_ticks(k0, k1, loop, plan, log, wires, plant, est, obs, pos, att):
     ``loop`` a :class:`LoopState`, ``plan`` the :class:`Plan` rows of these ticks,
     ``log`` the :class:`Log`; ``wires``, ``plant``, ``est``, ``obs``, ``pos``, ``att``
     the records of the stages (``stages``). The observer and the controllers read
-    ``est.y``, the estimator stage's output (the shared estimate or ``y``). Returns the number of ticks run (less than
-    ``k1 - k0`` after a crash with ``stop_on_crash`` or a non-finite state), or -1
-    when the loss isolator reaches a decision (left to the stage loop).
+    ``est.y``, the estimator stage's output (the shared estimate or ``y``). Returns
+    the number of ticks run (less than ``k1 - k0`` after a crash with
+    ``stop_on_crash`` or a non-finite state), or -1 when the loss isolator reaches a
+    decision (left to the stage loop).
     """
     # the records' arrays as locals: one reference each for the whole call
     Lt, Lstate, Ldtrue, Ly, Ldhat = log.t, log.state, log.d_true, log.y, log.d_hat

@@ -104,7 +104,7 @@ class Scenario:
     noise: dict = field(default_factory=dict)   # faults.noise.parse_noise of `noise:`
     model: dict = field(default_factory=dict)   # factors of MODEL_KEYS; {} = exact
     explicit_fault_time: Optional[float] = None
-    estimator: str = registry.DEFAULT_ESTIMATOR   # registry.ESTIMATORS: the controllers' and observer's input
+    estimator: str = registry.DEFAULT_ESTIMATOR   # the controllers' and observer's input
 
     # ---------------------------------------------------------------- rates
     @property
@@ -447,7 +447,8 @@ def scenario_from_dict(data: dict, source: str = 'scenario', preset: Optional[st
         command_filter=_num(data, 'command_filter', 'scenario', 40.0, positive=True),
         sweep=copy.deepcopy(data.get('sweep')), description=str(data.get('description', '')),
         source=str(source), params=params, noise=noise, model=model,
-        explicit_fault_time=t_f, estimator=check_estimator(data.get('estimator', registry.DEFAULT_ESTIMATOR)))
+        explicit_fault_time=t_f,
+        estimator=check_estimator(data.get('estimator', registry.DEFAULT_ESTIMATOR)))
     if ref_p is None:
         ref_p = [float(v) for v in scen.reference_at(0.0)[0]]
     init = _mapping(data.get('initial'), 'initial')

@@ -68,6 +68,7 @@ def _entry(name: str):
 
 sim_node = _entry('sim_node')
 fault_injector_node = _entry('fault_injector_node')
+estimator_node = _entry('estimator_node')
 observer_node = _entry('observer_node')
 position_node = _entry('position_node')
 attitude_node = _entry('attitude_node')
