@@ -34,8 +34,8 @@ from typing import Dict, List, Optional
 
 from aftdo_ros.core import paths
 from aftdo_ros.core.errors import ConfigError
-from aftdo_ros.core.registry import (BAG_DIR, GRAPH_NODES, LOGS_DIR, MODES, RECORDER_NODE,
-                                     STATS_DIR)
+from aftdo_ros.core.registry import (BAG_DIR, DEFAULT_ESTIMATOR, graph_nodes,
+                                     LOGS_DIR, MODES, RECORDER_NODE, STATS_DIR)
 from aftdo_ros.utils import DOMAIN_ID_MAX, fresh_domain_id, progress_bar
 
 RECORDER = RECORDER_NODE
@@ -216,11 +216,14 @@ class Graph:
         self._flying = False
         self._env = None
         self.scenario_path = str(paths.resolve('scenarios', cfg.scenario))
+        #: the run's state estimator: the config's, else the scenario file's
+        self.estimator = str(cfg.estimator or paths.load_yaml(
+            'scenarios', self.scenario_path)[0].get('estimator', DEFAULT_ESTIMATOR))
 
     @property
     def names(self) -> List[str]:
         """Node names of this run, start order."""
-        return list(GRAPH_NODES) + ([RECORDER] if self.cfg.record else [])
+        return list(graph_nodes(self.estimator)) + ([RECORDER] if self.cfg.record else [])
 
     def environment(self) -> Dict[str, str]:
         """Return the environment of the node processes.
@@ -263,8 +266,7 @@ class Graph:
                 params['noise_scale'] = float(cfg.noise_scale)
             if cfg.model:
                 params['model'] = str(cfg.model)
-            if cfg.estimator:
-                params['estimator'] = str(cfg.estimator)
+            params['estimator'] = self.estimator
             params['expect_recorder'] = bool(cfg.record)
             if cfg.extra_subscribers:
                 params['extra_subscribers'] = ','.join(cfg.extra_subscribers)
@@ -306,7 +308,7 @@ class Graph:
         self._env = env
         self.t_start = time.monotonic()
         self._write_run_info({'state': 'running', 'pid': os.getpid()})
-        order = ([RECORDER] if self.cfg.record else []) + list(GRAPH_NODES)
+        order = ([RECORDER] if self.cfg.record else []) + list(graph_nodes(self.estimator))
         for name in order:
             argv = self.node_argv(name)
             log = open(self.out / LOGS_DIR / f'{name}.log', 'wb')

@@ -275,6 +275,8 @@ def recorded() -> Iterator[Topic]:
     return iter(TOPICS)
 
 
+#: The node of the shared estimator (it runs only in a graph with ``estimator: shared``).
+ESTIMATOR_NODE = 'estimator_node'
 #: The nodes that read the run's measurement topic (:func:`measurement_topic`).
 MEASUREMENT_READERS = ('observer_node', 'position_node', 'attitude_node')
 
@@ -297,7 +299,15 @@ def graph_subscribers(topic: Topic, estimator: str = 'none') -> int:
     unused = (topic in (SENSORS_ODOM, ESTIMATOR_ODOM)
               and topic.name != measurement_topic(estimator).name)
     return sum(1 for s in topic.sinks if s.endswith('_node') and s != 'recorder_node'
-               and not (unused and s in MEASUREMENT_READERS))
+               and not (unused and s in MEASUREMENT_READERS)
+               and (estimator == 'shared' or s != ESTIMATOR_NODE))
+
+
+def ready_markers(estimator: str = 'none') -> int:
+    """Return how many ``run/ready`` markers ``sim_node`` waits for: the nodes of
+    ``RUN_READY.sinks`` that run with ``estimator`` (``estimator_node`` only with
+    ``shared``)."""
+    return sum(1 for s in RUN_READY.sinks if estimator == 'shared' or s != ESTIMATOR_NODE)
 
 
 def nominal_rate_hz(topic: Topic, control_rate_hz: float = 250.0,

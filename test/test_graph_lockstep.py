@@ -47,7 +47,9 @@ def offline():
 def test_run_succeeds_every_node_exits_zero(run_a):
     res, _data = run_a
     assert res.ok, (res.codes, res.failed)
-    assert set(res.codes) == set(launcher.GRAPH_NODES) | {launcher.RECORDER}
+    # estimator none (the default): no estimator_node
+    assert set(res.codes) == set(launcher.graph_nodes('none')) | {launcher.RECORDER}
+    assert 'estimator_node' not in res.codes
     assert all(c == 0 for c in res.codes.values())
     sim = res.stats['sim_node']
     assert sim['ticks'] == N_TICKS and sim['events'] == {}
@@ -87,7 +89,9 @@ def test_publish_counts_match_nominal_rates_and_recorder(run_a):
         for name, n in st.get('published', {}).items():
             pub[name] = pub.get(name, 0) + n
     for t in topics.TOPICS:
-        if t.rate == topics.RATE_CONTROL:
+        if t.source == 'estimator_node':
+            assert t.name not in pub, t.name     # estimator none: not in the graph
+        elif t.rate == topics.RATE_CONTROL:
             assert pub[t.name] == N_TICKS, t.name
         elif t.rate == topics.RATE_POSITION:
             assert pub[t.name] == N_TICKS // 5, t.name
@@ -107,7 +111,8 @@ def test_publish_counts_match_nominal_rates_and_recorder(run_a):
         for cid, n in summary.statistics.channel_message_counts.items():
             counts[chans[cid]] = counts.get(chans[cid], 0) + n
     for t in topics.TOPICS:
-        if t.rate in (topics.RATE_CONTROL, topics.RATE_POSITION) and t.name != '/clock':
+        if (t.rate in (topics.RATE_CONTROL, topics.RATE_POSITION) and t.name != '/clock'
+                and t.source != 'estimator_node'):
             assert counts.get('/' + t.name, 0) == pub[t.name], t.name
     assert counts['/run/info'] == 1
     assert counts['/fault/active'] == pub['fault/active']
@@ -135,7 +140,8 @@ def test_lockstep_shared_estimator_matches_offline(run_shared):
     from aftdo_ros.core.simulator import simulate
     res, data = run_shared
     assert res.ok, (res.codes, res.failed)
-    assert 'estimator_node' in res.codes and res.codes['estimator_node'] == 0
+    assert set(res.codes) == set(launcher.graph_nodes('shared')) | {launcher.RECORDER}
+    assert all(c == 0 for c in res.codes.values())
     sc = load_scenario('paper_b', duration=DURATION, estimator='shared')
     off = simulate(sc, 'aftdo')
     assert off.info['estimator'] == 'shared'

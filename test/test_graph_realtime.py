@@ -163,15 +163,15 @@ def test_faults_bad_inputs_and_sigterm(tmp_path):
         probe.close()
         for log in graph._logs.values():
             log.close()
-    assert codes == {n: 0 for n in launcher.GRAPH_NODES}
+    assert codes == {n: 0 for n in launcher.graph_nodes('none')}
     stats = graph.stats()
-    assert set(stats) == set(launcher.GRAPH_NODES)
+    assert set(stats) == set(launcher.graph_nodes('none'))
     for node in ('sim_node', 'fault_injector_node', 'observer_node'):
         assert stats[node]['rejected'].get('control/motor_cmd', 0) >= 1, node
     for node in ('observer_node', 'position_node', 'attitude_node'):
         assert stats[node]['rejected'].get('sensors/odom', 0) >= 1, node
     assert stats['fault_injector_node']['rejected']['fault/command'] == len(BAD_COMMANDS) + 1
-    for node in launcher.GRAPH_NODES:
+    for node in launcher.graph_nodes('none'):
         log = (tmp_path / 'run' / 'logs' / f'{node}.log').read_text()
         assert 'Traceback' not in log, log
 

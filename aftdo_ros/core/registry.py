@@ -34,6 +34,16 @@ MODES = ('lockstep', 'realtime')
 GRAPH_NODES = ('sim_node', 'fault_injector_node', 'estimator_node', 'observer_node',
                'position_node', 'attitude_node')
 
+#: The node that runs only in a graph with the shared estimator.
+ESTIMATOR_NODE = 'estimator_node'
+
+
+def graph_nodes(estimator: str = DEFAULT_ESTIMATOR) -> tuple:
+    """The graph nodes of a run with ``estimator`` (``shared``: all of
+    :data:`GRAPH_NODES`; ``none``: without :data:`ESTIMATOR_NODE`), in start order."""
+    return tuple(n for n in GRAPH_NODES if estimator == 'shared' or n != ESTIMATOR_NODE)
+
+
 #: The recorder node (optional in a graph run).
 RECORDER_NODE = 'recorder_node'
 

@@ -196,7 +196,7 @@ class SimNode(GraphNode):
         ``extra_subscribers``) and this node's own endpoints are matched the
         same way.
         """
-        want = len(tp.RUN_READY.sinks)
+        want = tp.ready_markers(self.scenario.estimator)
         return self.count_subscribers(tp.RUN_READY.name) >= want and not self.unmatched()
 
     def check_ready(self) -> None:
@@ -242,7 +242,8 @@ class SimNode(GraphNode):
                     have = self.count_subscribers(tp.RUN_READY.name)
                     miss = ', '.join(f'{t} {h}/{w}' for t, h, w in self.unmatched())
                     self.get_logger().error(
-                        f'graph not ready in time ({have}/{len(tp.RUN_READY.sinks)} nodes '
+                        f'graph not ready in time ({have}/'
+                        f'{tp.ready_markers(self.scenario.estimator)} nodes '
                         f'ready; unmatched here: {miss or "none"}): giving up')
                     self.exit_code = 3
                     self.done = True
