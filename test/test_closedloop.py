@@ -207,6 +207,36 @@ def test_observer_stage_object_and_step_agree_on_random_inputs(observer):
             assert np.array_equal(p, q, equal_nan=True)
 
 
+@pytest.mark.parametrize('estimator', ['shared', 'none'])
+def test_estimator_stage_object_and_step_agree_on_random_inputs(estimator):
+    """``EstimatorStage.update`` is ``stages.estimator_stage_step`` (the step
+    ``run_ticks`` calls), and with ``shared`` its output is the filter's own
+    (``StateEstimator.measurement()``), repeated ticks and a skipped tick included."""
+    from aftdo_ros.core import stages as st
+    from aftdo_ros.core.estimation import StateEstimator
+    from aftdo_ros.core.pipeline import EstimatorStage
+    sc = load_scenario('paper_b', duration=1.0, estimator=estimator)
+    rng = np.random.default_rng(2)
+    a = EstimatorStage(sc)
+    rec = st.copy_record(a.record)
+    ref = StateEstimator(sc.nominal_params, sc.control_dt, noise=sc.noise)
+    x0 = sc.initial_state()
+    hover = float(sc.params.hover_speed)
+    for t in _ticks(rng, 300, sc.control_dt):
+        y = _random_y(rng, x0)
+        u = hover + rng.normal(0.0, 20.0, 4)
+        out = a.update(t, y, u)
+        st.estimator_stage_step(rec, t, y, u)
+        assert np.array_equal(out, rec.y)
+        for p, q in zip(_leaves(a.record), _leaves(rec)):
+            assert np.array_equal(p, q, equal_nan=True)
+        if estimator == 'shared':
+            ref.step(y, u, t)
+            assert np.array_equal(out, ref.measurement())
+        else:
+            assert np.array_equal(out, y)
+
+
 def test_controller_and_plant_stages_agree_with_their_steps_on_random_inputs():
     """Position, attitude and plant stage objects against their steps (``stages``)."""
     from aftdo_ros.core import stages as st
