@@ -5,7 +5,7 @@ recorder_node, each with its parameter file from ``share/aftdo_ros/config/nodes`
 and the run's structural parameters. Arguments::
 
     scenario:=paper_b controller:=aftdo observer:=default mode:=lockstep
-    seed:=-1 duration:=0.0 out:=aftdo_run record:=true namespace:='' params_file:=''
+    seed:=-1 duration:=0.0 estimator:='' out:=aftdo_run record:=true namespace:='' params_file:=''
 
 ``params_file``: a ROS parameters file (``/**:`` or node-name keys) applied to
 every node after its packaged file and before the launch arguments (which win).
@@ -37,8 +37,8 @@ from launch_ros.parameter_descriptions import ParameterValue
 
 from aftdo_ros.launch_support import exit_verdict, write_run_info
 
-from aftdo_ros.core.registry import (BAG_DIR, CONTROLLERS, GRAPH_NODES, MODES, OBSERVERS,
-                                     STATS_DIR)
+from aftdo_ros.core.registry import (BAG_DIR, CONTROLLERS, ESTIMATOR_NODE, ESTIMATORS,
+                                     GRAPH_NODES, MODES, OBSERVERS, STATS_DIR)
 
 
 def generate_launch_description():
@@ -58,6 +58,10 @@ def generate_launch_description():
                               description='seed override (-1: the scenario\'s)'),
         DeclareLaunchArgument('duration', default_value='0.0',
                               description='duration override, s (<= 0: the scenario\'s)'),
+        DeclareLaunchArgument('estimator', default_value='',
+                              description=(' or '.join(ESTIMATORS) + ': the state estimator '
+                                           '(empty: the scenario\'s); estimator_node is '
+                                           'started for shared')),
         DeclareLaunchArgument('out', default_value='aftdo_run',
                               description=(f'output folder (bag in OUT/{BAG_DIR}, '
                                            f'stats in OUT/{STATS_DIR})')),
@@ -79,8 +83,10 @@ def generate_launch_description():
         'mode': LaunchConfiguration('mode'),
         'seed': ParameterValue(LaunchConfiguration('seed'), value_type=int),
         'duration': ParameterValue(LaunchConfiguration('duration'), value_type=float),
+        'estimator': ParameterValue(LaunchConfiguration('estimator'), value_type=str),
         'use_sim_time': lockstep,
     }
+    shared = PythonExpression(["'", LaunchConfiguration('estimator'), "' == 'shared'"])
     nodes = {}
     for name in GRAPH_NODES:
         params = [os.path.join(params_dir, f'{name}.yaml'),
@@ -88,7 +94,9 @@ def generate_launch_description():
                   {'stats_file': PathJoinSubstitution([out, STATS_DIR, f'{name}.json'])}]
         params.append({'expect_recorder': LaunchConfiguration('record')})
         nodes[name] = Node(package='aftdo_ros', executable=name, name=name, namespace=ns,
-                           parameters=params, output='screen', emulate_tty=True)
+                           parameters=params, output='screen', emulate_tty=True,
+                           condition=(IfCondition(shared) if name == ESTIMATOR_NODE
+                                      else None))
     recorder = Node(package='aftdo_ros', executable='recorder_node', name='recorder_node',
                     namespace=ns, output='screen',
                     parameters=[os.path.join(params_dir, 'recorder_node.yaml'),

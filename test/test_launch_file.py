@@ -90,8 +90,19 @@ def test_nodes_named_after_their_executables_and_typed_arguments(description):
     entities = ld.args[0]
     nodes = [e for e in entities if isinstance(e, kinds['Node'])]
     names = {n.kwargs['executable']: n.kwargs['name'] for n in nodes}
-    assert names == {k: k for k in ('sim_node', 'fault_injector_node', 'observer_node',
-                                    'position_node', 'attitude_node', 'recorder_node')}
+    assert names == {k: k for k in ('sim_node', 'fault_injector_node', 'estimator_node',
+                                    'observer_node', 'position_node', 'attitude_node',
+                                    'recorder_node')}
+    # estimator_node only for estimator:=shared
+    est = [n for n in nodes if n.kwargs['executable'] == 'estimator_node'][0]
+    cond = est.kwargs['condition']
+    assert isinstance(cond, kinds['IfCondition'])
+    expr = cond.args[0].args[0]
+    for value, want in (('shared', True), ('none', False), ('', False)):
+        assert eval(''.join(value if isinstance(x, kinds['LaunchConfiguration']) else x
+                            for x in expr)) is want
+    assert all(n.kwargs.get('condition') is None for n in nodes
+               if n.kwargs['executable'] not in ('estimator_node', 'recorder_node'))
     sim = [n for n in nodes if n.kwargs['executable'] == 'sim_node'][0]
     common = next(p for p in sim.kwargs['parameters'] if isinstance(p, dict)
                   and 'scenario' in p)
@@ -112,7 +123,7 @@ def test_params_file_argument_reaches_every_node(description):
                 if isinstance(e, kinds['DeclareLaunchArgument'])}
     assert defaults['params_file'] == ''
     nodes = [e for e in entities if isinstance(e, kinds['Node'])]
-    assert len(nodes) == 6
+    assert len(nodes) == 7
     for node in nodes:
         params = node.kwargs['parameters']
         packaged = params[0]
@@ -162,7 +173,7 @@ def test_exit_handlers_shut_down_on_success_and_fail_loudly(description):
         if isinstance(e, kinds['RegisterEventHandler']):
             h = e.args[0]
             handlers[h.kwargs['target_action'].kwargs['executable']] = h.kwargs['on_exit']
-    assert len(handlers) == 6
+    assert len(handlers) == 7
 
     class Event:
         def __init__(self, code):
