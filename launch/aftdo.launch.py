@@ -13,6 +13,12 @@ At start the launch writes ``OUT/launch.json`` with the calling shell's
 ``ROS_DOMAIN_ID`` and the namespace, as ``aftdo run`` does, so that a second
 shell reaches the graph with ``aftdo fault --run OUT ...``.
 
+``estimator:=shared`` starts ``estimator_node`` and the controllers and the
+observer read its ``estimator/odom``; empty (the default) takes the scenario's
+``estimator:`` key for the nodes, but the launch starts ``estimator_node`` only
+for ``estimator:=shared``: a scenario with ``estimator: shared`` needs the
+argument too (else sim_node reports the graph not ready and exits).
+
 The run ends when sim_node exits 0 (sim time reached the duration): its
 ``OnProcessExit`` handler then shuts the launch down, which sends SIGINT to
 the other nodes (the recorder closes its bag). When any node exits non-zero
