@@ -16,6 +16,8 @@ NODES = [
     'attitude_node',
     'recorder_node',
 ]
+#: the five graph nodes in one process (aftdo run --compose, compose:=true)
+CONTAINER = 'graph_container'
 
 # Runtime dependencies of a pip / venv install (`pip install .`); a system install
 # gets the same through rosdep from package.xml. Versions are pinned by
@@ -72,7 +74,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': ['aftdo = aftdo_ros.cli:main'] + [
-            f'{name} = {PACKAGE}.nodes.entry:{name}' for name in NODES
+            f'{name} = {PACKAGE}.nodes.entry:{name}' for name in NODES + [CONTAINER]
         ],
     },
 )

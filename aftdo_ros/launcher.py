@@ -34,20 +34,28 @@ from typing import Dict, List, Optional
 
 from aftdo_ros.core import paths
 from aftdo_ros.core.errors import ConfigError
-from aftdo_ros.core.registry import (BAG_DIR, DEFAULT_ESTIMATOR, graph_nodes,
-                                     LOGS_DIR, MODES, RECORDER_NODE, STATS_DIR)
-from aftdo_ros.utils import DOMAIN_ID_MAX, fresh_domain_id, progress_bar
+from aftdo_ros.core.registry import (BAG_DIR, DEFAULT_ESTIMATOR, ESTIMATOR_NODE, GRAPH_NODES,
+                                     LOGS_DIR, RECORDER_NODE, STATS_DIR)
+# GraphConfig is re-exported: callers import it from here
+from aftdo_ros.graph_config import GraphConfig  # noqa: F401
+from aftdo_ros.launch_support import CONTAINER, NODE_FLAG
+from aftdo_ros.utils import fresh_domain_id, progress_bar
 
 RECORDER = RECORDER_NODE
 
 
-def node_command(name: str) -> List[str]:
+#: set: the graph processes start through ``aftdo_ros.bench._profile.main`` (profiled)
+PROFILE_ENV = 'AFTDO_PROFILE_DIR'
+
+
+def node_command(name: str, profiled: bool = False) -> List[str]:
     """Return the argv prefix that starts node ``name`` (its console script, else ``-c``)."""
     script = Path(sys.executable).parent / name
-    if script.is_file() and os.access(script, os.X_OK):
+    if script.is_file() and os.access(script, os.X_OK) and not profiled:
         return [str(script)]
-    return [sys.executable, '-c',
-            f'import sys; from aftdo_ros.nodes.entry import main; sys.exit(main({name!r}))']
+    module = 'aftdo_ros.bench._profile' if profiled else 'aftdo_ros.nodes.entry'
+    code = f'import sys; from {module} import main; sys.exit(main({name!r}))'
+    return [sys.executable, '-c', code]
 
 
 #: the stop signals a node is started with blocked (see :func:`spawn`)
@@ -77,98 +85,6 @@ def _ros_value(value) -> str:
     if isinstance(value, float):
         return repr(value)
     return str(value)
-
-
-@dataclass
-class GraphConfig:
-    """What to run.
-
-    Attributes
-    ----------
-    scenario : str
-        Scenario name or path.
-    controller, observer : str
-        Controller family (aftdo|smc|adrc|pid) and observer (aftdo|ndo|eso|none).
-    mode : str
-        ``lockstep`` or ``realtime``.
-    out : str
-        Output folder (bag, logs, stats).
-    seed : int or None
-        Seed override.
-    duration : float or None
-        Duration override, s of sim time.
-    noise_scale : float or None
-        Scale of the scenario's sensor noise (0 = off; None = the scenario's).
-    model : str or None
-        ``'exact'``: the controllers' model is the plant (None/'scenario': as written).
-    estimator : str or None
-        ``'shared'`` or ``'none'``: the state estimator (None: the scenario's).
-    domain_id : int or None
-        ROS_DOMAIN_ID (None: a fresh one).
-    record : bool
-        Start recorder_node (bag in ``out/bag``).
-    namespace : str
-        Vehicle namespace ('' = root).
-    params : dict
-        Extra parameters per node name: ``{'sim_node': {'hold_s': 1.0}}``.
-    env : dict
-        Extra environment variables of every process.
-    extra_subscribers : list of str
-        Topic names of subscribers outside the graph (a test probe): tick 0
-        waits until each is matched too (one entry per subscriber).
-    force : bool
-        Replace the run already in ``out`` (bag, logs, stats, launch.json);
-        without it such a folder is refused before anything starts.
-    respawn : bool
-        Restart a graph node that dies mid-flight (as ``respawn=True`` in ROS
-        launch; at most 3 times per node; not sim_node, not the recorder).
-    """
-
-    scenario: str
-    controller: str = 'aftdo'
-    observer: str = 'default'
-    mode: str = 'lockstep'
-    out: str = 'run'
-    seed: Optional[int] = None
-    duration: Optional[float] = None
-    noise_scale: Optional[float] = None
-    model: Optional[str] = None
-    estimator: Optional[str] = None
-    domain_id: Optional[int] = None
-    record: bool = True
-    namespace: str = ''
-    params: Dict[str, dict] = field(default_factory=dict)
-    env: Dict[str, str] = field(default_factory=dict)
-    extra_subscribers: List[str] = field(default_factory=list)
-    respawn: bool = False
-    force: bool = False
-
-    def validate(self) -> None:
-        """Raise ConfigError naming the first bad field."""
-        if self.mode not in MODES:
-            raise ConfigError(f'mode: {self.mode!r} is not one of lockstep, realtime')
-        # lazy: the pipeline and the scenario loader bring numpy/numba; `aftdo run --help`
-        # and the launch file import this module without them
-        from aftdo_ros.core.pipeline import check_controller, check_observer
-        from aftdo_ros.core.scenario import load_scenario
-        check_controller(self.controller)
-        self.observer = check_observer(self.observer, self.controller)
-        if self.domain_id is not None and not 0 <= int(self.domain_id) <= DOMAIN_ID_MAX:
-            raise ConfigError(f'domain_id: {self.domain_id} is not in 0..{DOMAIN_ID_MAX}')
-        if self.seed is not None and int(self.seed) < 0:
-            raise ConfigError(f'seed: {self.seed} must be >= 0')
-        if self.duration is not None and not float(self.duration) > 0.0:
-            raise ConfigError(f'duration: {self.duration} must be > 0 s')
-        if self.noise_scale is not None and not float(self.noise_scale) >= 0.0:
-            raise ConfigError(f'noise_scale: {self.noise_scale} must be >= 0')
-        if self.model not in (None, '', 'scenario', 'exact'):
-            raise ConfigError(f"model: {self.model!r} is not 'scenario' or 'exact'")
-        if self.estimator not in (None, ''):
-            from aftdo_ros.core.scenario import check_estimator
-            check_estimator(self.estimator)
-        # the scenario itself, with the overrides, before any process starts
-        load_scenario(str(paths.resolve('scenarios', self.scenario)), seed=self.seed,
-                      duration=self.duration)
 
 
 #: Fast DDS transports of the node processes (``FASTDDS_BUILTIN_TRANSPORTS``). Not the
@@ -219,11 +135,24 @@ class Graph:
         #: the run's state estimator: the config's, else the scenario file's
         self.estimator = str(cfg.estimator or paths.load_yaml(
             'scenarios', self.scenario_path)[0].get('estimator', DEFAULT_ESTIMATOR))
+        #: graph nodes that do not run: ``without``, and estimator_node unless shared
+        self.left_out = set(cfg.without) | (set() if self.estimator == 'shared'
+                                            else {ESTIMATOR_NODE})
+        #: the process that holds sim_node (its end is the end of the run)
+        self.lead = CONTAINER if cfg.compose else 'sim_node'
 
     @property
     def names(self) -> List[str]:
         """Node names of this run, start order."""
-        return list(graph_nodes(self.estimator)) + ([RECORDER] if self.cfg.record else [])
+        return ([n for n in GRAPH_NODES if n not in self.left_out]
+                + ([RECORDER] if self.cfg.record else []))
+
+    @property
+    def processes(self) -> List[str]:
+        """Process names of this run, start order (recorder first, so it sees tick 0)."""
+        return (([RECORDER] if self.cfg.record else [])
+                + ([CONTAINER] if self.cfg.compose
+                   else [n for n in GRAPH_NODES if n not in self.left_out]))
 
     def environment(self) -> Dict[str, str]:
         """Return the environment of the node processes.
@@ -245,9 +174,20 @@ class Graph:
         return env
 
     def node_argv(self, name: str) -> List[str]:
-        """Return the full command line of node ``name``."""
+        """Return the full command line of node ``name`` (or of the container)."""
+        profiled = name != RECORDER and bool({**os.environ, **self.cfg.env}.get(PROFILE_ENV))
+        if name == CONTAINER:
+            argv = node_command(CONTAINER, profiled)
+            for node in GRAPH_NODES:
+                if node not in self.left_out:
+                    argv += [NODE_FLAG, node] + self.node_ros_args(node)
+            return argv
+        return node_command(name, profiled) + self.node_ros_args(name)
+
+    def node_ros_args(self, name: str) -> List[str]:
+        """Return node ``name``'s ``--ros-args ...`` (parameter file, overrides, namespace)."""
         cfg = self.cfg
-        argv = node_command(name) + ['--ros-args']
+        argv = ['--ros-args']
         params_file = paths.config_dir() / 'nodes' / f'{name}.yaml'
         if params_file.is_file():
             argv += ['--params-file', str(params_file)]
@@ -270,6 +210,8 @@ class Graph:
             params['expect_recorder'] = bool(cfg.record)
             if cfg.extra_subscribers:
                 params['extra_subscribers'] = ','.join(cfg.extra_subscribers)
+            if cfg.without:
+                params.update(self.outside_params(name))
         params['use_sim_time'] = cfg.mode == 'lockstep'
         params.update(cfg.params.get(name, {}))
         for key, value in params.items():
@@ -277,6 +219,12 @@ class Graph:
         if cfg.namespace:
             argv += ['-r', f'__ns:=/{cfg.namespace.strip("/")}']
         return argv
+
+    def outside_params(self, name: str) -> dict:
+        """Parameters of graph node ``name`` in a run with nodes left out (aftdo_ros.outside)."""
+        from aftdo_ros import outside
+        return outside.node_params(name, tuple(self.cfg.without), self.cfg.outside_nodes,
+                                   self.cfg.controller, self.cfg.controller_name)
 
     def check_out(self) -> None:
         """Refuse an output folder that is a file or holds a run (unless ``force``).
@@ -308,8 +256,7 @@ class Graph:
         self._env = env
         self.t_start = time.monotonic()
         self._write_run_info({'state': 'running', 'pid': os.getpid()})
-        order = ([RECORDER] if self.cfg.record else []) + list(graph_nodes(self.estimator))
-        for name in order:
+        for name in self.processes:
             argv = self.node_argv(name)
             log = open(self.out / LOGS_DIR / f'{name}.log', 'wb')
             self._logs[name] = log
@@ -322,12 +269,12 @@ class Graph:
         return {name: p.poll() for name, p in self.procs.items()}
 
     def sim_done(self) -> bool:
-        """True once sim_node has exited."""
-        return self.procs['sim_node'].poll() is not None
+        """True once sim_node's process has exited."""
+        return self.procs[self.lead].poll() is not None
 
     def early_exits(self) -> List[str]:
-        """Nodes other than sim_node that exited before being stopped."""
-        return [n for n, c in self.poll().items() if c is not None and n != 'sim_node']
+        """Processes other than sim_node's that exited before being stopped."""
+        return [n for n, c in self.poll().items() if c is not None and n != self.lead]
 
     def progress(self) -> Optional[float]:
         """Return sim_node's sim time (s) from its stats file, or None before the first.
@@ -346,7 +293,7 @@ class Graph:
         if not self._flying:
             try:
                 self._flying = b'starting tick 0' in (
-                    self.out / LOGS_DIR / 'sim_node.log').read_bytes()
+                    self.out / LOGS_DIR / f'{self.lead}.log').read_bytes()
             except OSError:
                 pass
         return self._flying
@@ -417,7 +364,7 @@ class Graph:
                 self._on_death(name)
             if done:
                 self._show(bar)
-                return self.procs['sim_node'].returncode == 0
+                return self.procs[self.lead].returncode == 0
             now = time.monotonic()
             if timeout is not None and now - self.t_start > timeout:
                 print(f'aftdo run: timeout after {timeout:.0f} s', file=sys.stderr)
@@ -441,7 +388,7 @@ class Graph:
     def stop(self, drain_s: float = 0.5, sigint_timeout: float = 10.0,
              sigterm_timeout: float = 5.0) -> Dict[str, Optional[int]]:
         """Stop every process (SIGINT, then SIGTERM, then SIGKILL); return exit codes."""
-        if self.procs.get('sim_node') and self.procs['sim_node'].poll() is None:
+        if self.procs.get(self.lead) and self.procs[self.lead].poll() is None:
             drain_s = 0.0
         time.sleep(drain_s)
         killed = set()
@@ -507,7 +454,8 @@ class Graph:
         """
         info = {'domain_id': self.domain_id, 'namespace': self.namespace,
                 'mode': self.cfg.mode, 'scenario': self.scenario_path,
-                'controller': self.cfg.controller, 'observer': self.cfg.observer}
+                'controller': self.cfg.controller, 'observer': self.cfg.observer,
+                'without': list(self.cfg.without)}
         info.update(extra)
         tmp = self.out / 'launch.json.tmp'
         tmp.write_text(json.dumps(info, indent=1))
@@ -515,7 +463,8 @@ class Graph:
 
     def _write_summary(self, killed) -> None:
         wall = time.monotonic() - self.t_start if self.t_start else 0.0
-        self._write_run_info({'state': 'finished', 'wall_s': wall, 'exit_codes': self.codes,
+        self._write_run_info({'state': 'finished', 'compose': self.cfg.compose,
+                              'wall_s': wall, 'exit_codes': self.codes,
                               'sigkilled': sorted(killed), 'failed': self.failed,
                               'argv': self.argv, 'deaths': self.deaths,
                               'respawns': self.respawns,

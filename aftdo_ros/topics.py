@@ -27,17 +27,22 @@ QoS classes
     ``/clock``: RELIABLE, KEEP_LAST depth 1000, VOLATILE offered; rclpy's own
     time source subscribes best effort, which a reliable offer satisfies.
 ``status``
-    ``/tf`` (in bags): RELIABLE, KEEP_LAST depth 100, VOLATILE, the profile of
+    ``/tf``: RELIABLE, KEEP_LAST depth 100, VOLATILE, the profile of
     tf2_ros' dynamic broadcaster.
 
-Global topics: ``/clock``, ``/tf`` and ``/diagnostics`` are absolute (one per
-graph, as every ROS 2 tool expects them); under a namespace the frames in
-``/tf`` carry it as a prefix (``uav2/odom``) and every diagnostic status names
-its node with the namespace.
+Global topics: ``/clock``, ``/tf``, ``/tf_static`` and ``/diagnostics`` are
+absolute (one per graph, as every ROS 2 tool expects them); under a namespace
+the frames in ``/tf`` carry it as a prefix (``uav2/odom``) and every
+diagnostic status names its node with the namespace.
 
-Bag-only topics (``live`` False): ``/tf`` is written into every bag by the
-recorder (and the offline bag writer) from the recorded odometry; nothing
-publishes it on the graph (``tf2_msgs`` has no pip wheel).
+Frames (REP 103, REP 105): ``odom`` is the world frame, ENU (x east, y north,
+z up); ``base_link`` the body, FLU (x forward, y left, z up). ``/tf`` carries
+the true pose (``odom -> base_link``, sim_node) and the measured one
+(``odom -> base_link_measured``, fault_injector_node), ``/tf_static`` and
+``robot_description`` the vehicle model (:mod:`aftdo_ros.vehicle_model`).
+The ``tf2_msgs`` interface has no pip wheel: ``scripts/build_tf2_msgs.sh``
+builds it into the venv; where it cannot be imported, nothing publishes
+``/tf`` and the recorder derives it from the odometry for the bag.
 
 Input QoS: the consumers' stream subscriptions take the ``sensor_qos``
 parameter: ``auto`` (default: ``reliable``, the table, in lockstep, where
@@ -208,14 +213,33 @@ TOPICS: Tuple[Topic, ...] = (
     Topic('FAULT_STATUS', 'fault/status', 'std_msgs/msg/String', '-', '-', RATE_EVENT,
           QOS_COMMAND, 'fault_injector_node', ('user', 'recorder_node'),
           'JSON result of each fault command'),
+    Topic('CONTROL_GOAL', 'control/goal', 'geometry_msgs/msg/PoseStamped', 'm, rad', 'odom',
+          RATE_EVENT, QOS_COMMAND, 'user', ('position_node', 'recorder_node'),
+          'position goal (orientation = yaw), the reference from its stamp on (0: now)'),
+    Topic('CONTROL_PATH', 'control/path', 'nav_msgs/msg/Path', 'm, rad', 'odom', RATE_EVENT,
+          QOS_COMMAND, 'user', ('position_node', 'recorder_node'),
+          'trajectory: each pose the reference from its stamp on'),
+    Topic('CONTROL_GOAL_STATUS', 'control/goal_status', 'std_msgs/msg/String', '-', '-',
+          RATE_EVENT, QOS_COMMAND, 'position_node', ('user', 'recorder_node'),
+          'JSON result of each goal and path {"ok", "message", "source", "apply_at_s", ...}'),
     Topic('DIAGNOSTICS', '/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', 'Hz, counts',
           '-', RATE_DIAGNOSTICS, QOS_LATCHED, 'every node', ('recorder_node', 'user'),
           'node health: rates vs nominal, rejected and stale inputs, active faults'),
     Topic('TF', '/tf', 'tf2_msgs/msg/TFMessage', 'm, -',
-          'odom -> base_link, base_link_measured', RATE_ODOMETRY, QOS_STATUS,
-          'recorder_node (bag only)', ('bag',),
-          'vehicle pose: true state (base_link) and measured state (base_link_measured)',
-          live=False),
+          'odom -> base_link, base_link_measured; arm_i -> rotor_i', RATE_CONTROL, QOS_STATUS,
+          'sim_node, fault_injector_node', ('user', 'recorder_node'),
+          'vehicle pose per tick: true state (sim_node: odom -> base_link, with the rotor '
+          'joints on position ticks) and measured state (fault_injector_node: odom -> '
+          'base_link_measured)'),
+    Topic('TF_STATIC', '/tf_static', 'tf2_msgs/msg/TFMessage', 'm, -',
+          'base_link -> arm_i, rotor_i -> rotor_i_blade', RATE_ONCE, QOS_LATCHED, 'sim_node',
+          ('user', 'recorder_node'), 'fixed joints of the vehicle model (one message)'),
+    Topic('ROBOT_DESCRIPTION', 'robot_description', 'std_msgs/msg/String', 'm, kg', 'base_link',
+          RATE_ONCE, QOS_LATCHED, 'sim_node', ('user', 'recorder_node'),
+          'URDF of the quadrotor from the preset (arms, four rotors on continuous joints)'),
+    Topic('JOINT_STATES', 'joint_states', 'sensor_msgs/msg/JointState', 'rad, rad/s', '-',
+          RATE_POSITION, QOS_STREAM, 'sim_node', ('user', 'recorder_node'),
+          'rotor joints rotor_1_joint..rotor_4_joint: integrated angle, speed of sim/rotor_speed'),
 )
 
 BY_NAME: Dict[str, Topic] = {t.name: t for t in TOPICS}
@@ -245,7 +269,13 @@ FAULT_COMMAND = BY_KEY['FAULT_COMMAND']
 FAULT_ACTIVE = BY_KEY['FAULT_ACTIVE']
 FAULT_STATUS = BY_KEY['FAULT_STATUS']
 DIAGNOSTICS = BY_KEY['DIAGNOSTICS']
+CONTROL_GOAL = BY_KEY['CONTROL_GOAL']
+CONTROL_PATH = BY_KEY['CONTROL_PATH']
+CONTROL_GOAL_STATUS = BY_KEY['CONTROL_GOAL_STATUS']
 TF = BY_KEY['TF']
+TF_STATIC = BY_KEY['TF_STATIC']
+ROBOT_DESCRIPTION = BY_KEY['ROBOT_DESCRIPTION']
+JOINT_STATES = BY_KEY['JOINT_STATES']
 
 # QoS parameters per class: (reliability, history depth, durability).
 QOS_TABLE: Dict[str, Tuple[str, int, str]] = {
@@ -287,20 +317,22 @@ def measurement_topic(estimator: str = 'none') -> Topic:
     return ESTIMATOR_ODOM if estimator == 'shared' else SENSORS_ODOM
 
 
-def graph_subscribers(topic: Topic, estimator: str = 'none') -> int:
+def graph_subscribers(topic: Topic, absent: Tuple[str, ...] = (),
+                      estimator: str = 'none') -> int:
     """Return how many graph nodes subscribe to ``topic`` (its ``*_node`` sinks, no recorder).
 
     ``estimator``: the run's estimator; of ``sensors/odom`` and ``estimator/odom``
     only :func:`measurement_topic` has the :data:`MEASUREMENT_READERS` as
     subscribers. The readiness handshake expects this many matched subscriptions
     on a publisher of ``topic``, plus one for the recorder when the run records and
-    one per extra subscriber (``extra_subscribers`` parameter).
+    one per extra subscriber (``extra_subscribers`` parameter). ``absent``:
+    graph nodes the run leaves out (:mod:`aftdo_ros.outside`), not counted.
     """
     unused = (topic in (SENSORS_ODOM, ESTIMATOR_ODOM)
               and topic.name != measurement_topic(estimator).name)
     return sum(1 for s in topic.sinks if s.endswith('_node') and s != 'recorder_node'
                and not (unused and s in MEASUREMENT_READERS)
-               and (estimator == 'shared' or s != ESTIMATOR_NODE))
+               and (estimator == 'shared' or s != ESTIMATOR_NODE) and s not in absent)
 
 
 def ready_markers(estimator: str = 'none') -> int:
@@ -332,7 +364,7 @@ def nominal_rate_hz(topic: Topic, control_rate_hz: float = 250.0,
 
 
 def live() -> Iterator[Topic]:
-    """Yield the topics published on the graph (every topic but the bag-only ``/tf``)."""
+    """Yield the topics published on the graph (those not marked bag-only)."""
     return (t for t in TOPICS if t.live)
 
 

@@ -33,7 +33,8 @@ def add_parser(subparsers) -> None:
                     'counts to DIR/stats.')
     p.add_argument('scenario', help='scenario name (config/scenarios) or YAML path')
     p.add_argument('--controller', required=True,
-                   help='controller family: aftdo, smc, smc_robust, adrc or pid')
+                   help='controller family: aftdo, smc, smc_robust, adrc or pid (with '
+                        '--without: the family whose defaults the nodes left running use)')
     p.add_argument('--observer', default='default',
                    help='observer: aftdo, ndo, eso, none (default: the family default)')
     p.add_argument('--mode', choices=MODES, default='lockstep',
@@ -55,6 +56,19 @@ def add_parser(subparsers) -> None:
                    help='restart a node that dies mid-flight (as respawn=True in ROS launch; '
                         'at most 3 times, not sim_node or the recorder); without it the '
                         'flight goes on without the node')
+    p.add_argument('--without', default='', metavar='NODES',
+                   help='comma-separated graph nodes not to start (position_node, '
+                        'attitude_node, observer_node): your own nodes replace them and the '
+                        'run waits for them (docs/contract.md)')
+    p.add_argument('--outside-nodes', type=int, default=None, metavar='N',
+                   help='with --without: how many outside nodes tick 0 waits for (default 1)')
+    p.add_argument('--controller-name', default='', metavar='NAME',
+                   help='controller name recorded in run/info (default: the family, or '
+                        '"external" when both controller nodes are outside)')
+    p.add_argument('--compose', action='store_true',
+                   help='run the five graph nodes in one process on one executor '
+                        '(graph_container: same nodes, names, parameters and topics; the '
+                        'recorder stays a process of its own; no --respawn)')
     add_json_flag(p, 'the run summary')
     add_force_flag(p, 'an existing output folder DIR (its bag, logs and stats)')
     p.set_defaults(func=run)
@@ -88,23 +102,33 @@ def first_line(domain_id: int, namespace: str, scenario: str, controller: str, m
 def run(args) -> int:
     """Run the graph; return 0 when every node exited cleanly."""
     from pathlib import Path
+    from aftdo_ros import outside
+    without = outside.parse_without(args.without)
+    label = outside.controller_name(without, args.controller, args.controller_name)
     out = args.out
     if out is None:
         stem = Path(args.scenario).stem
-        out = str(Path('runs') / f'{stem}_{args.controller}_{time.strftime("%Y%m%dT%H%M%S")}')
+        out = str(Path('runs') / f'{stem}_{label}_'
+                  f'{time.strftime("%Y%m%dT%H%M%S")}')
     cfg = GraphConfig(scenario=args.scenario, controller=args.controller,
+                      without=list(without), outside_nodes=args.outside_nodes,
+                      controller_name=args.controller_name,
                       observer=args.observer, mode=args.mode, out=out, seed=args.seed,
                       duration=args.duration, noise_scale=args.noise_scale,
                       model=args.model, estimator=args.estimator, domain_id=args.domain_id,
                       record=not args.no_record, namespace=args.namespace,
-                      respawn=args.respawn, force=args.force)
+                      respawn=args.respawn, force=args.force, compose=args.compose)
     from aftdo_ros.launcher import Graph
     graph = Graph(cfg)          # config and scenario checked: errors before any process starts
     if not args.force:
         graph.check_out()       # an existing run is refused (with --force: replaced at start)
     cfg.domain_id = graph.domain_id     # the domain announced here is the one the run uses
-    print(first_line(graph.domain_id, graph.namespace, args.scenario, args.controller,
+    print(first_line(graph.domain_id, graph.namespace, args.scenario, label,
                      args.mode, out), file=sys.stderr, flush=True)
+    if without:
+        n = outside.outside_count(without, args.outside_nodes)
+        print(f'aftdo run: without {", ".join(without)}: tick 0 waits (at most 120 s) for '
+              f'{n} outside node(s) (docs/contract.md)', file=sys.stderr, flush=True)
     res = run_graph(cfg, timeout=args.timeout, progress=True)
     sim = res.stats.get('sim_node', {})
     from aftdo_ros.launcher import failure_reasons

@@ -16,12 +16,16 @@ the reduced-attitude mode from the tick after the detection time (as offline);
 the switch is published on ``control/mode``. Realtime, ``sensors/odom``
 silent for ``truth_fallback_s``: the ticks run on ``sim/odom`` until it is
 back (:class:`aftdo_ros.nodes.inputs.measurement.MeasurementInput`).
+The law's gains are runtime parameters ``gains.<key>`` with ranges, applied from
+the next tick (:mod:`aftdo_ros.nodes.gain_params`).
 """
 import numpy as np
 
 from aftdo_ros import messages as m
+from aftdo_ros import serialized as sz
 from aftdo_ros import topics as tp
 from aftdo_ros.core.pipeline import AttitudeStage
+from aftdo_ros.nodes.gain_params import GainParameters
 from aftdo_ros.nodes.inputs.dhat import DhatInput
 from aftdo_ros.nodes.inputs.isolation import IsolationInput
 from aftdo_ros.nodes.inputs.measurement import MeasurementInput
@@ -43,6 +47,7 @@ class AttitudeNode(TickNode):
     def __init__(self, **kwargs) -> None:
         super().__init__('attitude_node', **kwargs)
         self.stage = AttitudeStage(self.scenario, self.controller)
+        self.gain_params = GainParameters(self, self.stage.ctrl, 'attitude')  # gains.*
         self.warm_up(lambda x0: AttitudeStage(self.scenario, self.controller).update(
             0.0, x0[:13], np.zeros(6), np.array([0.0, 0.0, 0.0, 1.0]),
             float(self.scenario.params.mass) * 9.81))
@@ -88,7 +93,7 @@ class AttitudeNode(TickNode):
                                 self.setpoints.thrust)
         if len(self.stage.mode_events) > n_modes:
             self.publish(tp.CONTROL_MODE, m.json_string(self.stage.mode_events[-1]), t_ns)
-        self.publish(tp.CONTROL_MOTOR_CMD, m.joint_state(cmd, t_ns), t_ns)
+        self.publish(tp.CONTROL_MOTOR_CMD, sz.joint_state_cdr(cmd, t_ns), t_ns)
 
 
 def main(args=None) -> int:

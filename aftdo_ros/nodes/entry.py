@@ -22,6 +22,8 @@ import sys
 from aftdo_ros.core.registry import GRAPH_NODES, RECORDER_NODE
 
 NODES = tuple(GRAPH_NODES) + (RECORDER_NODE,)
+#: the composed process of the five graph nodes (:mod:`aftdo_ros.nodes.container`)
+CONTAINER = 'graph_container'
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 _requested = {'stop': False}
@@ -38,14 +40,15 @@ def stop_requested() -> bool:
 
 def main(name: str) -> int:
     """Catch SIGINT/SIGTERM, import node module ``name`` and return its ``main()``."""
-    if name not in NODES:
+    if name not in NODES + (CONTAINER,):
         raise ValueError(f'unknown node {name!r} (one of {", ".join(NODES)})')
     signal.signal(signal.SIGINT, _on_signal)
     signal.signal(signal.SIGTERM, _on_signal)
     # the aftdo launcher starts nodes with both blocked: a stop sent before this
     # point is pending and is taken by the handlers now
     signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
-    module = importlib.import_module(f'aftdo_ros.nodes.{name}')
+    module = importlib.import_module(
+        'aftdo_ros.nodes.' + ('container' if name == CONTAINER else name))
     if stop_requested():
         return 0
     code = int(module.main() or 0)
@@ -72,4 +75,5 @@ estimator_node = _entry('estimator_node')
 observer_node = _entry('observer_node')
 position_node = _entry('position_node')
 attitude_node = _entry('attitude_node')
+graph_container = _entry(CONTAINER)
 recorder_node = _entry('recorder_node')

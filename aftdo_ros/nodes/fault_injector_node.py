@@ -1,7 +1,8 @@
 """fault_injector_node: faults on the wires (``core.pipeline.InjectorStage``).
 
 Between plant and controllers: ``sim/odom`` (true state, tick k) ->
-``InjectorStage.measure`` -> ``sensors/odom``. Between controllers and plant:
+``InjectorStage.measure`` -> ``sensors/odom`` (and ``odom -> base_link_measured``
+on ``/tf``). Between controllers and plant:
 ``control/motor_cmd`` -> ``InjectorStage.actuate`` -> ``sim/motor_cmd``, plus
 ``disturbance/wind`` (``InjectorStage.wind``) with the same stamp. The fault
 schedule comes from the scenario; runtime commands arrive as JSON on
@@ -18,9 +19,11 @@ messages are dropped and counted.
 
 from aftdo_ros import diagnostics
 from aftdo_ros import messages as m
+from aftdo_ros import serialized as sz
 from aftdo_ros import topics as tp
 from aftdo_ros.core.faults import injector as injmod
 from aftdo_ros.core.pipeline import InjectorStage
+from aftdo_ros.nodes.frames import MeasuredFrame
 from aftdo_ros.nodes.graph_node import GraphNode
 from aftdo_ros.nodes.params import desc
 from aftdo_ros.nodes.process import run
@@ -57,6 +60,7 @@ class FaultInjectorNode(GraphNode):
         for t in (tp.SENSORS_ODOM, tp.SIM_MOTOR_CMD, tp.DISTURBANCE_WIND, tp.FAULT_ACTIVE,
                   tp.FAULT_STATUS):
             self.publisher(t)
+        self.measured_frame = MeasuredFrame(self)
         self._publish_active()
 
     def _time(self, msg) -> tuple:
@@ -80,7 +84,9 @@ class FaultInjectorNode(GraphNode):
         t_ns, t = self._time(msg)
         self.t_ns, self.t = t_ns, t
         y = self.stage.measure(t, x)
-        self.publish(tp.SENSORS_ODOM, m.odometry(y, t_ns, covariance=self.meas_cov), t_ns)
+        self.publish(tp.SENSORS_ODOM, sz.odometry_cdr(y, t_ns, covariance=self.meas_cov),
+                     t_ns)
+        self.measured_frame.publish(y, t_ns)
         if self.stage.changed(t):
             self._publish_active()
 
@@ -91,8 +97,8 @@ class FaultInjectorNode(GraphNode):
         t_ns, t = self._time(msg)
         app = self.stage.actuate(t, cmd)
         wind = self.stage.wind(t)
-        self.publish(tp.SIM_MOTOR_CMD, m.joint_state(app, t_ns), t_ns)
-        self.publish(tp.DISTURBANCE_WIND, m.wind(wind, t_ns), t_ns)
+        self.publish(tp.SIM_MOTOR_CMD, sz.joint_state_cdr(app, t_ns), t_ns)
+        self.publish(tp.DISTURBANCE_WIND, sz.wind_cdr(wind, t_ns), t_ns)
 
     def _on_command(self, msg) -> None:
         """Apply one runtime command and answer it on ``fault/status`` (never raises).

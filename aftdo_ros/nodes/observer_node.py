@@ -18,6 +18,7 @@ the node publishes nothing.
 import numpy as np
 
 from aftdo_ros import messages as m
+from aftdo_ros import serialized as sz
 from aftdo_ros import topics as tp
 from aftdo_ros.core.pipeline import ObserverStage
 from aftdo_ros.nodes.inbox import Inbox
@@ -81,8 +82,8 @@ class ObserverNode(TickNode):
             if self.stage.isolation is not None:
                 self.publish(tp.FAULT_ISOLATION, m.json_string(self.stage.isolation), t_ns)
             self.publish(tp.OBSERVER_EFFECTIVENESS,
-                         m.effectiveness_state(self.stage.effectiveness, t_ns), t_ns)
-            self.publish(tp.OBSERVER_DISTURBANCE, m.accel(d_hat, t_ns), t_ns)
+                         sz.effectiveness_state_cdr(self.stage.effectiveness, t_ns), t_ns)
+            self.publish(tp.OBSERVER_DISTURBANCE, sz.accel_cdr(d_hat, t_ns), t_ns)
 
 
 def main(args=None) -> int:

@@ -137,6 +137,10 @@ def declare_common(node) -> None:
     node.declare_parameter('extra_subscribers', '', desc(
         'readiness handshake: comma-separated topic names, one more expected subscriber '
         'per occurrence (e.g. a test probe), waited for before tick 0', read_only=True))
+    node.declare_parameter('absent_nodes', '', desc(
+        'readiness handshake: comma-separated graph nodes the run leaves out (outside '
+        'nodes replace them, docs/contract.md): their subscriptions are not waited for',
+        read_only=True))
 
 
 def choice(node, name: str, allowed) -> str:

@@ -1,8 +1,11 @@
 """sim_node: the plant (``core.pipeline.PlantStage``) on the ROS graph.
 
 Publishes per control tick k (stamp ``t_k``): ``sim/odom`` (true state),
-``sim/rotor_speed``, ``sim/disturbance_true`` and, in lockstep mode, ``/clock``;
-``run/info`` once (transient local). Subscribes ``control/motor_cmd`` (nominal
+``sim/rotor_speed``, ``sim/disturbance_true``, ``/tf`` (``odom -> base_link``;
+the rotor joints and ``joint_states`` on position ticks) and, in lockstep
+mode, ``/clock``;
+``run/info``, ``robot_description`` and ``/tf_static`` once (transient local;
+:mod:`aftdo_ros.nodes.frames`). Subscribes ``control/motor_cmd`` (nominal
 command), ``sim/motor_cmd`` (after actuator faults) and ``disturbance/wind``.
 
 Time
@@ -46,8 +49,10 @@ once on ``sim/loss_of_control`` (latched JSON ``{"time_s", "reason"}``, so
 the bag carries it) whether or not ``stop_on_loss`` ends the run.
 
 Start (readiness handshake, see :mod:`aftdo_ros.topics`): the node waits (at
-most ``wait_for_graph_s``) until each of the four other graph nodes has
-created its ``run/ready`` marker subscription, which a node does once every
+most ``wait_for_graph_s``) until ``ready_markers`` nodes (default: the four
+other graph nodes; with nodes left out, the rest plus the outside nodes,
+:mod:`aftdo_ros.outside`, docs/contract.md) have created their ``run/ready``
+marker subscription, which a node does once every
 one of its publishers is matched by the subscriptions the run expects (graph
 sinks, the recorder when ``expect_recorder``, ``extra_subscribers`` such as a
 test probe) and its stream inputs have a matched publisher, and until its
@@ -64,9 +69,11 @@ import numpy as np
 
 from aftdo_ros import diagnostics
 from aftdo_ros import messages as m
+from aftdo_ros import serialized as sz
 from aftdo_ros import topics as tp
 from aftdo_ros.core.loss import crash_code, crash_reason
 from aftdo_ros.core.pipeline import PlantStage
+from aftdo_ros.nodes.frames import VehicleFrames
 from aftdo_ros.nodes.graph_node import GraphNode
 from aftdo_ros.nodes.inbox import Inbox
 from aftdo_ros.nodes.params import desc
@@ -102,6 +109,17 @@ class SimNode(GraphNode):
             '(control/motor_cmd) by more than this many sim seconds, the fault injector is '
             'silent and the nominal command is applied without faults (counted in the '
             'stats as bypass_s); 0 = never', read_only=True, fmin=0.0, fmax=60.0))
+        self.declare_parameter('ready_markers', -1, desc(
+            'readiness handshake: run/ready marker subscriptions to wait for before tick 0 '
+            '(-1: one per other graph node; with outside nodes, aftdo_ros.outside)',
+            read_only=True, imin=-1, imax=1000))
+        self.declare_parameter('controller_name', '', desc(
+            'controller name in run/info ("": the controller family; "external" for an '
+            'outside controller, docs/contract.md)', read_only=True))
+        self.ready_markers = int(self.get_parameter('ready_markers').value)
+        if self.ready_markers < 0:
+            # estimator_node runs only with the shared estimator (topics.ready_markers)
+            self.ready_markers = tp.ready_markers(self.scenario.estimator)
         self.hold_s = float(self.get_parameter('hold_s').value)
         self.bypass_ns = int(round(float(self.get_parameter('bypass_s').value) * 1e9))
         self.bypassing = False
@@ -157,6 +175,7 @@ class SimNode(GraphNode):
             self.publisher(t)
         if self.lockstep:
             self.publisher(tp.CLOCK)
+        self.frames = VehicleFrames(self, self.scenario.params, self.tc)
         self.get_logger().info(
             f'{self.mode} plant, scenario {self.get_parameter("scenario").value}, '
             f'{self.n_ticks} ticks of {self.tc * 1e3:.3f} ms')
@@ -196,7 +215,7 @@ class SimNode(GraphNode):
         ``extra_subscribers``) and this node's own endpoints are matched the
         same way.
         """
-        want = tp.ready_markers(self.scenario.estimator)
+        want = self.ready_markers
         return self.count_subscribers(tp.RUN_READY.name) >= want and not self.unmatched()
 
     def check_ready(self) -> None:
@@ -209,6 +228,7 @@ class SimNode(GraphNode):
             self.set_epoch(self.get_clock().now().nanoseconds)
         info = run_info(self)
         self.publish(tp.RUN_INFO, m.json_string(info))
+        self.frames.publish_model(self.tick_stamp(0))
         self.get_logger().info('graph ready: starting tick 0')
         self.t0_wall = time.monotonic()
         self._publish_tick()
@@ -242,8 +262,7 @@ class SimNode(GraphNode):
                     have = self.count_subscribers(tp.RUN_READY.name)
                     miss = ', '.join(f'{t} {h}/{w}' for t, h, w in self.unmatched())
                     self.get_logger().error(
-                        f'graph not ready in time ({have}/'
-                        f'{tp.ready_markers(self.scenario.estimator)} nodes '
+                        f'graph not ready in time ({have}/{self.ready_markers} nodes '
                         f'ready; unmatched here: {miss or "none"}): giving up')
                     self.exit_code = 3
                     self.done = True
@@ -274,10 +293,11 @@ class SimNode(GraphNode):
         t_ns = self.tick_stamp(self.k)
         x = np.asarray(self.plant.state, dtype=np.float64)
         if self.lockstep:
-            self.publish(tp.CLOCK, m.clock(t_ns), t_ns)
-        self.publish(tp.SIM_ODOM, m.odometry(x, t_ns), t_ns)
-        self.publish(tp.SIM_ROTOR_SPEED, m.joint_state(x[13:17], t_ns), t_ns)
-        self.publish(tp.SIM_DISTURBANCE_TRUE, m.accel(self.plant.d_true, t_ns), t_ns)
+            self.publish(tp.CLOCK, sz.clock_cdr(t_ns), t_ns)
+        self.publish(tp.SIM_ODOM, sz.odometry_cdr(x, t_ns), t_ns)
+        self.publish(tp.SIM_ROTOR_SPEED, sz.joint_state_cdr(x[13:17], t_ns), t_ns)
+        self.publish(tp.SIM_DISTURBANCE_TRUE, sz.accel_cdr(self.plant.d_true, t_ns), t_ns)
+        self.frames.publish_tick(x, t_ns, joints=self.k % self.position_every == 0)
         self.wait_since = time.monotonic()
         self.tick_walls.append(self.wait_since)
         if self.k % max(1, int(round(self.control_rate_hz))) == 0 and self.k:
@@ -495,11 +515,21 @@ class SimNode(GraphNode):
 def run_info(node: GraphNode) -> dict:
     """Return the ``run/info`` JSON of the node's scenario and parameters."""
     info = dict(node.scenario.info())
-    info['controller'] = node.controller
+    name = str(node.get_parameter('controller_name').value) \
+        if node.has_parameter('controller_name') else ''
+    info['controller'] = name or node.controller
     info['observer'] = node.observer
     info['mode'] = node.mode
     info['source'] = 'graph'
     info['stamp_epoch_ns'] = int(node.epoch_ns or 0)
+    # the true plant's parameters, for an outside controller (docs/contract.md)
+    p = node.scenario.params
+    info['vehicle_model'] = {
+        'mass': p.mass, 'gravity': p.gravity, 'arm_length': p.arm_length,
+        'inertia': [float(v) for v in p.inertia_array], 'k_f': p.k_f, 'k_m': p.k_m,
+        'layout': p.layout, 'spin': [int(s) for s in p.spin],
+        'omega_min': p.omega_min, 'omega_max': p.omega_max,
+        'motor_time_constant': p.motor_time_constant}
     return info
 
 

@@ -6,6 +6,8 @@
   with the realtime truth fallback on ``sim/odom``.
 * :class:`~aftdo_ros.nodes.inputs.setpoints.SetpointsInput`:
   ``control/attitude_setpoint`` and ``control/thrust_setpoint``.
+* :class:`~aftdo_ros.nodes.inputs.goals.GoalInput`: ``control/goal`` and
+  ``control/path`` (position goals from ROS), answered on ``control/goal_status``.
 
 An input is built by the node's constructor, in the order its subscriptions
 should be made, and uses only the node's public API (``subscribe``,

@@ -1,0 +1,241 @@
+"""The graph-speed changes keep the bytes: message builders, profiler, side-by-side bench.
+
+The builders of aftdo_ros/messages.py (Python floats once, stamps set in
+place) give the same message, every field bit for bit, as the field-by-field
+builders they replaced (kept in aftdo_ros/bench/_baseline.py as the baseline
+of ``aftdo bench graph --profile --ablate``), and the serialized builders
+(``odometry_cdr`` ...) serialize exactly the message of the builder of the
+same name, for random values and for the edge cases (-0.0, NaN, inf, huge
+and tiny numbers, large stamps).
+"""
+import math
+
+import numpy as np
+import pytest
+
+from aftdo_ros import messages as m
+from aftdo_ros import serialized as sz
+from aftdo_ros.bench import _baseline, _modes, _profile
+
+EDGE = [0.0, -0.0, math.nan, math.inf, -math.inf, 1e308, -1e-308, 5e-324, 1.0 / 3.0]
+
+
+def _ser(msg):
+    """Every field of a message (or of a serialized one), doubles as their 8 bytes.
+
+    Not the serialized bytes themselves: the serializer leaves its alignment
+    padding as it finds it in memory (seen: two serializations of one message
+    differing in a padding byte), so the fields are what is compared, bit for bit.
+    """
+    import struct
+
+    def walk(v):
+        if isinstance(v, float):
+            return struct.pack('<d', v)
+        if hasattr(v, 'get_fields_and_field_types'):
+            return tuple((k, walk(getattr(v, k))) for k in v.get_fields_and_field_types())
+        if isinstance(v, (list, tuple)) or hasattr(v, 'tolist'):
+            return tuple(walk(float(x) if isinstance(x, (float, np.floating)) else x)
+                         for x in (v.tolist() if hasattr(v, 'tolist') else v))
+        return v
+    return (type(msg).__name__, walk(msg))
+
+
+def _de(data: bytes, like):
+    """The fields (:func:`_ser`) of serialized ``data`` of the type of message ``like``."""
+    from rclpy.serialization import deserialize_message
+    assert isinstance(data, bytes)
+    return _ser(deserialize_message(data, type(like)))
+
+
+def _inputs(rng, n):
+    yield rng.standard_normal(n) * 10.0 ** rng.integers(-6, 6)
+    for k in range(3):
+        yield np.array([EDGE[(i + k) % len(EDGE)] for i in range(n)])
+
+
+@pytest.mark.parametrize('seed', range(5))
+def test_builders_give_the_bytes_of_the_field_by_field_builders(seed):
+    rng = np.random.default_rng(seed)
+    stamps = [0, 1, 999_999_999, 1_000_000_000, int(rng.integers(0, 2 ** 62))]
+    for t_ns in stamps:
+        assert _ser(m.clock(t_ns)) == _ser(_baseline.clock(t_ns))
+        assert m.to_time(t_ns) == _baseline.to_time(t_ns)
+        unit_q = np.r_[rng.standard_normal(6), 0, 0, 0, 1, rng.standard_normal(7)]
+        for x in [rng.standard_normal(17), unit_q]:
+            assert _ser(m.odometry(x, t_ns)) == _ser(_baseline.odometry(x, t_ns))
+        for v in list(_inputs(rng, 6)):
+            assert _ser(m.accel(v, t_ns)) == _ser(_baseline.accel(v, t_ns))
+        for v in list(_inputs(rng, 4)):
+            assert _ser(m.joint_state(v, t_ns)) == _ser(_baseline.joint_state(v, t_ns))
+            eff = np.abs(v) if seed % 2 else v
+            with np.errstate(invalid='ignore'):
+                assert _ser(m.effectiveness_state(eff, t_ns)) == _ser(
+                    _baseline.effectiveness_state(eff, t_ns))
+            assert _ser(m.quaternion(v, t_ns)) == _ser(_baseline.quaternion(v, t_ns))
+        for v in list(_inputs(rng, 3)):
+            assert _ser(m.vector3(v, t_ns, 'odom')) == _ser(_baseline.vector3(v, t_ns, 'odom'))
+            yaw = float(rng.uniform(-4.0, 4.0))
+            assert _ser(m.reference(v, yaw, t_ns)) == _ser(_baseline.reference(v, yaw, t_ns))
+
+
+def test_profiler_counts_exclusive_time_per_frame():
+    prof = _profile.Profiler()
+
+    def inner():
+        return prof.call('', 'build', 'odometry', lambda: sum(range(300000)))
+
+    def outer(msg):
+        prof.call('', 'publish', 'sim/odom', inner)
+        return msg
+    assert prof.call('sim_node', 'callback', 'control/motor_cmd', outer, 7) == 7
+    rows = {(e['node'], e['kind'], e['key']): e for e in prof.entries()}
+    # the innermost frames are counted under the node of the enclosing callback
+    assert set(rows) == {('sim_node', 'callback', 'control/motor_cmd'),
+                         ('sim_node', 'publish', 'sim/odom'), ('sim_node', 'build', 'odometry')}
+    assert all(e['calls'] == 1 for e in rows.values())
+    build = rows[('sim_node', 'build', 'odometry')]
+    cb = rows[('sim_node', 'callback', 'control/motor_cmd')]
+    assert build['wall_s'] > 0 and build['cpu_s'] > 0
+    # its own time only, not the nested build (thread CPU: a preemption does not count)
+    assert cb['cpu_s'] < build['cpu_s']
+    assert prof.window[0] is not None and prof.window[1] is not None
+
+
+def test_tick_table_per_tick_and_other_threads():
+    result = {'run': {'ticks': 100}, 'profiles': {'graph_container': {
+        'window_cpu_s': 0.5, 'entries': [
+            {'node': 'sim_node', 'kind': 'callback', 'key': 'a', 'calls': 200,
+             'wall_s': 0.2, 'cpu_s': 0.1},
+            {'node': 'graph_container', 'kind': 'executor', 'key': 'spin_once',
+             'calls': 300, 'wall_s': 0.4, 'cpu_s': 0.2}]}}}
+    t = _modes.tick_table(result)
+    assert t[('sim_node', 'callback', 'a')] == pytest.approx((2.0, 2000.0, 1000.0))
+    assert t[('graph_container', 'process', 'all threads')][2] == pytest.approx(5000.0)
+    assert t[('graph_container', 'process', 'other threads')][2] == pytest.approx(2000.0)
+    # medians over rounds, element-wise
+    slow = {'run': {'ticks': 100}, 'profiles': {'graph_container': {
+        'window_cpu_s': 0.9, 'entries': [dict(result['profiles']['graph_container']['entries'][0],
+                                              wall_s=0.6, cpu_s=0.3)]}}}
+    med = _modes.median_table([result, slow, result])
+    assert med[('sim_node', 'callback', 'a')] == pytest.approx((2.0, 2000.0, 1000.0))
+    assert med[('graph_container', 'process', 'all threads')][0] is None
+
+
+def test_scenario_at_another_control_rate(tmp_path):
+    from aftdo_ros.core.scenario import load_scenario
+    path = _modes.scenario_at('paper_b', 500.0, tmp_path)
+    sc = load_scenario(path)
+    base = load_scenario('paper_b')
+    assert sc.control_hz == 500.0 and sc.position_hz == base.position_hz
+    assert sc.name == base.name and sc.n_ticks == 2 * base.n_ticks
+
+
+def _same(data: bytes, msg) -> None:
+    assert isinstance(data, bytes)
+    assert _de(data, msg) == _ser(msg)
+
+
+@pytest.mark.parametrize('seed', range(5))
+def test_serialized_builders_give_the_messages_of_the_message_builders(seed):
+    rng = np.random.default_rng(100 + seed)
+    stamps = [0, 1, 999_999_999, 1_000_000_000, 1_797_826_314_652_576_348,
+              int(rng.integers(0, 2 ** 31 - 1)) * 1_000_000_000 + 999_999_999]
+    for t_ns in stamps:
+        _same(sz.clock_cdr(t_ns), m.clock(t_ns))
+        unit_q = np.r_[rng.standard_normal(6), 0, 0, 0, 1, rng.standard_normal(7)]
+        for x in [rng.standard_normal(17), unit_q, rng.standard_normal(13)]:
+            _same(sz.odometry_cdr(x, t_ns), m.odometry(x, t_ns))
+            _same(sz.odometry_cdr(x, t_ns, 'map', 'uav1/base_link'),
+                  m.odometry(x, t_ns, 'map', 'uav1/base_link'))
+            cov = m.odometry_covariance({'scale': 1.5, 'sigma': {
+                'position': 0.01, 'velocity': 0.02, 'attitude': 0.003, 'body_rate': 0.004}})
+            _same(sz.odometry_cdr(x, t_ns, covariance=cov), m.odometry(x, t_ns, covariance=cov))
+        for v in list(_inputs(rng, 6)):
+            _same(sz.accel_cdr(v, t_ns), m.accel(v, t_ns))
+        for v in list(_inputs(rng, 4)):
+            _same(sz.joint_state_cdr(v, t_ns), m.joint_state(v, t_ns))
+            with np.errstate(invalid='ignore'):
+                _same(sz.effectiveness_state_cdr(v, t_ns), m.effectiveness_state(v, t_ns))
+            _same(sz.quaternion_cdr(v, t_ns), m.quaternion(v, t_ns))
+        for v in list(_inputs(rng, 3)):
+            _same(sz.vector3_cdr(v, t_ns, 'odom'), m.vector3(v, t_ns, 'odom'))
+            _same(sz.wind_cdr(v, t_ns), m.wind(v, t_ns))
+            _same(sz.thrust_cdr(v[2], t_ns), m.thrust(v[2], t_ns))
+    with pytest.raises(ValueError, match='at least 13'):
+        sz.odometry_cdr(np.zeros(12), 0)
+    with pytest.raises(ValueError, match='expected 4'):
+        sz.joint_state_cdr(np.zeros(3), 0)
+
+
+def test_serialized_message_reads_back_as_the_message():
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import deserialize_message
+    x = np.r_[1.0, 2.0, 3.0, 0.1, -0.2, 0.3, 0.0, 0.0, np.sin(0.2), np.cos(0.2), 0.01, 0.02,
+              0.03]
+    back = deserialize_message(sz.odometry_cdr(x, 4_000_000), Odometry)
+    assert m.from_time(back.header.stamp) == 4_000_000
+    assert back.header.frame_id == 'odom' and back.child_frame_id == 'base_link'
+    np.testing.assert_allclose(m.state_from_odometry(back), x, rtol=0, atol=1e-15)
+
+
+def test_baselines_put_back_the_message_builders(monkeypatch):
+    for name in list(_baseline.BUILDERS) + ['thrust', 'wind']:
+        monkeypatch.setattr(m, name, getattr(m, name))     # restored after the test
+    for name in _baseline.SERIALIZED:
+        monkeypatch.setattr(sz, name, getattr(sz, name))
+    x = np.r_[np.zeros(6), 0, 0, 0, 1, np.zeros(7)]
+    fast = sz.odometry_cdr(x, 8_000_000)
+    _baseline.install('cdr')
+    msg = sz.odometry_cdr(x, 8_000_000)
+    assert not isinstance(msg, bytes) and _ser(msg) == _de(fast, msg)
+    _baseline.install('messages')
+    assert m.odometry is _baseline.odometry and sz.odometry_cdr is _baseline.odometry
+    want = _baseline.vector3([0.0, 0.0, 2.5], 1, 'base_link')
+    assert _ser(sz.thrust_cdr(2.5, 1)) == _ser(want)
+
+
+@pytest.mark.parametrize('frames', [('odom', 'base_link'), ('', ''), ('a', 'uav1/base_link_x'),
+                                    ('abc', 'ab'), ('abcd', 'abcdefg'), ('map', 'é/base')])
+def test_odometry_reader_gives_what_rclpy_deserializes(frames):
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import deserialize_message, serialize_message
+    rng = np.random.default_rng(len(frames[0]) * 7 + len(frames[1]))
+    for k in range(30):
+        edge = np.array([EDGE[(i + k) % len(EDGE)] for i in range(13)])
+        x = rng.standard_normal(13) if k % 3 else edge
+        msg = m.odometry(x, int(rng.integers(0, 2 ** 31 - 1)) * 1_000_000_000 + k, *frames)
+        msg.pose.covariance = rng.standard_normal(36)
+        msg.twist.covariance = rng.standard_normal(36)
+        data = bytes(serialize_message(msg))
+        got = sz.odometry_from_cdr(data)
+        assert isinstance(got, Odometry)
+        assert _ser(got) == _ser(deserialize_message(data, Odometry)) == _ser(msg)
+    # what the nodes publish reads back too
+    data = sz.odometry_cdr(x, 12_000_000, *frames)
+    assert _ser(sz.odometry_from_cdr(data)) == _ser(m.odometry(x, 12_000_000, *frames))
+    assert sz.FAST_READERS['nav_msgs/msg/Odometry'] == 'odometry_from_cdr'
+
+
+def test_serialized_messages_are_exactly_as_long_as_the_message():
+    """A strict reader (rosbags: no trailing bytes past the last field's padding) takes
+    every serialized builder's bytes: ``serialize_message`` pads a JointState by 4 bytes
+    that ``publish`` does not send, and the recorder's bag must hold what is sent."""
+    from rosbags.typesys import Stores, get_typestore
+    store = get_typestore(Stores.LATEST)
+    w = np.array([1.0, 2.0, 3.0, 4.0])
+    x = np.r_[np.zeros(6), 0.0, 0.0, 0.0, 1.0, np.zeros(3)]
+    cases = [(sz.joint_state_cdr(w, 5), 'sensor_msgs/msg/JointState', 128),
+             (sz.effectiveness_state_cdr(w, 5), 'sensor_msgs/msg/JointState', 160),
+             (sz.odometry_cdr(x, 5), 'nav_msgs/msg/Odometry', 724),
+             (sz.accel_cdr(x[:6], 5), 'geometry_msgs/msg/AccelStamped', 76),
+             (sz.wind_cdr(w[:3], 5), 'geometry_msgs/msg/Vector3Stamped', 52),
+             (sz.thrust_cdr(2.0, 5), 'geometry_msgs/msg/Vector3Stamped', 52),
+             (sz.quaternion_cdr(w, 5), 'geometry_msgs/msg/QuaternionStamped', 60),
+             (sz.clock_cdr(5), 'rosgraph_msgs/msg/Clock', 12)]
+    for data, type_name, size in cases:
+        assert len(data) == size, type_name
+        msg = store.deserialize_cdr(data, type_name)
+        stamp = msg.clock if type_name.endswith('Clock') else msg.header.stamp
+        assert (stamp.sec, stamp.nanosec) == (0, 5), type_name
+    assert list(store.deserialize_cdr(cases[0][0], cases[0][1]).velocity) == [1.0, 2.0, 3.0, 4.0]
