@@ -52,6 +52,7 @@ from aftdo_ros.nodes import entry, process
 NODE_CLASSES = {
     'sim_node': ('aftdo_ros.nodes.sim_node', 'SimNode'),
     'fault_injector_node': ('aftdo_ros.nodes.fault_injector_node', 'FaultInjectorNode'),
+    'estimator_node': ('aftdo_ros.nodes.estimator_node', 'EstimatorNode'),
     'observer_node': ('aftdo_ros.nodes.observer_node', 'ObserverNode'),
     'position_node': ('aftdo_ros.nodes.position_node', 'PositionNode'),
     'attitude_node': ('aftdo_ros.nodes.attitude_node', 'AttitudeNode'),
