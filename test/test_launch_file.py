@@ -237,8 +237,8 @@ def test_compose_argument_one_container_or_five_processes(description):
                        else x for x in parts)
         return eval(text)
 
-    for name in ('sim_node', 'fault_injector_node', 'observer_node', 'position_node',
-                 'attitude_node'):
+    for name in ('sim_node', 'fault_injector_node', 'estimator_node', 'observer_node',
+                 'position_node', 'attitude_node'):
         # one process per node unless composed (then the container holds it)
         assert started(name, compose='false', without='')
         assert not started(name, compose='true', without='')
@@ -254,8 +254,8 @@ def test_compose_argument_one_container_or_five_processes(description):
     from aftdo_ros.nodes.container import parse_argv
     argv = [_text(a, kinds) for a in container.kwargs['arguments']]
     specs = dict(parse_argv(argv))
-    assert list(specs) == ['sim_node', 'fault_injector_node', 'observer_node',
-                           'position_node', 'attitude_node']
+    assert list(specs) == ['sim_node', 'fault_injector_node', 'estimator_node',
+                           'observer_node', 'position_node', 'attitude_node']
     for name, args in specs.items():
         assert args[:3] == ['--ros-args', '--params-file', str(Path(args[2]))]
         assert args[2].endswith(f'config/nodes/{name}.yaml')
