@@ -15,6 +15,11 @@ At start the launch writes ``OUT/launch.json`` with the calling shell's
 ``ROS_DOMAIN_ID`` and the namespace, as ``aftdo run`` does, so that a second
 shell reaches the graph with ``aftdo fault --run OUT ...``.
 
+``estimator:=shared`` makes the observer and the controllers read
+``estimator/odom`` (empty: the scenario's ``estimator:`` key). The launch
+starts ``estimator_node`` in every run, unlike ``aftdo run``, which starts it
+only with the shared estimator.
+
 ``compose:=true`` starts the five graph nodes in one process on one executor
 (``graph_container``, ``aftdo_ros.nodes.container``) instead of five: the
 same node classes and names, each node with its own parameter files and
