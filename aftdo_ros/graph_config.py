@@ -10,7 +10,7 @@ from aftdo_ros import outside
 from aftdo_ros.core import paths
 from aftdo_ros.core.checks import finite_real, integer
 from aftdo_ros.core.errors import ConfigError
-from aftdo_ros.core.registry import check_controller, check_observer, MODES
+from aftdo_ros.core.registry import check_controller, check_estimator, check_observer, MODES
 from aftdo_ros.utils import DOMAIN_ID_MAX
 
 
@@ -36,6 +36,8 @@ class GraphConfig:
         Scale of the scenario's sensor noise (0 = off; None = the scenario's).
     model : str or None
         ``'exact'``: the controllers' model is the plant (None/'scenario': as written).
+    estimator : str or None
+        ``'shared'`` or ``'none'``: the state estimator (None: the scenario's).
     domain_id : int or None
         ROS_DOMAIN_ID (None: a fresh one).
     record : bool
@@ -77,6 +79,7 @@ class GraphConfig:
     duration: Optional[float] = None
     noise_scale: Optional[float] = None
     model: Optional[str] = None
+    estimator: Optional[str] = None
     domain_id: Optional[int] = None
     record: bool = True
     namespace: str = ''
@@ -111,6 +114,8 @@ class GraphConfig:
         outside.outside_count(tuple(self.without), self.outside_nodes)
         if self.model not in (None, '', 'scenario', 'exact'):
             raise ConfigError(f"model: {self.model!r} is not 'scenario' or 'exact'")
+        if self.estimator not in (None, ''):
+            check_estimator(self.estimator)
         # the scenario itself, with the overrides, before any process starts
         load_scenario(str(paths.resolve('scenarios', self.scenario)), seed=self.seed,
                       duration=self.duration)

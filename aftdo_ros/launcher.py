@@ -36,7 +36,8 @@ from typing import Dict, List, Optional
 from aftdo_ros import outside
 from aftdo_ros.core import paths
 from aftdo_ros.core.errors import ConfigError
-from aftdo_ros.core.registry import BAG_DIR, GRAPH_NODES, LOGS_DIR, RECORDER_NODE, STATS_DIR
+from aftdo_ros.core.registry import (BAG_DIR, DEFAULT_ESTIMATOR, ESTIMATOR_NODE, GRAPH_NODES,
+                                     LOGS_DIR, RECORDER_NODE, STATS_DIR)
 # GraphConfig is re-exported: callers import it from here
 from aftdo_ros.graph_config import GraphConfig  # noqa: F401
 from aftdo_ros.launch_support import CONTAINER, describe_exit, NODE_FLAG
@@ -131,13 +132,19 @@ class Graph:
         self._flying = False
         self._env = None
         self.scenario_path = str(paths.resolve('scenarios', cfg.scenario))
+        #: the run's state estimator: the config's, else the scenario file's
+        self.estimator = str(cfg.estimator or paths.load_yaml(
+            'scenarios', self.scenario_path)[0].get('estimator', DEFAULT_ESTIMATOR))
+        #: graph nodes that do not run: ``without``, and estimator_node unless shared
+        self.left_out = set(cfg.without) | (set() if self.estimator == 'shared'
+                                            else {ESTIMATOR_NODE})
         #: the process that holds sim_node (its end is the end of the run)
         self.lead = CONTAINER if cfg.compose else 'sim_node'
 
     @property
     def names(self) -> List[str]:
         """Node names of this run, start order."""
-        return ([n for n in GRAPH_NODES if n not in self.cfg.without]
+        return ([n for n in GRAPH_NODES if n not in self.left_out]
                 + ([RECORDER] if self.cfg.record else []))
 
     @property
@@ -145,7 +152,7 @@ class Graph:
         """Process names of this run, start order (recorder first, so it sees tick 0)."""
         return (([RECORDER] if self.cfg.record else [])
                 + ([CONTAINER] if self.cfg.compose
-                   else [n for n in GRAPH_NODES if n not in self.cfg.without]))
+                   else [n for n in GRAPH_NODES if n not in self.left_out]))
 
     def environment(self) -> Dict[str, str]:
         """Return the environment of the node processes.
@@ -172,7 +179,7 @@ class Graph:
         if name == CONTAINER:
             argv = node_command(CONTAINER, profiled)
             for node in GRAPH_NODES:
-                if node not in self.cfg.without:
+                if node not in self.left_out:
                     argv += [NODE_FLAG, node] + self.node_ros_args(node)
             return argv
         return node_command(name, profiled) + self.node_ros_args(name)
@@ -199,6 +206,7 @@ class Graph:
                 params['noise_scale'] = float(cfg.noise_scale)
             if cfg.model:
                 params['model'] = str(cfg.model)
+            params['estimator'] = self.estimator
             params['expect_recorder'] = bool(cfg.record)
             if cfg.extra_subscribers:
                 params['extra_subscribers'] = ','.join(cfg.extra_subscribers)

@@ -5,7 +5,8 @@ recorder_node, each with its parameter file from ``share/aftdo_ros/config/nodes`
 and the run's structural parameters. Arguments::
 
     scenario:=paper_b controller:=aftdo observer:=default mode:=lockstep
-    seed:=-1 duration:=0.0 out:=aftdo_run record:=true namespace:='' params_file:=''
+    seed:=-1 duration:=0.0 estimator:='' out:=aftdo_run record:=true namespace:=''
+    params_file:=''
     without:='' outside_nodes:=-1 compose:=false
 
 ``params_file``: a ROS parameters file (``/**:`` or node-name keys) applied to
@@ -13,6 +14,11 @@ every node after its packaged file and before the launch arguments (which win).
 At start the launch writes ``OUT/launch.json`` with the calling shell's
 ``ROS_DOMAIN_ID`` and the namespace, as ``aftdo run`` does, so that a second
 shell reaches the graph with ``aftdo fault --run OUT ...``.
+
+``estimator:=shared`` makes the observer and the controllers read
+``estimator/odom`` (empty: the scenario's ``estimator:`` key). The launch
+starts ``estimator_node`` in every run, unlike ``aftdo run``, which starts it
+only with the shared estimator.
 
 ``compose:=true`` starts the five graph nodes in one process on one executor
 (``graph_container``, ``aftdo_ros.nodes.container``) instead of five: the
@@ -46,8 +52,8 @@ from launch_ros.parameter_descriptions import ParameterValue
 
 from aftdo_ros.launch_support import CONTAINER, exit_verdict, NODE_FLAG, write_run_info
 
-from aftdo_ros.core.registry import (BAG_DIR, CONTROLLERS, GRAPH_NODES, MODES, OBSERVERS,
-                                     STATS_DIR)
+from aftdo_ros.core.registry import (BAG_DIR, CONTROLLERS, ESTIMATORS, GRAPH_NODES, MODES,
+                                     OBSERVERS, STATS_DIR)
 
 
 def generate_launch_description():
@@ -67,6 +73,9 @@ def generate_launch_description():
                               description='seed override (-1: the scenario\'s)'),
         DeclareLaunchArgument('duration', default_value='0.0',
                               description='duration override, s (<= 0: the scenario\'s)'),
+        DeclareLaunchArgument('estimator', default_value='',
+                              description=(' or '.join(ESTIMATORS) + ': the state estimator '
+                                           '(empty: the scenario\'s)')),
         DeclareLaunchArgument('out', default_value='aftdo_run',
                               description=(f'output folder (bag in OUT/{BAG_DIR}, '
                                            f'stats in OUT/{STATS_DIR})')),
@@ -98,6 +107,7 @@ def generate_launch_description():
         'mode': LaunchConfiguration('mode'),
         'seed': ParameterValue(LaunchConfiguration('seed'), value_type=int),
         'duration': ParameterValue(LaunchConfiguration('duration'), value_type=float),
+        'estimator': ParameterValue(LaunchConfiguration('estimator'), value_type=str),
         'use_sim_time': lockstep,
     }
     # outside nodes (aftdo_ros/outside.py, the same rules as `aftdo run --without`)

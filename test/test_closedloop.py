@@ -49,6 +49,12 @@ CASES = {
                                'ndo'),
     'paper_b adrc (eso)': (lambda: load_scenario('paper_b', duration=10.0), 'adrc', None),
     'loe_sweep pid with eso': (lambda: load_scenario('loe_sweep'), 'pid', 'eso'),
+    'paper_b aftdo, shared estimator': (lambda: load_scenario('paper_b', estimator='shared'),
+                                        'aftdo', None),
+    'paper_b adrc (eso), shared estimator': (lambda: load_scenario(
+        'paper_b', duration=10.0, estimator='shared'), 'adrc', None),
+    'loe_sweep pid with ndo, shared estimator': (lambda: load_scenario(
+        'loe_sweep', estimator='shared'), 'pid', 'ndo'),
     'paper_a (loss of control, stops)': (lambda: load_scenario('paper_a'), 'aftdo', None),
     'loe_sweep smc_robust': (lambda: load_scenario('loe_sweep'), 'smc_robust', None),
     'circle_gusts (gust, dryden, circle)': (lambda: load_scenario('circle_gusts',
@@ -207,6 +213,36 @@ def test_observer_stage_object_and_step_agree_on_random_inputs(observer):
             break
         for p, q in zip(_leaves(a.record), _leaves(rec)):
             assert np.array_equal(p, q, equal_nan=True)
+
+
+@pytest.mark.parametrize('estimator', ['shared', 'none'])
+def test_estimator_stage_object_and_step_agree_on_random_inputs(estimator):
+    """``EstimatorStage.update`` is ``stages.estimator_stage_step`` (the step
+    ``run_ticks`` calls), and with ``shared`` its output is the filter's own
+    (``StateEstimator.measurement()``), repeated ticks and a skipped tick included."""
+    from aftdo_ros.core import stages as st
+    from aftdo_ros.core.estimation import StateEstimator
+    from aftdo_ros.core.pipeline import EstimatorStage
+    sc = load_scenario('paper_b', duration=1.0, estimator=estimator)
+    rng = np.random.default_rng(2)
+    a = EstimatorStage(sc)
+    rec = st.copy_record(a.record)
+    ref = StateEstimator(sc.nominal_params, sc.control_dt, noise=sc.noise)
+    x0 = sc.initial_state()
+    hover = float(sc.params.hover_speed)
+    for t in _ticks(rng, 300, sc.control_dt):
+        y = _random_y(rng, x0)
+        u = hover + rng.normal(0.0, 20.0, 4)
+        out = a.update(t, y, u)
+        st.estimator_stage_step(rec, t, y, u)
+        assert np.array_equal(out, rec.y)
+        for p, q in zip(_leaves(a.record), _leaves(rec)):
+            assert np.array_equal(p, q, equal_nan=True)
+        if estimator == 'shared':
+            ref.step(y, u, t)
+            assert np.array_equal(out, ref.measurement())
+        else:
+            assert np.array_equal(out, y)
 
 
 def test_controller_and_plant_stages_agree_with_their_steps_on_random_inputs():

@@ -33,15 +33,20 @@ def test_launcher_builds_one_container_with_each_nodes_command_line(tmp_path):
     comp = launcher.Graph(launcher.GraphConfig(scenario='paper_b', out=str(tmp_path / 'a'),
                                                domain_id=60, compose=True,
                                                params={'sim_node': {'hold_s': 1.0}}))
-    assert sep.processes == ['recorder_node'] + list(launcher.GRAPH_NODES)
+    # the default estimator is none: no estimator_node (registry.graph_nodes)
+    running = [n for n in launcher.GRAPH_NODES if n != 'estimator_node']
+    assert sep.processes == ['recorder_node'] + running
     assert comp.processes == ['recorder_node', CONTAINER]
+    shared = launcher.Graph(launcher.GraphConfig(scenario='paper_b', out=str(tmp_path / 'b'),
+                                                 domain_id=60, estimator='shared'))
+    assert shared.processes == ['recorder_node'] + list(launcher.GRAPH_NODES)
     assert comp.lead == CONTAINER and sep.lead == 'sim_node'
     from aftdo_ros.nodes.container import parse_argv
     argv = comp.node_argv(CONTAINER)
     start = argv.index('--node')
     assert argv[start - 1].endswith(CONTAINER) or 'graph_container' in argv[start - 1]
     specs = parse_argv(argv[start:])
-    assert [n for n, _a in specs] == list(launcher.GRAPH_NODES)
+    assert [n for n, _a in specs] == running
     for name, args in specs:
         # exactly the arguments the node gets as a process of its own
         assert args == sep.node_argv(name)[-len(args):], name

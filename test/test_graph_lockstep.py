@@ -13,6 +13,7 @@ import time
 import numpy as np
 import pytest
 
+from aftdo_ros.core import registry
 from aftdo_ros import launcher, topics
 
 import graph_util
@@ -90,7 +91,9 @@ def offline():
 def test_run_succeeds_every_node_exits_zero(run_a):
     res, _data = run_a
     assert res.ok, (res.codes, res.failed)
-    assert set(res.codes) == set(launcher.GRAPH_NODES) | {launcher.RECORDER}
+    # estimator none (the default): no estimator_node
+    assert set(res.codes) == set(registry.graph_nodes('none')) | {launcher.RECORDER}
+    assert 'estimator_node' not in res.codes
     assert all(c == 0 for c in res.codes.values())
     sim = res.stats['sim_node']
     assert sim['ticks'] == N_TICKS and sim['events'] == {}
@@ -133,7 +136,9 @@ def _check_counts(res):
         for name, n in st.get('published', {}).items():
             pub[name] = pub.get(name, 0) + n
     for t in topics.TOPICS:
-        if t.rate == topics.RATE_CONTROL:
+        if t.source == 'estimator_node':
+            assert t.name not in pub, t.name     # estimator none: not in the graph
+        elif t.rate == topics.RATE_CONTROL:
             assert pub[t.name] == N_TICKS, t.name
         elif t.rate == topics.RATE_POSITION:
             assert pub[t.name] == N_TICKS // 5, t.name
@@ -153,10 +158,63 @@ def _check_counts(res):
         for cid, n in summary.statistics.channel_message_counts.items():
             counts[chans[cid]] = counts.get(chans[cid], 0) + n
     for t in topics.TOPICS:
-        if t.rate in (topics.RATE_CONTROL, topics.RATE_POSITION) and t.name != '/clock':
+        if (t.rate in (topics.RATE_CONTROL, topics.RATE_POSITION) and t.name != '/clock'
+                and t.source != 'estimator_node'):
             assert counts.get('/' + t.name, 0) == pub[t.name], t.name
     assert counts['/run/info'] == 1
     assert counts['/fault/active'] == pub['fault/active']
+
+
+@pytest.fixture(scope='module')
+def run_shared(tmp_path_factory):
+    out = tmp_path_factory.mktemp('lockstep_shared') / 'run'
+    cfg = launcher.GraphConfig(scenario='paper_b', controller='aftdo', mode='lockstep',
+                               out=str(out), duration=DURATION, estimator='shared',
+                               domain_id=graph_util.fresh_domain(), record=True)
+    return graph_util.run_probed(cfg, PROBED + ['estimator/odom', 'estimator/gyro_bias'],
+                                 timeout=150.0)
+
+
+def test_lockstep_shared_estimator_matches_offline(run_shared):
+    """``--estimator shared``: the graph's estimate and commands are the offline run's.
+
+    The odometry message carries the body-frame velocity, so the estimate reaches the
+    consumers through the few-ulp round trip ``R (R^T v)`` (messages.py), as the
+    measurement does with ``none``: equal to the offline run to a tolerance, not bits.
+    """
+    from aftdo_ros.core.estimation import StateEstimator
+    from aftdo_ros.core.scenario import load_scenario
+    from aftdo_ros.core.simulator import simulate
+    res, data = run_shared
+    assert res.ok, (res.codes, res.failed)
+    assert set(res.codes) == set(registry.graph_nodes('shared')) | {launcher.RECORDER}
+    assert all(c == 0 for c in res.codes.values())
+    sc = load_scenario('paper_b', duration=DURATION, estimator='shared')
+    off = simulate(sc, 'aftdo')
+    assert off.info['estimator'] == 'shared'
+    cmd_stamps, cmd = data['control/motor_cmd']
+    assert len(cmd_stamps) == N_TICKS
+    np.testing.assert_allclose(cmd, off.motor_cmd, rtol=0, atol=1e-3)
+    _s, odom = data['sim/odom']
+    np.testing.assert_allclose(odom[:, 2], off.state[:, 2], rtol=0, atol=1e-5)
+    # the published estimate is the filter of the offline run's measurements
+    est = StateEstimator(sc.nominal_params, sc.control_dt, noise=sc.noise)
+    prev = np.full(4, float(sc.params.hover_speed))
+    ref = []
+    for k in range(off.n):
+        est.step(off.y[k], prev, float(off.t[k]))
+        ref.append(est.measurement())
+        prev = off.motor_cmd[k]
+    e_stamps, e = data['estimator/odom']
+    assert len(e_stamps) == N_TICKS
+    np.testing.assert_allclose(e, np.array(ref), rtol=0, atol=1e-6)
+    _b, bias = data['estimator/gyro_bias']
+    assert len(bias) == N_TICKS and np.all(np.isfinite(bias))
+    # the run names its estimator (run/info in the bag)
+    infos = [msg for topic, _schema, _t, msg in graph_util.iter_mcap(res.bag)
+             if topic == '/run/info']
+    import json
+    assert json.loads(infos[0].data)['estimator'] == 'shared'
 
 
 def test_composed_run_one_process_same_nodes_every_node_exits_zero(run_composed):

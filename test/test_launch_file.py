@@ -93,8 +93,9 @@ def test_nodes_named_after_their_executables_and_typed_arguments(description):
     nodes = [e for e in entities if isinstance(e, kinds['Node'])
              and e.kwargs['executable'] != 'graph_container']
     names = {n.kwargs['executable']: n.kwargs['name'] for n in nodes}
-    assert names == {k: k for k in ('sim_node', 'fault_injector_node', 'observer_node',
-                                    'position_node', 'attitude_node', 'recorder_node')}
+    assert names == {k: k for k in ('sim_node', 'fault_injector_node', 'estimator_node',
+                                    'observer_node', 'position_node', 'attitude_node',
+                                    'recorder_node')}
     sim = [n for n in nodes if n.kwargs['executable'] == 'sim_node'][0]
     common = next(p for p in sim.kwargs['parameters'] if isinstance(p, dict)
                   and 'scenario' in p)
@@ -116,7 +117,7 @@ def test_params_file_argument_reaches_every_node(description):
     assert defaults['params_file'] == ''
     nodes = [e for e in entities if isinstance(e, kinds['Node'])
              and e.kwargs['executable'] != 'graph_container']   # its own: compose test
-    assert len(nodes) == 6
+    assert len(nodes) == 7
     for node in nodes:
         params = node.kwargs['parameters']
         packaged = params[0]
@@ -166,7 +167,7 @@ def test_exit_handlers_shut_down_on_success_and_fail_loudly(description):
         if isinstance(e, kinds['RegisterEventHandler']):
             h = e.args[0]
             handlers[h.kwargs['target_action'].kwargs['executable']] = h.kwargs['on_exit']
-    assert len(handlers) == 7
+    assert len(handlers) == 8
 
     class Event:
         def __init__(self, code):
@@ -236,8 +237,8 @@ def test_compose_argument_one_container_or_five_processes(description):
                        else x for x in parts)
         return eval(text)
 
-    for name in ('sim_node', 'fault_injector_node', 'observer_node', 'position_node',
-                 'attitude_node'):
+    for name in ('sim_node', 'fault_injector_node', 'estimator_node', 'observer_node',
+                 'position_node', 'attitude_node'):
         # one process per node unless composed (then the container holds it)
         assert started(name, compose='false', without='')
         assert not started(name, compose='true', without='')
@@ -253,8 +254,8 @@ def test_compose_argument_one_container_or_five_processes(description):
     from aftdo_ros.nodes.container import parse_argv
     argv = [_text(a, kinds) for a in container.kwargs['arguments']]
     specs = dict(parse_argv(argv))
-    assert list(specs) == ['sim_node', 'fault_injector_node', 'observer_node',
-                           'position_node', 'attitude_node']
+    assert list(specs) == ['sim_node', 'fault_injector_node', 'estimator_node',
+                           'observer_node', 'position_node', 'attitude_node']
     for name, args in specs.items():
         assert args[:3] == ['--ros-args', '--params-file', str(Path(args[2]))]
         assert args[2].endswith(f'config/nodes/{name}.yaml')

@@ -115,7 +115,7 @@ def run(args) -> int:
                       controller_name=args.controller_name,
                       observer=args.observer, mode=args.mode, out=out, seed=args.seed,
                       duration=args.duration, noise_scale=args.noise_scale,
-                      model=args.model, domain_id=args.domain_id,
+                      model=args.model, estimator=args.estimator, domain_id=args.domain_id,
                       record=not args.no_record, namespace=args.namespace,
                       respawn=args.respawn, force=args.force, compose=args.compose)
     graph = Graph(cfg)          # config and scenario checked: errors before any process starts

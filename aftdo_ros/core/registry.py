@@ -23,13 +23,29 @@ OBSERVER_CHOICES = ('none',) + OBSERVERS
 DEFAULT_OBSERVER = {'aftdo': 'aftdo', 'smc': 'none', 'smc_robust': 'none', 'adrc': 'eso',
                     'pid': 'none'}
 
+#: State estimators a run accepts (``core.estimation``, docs/estimation.md): ``shared``
+#: (one estimate for every controller family and the observer) or ``none`` (the raw
+#: measurement); ``DEFAULT_ESTIMATOR`` when the scenario and the command line say nothing.
+ESTIMATORS = ('none', 'shared')
+DEFAULT_ESTIMATOR = 'none'
+
 #: Time modes of the node graph: ``lockstep`` (sim_node publishes ``/clock`` and
 #: advances only on complete inputs) and ``realtime`` (steady wall-clock ticks).
 MODES = ('lockstep', 'realtime')
 
 #: The nodes of one vehicle's control graph, in start order.
-GRAPH_NODES = ('sim_node', 'fault_injector_node', 'observer_node', 'position_node',
-               'attitude_node')
+GRAPH_NODES = ('sim_node', 'fault_injector_node', 'estimator_node', 'observer_node',
+               'position_node', 'attitude_node')
+
+#: The node that runs only in a graph with the shared estimator.
+ESTIMATOR_NODE = 'estimator_node'
+
+
+def graph_nodes(estimator: str = DEFAULT_ESTIMATOR) -> tuple:
+    """The graph nodes of a run with ``estimator`` (``shared``: all of
+    :data:`GRAPH_NODES`; ``none``: without :data:`ESTIMATOR_NODE`), in start order."""
+    return tuple(n for n in GRAPH_NODES if estimator == 'shared' or n != ESTIMATOR_NODE)
+
 
 #: The recorder node (optional in a graph run).
 RECORDER_NODE = 'recorder_node'
@@ -60,6 +76,19 @@ def check_observer(name, controller: str | None = None, where: str = 'observer')
         raise ConfigError(f'{where}: unknown observer {name!r} '
                           f'(one of: {", ".join(OBSERVER_CHOICES)})')
     return name
+
+
+def check_estimator(name, where: str = 'estimator') -> str:
+    """Return a state-estimator name of :data:`ESTIMATORS` (None/'' -> the default).
+
+    Raises ConfigError naming ``where`` for any other name.
+    """
+    if name in (None, ''):
+        return DEFAULT_ESTIMATOR
+    if name not in ESTIMATORS:
+        raise ConfigError(f'{where}: unknown estimator {name!r} '
+                          f'(one of: {", ".join(ESTIMATORS)})')
+    return str(name)
 
 
 assert set(DEFAULT_OBSERVER) == set(CONTROLLERS)

@@ -119,7 +119,8 @@ class SimNode(GraphNode):
             'outside controller, docs/contract.md)', read_only=True))
         self.ready_markers = int(self.get_parameter('ready_markers').value)
         if self.ready_markers < 0:
-            self.ready_markers = len(tp.RUN_READY.sinks)
+            # estimator_node runs only with the shared estimator (topics.ready_markers)
+            self.ready_markers = tp.ready_markers(self.scenario.estimator)
         self.hold_s = float(self.get_parameter('hold_s').value)
         self.bypass_ns = int(round(float(self.get_parameter('bypass_s').value) * 1e9))
         self.bypassing = False
