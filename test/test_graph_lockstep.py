@@ -136,12 +136,15 @@ def _check_counts(res):
         for name, n in st.get('published', {}).items():
             pub[name] = pub.get(name, 0) + n
     for t in topics.TOPICS:
+        # a topic with several publishers (/tf: sim_node and fault_injector_node) gets
+        # one message per tick from each
+        n_pub = len(t.source.split(','))
         if t.source == 'estimator_node':
             assert t.name not in pub, t.name     # estimator none: not in the graph
         elif t.rate == topics.RATE_CONTROL:
-            assert pub[t.name] == N_TICKS, t.name
+            assert pub[t.name] == N_TICKS * n_pub, t.name
         elif t.rate == topics.RATE_POSITION:
-            assert pub[t.name] == N_TICKS // 5, t.name
+            assert pub[t.name] == N_TICKS // 5 * n_pub, t.name
     assert pub['run/info'] == 1
     # stamp-based rate of each stream = nominal (lockstep: exact)
     rates = res.stats['sim_node']['stamp_rates_hz']
@@ -160,7 +163,8 @@ def _check_counts(res):
     for t in topics.TOPICS:
         if (t.rate in (topics.RATE_CONTROL, topics.RATE_POSITION) and t.name != '/clock'
                 and t.source != 'estimator_node'):
-            assert counts.get('/' + t.name, 0) == pub[t.name], t.name
+            bag_name = t.name if t.name.startswith('/') else '/' + t.name
+            assert counts.get(bag_name, 0) == pub[t.name], t.name
     assert counts['/run/info'] == 1
     assert counts['/fault/active'] == pub['fault/active']
 
