@@ -225,13 +225,15 @@ def test_composed_run_one_process_same_nodes_every_node_exits_zero(run_composed)
     res, _data, seen = run_composed
     assert res.ok, (res.codes, res.failed)
     assert res.codes == {launcher.CONTAINER: 0, launcher.RECORDER: 0}
-    for name in launcher.GRAPH_NODES:
+    running = registry.graph_nodes('none')      # estimator none: no estimator_node
+    assert 'estimator_node' not in running and len(running) == 5
+    for name in running:
         st = res.stats[name]
         assert st['node'] == name and st['exit_code'] == 0 and st['closed'], name
     sim = res.stats['sim_node']
     assert sim['ticks'] == N_TICKS and sim['events'] == {}
     # an outside node sees the five nodes under their names, sim/odom from sim_node
-    assert set(launcher.GRAPH_NODES) <= seen['nodes'], seen
+    assert set(running) <= seen['nodes'], seen
     assert 'sim_node' in seen['sim_odom_publishers'], seen
 
 
