@@ -48,10 +48,11 @@ def graph_topics(mode: str):
     only exists in lockstep; ``run/ready`` is a marker nobody publishes. Not
     here: ``/tf`` (two publishers, sim_node and fault_injector_node:
     :func:`check_tf`) and ``/diagnostics`` (every node publishes it:
-    :func:`check_diagnostics`).
+    :func:`check_diagnostics`); the ``estimator/*`` topics (estimator_node runs only
+    with ``--estimator shared``, test_graph_lockstep.py).
     """
     return [t for t in topics.live()
-            if t.source != 'user' and t.rate != topics.RATE_NEVER
+            if t.source not in ('user', 'estimator_node') and t.rate != topics.RATE_NEVER
             and not (t.name == '/clock' and mode != 'lockstep')
             and t.name not in (topics.DIAGNOSTICS.name, topics.TF.name)]
 
