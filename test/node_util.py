@@ -6,13 +6,15 @@ NODE_CLASSES, make_node``); their rclpy context is conftest.py's ``ctx`` fixture
 from rclpy.parameter import Parameter
 
 from aftdo_ros.nodes.attitude_node import AttitudeNode
+from aftdo_ros.nodes.estimator_node import EstimatorNode
 from aftdo_ros.nodes.fault_injector_node import FaultInjectorNode
 from aftdo_ros.nodes.observer_node import ObserverNode
 from aftdo_ros.nodes.position_node import PositionNode
 from aftdo_ros.nodes.sim_node import SimNode
 
 #: The graph's node classes that take the common parameters (the recorder does not).
-NODE_CLASSES = [SimNode, FaultInjectorNode, ObserverNode, PositionNode, AttitudeNode]
+NODE_CLASSES = [SimNode, FaultInjectorNode, EstimatorNode, ObserverNode, PositionNode,
+                AttitudeNode]
 
 
 def make_node(cls, ctx, defaults=None, **params):

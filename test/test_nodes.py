@@ -69,8 +69,8 @@ def test_nodes_share_one_process_and_leave_it_alone(ctx):
         else:
             assert abs(time.monotonic() + left - timer_end) < 0.5
         assert sorted(n.get_name() for n in nodes) == sorted(
-            ['sim_node', 'fault_injector_node', 'observer_node', 'position_node',
-             'attitude_node'])
+            ['sim_node', 'fault_injector_node', 'estimator_node', 'observer_node',
+             'position_node', 'attitude_node'])
         assert not any(n.done for n in nodes)
     finally:
         for node in nodes:

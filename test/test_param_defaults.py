@@ -27,7 +27,7 @@ def yaml_params(name: str) -> dict:
 def _node_name(cls) -> str:
     return {'SimNode': 'sim_node', 'FaultInjectorNode': 'fault_injector_node',
             'ObserverNode': 'observer_node', 'PositionNode': 'position_node',
-            'AttitudeNode': 'attitude_node'}[cls.__name__]
+            'AttitudeNode': 'attitude_node', 'EstimatorNode': 'estimator_node'}[cls.__name__]
 
 
 def test_every_node_has_a_parameter_file():
