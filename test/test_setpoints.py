@@ -163,7 +163,7 @@ def test_aftdo_goto_moves_the_vehicle_in_a_realtime_run(tmp_path):
     from aftdo_ros import launcher
     import graph_util
     from graph_util import iter_mcap
-    duration = 14.0
+    duration = 20.0   # room for two goto processes (each a CLI start and DDS discovery)
     # a hover in a 1 m/s wind without faults: the test is about the goal, and a loaded
     # machine's realtime run (real-time factor 0.6, stale estimates) is no place to judge
     # the fault tolerance of paper_b

@@ -57,6 +57,11 @@ def run_target(folder: 'str | Path'):
             normalise_namespace(info.get('namespace')))
 
 
+#: longest wait for the recorder's subscription to the goal topic, wall s (the recorder
+#: subscribes to the user topics at its start: nodes/recorder_node.py)
+RECORDER_WAIT_S = 3.0
+
+
 def goal_matched(node, pub, recorder: bool = False) -> bool:
     """True once position_node's subscription of ``control/goal`` is matched (and, with
     ``recorder``, the recorder's, which it makes once it discovered this publisher:
@@ -136,9 +141,9 @@ def send(position, yaw_rad: float, at_s, namespace: str, timeout: float):
             ex.spin_once(timeout_sec=0.05)
         if not goal_matched(node, pub):
             return None
-        # the run records: wait (at most 3 s more) for the recorder to take this topic too
+        # the run records: wait (at most RECORDER_WAIT_S more) for the recorder to match
         if recorder_running(node):
-            rec_deadline = min(deadline, time.monotonic() + 3.0)
+            rec_deadline = min(deadline, time.monotonic() + RECORDER_WAIT_S)
             while not goal_matched(node, pub, recorder=True) and \
                     time.monotonic() < rec_deadline:
                 ex.spin_once(timeout_sec=0.05)

@@ -246,6 +246,7 @@ class RecorderNode(RunHooks, WholeNumberDoubles, Node):
         self._held = []  # (topic, cdr) received before the first /clock
         self._subs = {}
         self._skipped = set()
+        self.subscribe_user_topics()
         # Sim time: log times come from our own /clock subscription, so "no /clock yet"
         # is known exactly (a sim clock at 0 s is valid) and no clock call is needed.
         self._sim_ns = None
@@ -275,6 +276,31 @@ class RecorderNode(RunHooks, WholeNumberDoubles, Node):
             except re.error as exc:
                 raise ConfigError(f'{key}: bad regular expression {v!r}: {exc}') from None
         return out
+
+    def subscribe_user_topics(self) -> None:
+        """Subscribe now to the topics a user publishes (fault commands, goals, paths).
+
+        Their publisher appears only when a command is sent, and a subscription made
+        by the periodic discovery after that could miss the first message, so these
+        topics are taken with the QoS of the topic table from the start.
+        """
+        ns = self.get_namespace().rstrip('/')
+        for t in topics.TOPICS:
+            if t.source != 'user':
+                continue
+            name = t.name if t.name.startswith('/') else f'{ns}/{t.name}'
+            if not self.wanted(name):
+                continue
+            try:
+                cls = _message_class(t.type_name, self.allowed_packages)
+            except (ConfigError, ImportError, AttributeError):
+                continue
+            profile = topics.qos_profile(t)
+            self.writer.add_topic(name, t.type_name, qosmod.profiles_to_yaml([profile]))
+            request = qosmod.adapt_request_to_offers([profile], self.history_depth)
+            self.received[name] = 0
+            self._subs[name] = self.create_subscription(
+                cls, name, self._callback(name), request, raw=True)
 
     def wanted(self, topic: str) -> bool:
         """True if ``topic`` passes the include and exclude patterns."""
