@@ -120,15 +120,35 @@ def test_adrc_and_pid_steady_state():
 
 
 def test_common_bandwidth():
-    """ADRC w_c and the PID double pole equal the AFTDO law's linear bandwidth."""
+    """ADRC's w_c equals the AFTDO law's linear bandwidth and PID's defaults put a triple
+    pole of s^3 + kv s^2 + kp s + ki at -w_c (the integral at the loop bandwidth)."""
     g = gain_array('attitude', 'aftdo', preset='realistic')[0]
     p1, p2 = linear_poles(g[G['delta']], g[G['k']], g[G['sigma']], g[G['a']], g[G['eps']],
                           g[G['eta_min']], g[G['phi']])
     wc = math.sqrt(p1 * p2)
     assert gain_array('attitude', 'adrc', preset='realistic')[0, G['w_c']] == pytest.approx(wc)
     pid = gain_array('attitude', 'pid', preset='realistic')[0]
-    assert pid[G['kv']] == pytest.approx(2 * wc)
-    assert pid[G['kv']] * pid[G['kp']] == pytest.approx(wc ** 2)
+    np.testing.assert_allclose([pid[G['kv']], pid[G['kp']], pid[G['ki']]],
+                               np.poly([-wc, -wc, -wc])[1:], rtol=1e-12)
+    assert pid[G['w_c']] == pytest.approx(wc)
+
+
+def test_pid_disturbance_response_closed_form():
+    """PID on y'' = u + d with a step d at t = 0 from rest: Y(s) = d / (s + w_c)^3, so
+    y(t) = d t^2 exp(-w_c t) / 2 (peak 2 d e^-2 / w_c^2 at t = 2 / w_c); the sampled law
+    (250 Hz) follows it within 3 % of the peak. With the integral term clamped to i_max
+    the steady error is (d - i_max) / kp."""
+    d = 0.3
+    wc = gain_array('position', 'pid')[0, G['w_c']]
+    t, e, _ = closed_loop('pid', d=d, dhat=0.0, e0=0.0, T=4.0, h=1e-3, every=4)
+    ref = d * t * t * np.exp(-wc * t) / 2.0
+    peak = 2.0 * d * math.exp(-2.0) / wc ** 2
+    assert np.max(ref) == pytest.approx(peak, rel=1e-3)
+    assert np.max(np.abs(e - ref)) < 0.03 * peak
+    assert abs(e[-1]) < 0.02 * peak
+    t, e, _ = closed_loop('pid', d=d, dhat=0.0, e0=0.0, T=20.0, h=1e-3, every=4,
+                          gains={'i_max': 0.1})
+    assert e[-1] == pytest.approx((d - 0.1) / (3 * wc * wc), rel=1e-3)
 
 
 def test_gain_errors():
@@ -138,6 +158,25 @@ def test_gain_errors():
         gain_array('position', 'aftdo', {'a': 1.5})
     with pytest.raises(ConfigError, match='controller'):
         gain_array('position', 'lqr')
+
+
+@pytest.mark.parametrize('family,key', [('pid', 'delta'), ('pid', 'eta'), ('adrc', 'k'),
+                                        ('adrc', 'ki'), ('smc', 'gamma_eta'),
+                                        ('smc', 'eta_robust'), ('smc_robust', 'eta'),
+                                        ('aftdo', 'eta'), ('aftdo', 'w_c'), ('aftdo', 'w_o'),
+                                        ('smc', 'w_o'), ('pid', 'w_o')])
+def test_gain_a_family_ignores_is_refused(family, key):
+    """A gain the family's law does not read is a ConfigError naming it (never ignored);
+    every key of FAMILY_KEYS is accepted, and the former prefilter gains are unknown."""
+    from aftdo_ros.core.controllers.laws import FAMILY_KEYS
+    where = f'gains.{family}.position'
+    with pytest.raises(ConfigError, match=rf'{where}\.{key}: the {family} law does not use'):
+        gain_array('position', family, {key: 1.0}, where=where)
+    for k in FAMILY_KEYS[family]:
+        gain_array('position', family, {k: 0.5 if k == 'a' else 1.0})
+    for k in ('pf_p', 'pf_v', 'pf_b'):
+        with pytest.raises(ConfigError, match=f'{k}: unknown gain'):
+            gain_array('attitude', family, {k: 0.0})
 
 
 def test_geometry_kernels_match_rotation_module():
@@ -198,14 +237,16 @@ def test_position_free_fall_floor():
 @pytest.mark.parametrize('family', ['aftdo', 'smc', 'adrc', 'pid'])
 def test_attitude_hover_and_torque_sign(family):
     """Level hover -> hover speeds; a roll error -> negative roll torque (restoring),
-    through P's allocation (wrench of the commanded speeds)."""
+    through P's allocation (wrench of the commanded speeds). The error (30 / -15 mrad)
+    keeps every family's first command inside the rotor limits (PID's kp = 3 w_c^2
+    clips the rotors at 0.1 rad on this preset), so the thrust is kept exactly."""
     params = load_preset('realistic')
     ac = AttitudeController(family, params)
     y = hover_y([0.0, 0.0, 5.0])
     W = params.mass * params.gravity
     cmd = ac.update(0.004, y, None, np.array([0.0, 0.0, 0.0, 1.0]), W)
     np.testing.assert_allclose(cmd, params.hover_speed, rtol=1e-9)
-    y[6:10] = rotation.euler_to_quat(np.array([0.1, -0.05, 0.0]))
+    y[6:10] = rotation.euler_to_quat(np.array([0.03, -0.015, 0.0]))
     cmd = ac.update(0.004, y, None, np.array([0.0, 0.0, 0.0, 1.0]), W)
     wrench = wrench_from_speeds(params, cmd)
     assert wrench[0] == pytest.approx(W, rel=1e-6)
@@ -226,95 +267,69 @@ def test_attitude_compensates_estimate():
     assert dt[1] == pytest.approx(-params.inertia[0] * 2.0, rel=1e-6)
 
 
-# --- AFTDO-FTC attitude prefilter (controllers/attitude.py, docs/controllers.md) --------
+# --- ADRC's ESO states in the loops (laws.eso_states_step, docs/controllers.md#adrc) ----
 
-PF = {'dt': 0.004, 'pf_p': 20.0, 'pf_v': 60.0, 'pf_b': 10.0}
-
-
-def _pf_run(eta_m, etad_m, acc, p=None):
-    from aftdo_ros.core.controllers.attitude import prefilter_step
-    p = np.zeros(5) if p is None else p
-    out = np.zeros((len(eta_m), 5))
-    for k in range(len(eta_m)):
-        p[3] = acc[k]          # u_prev; d_hat = 0 here, so the model acceleration is u
-        prefilter_step(PF['dt'], eta_m[k], etad_m[k], 0.0, PF['pf_p'], PF['pf_v'],
-                       PF['pf_b'], p)
+def _z_run(y1, y2, acc, w_o, dt=0.004, angle=False):
+    from aftdo_ros.core.controllers.laws import eso_states_step
+    p = np.zeros(3)
+    out = np.zeros((len(y1), 3))
+    for k in range(len(y1)):
+        eso_states_step(dt, y1[k], y2[k], acc[k], w_o, p, angle)
         out[k] = p
     return out
 
 
-def test_attitude_prefilter_exact_on_its_model():
-    """On a trajectory of the prefilter's own model (eta'' = u + d_hat, here a constant
-    0.8 rad/s^2) with exact measurements the estimate equals the truth: no lag."""
-    dt, n = PF['dt'], 500
+def test_eso_states_exact_on_model_and_pole_rule():
+    """On a trajectory of the model (y'' = acc) with exact measurements z1, z2 equal the
+    truth (no lag); an innovation is taken by the ESO's pole rule: k1 = 1 - q on z1 and
+    k2 = 1 - q^2 on z2, q = exp(-w_o dt); angle innovations are wrapped."""
+    dt, n, w = 0.004, 500, 20.0
     t = np.arange(n) * dt
     a, w0, e0 = 0.8, -0.1, 0.05
-    eta = e0 + w0 * t + 0.5 * a * t * t
-    out = _pf_run(eta, w0 + a * t, np.full(n, a))
-    np.testing.assert_allclose(out[:, 0], eta, atol=1e-12)
+    out = _z_run(e0 + w0 * t + 0.5 * a * t * t, w0 + a * t, np.full(n, a), w)
+    np.testing.assert_allclose(out[:, 0], e0 + w0 * t + 0.5 * a * t * t, atol=1e-12)
     np.testing.assert_allclose(out[:, 1], w0 + a * t, atol=1e-12)
-    np.testing.assert_allclose(out[:, 4], 0.0, atol=1e-12)
+    q = math.exp(-w * dt)
+    out = _z_run([0.0, 1.0], [0.0, 2.0], [0.0, 0.0], w)
+    assert out[1, 0] == pytest.approx(1.0 - q)
+    assert out[1, 1] == pytest.approx(2.0 * (1.0 - q * q))
+    out = _z_run([3.1, -3.1], [0.0, 0.0], [0.0, 0.0], w, angle=True)
+    assert out[1, 0] == pytest.approx(math.remainder(3.1 + (1 - q) * (2 * math.pi - 6.2),
+                                                     2 * math.pi))
 
 
-def test_attitude_prefilter_estimates_a_rate_bias():
-    """A vehicle at rest with a constant rate-gyro bias b: the bias estimate converges to
-    b and the angle estimate to the measured angle (no steady offset b / pf_p)."""
-    n = int(40.0 / PF['dt'])
-    out = _pf_run(np.full(n, 0.1), np.full(n, 0.05), np.zeros(n))
-    assert out[-1, 4] == pytest.approx(0.05, abs=1e-6)
-    assert out[-1, 0] == pytest.approx(0.1, abs=1e-6)
-    assert out[-1, 1] == pytest.approx(0.0, abs=1e-6)
-
-
-def test_attitude_prefilter_noise_closed_form():
-    """White angle (2 mrad) and rate (3 mrad/s) noise on a vehicle at rest: the angle
-    estimate's standard deviation equals the stationary one of the linear filter
-    (discrete Lyapunov equation of its three states) and is below a third of the
-    measured angle's, which is why AFTDO-FTC runs its attitude law on it."""
-    from scipy.linalg import solve_discrete_lyapunov
-    dt = PF['dt']
-    kp, kv, kb = PF['pf_p'] * dt, PF['pf_v'] * dt, PF['pf_b'] * dt
-    A = np.array([[1 - kp, (1 - kp) * dt, 0.0], [0.0, 1 - kv, -kv], [kb, kb * dt, 1.0]])
-    B = np.array([[kp, 0.0], [0.0, kv], [-kb, 0.0]])
-    sa, sr = 2e-3, 3e-3
-    P = solve_discrete_lyapunov(A, B @ np.diag([sa * sa, sr * sr]) @ B.T)
-    rng = np.random.default_rng(3)
-    n = 200_000
-    out = _pf_run(sa * rng.standard_normal(n), sr * rng.standard_normal(n), np.zeros(n))
-    std = out[1000:, 0].std()
-    assert std == pytest.approx(math.sqrt(P[0, 0]), rel=0.05)
-    assert std < sa / 3.0
-
-
-def test_attitude_prefilter_only_for_aftdo_and_off_at_zero_gain():
-    """The prefilter acts in the aftdo family only (its state stays untouched for the
-    others) and pf_p = 0 gives the raw-measurement law bit for bit."""
+def test_adrc_feeds_back_its_eso_states_others_the_input():
+    """ADRC's loops run the law on their ESO states (initialised; quieter rotor commands
+    and thrust than the same law on the input, w_o -> inf); every other family runs on
+    the input itself: its ESO-state arrays stay zero."""
     params = load_preset('realistic')
     W = params.mass * params.gravity
     qd = np.array([0.0, 0.0, 0.0, 1.0])
     rng = np.random.default_rng(0)
     ys = []
-    for _ in range(50):
+    for _ in range(200):
         y = hover_y([0.0, 0.0, 5.0])
+        y[0:3] += 5e-3 * rng.standard_normal(3)
+        y[3:6] = 1e-2 * rng.standard_normal(3)
         y[6:10] = rotation.euler_to_quat(2e-3 * rng.standard_normal(3))
         y[10:13] = 3e-3 * rng.standard_normal(3)
         ys.append(y)
-    for fam in ('smc', 'adrc', 'pid'):
-        ac = AttitudeController(fam, params)
+
+    def fly(fam, gains=None):
+        ac = AttitudeController(fam, params, gains)
+        pc = PositionController(fam, params, gains)
+        cmd, thrust = [], []
         for y in ys:
-            ac.update(0.004, y, np.zeros(6), qd, W)
-        assert not ac.pre[:, [0, 1, 2, 4]].any()     # (column 3: the law's last output)
-    on = AttitudeController('aftdo', params)
-    off = AttitudeController('aftdo', params, {'pf_p': 0.0})
-    ref = AttitudeController('aftdo', params, {'pf_p': 0.0, 'pf_v': 0.0, 'pf_b': 0.0})
-    c_on, c_off, c_ref = [], [], []
-    for y in ys:
-        c_on.append(on.update(0.004, y, np.zeros(6), qd, W))
-        c_off.append(off.update(0.004, y, np.zeros(6), qd, W))
-        c_ref.append(ref.update(0.004, y, np.zeros(6), qd, W))
-    assert on.pre[:, 2].all() and not off.pre[:, [0, 1, 2, 4]].any()
-    np.testing.assert_array_equal(np.array(c_off), np.array(c_ref))
-    # the filtered law's rotor commands are much quieter than the raw one's
-    quiet = np.std(np.array(c_on)[10:], axis=0)
-    raw = np.std(np.array(c_off)[10:], axis=0)
-    assert quiet.max() < 0.5 * raw.min()
+            _, f = pc.update(0.02, y, [0, 0, 5.0], np.zeros(3), np.zeros(3), 0.0, np.zeros(3))
+            cmd.append(ac.update(0.004, y, np.zeros(6), qd, W))
+            thrust.append(f)
+        return ac, pc, np.array(cmd), np.array(thrust)
+
+    for fam in ('aftdo', 'smc', 'smc_robust', 'pid'):
+        ac, pc, _, _ = fly(fam)
+        assert not ac.pre[:, 0:3].any() and not pc.pf.any()
+    ac, pc, cmd, thrust = fly('adrc')
+    assert ac.pre[:, 2].all() and pc.pf[:, 2].all()
+    _, _, cmd_r, thrust_r = fly('adrc', {'w_o': 1e9})
+    assert np.std(cmd[20:], axis=0).max() < 0.7 * np.std(cmd_r[20:], axis=0).min()
+    assert np.std(thrust[20:]) < 0.7 * np.std(thrust_r[20:])

@@ -51,8 +51,8 @@ def test_set_applies_from_the_next_tick_and_bad_values_change_nothing(ctx):
         assert np.all(stage.ctrl.gains[:, G['k']] == 9.0)
         changed = {k for k, i in G.items() if np.any(stage.ctrl.gains[:, i] != before[:, i])}
         # the family's other gains as they were; only the bandwidth-derived gains of the
-        # other families (w_c, kp, kv, ki: gain_array derives them from k) follow
-        assert 'k' in changed and changed <= {'k', 'w_c', 'kp', 'kv', 'ki'}
+        # other families (w_c, w_o, kp, kv, ki: gain_array derives them from k) follow
+        assert 'k' in changed and changed <= {'k', 'w_c', 'w_o', 'kp', 'kv', 'ki'}
         assert not changed & (set(FAMILY_KEYS['aftdo']) - {'k'})
         assert node.gain_params.applied == 1
         # the law computes with it: the thrust of the same state differs from before

@@ -402,3 +402,39 @@ def test_fault_response_window_and_no_fault():
     pct, metres = fault_response(t, np.array([0.2, 0.4, 0.1, 0.6]), np.full(4, 2.0), 1.0)
     # e_pre = mean(0.2, 0.4) = 0.3; deviations 0.2, 0.3 -> 0.3 m, 15 %
     assert metres == pytest.approx(0.3) and pct == pytest.approx(15.0)
+
+
+def test_pre_fault_saturation_and_command_change_closed_form():
+    """pre_fault_saturation_s: the longest stretch of one rotor at a limit among the ticks
+    before t_f (last minus first tick of the stretch, as saturation_longest_s counts it);
+    stretches from t_f on do not count. command_change_mean: mean |delta omega| per rotor
+    and tick."""
+    def cmd(t):
+        out = np.full((t.size, 4), 400.0)
+        out[(t >= 2.0) & (t < 2.5), 1] = 0.0          # 0.5 s at omega_min before t_f
+        out[(t >= 3.0) & (t < 3.3), 2] = 800.0        # 0.3 s at omega_max before t_f
+        out[(t >= T_F) & (t < T_F + 1.5), 0] = 800.0  # 1.5 s after t_f: not counted
+        out[1::2, 3] = 420.0                          # a 20 rad/s square wave on motor 4
+        return out
+    run = make_run(motor_cmd=cmd)
+    m = compute_metrics(run)
+    t = run.t
+    first = t[t >= 2.0][0]
+    last = t[t < 2.5][-1]
+    assert m['pre_fault_saturation_s'] == pytest.approx(last - first, abs=1e-9)
+    assert m['pre_fault_saturation_s'] == pytest.approx(0.5 - DT, abs=1.01 * DT)
+    assert max(m['saturation_longest_s']) == pytest.approx(1.5 - DT, abs=1.01 * DT)
+    c = cmd(t)
+    expected = np.mean(np.abs(np.diff(c, axis=0)))
+    assert m['command_change_mean'] == pytest.approx(expected, rel=1e-12)
+    # closed form: motor 4 changes by 20 every tick; each limit stretch adds 2 x its jump
+    n = t.size
+    closed = (20.0 * (n - 1) + 2 * 400.0 * 3) / (4 * (n - 1))
+    assert m['command_change_mean'] == pytest.approx(closed, rel=1e-12)
+    assert m['command_change_mean'] == pytest.approx(m['control_variation_rad_s'] / 4)
+    # no fault: the whole run counts; unknown limits: None
+    run.fault_events = []
+    whole = compute_metrics(run)['pre_fault_saturation_s']
+    assert whole == pytest.approx(1.5 - DT, abs=1.01 * DT)
+    run.info = {'controller': 'smc'}
+    assert compute_metrics(run)['pre_fault_saturation_s'] is None

@@ -146,23 +146,45 @@ def test_ndo_geometric_error_decay():
 
 
 def test_eso_poles_and_steady_state():
-    """Discrete ESO matrix has the triple eigenvalue exp(-w_o dt); z3 -> constant d."""
+    """Discrete ESO error dynamics (corrected on x1 and x2) have the triple eigenvalue
+    exp(-w_o dt), with the gains k1 = 1 - p, k2 = 1 - p^2, k3 = (1 - p)^2 / dt;
+    z3 -> a constant d on a ramping trajectory."""
+    from aftdo_ros.core.observers.eso import gains
     w = 20.0
     eso = ESO(w_o=w)
     eso.reset(np.zeros(6), np.zeros(6))
     eso.update(DT, np.zeros(6), np.zeros(6), np.zeros(6))
-    # characteristic polynomial of the error dynamics = (z - exp(-w dt))^3
-    np.testing.assert_allclose(np.poly(eso.Ad[0]), np.poly(np.full(3, np.exp(-w * DT))),
-                               atol=1e-9)
+    p = np.exp(-w * DT)
+    np.testing.assert_allclose(np.poly(eso.Ad[0]), np.poly(np.full(3, p)), atol=1e-9)
+    np.testing.assert_allclose(gains(w, DT), [1 - p, 1 - p * p, (1 - p) ** 2 / DT])
     X1, X2, A, D = double_integrator(lambda t: 0.7, 750, u_of_t=lambda t: 0.3)
-    est = np.zeros(750)
-    eso2 = ESO(w_o=w)
-    for k in range(750):
-        x1 = np.zeros(6)
-        a = np.zeros(6)
-        x1[2], a[2] = X1[k], A[k]
-        est[k] = eso2.update(DT, x1, np.zeros(6), a)[2]
+    est = run_obs(ESO(w_o=w), X1, X2, A)
     assert abs(est[-1] - 0.7) < 1e-6
+
+
+def test_eso_uses_the_measured_velocity():
+    """x1 fixed at 0 and white noise on x2 only: d_hat = z3 follows the velocity
+    innovation, with the stationary standard deviation of the [z2, z3] block (discrete
+    Lyapunov equation); an ESO that ignored x2 would give d_hat = 0. z1 does not feed
+    z2, z3 (block-triangular error dynamics)."""
+    from scipy.linalg import solve_discrete_lyapunov
+    from aftdo_ros.core.observers.eso import gains
+    w, sig, n = 15.0, 0.01, 100_000
+    _, k2, k3 = gains(w, DT)
+    # error e = z - x on [z2, z3]: e+ = (I - K C) Phi e + K v
+    Phi2 = np.array([[1.0, DT], [0.0, 1.0]])
+    IKC = np.array([[1 - k2, 0.0], [-k3, 1.0]])
+    A2 = IKC @ Phi2
+    B2 = np.array([k2, k3])
+    P = solve_discrete_lyapunov(A2, sig * sig * np.outer(B2, B2))
+    rng = np.random.default_rng(4)
+    est = run_obs(ESO(w_o=w), np.zeros(n), sig * rng.standard_normal(n), np.zeros(n))
+    assert np.std(est[1000:]) == pytest.approx(np.sqrt(P[1, 1]), rel=0.05)
+    assert np.std(est[1000:]) > 0.01
+    # a position offset moves z1 only: d_hat stays exactly 0
+    obs = ESO(w_o=w)
+    est = run_obs(obs, np.r_[0.0, np.full(199, 0.5)], np.zeros(200), np.zeros(200))
+    assert not est.any() and obs.z[2, 0] == pytest.approx(0.5, abs=1e-4)
 
 
 def test_make_observer_and_errors():

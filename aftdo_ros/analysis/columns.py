@@ -22,6 +22,8 @@ METRIC_COLUMNS = (
     ('rms_error_m', 'RMS error m', 4),
     ('max_tilt_deg', 'max tilt deg', 1),
     ('saturation_time_s', 'saturation s', 2),
+    ('pre_fault_saturation_s', 'pre-fault saturation s', 2),
+    ('command_change_mean', 'command change rad/s/tick', 1),
     ('loss_of_control_time_s', 'loss of control [s]', 2),
 )
 

@@ -79,6 +79,14 @@ file; z = true altitude, z_ref = reference altitude, both per tick):
 - ``saturation_longest_s``: per rotor (4 floats, motor 1..4) the longest
   continuous time its command sits at a limit as the loss rule counts it, s;
   None when the limits are unknown.
+- ``pre_fault_saturation_s``: the longest continuous time any one rotor's
+  command sits at ``omega_min`` or ``omega_max`` (as ``saturation_longest_s``
+  counts it: last minus first tick of the stretch) among the ticks before t_f
+  (the whole run without a fault), s; None when the limits are unknown. A
+  controller that needs the speed limits to hover is not a fair baseline.
+- ``command_change_mean``: mean over ticks ``k >= 1`` and the four rotors of
+  ``|omega_cmd_i(k) - omega_cmd_i(k-1)|``, rad/s per tick (the command noise;
+  ``control_variation_rad_s / 4``).
 
 Without any fault event, t_f is replaced by the first tick for the windows,
 ``fault_time_s`` is None and ``estimation_error_pct`` is None.
@@ -115,7 +123,7 @@ METRIC_KEYS = (
     'horizontal_error_peak_m', 'max_tilt_post_fault_deg', 'reentry_time_0p5_s',
     'control_effort_rad2_s2', 'control_variation_rad_s', 'saturation_time_s',
     'loss_of_control', 'loss_of_control_time_s', 'loss_of_control_reason',
-    'saturation_longest_s',
+    'saturation_longest_s', 'pre_fault_saturation_s', 'command_change_mean',
     'max_altitude_loss_m', 'horizontal_error_max_m', 'spin_rate_rad_s',
     'fault_detected_motor', 'fault_detected_motors', 'fault_detection_delay_s',
     'fault_mode_switch_s', 'fault_mode_recoverable', 'fault_mode_reason',
@@ -443,6 +451,11 @@ def compute_metrics(run: RunData, *, band: float = 0.05, band2: float = 0.1,
     cmd = run.motor_cmd
     variation = (float(np.mean(np.sum(np.abs(np.diff(cmd, axis=0)), axis=1)))
                  if cmd.shape[0] > 1 else 0.0)
+    pre = t < t_f if t_f is not None else np.ones(t.shape, dtype=bool)
+    pre_sat = (None if limits is None else
+               max(loss.longest_saturation(t[pre], cmd[pre], limits,
+                                           None if off is None else off[pre],
+                                           None if mode is None else mode[pre]) or [0.0]))
 
     out = {
         'label': run.label,
@@ -489,6 +502,8 @@ def compute_metrics(run: RunData, *, band: float = 0.05, band2: float = 0.1,
         'loss_of_control_time_s': _num(t_loc),
         'loss_of_control_reason': reason,
         'saturation_longest_s': loss.longest_saturation(t, cmd, limits, off, mode),
+        'pre_fault_saturation_s': _num(pre_sat),
+        'command_change_mean': _num(variation / 4.0),
     }
     # complete motor loss (diagnosis.isolation.motor_loss_metrics): altitude loss after t_f,
     # horizontal error from t_f + 3 s, spin rate, isolation and the mode switch

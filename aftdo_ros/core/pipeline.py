@@ -36,7 +36,7 @@ import math
 import numpy as np
 
 from aftdo_ros.core.controllers.attitude import AttitudeController
-from aftdo_ros.core.controllers.laws import G, gain_array
+from aftdo_ros.core.controllers.laws import FAMILY_KEYS, G, gain_array
 from aftdo_ros.core.controllers.position import PositionController
 from aftdo_ros.core.controllers.reduced_attitude import ReducedAttitudeController, recoverable
 from aftdo_ros.core.estimation import StateEstimator
@@ -96,11 +96,13 @@ def observer_params(scenario, name: str) -> dict:
 
 def family_gains(scenario, controller: str, loop: str) -> dict:
     """Gain overrides of one loop: ``scenario.gains[family][loop]`` (``smc_robust``
-    falls back to ``smc``'s)."""
+    falls back to ``smc``'s, without the paper ``eta`` it replaces by ``eta_robust``)."""
     g = scenario.gains or {}
     fam = g.get(controller)
     if fam is None and controller == 'smc_robust':
         fam = g.get('smc')
+        return {k: v for k, v in ((fam or {}).get(loop, {}) or {}).items()
+                if k in FAMILY_KEYS['smc_robust']}
     return dict((fam or {}).get(loop, {}) or {})
 
 

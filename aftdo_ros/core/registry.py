@@ -10,7 +10,7 @@ Pure Python: the launch file and the CLI import it without numpy or rclpy costs.
 from aftdo_ros.core.errors import ConfigError
 
 #: Controller families (``core.controllers.laws``): AFTDO-FTC, SMC with the
-#: paper's eta = 0.1, SMC with a robust fixed eta, linear ADRC, cascaded PID.
+#: paper's eta = 0.1, SMC with a robust fixed eta, linear ADRC, PID (triple pole).
 CONTROLLERS = ('aftdo', 'smc', 'smc_robust', 'adrc', 'pid')
 
 #: Disturbance observers (``core.observers``).

@@ -17,19 +17,13 @@ import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
 from rcl_interfaces.msg import SetParametersResult
 
-from aftdo_ros.core.controllers.laws import G, gain_array
+from aftdo_ros.core.controllers.laws import FAMILY_KEYS as LAW_KEYS, G, gain_array
 from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.pipeline import family_gains
 
-#: the gains each family's law reads (core/controllers/laws.py: channel_law)
-FAMILY_KEYS = {
-    'aftdo': ('delta', 'k', 'sigma', 'a', 'eps', 'phi', 'gamma_eta', 'eta_min', 'eta_max',
-              'kappa_eta', 's_dz'),
-    'smc': ('delta', 'k', 'sigma', 'a', 'eps', 'phi', 'eta'),
-    'smc_robust': ('delta', 'k', 'sigma', 'a', 'eps', 'phi', 'eta'),
-    'adrc': ('w_c',),
-    'pid': ('kp', 'kv', 'ki', 'i_max'),
-}
+#: the gains each family's law reads that are columns of its gain array
+#: (core/controllers/laws.py: FAMILY_KEYS; smc_robust's eta_robust is a default only)
+FAMILY_KEYS = {fam: tuple(k for k in keys if k in G) for fam, keys in LAW_KEYS.items()}
 #: allowed range of each gain (rcl refuses a value outside it)
 RANGES = {'a': (0.01, 0.99), 'eps': (1e-4, 100.0), 'phi': (1e-4, 100.0)}
 DEFAULT_RANGE = (0.0, 1e4)

@@ -2,7 +2,7 @@
 
 Families (``registry.CONTROLLERS``): ``aftdo`` (AFTDO-FTC), ``smc`` (paper eta = 0.1),
 ``smc_robust`` (eta above the disturbance bound), ``adrc`` (linear ADRC with
-the ESO), ``pid`` (cascaded P/PI). See ``laws.py`` for the formulas and the
+the ESO), ``pid`` (PID, triple pole). See ``laws.py`` for the formulas and the
 common-bandwidth tuning.
 """
 from .attitude import AttitudeController

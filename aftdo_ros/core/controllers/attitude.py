@@ -8,22 +8,13 @@
 - Channel law (``laws.py``) on ``e = wrap(eta - x)``, ``e' = eta' - x'`` gives
   ``eta''_cmd``; the measured ``eta`` comes from the quaternion and
   ``eta' = W^-1 w``.
-- AFTDO-FTC prefilter (``aftdo`` family only, gains ``pf_p``, ``pf_v`` in 1/s and
-  ``pf_b`` in 1/s^2 per Euler channel; ``pf_p = 0`` or ``pf_v = 0`` turns it off):
-  the law runs on a model-based estimate of ``eta``, ``eta'`` instead of the raw
-  measurement, one step per control tick ``Tc``, with a rate-bias estimate ``b``::
-
-      a        = eta''_cmd(k-1) + d_hat          (eta'' = u + d: the law's model)
-      eta_hat += Tc eta'_hat + Tc^2 a / 2;  eta'_hat += Tc a
-      r        = wrap(eta_meas - eta_hat)
-      eta_hat += pf_p Tc r;  eta'_hat += pf_v Tc (eta'_meas - b - eta'_hat);  b -= pf_b Tc r
-
-  Why: under the benchmark noise the measured attitude (2 mrad) through the
-  attitude gains (~270 rad/s^2 per rad) made Euler-acceleration command noise of
-  ~0.5 rad/s^2, which the LOE and the model mismatch turn into a high-frequency
-  part of the true lumped disturbance that no observer of this bandwidth follows
-  (docs/controllers.md#tuning-and-presets). ``b`` removes the steady angle offset a
-  rate-gyro bias would leave (``b / pf_p``) and is only the prefilter's own state.
+- No family filters the loop's input further (the shared estimate,
+  docs/estimation.md, or the raw measurement with ``--estimator none``), except
+  ADRC's law, which feeds back its ESO states: per Euler channel ``z1, z2``
+  (``laws.eso_states_step``, state ``pre`` (3, 4) ``[z1, z2, initialised,
+  u_prev]``), one step per control tick ``Tc``, predicted with the last
+  Euler-acceleration command plus ``z3 = d_hat`` and corrected on the angle and
+  the rate with the ESO's pole rule at ``w_o`` (docs/controllers.md#adrc).
 - Torque: ``tau = w x I w + I (W eta''_cmd + W' eta')``, the exact inverse of
   ``eta'' = W^-1 (w' - W' eta')``. (An earlier form of the design, ``I W [eta''_cmd - W'
   eta']``, drops a ``W`` factor on the second term; this is the
@@ -41,56 +32,29 @@ from numba import njit
 
 from aftdo_ros.core.rotation import euler_rates, quat_to_euler3, wrap
 from aftdo_ros.core.plant.rotors import Allocator
-from .laws import FAM_CODE, channel_law, gain_array
-
-
-@njit(cache=True)
-def prefilter_step(dt, eta_m, etad_m, dhat, pf_p, pf_v, pf_b, p):
-    """One step of the AFTDO-FTC attitude prefilter of one Euler channel, in place on
-    ``p`` (5,) ``[eta_hat (rad), eta'_hat (rad/s), initialised, u_prev (rad/s^2),
-    b (rad/s)]``, from the measured ``eta_m``, ``eta'_m`` and the estimate ``dhat``
-    (rad/s^2); ``u_prev`` is the law's last Euler-acceleration command (the caller
-    writes it after the law). The first call starts from the measurement."""
-    if p[2] == 0.0:
-        p[0] = eta_m
-        p[1] = etad_m
-        p[2] = 1.0
-        p[4] = 0.0
-        return
-    # predict with the last commanded Euler acceleration plus d_hat (eta'' = u + d)
-    acc = p[3] + dhat
-    p[0] += dt * p[1] + 0.5 * dt * dt * acc
-    p[1] += dt * acc
-    # correct toward the measurement; the angle innovation also drives the rate bias
-    r = wrap(eta_m - p[0])
-    p[0] = wrap(p[0] + min(pf_p * dt, 1.0) * r)
-    p[1] += min(pf_v * dt, 1.0) * (etad_m - p[4] - p[1])
-    p[4] -= pf_b * dt * r
+from .laws import FAM_CODE, channel_law, eso_states_step, gain_array
 
 
 @njit(cache=True, inline='always')
 def attitude_kernel(fam, dt, y, qd, thrust, dhat, gains, eta_state, integ, filt, pre, w_f,
                     inertia, Binv, f_min, f_max, k_f, out):
-    """One attitude step; ``filt`` (3, 2) command-filter state; ``pre`` (3, 5) the
-    AFTDO-FTC prefilter state ``[eta_hat, eta'_hat, initialised, u_prev, b]`` per Euler
-    channel (``pre[:, 4]`` the rate-bias estimate, rad/s); ``out`` (4,) rotor speeds."""
+    """One attitude step; ``filt`` (3, 2) command-filter state; ``pre`` (3, 4) ADRC's ESO
+    states ``[z1 (rad), z2 (rad/s), initialised, u_prev (rad/s^2)]`` per Euler channel
+    (``u_prev`` the law's last output, every family); ``out`` (4,) rotor speeds."""
     eta = np.empty(3)
     quat_to_euler3(y[6:10], eta)
     w = y[10:13]
     etad = np.empty(3)
     euler_rates(eta, w, etad)
-    # the law's Euler angles and rates: measured, or (AFTDO-FTC, pf_p, pf_v > 0) the
-    # prefilter's model-based estimate (eta'' = u + d_hat, corrected toward the
-    # measurement, with a rate-bias estimate pre[i, 4])
+    # the law's Euler angles and rates: the loop's input, or (ADRC) its ESO states
     eta_l = np.empty(3)
     etad_l = np.empty(3)
     for i in range(3):
         eta_l[i] = eta[i]
         etad_l[i] = etad[i]
-        lp = gains[i, 17]
-        lv = gains[i, 18]
-        if fam == 0 and lp > 0.0 and lv > 0.0:
-            prefilter_step(dt, eta[i], etad[i], dhat[i], lp, lv, gains[i, 19], pre[i])
+        if fam == 2:
+            eso_states_step(dt, eta[i], etad[i], pre[i, 3] + dhat[i], gains[i, 17], pre[i],
+                            True)
             eta_l[i] = pre[i, 0]
             etad_l[i] = pre[i, 1]
     tgt = np.empty(3)
@@ -146,7 +110,7 @@ class AttitudeState(NamedTuple):
     """The attitude controller's record: ``fam`` (1,) int family code; ``c`` (4,)
     ``[w_f (rad/s), f_min (N), f_max (N), k_f (N s^2)]``; ``init`` (1,) int (1 once the
     command filter started); ``gains`` (3, G); ``eta_state``, ``integ`` (3,) law state;
-    ``filt`` (3, 2) command filter; ``pre`` (3, 5) prefilter; ``inertia`` (3,) kg m^2;
+    ``filt`` (3, 2) command filter; ``pre`` (3, 4) ADRC's ESO states; ``inertia`` (3,) kg m^2;
     ``Binv`` (4, 4); ``out`` (4,) rotor speeds (rad/s)."""
 
     fam: np.ndarray
@@ -208,7 +172,7 @@ class AttitudeController:
         self.eta_state = np.empty(3)
         self.integ = np.zeros(3)
         self.filt = np.zeros((3, 2))
-        self.pre = np.zeros((3, 5))
+        self.pre = np.zeros((3, 4))
         self.out = np.zeros(4)
         self._zero = np.zeros(3)
         self.record = AttitudeState(
@@ -219,8 +183,8 @@ class AttitudeController:
         self.reset()
 
     def reset(self) -> None:
-        """Reset gains, integrator, command filter and prefilter (re-initialised on next
-        update)."""
+        """Reset gains, integrator, command filter and ADRC's ESO states (re-initialised on
+        the next update)."""
         self.eta_state[:] = self.gains[:, 8]
         self.integ[:] = 0.0
         self.pre[:] = 0.0

@@ -3,7 +3,8 @@
 Every family maps the tracking error of a double-integrator channel
 ``y'' = u + d`` (``u`` the commanded acceleration: world m/s^2 for the
 position loop, Euler rad/s^2 for the attitude loop) to ``u``. Errors are
-``e = y - r``, ``e' = y' - r'`` with measured ``y, y'``.
+``e = y - r``, ``e' = y' - r'`` with ``y, y'`` the loop's input (the shared
+estimate, or the raw measurement with ``--estimator none``), except ADRC's.
 
 - ``aftdo`` (AFTDO-FTC, docs/controllers.md)::
 
@@ -13,25 +14,31 @@ position loop, Euler rad/s^2 for the attitude loop) to ``u``. Errors are
       eta in [eta_min, eta_max]          (adaptive switching gain)
 
 - ``smc``: the same surface and law with ``d_hat = 0`` and a fixed
-  ``eta = eta0`` (the paper's 0.1); ``smc_robust`` uses ``eta_robust``, set
+  ``eta`` (the paper's 0.1); ``smc_robust`` uses ``eta_robust``, set
   above the disturbance bound of the scenarios (docs/controllers.md#tuning-and-presets).
-- ``adrc`` (linear ADRC): ``u = r'' - 2 w_c e' - w_c^2 e - d_hat`` with
-  ``d_hat = z3`` of the ESO and the *measured* ``y, y'`` in place of the
-  ESO's ``z1, z2`` (documented choice: the measured states are clean enough
-  here and this keeps the feedback identical to the other families).
-- ``pid`` (cascaded P / PI): velocity set-point ``r' - kp e`` and an inner
-  PI loop ``u = r'' - kv (e' + kp e) - ki I``, ``I' = e' + kp e`` with the
-  integrator clamped to ``+-i_max``; no disturbance estimate.
+- ``adrc`` (linear ADRC): ``u = r'' - 2 w_c (z2 - r') - w_c^2 (z1 - r) - z3``,
+  state feedback on the ESO's states: ``z3 = d_hat`` from the observer and
+  ``z1, z2`` the ESO's position and velocity estimates, run in the loop at its
+  own period (``position.py``, ``attitude.py``: :func:`eso_states_step`, the
+  ESO's pole rule with the bandwidth ``w_o``; docs/controllers.md#adrc).
+- ``pid`` (PID with a clamped integral): ``u = r'' - kv e' - kp e - ki I``,
+  ``I' = e`` with ``|ki I| <= i_max``; no disturbance estimate. Closed loop on
+  ``y'' = u``: ``s^3 + kv s^2 + kp s + ki``, a triple pole at ``-w_c`` for the
+  defaults ``kv = 3 w_c``, ``kp = 3 w_c^2``, ``ki = w_c^3``: the integral acts at
+  the loop bandwidth, comparable to the observers' (docs/controllers.md#pid).
 
 Common linear bandwidth: for the sliding-mode families the linear region
 (``|e| < eps``, ``|s| < phi``) has poles ``-(k + eta/phi)`` and
 ``-(delta + sigma r1)`` (see ``surfaces.py``). The bandwidth ``w_c`` of a loop is
-defined as their geometric mean, computed from the ``aftdo`` gains; unless
-given explicitly, ``adrc`` uses this ``w_c`` (double pole at ``-w_c``) and
-``pid`` uses ``kv = 2 w_c``, ``kp = w_c / 2`` (same double pole) with
-``ki = kv w_c / 10`` (a slow integral pole). All families share the same
-saturations, rates and allocator.
+defined as their geometric mean, computed from the default ``aftdo`` gains of the
+preset; unless given, ``adrc`` uses this ``w_c`` (double pole at ``-w_c``) and
+``pid`` the triple pole above. All families share the same saturations, rates
+and allocator. Each family takes only the gains its law reads
+(:data:`FAMILY_KEYS`): a gain given for a family that does not use it is
+refused with a ConfigError naming it.
 """
+import math
+
 import numpy as np
 from numba import njit
 
@@ -45,10 +52,25 @@ assert tuple(FAM_CODE) == CONTROLLERS
 
 # column layout of the (3, NG) gain array of one loop
 GAIN_KEYS = ('delta', 'k', 'sigma', 'a', 'eps', 'phi', 'eta', 'gamma_eta', 'eta_min',
-             'eta_max', 'kappa_eta', 's_dz', 'w_c', 'kp', 'kv', 'ki', 'i_max', 'pf_p', 'pf_v',
-             'pf_b')
+             'eta_max', 'kappa_eta', 's_dz', 'w_c', 'kp', 'kv', 'ki', 'i_max', 'w_o')
 G = {k: i for i, k in enumerate(GAIN_KEYS)}
 NG = len(GAIN_KEYS)
+
+#: The gains each family's law reads (what a scenario may give it; the tuner's
+#: search space). ``w_c`` of ``pid`` sets the defaults of ``kp``, ``kv``, ``ki``.
+FAMILY_KEYS = {
+    'aftdo': ('delta', 'k', 'sigma', 'a', 'eps', 'phi', 'gamma_eta', 'eta_min', 'eta_max',
+              'kappa_eta', 's_dz'),
+    'smc': ('delta', 'k', 'sigma', 'a', 'eps', 'phi', 'eta'),
+    'smc_robust': ('delta', 'k', 'sigma', 'a', 'eps', 'phi', 'eta_robust'),
+    'adrc': ('w_c', 'w_o'),
+    'pid': ('w_c', 'kp', 'kv', 'ki', 'i_max'),
+}
+assert tuple(FAMILY_KEYS) == CONTROLLERS
+
+#: ADRC's ESO-state bandwidth over its loop bandwidth (``w_o = 4 w_c``, inside the
+#: ``w_o = 3..5 w_c`` rule of docs/observers.md#eso).
+W_O_RATIO = 4.0
 
 # Defaults. Sliding-mode gains of the position loop (delta, k) and of the attitude
 # loop (delta, k, sigma) and eta = 0.1 are the paper's Table 2; a, eps, sigma_pos,
@@ -57,18 +79,15 @@ NG = len(GAIN_KEYS)
 # under the benchmark's sensor noise at scale 2 (position s ~ 20 mm/s, attitude
 # s ~ 20 mrad/s 1 sigma at scale 1): below them eta stays at eta_min instead of
 # winding up on noise (it did: eta at eta_max, rotor commands chattering).
-# pf_p, pf_v (1/s) and pf_b (1/s^2, attitude loop only): the AFTDO-FTC prefilters
-# of the two loops (position.py, attitude.py; docs/controllers.md#tuning-and-presets),
-# measured on paper_b under the benchmark noise, 10 seeds.
+# i_max bounds PID's integral term ki I (m/s^2, rad/s^2): above the fault
+# disturbances of the scenarios (paper_b ~0.5 m/s^2, ~0.16 rad/s^2).
 DEFAULT_GAINS = {
     'position': {'delta': 1.0, 'k': 5.0, 'sigma': 1.0, 'a': 0.7, 'eps': 0.05, 'phi': 0.2,
                  'eta': 0.1, 'eta_robust': 1.5, 'gamma_eta': 2.0, 'eta_min': 0.1,
-                 'eta_max': 2.0, 'kappa_eta': 0.5, 's_dz': 0.3, 'i_max': 2.0,
-                 'pf_p': [3.0, 3.0, 15.0], 'pf_v': [3.0, 3.0, 15.0], 'pf_b': 0.0},
+                 'eta_max': 2.0, 'kappa_eta': 0.5, 's_dz': 0.3, 'i_max': 2.0},
     'attitude': {'delta': 15.0, 'k': 60.0, 'sigma': 10.0, 'a': 0.7, 'eps': 0.02, 'phi': 0.5,
                  'eta': 0.1, 'eta_robust': 15.0, 'gamma_eta': 50.0, 'eta_min': 0.1,
-                 'eta_max': 20.0, 'kappa_eta': 0.5, 's_dz': 0.5, 'i_max': 1.0,
-                 'pf_p': 20.0, 'pf_v': 60.0, 'pf_b': 10.0},
+                 'eta_max': 20.0, 'kappa_eta': 0.5, 's_dz': 0.5, 'i_max': 1.0},
 }
 
 # Per-preset replacements of the defaults. The Table 2 attitude gains (poles near
@@ -119,10 +138,14 @@ def gain_array(loop: str, family: str, overrides: dict | None = None,
     check_controller(family)
     g = dict(DEFAULT_GAINS[loop])
     g.update(PRESET_GAINS.get(preset or '', {}).get(loop, {}))
+    mine = FAMILY_KEYS[family]
     for key, value in (overrides or {}).items():
         if key not in g and key not in GAIN_KEYS:
             raise ConfigError(f'{where}.{key}: unknown gain (known: '
                               f'{", ".join(sorted(set(g) | set(GAIN_KEYS)))})')
+        if key not in mine:
+            raise ConfigError(f'{where}.{key}: the {family} law does not use this gain '
+                              f'(its gains: {", ".join(mine)})')
         try:
             arr = np.asarray(value, dtype=float)
         except (TypeError, ValueError):
@@ -146,9 +169,11 @@ def gain_array(loop: str, family: str, overrides: dict | None = None,
     scalar = {k: float(np.mean(v)) for k, v in g.items()}
     wc = loop_bandwidth(scalar)
     g.setdefault('w_c', wc)
-    g.setdefault('kv', 2.0 * g['w_c'])
-    g.setdefault('kp', 0.5 * g['w_c'])
-    g.setdefault('ki', np.asarray(g['kv']) * np.asarray(g['w_c']) / 10.0)
+    w = np.asarray(g['w_c'], dtype=float)
+    g.setdefault('w_o', W_O_RATIO * w)
+    g.setdefault('kv', 3.0 * w)
+    g.setdefault('kp', 3.0 * w * w)
+    g.setdefault('ki', w ** 3)
     out = np.zeros((3, NG))
     for key in GAIN_KEYS:
         out[:, G[key]] = g[key]
@@ -161,20 +186,21 @@ def channel_law(fam, dt, e, ed, rdd, dhat, gains, eta_state, integ, out):
     switching gain ``eta_state`` (3,) and the PID integrator ``integ`` (3,)."""
     for i in range(3):
         gi = gains[i]
-        if fam == 2:  # adrc
+        if fam == 2:  # adrc: e, ed from the ESO states z1, z2 (the caller's)
             wc = gi[12]
             out[i] = rdd[i] - 2.0 * wc * ed[i] - wc * wc * e[i] - dhat[i]
             continue
-        if fam == 3:  # pid
-            v = ed[i] + gi[13] * e[i]
-            ii = integ[i] + dt * v
-            lim = gi[16]
-            if ii > lim:
-                ii = lim
-            elif ii < -lim:
-                ii = -lim
+        if fam == 3:  # pid: parallel form, integral term |ki I| <= i_max
+            ki = gi[15]
+            ii = integ[i] + dt * e[i]
+            if ki > 0.0:
+                lim = gi[16] / ki
+                if ii > lim:
+                    ii = lim
+                elif ii < -lim:
+                    ii = -lim
             integ[i] = ii
-            out[i] = rdd[i] - gi[14] * v - gi[15] * ii
+            out[i] = rdd[i] - gi[14] * ed[i] - gi[13] * e[i] - ki * ii
             continue
         delta, k, sigma, a, eps, phi = gi[0], gi[1], gi[2], gi[3], gi[4], gi[5]
         s = ed[i] + delta * e[i] + sigma * beta(e[i], a, eps)
@@ -195,3 +221,30 @@ def channel_law(fam, dt, e, ed, rdd, dhat, gains, eta_state, integ, out):
             dh = 0.0
         out[i] = (rdd[i] - delta * ed[i] - sigma * dbeta(e[i], a, eps) * ed[i] - dh
                   - k * s - et * sat(s / phi))
+
+
+@njit(cache=True)
+def eso_states_step(dt, y1, y2, acc, w_o, p, angle):
+    """One step of ADRC's ESO states ``z1, z2`` of one channel, in place on ``p`` (>= 3,)
+    ``[z1, z2, initialised]``: predict with the acceleration ``acc`` = the law's last
+    command plus ``z3 = d_hat`` (``y'' = u + d``), correct ``z1`` by ``k1 = 1 - q`` times
+    the innovation on ``y1`` and ``z2`` by ``k2 = 1 - q^2`` times the innovation on
+    ``y2``, ``q = exp(-w_o dt)`` (the pole rule of ``observers/eso.py``; ``w_o`` rad/s,
+    ``dt`` s). ``angle``: ``y1`` is an angle (innovation and ``z1`` wrapped to
+    [-pi, pi)). The first call starts from ``y1``, ``y2``."""
+    if p[2] == 0.0:
+        p[0] = y1
+        p[1] = y2
+        p[2] = 1.0
+        return
+    q = math.exp(-w_o * dt)
+    z1 = p[0] + dt * p[1] + 0.5 * dt * dt * acc
+    z2 = p[1] + dt * acc
+    r1 = y1 - z1
+    if angle:
+        r1 = (r1 + math.pi) % (2.0 * math.pi) - math.pi
+    z1 += (1.0 - q) * r1
+    if angle:
+        z1 = (z1 + math.pi) % (2.0 * math.pi) - math.pi
+    p[0] = z1
+    p[1] = z2 + (1.0 - q * q) * (y2 - z2)

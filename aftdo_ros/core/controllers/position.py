@@ -15,21 +15,14 @@ reduced-attitude mode (``heading_free``, yaw given up) ``psi = psi_d``, so that
 ``R(q_d) e3`` is exactly the direction of ``v + g e3``.
 ``d_hat`` (world m/s^2) enters the laws of the ``aftdo`` and ``adrc`` families.
 
-AFTDO-FTC prefilter (``aftdo`` family only, gains ``pf_p``, ``pf_v`` in 1/s per
-axis; 0 turns it off): the position loop runs on a model-based estimate of
-position and velocity instead of the raw measurement, one step per position
-tick ``Tp``::
-
-    a     = v(k-1) + d_hat                       (p'' = v + d: the model the law assumes)
-    p_hat += Tp v_hat + Tp^2 a / 2;  v_hat += Tp a
-    p_hat += pf_p Tp (p_meas - p_hat);  v_hat += pf_v Tp (v_meas - v_hat)
-
-Under the benchmark's sensor noise the raw velocity (10 mm/s) and position
-(5 mm) through the loop gains made a tilt-command noise of ~15 mrad, which the
-attitude command filter turned into rotor-speed noise of ~80 rad/s (and,
-through the LOE and the model mismatch, into a high-frequency part of the true
-disturbance no observer can follow). The estimate's error to a residual
-acceleration ``r`` (d - d_hat while the observer converges) is ``r / pf_v``.
+No family filters its input further: every law runs on the loop's input ``y``
+(the shared estimate, docs/estimation.md, or the raw measurement with
+``--estimator none``), except ADRC's, which feeds back its ESO states: per axis
+``z1, z2`` (``laws.eso_states_step``, state ``pf`` (3, 3) ``[z1, z2,
+initialised]``), one step per position tick ``Tp``, predicted with the last
+commanded acceleration ``v(k-1)`` plus ``z3 = d_hat`` and corrected on the
+position and velocity with the ESO's pole rule at ``w_o``
+(docs/controllers.md#adrc).
 """
 import math
 from typing import NamedTuple
@@ -38,34 +31,21 @@ import numpy as np
 from numba import njit
 
 from aftdo_ros.core.rotation import euler_to_quat4, quat_to_euler3
-from .laws import FAM_CODE, channel_law, gain_array
+from .laws import FAM_CODE, channel_law, eso_states_step, gain_array
 
 
 @njit(cache=True, inline='always')
 def position_kernel(fam, dt, y, pr, vr, ar, yaw_ref, dhat, gains, eta_state, integ,
                     mass, g, tan_tilt, fT_max, out, pf, heading_free=False):
     """One position-loop step. ``out`` (8,) <- ``[q_d(4), f_T, v(3)]``; ``pf`` (3, 3)
-    the AFTDO-FTC prefilter state ``[p_hat, v_hat, initialised]`` per axis."""
+    ADRC's ESO states ``[z1 (m), z2 (m/s), initialised]`` per axis (others: unused)."""
     e = np.empty(3)
     ed = np.empty(3)
     for i in range(3):
         pm = y[i]
         vm = y[3 + i]
-        lp = gains[i, 17]
-        lv = gains[i, 18]
-        if fam == 0 and lp > 0.0 and lv > 0.0:
-            if pf[i, 2] == 0.0:
-                pf[i, 0] = pm
-                pf[i, 1] = vm
-                pf[i, 2] = 1.0
-            else:
-                # predict with the last commanded acceleration plus the estimate d_hat
-                # (p'' = v + d), correct toward the measurement
-                acc = out[5 + i] + dhat[i]
-                pf[i, 0] += dt * pf[i, 1] + 0.5 * dt * dt * acc
-                pf[i, 1] += dt * acc
-                pf[i, 0] += min(lp * dt, 1.0) * (pm - pf[i, 0])
-                pf[i, 1] += min(lv * dt, 1.0) * (vm - pf[i, 1])
+        if fam == 2:  # adrc: feedback on the ESO states z1, z2
+            eso_states_step(dt, pm, vm, out[5 + i] + dhat[i], gains[i, 17], pf[i], False)
             pm = pf[i, 0]
             vm = pf[i, 1]
         e[i] = pm - pr[i]
@@ -107,7 +87,7 @@ class PositionState(NamedTuple):
     """The position controller's record: ``fam`` (1,) int family code; ``c`` (4,)
     ``[mass (kg), g (m/s^2), tan_tilt, fT_max (N)]``; ``hf`` (1,) int heading-free flag;
     ``gains`` (3, G); ``eta_state``, ``integ`` (3,) law state; ``out`` (8,) ``[q_d (4)
-    xyzw, f_T (N), v (3) m/s^2]``; ``pf`` (3, 3) prefilter state."""
+    xyzw, f_T (N), v (3) m/s^2]``; ``pf`` (3, 3) ADRC's ESO states."""
 
     fam: np.ndarray
     c: np.ndarray
@@ -175,7 +155,7 @@ class PositionController:
         self.record.hf[0] = 1 if value else 0
 
     def reset(self) -> None:
-        """Reset the adaptive switching gain, the integrator and the prefilter."""
+        """Reset the adaptive switching gain, the integrator and ADRC's ESO states."""
         self.eta_state[:] = self.gains[:, 8]
         self.integ[:] = 0.0
         self.pf[:] = 0.0
