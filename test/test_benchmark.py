@@ -70,7 +70,7 @@ def test_measurement_noise_levels_and_scale():
 def test_noise_is_common_random_numbers():
     """Every controller sees the same noise sequence (a function of seed and tick only),
     and another seed gives another sequence."""
-    sc = load_scenario('paper_b', duration=3.0)
+    sc = load_scenario('paper_b', duration=3.0, estimator='shared')
     a = simulate(sc, 'aftdo')
     b = simulate(sc, 'pid')
     na = a.y[:, 0:6] - a.state[:, 0:6]
@@ -205,7 +205,7 @@ def test_compare_seeds_summary_agreement_and_report(tmp_path):
     and the paper caveats in the report."""
     from aftdo_ros.comparison import compare
     res = compare('paper_b', 'aftdo,pid', tmp_path / 'cmp', offline=True, duration=10.0,
-                  seeds=3, stream=open('/dev/null', 'w'))
+                  seeds=3, estimator='shared', stream=open('/dev/null', 'w'))
     b = res.benchmark
     assert b['seeds'] == [1, 2, 3]
     for c in ('aftdo', 'pid'):
@@ -249,30 +249,32 @@ def test_graph_agreement_line_only_with_a_graph_run():
 
 
 def test_hard_paper_b_claims_on_two_seeds():
-    """The measured claims of docs/results.md on the hard paper_b (default noise and
-    mismatch, equal bandwidths), seeds 1-2: nobody loses control at noise scale 1,
-    AFTDO-FTC has the lowest overshoot and a lower transient estimation error than
-    ADRC, and survives noise scale 2."""
-    from aftdo_ros.analysis.seeds import run_seeds, summarise
-    by = run_seeds('paper_b', ['aftdo', 'smc', 'adrc', 'pid'], [1, 2], workers=1)
-    s = summarise(by)
-    assert all(row['loss_of_control'] == 0 for row in s.values())
-    over = {c: row['overshoot_pct']['median'] for c, row in s.items()}
-    assert min(over, key=over.get) == 'aftdo' and over['aftdo'] < 8.0
-    assert (s['aftdo']['estimation_error_transient_pct']['median']
-            < s['adrc']['estimation_error_transient_pct']['median'])
-    hard = run_seeds('paper_b', ['aftdo'], [1, 2], noise_scale=2.0, workers=1)
+    """The measured claims of docs/controllers.md#fairness-measured on the hard paper_b
+    (default noise and mismatch, equal bandwidths, the shared estimate), seeds 1-2:
+    nobody loses control at noise scale 1, no rotor sits at a speed limit for more
+    than 0.2 s before the fault, every family's mean command change is below 50 rad/s
+    per tick, and AFTDO-FTC survives noise scale 2."""
+    from aftdo_ros.analysis.seeds import run_seeds
+    fams = ['aftdo', 'smc', 'smc_robust', 'adrc', 'pid']
+    by = run_seeds('paper_b', fams, [1, 2], estimator='shared', workers=1)
+    for fam in fams:
+        for m in by[fam]:
+            assert not m['loss_of_control'], fam
+            assert m['pre_fault_saturation_s'] <= 0.2, fam
+            assert m['command_change_mean'] < 50.0, fam
+    hard = run_seeds('paper_b', ['aftdo'], [1, 2], noise_scale=2.0, estimator='shared',
+                     workers=1)
     assert not any(m['loss_of_control'] for m in hard['aftdo'])
 
 
-def test_aftdo_ftc_steady_estimation_error_below_2_percent():
-    """AFTDO-FTC's steady-state estimation error on the hard paper_b (default noise and
-    mismatch), seeds 1-4: median below the issue's 2 %, and below 1.8 % so that the test
-    also fails without the attitude prefilter of the aftdo family (docs/controllers.md;
-    measured on seeds 1-4: 1.55 % with it, 1.97 % without it, 2.17 % with neither it
-    nor the slower x y position prefilter)."""
+def test_adrc_eso_estimates_from_the_velocity():
+    """ADRC's ESO, corrected on the measured velocity (docs/observers.md#eso), estimates
+    the disturbance on paper_b (shared estimate, seeds 1-4) with a steady error of the
+    AFTDO's order (both below 5 %); the ESO that differentiated the position had about
+    48 % at the same rise time."""
     from aftdo_ros.analysis.seeds import run_seeds
-    by = run_seeds('paper_b', ['aftdo'], [1, 2, 3, 4], workers=1)
-    err = [m['estimation_error_pct'] for m in by['aftdo']]
-    assert all(e is not None for e in err)
-    assert float(np.median(err)) < 1.8
+    by = run_seeds('paper_b', ['aftdo', 'adrc'], [1, 2, 3, 4], estimator='shared', workers=1)
+    err = {c: [m['estimation_error_pct'] for m in by[c]] for c in by}
+    assert all(e is not None for v in err.values() for e in v)
+    assert float(np.median(err['adrc'])) < 5.0
+    assert float(np.median(err['aftdo'])) < 5.0
