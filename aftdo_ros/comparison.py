@@ -26,6 +26,7 @@ from typing import Callable, List, Optional, Sequence, TextIO
 
 import yaml
 
+from aftdo_ros.analysis import ablation as ab
 from aftdo_ros.analysis import seeds as bm
 from aftdo_ros.analysis.observer_table import INPUTS as OBSERVER_INPUTS, observer_table
 from aftdo_ros.analysis.observer_table import table_lines as observer_table_lines
@@ -37,7 +38,7 @@ from aftdo_ros.core import paths
 from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.metrics import compute_metrics
 from aftdo_ros.core.plant.params import load_preset
-from aftdo_ros.core.registry import check_controller, check_observer, MODES
+from aftdo_ros.core.registry import check_controller, check_observer, CONTROLLERS, MODES
 from aftdo_ros.core.scenario import load_scenario
 from aftdo_ros.core.simulator import run_info, simulate
 from aftdo_ros.launcher import GraphConfig, run_graph
@@ -175,7 +176,8 @@ def compare(scenario: str, controllers: 'str | Sequence[str]', out_dir: 'str | P
             stream: Optional[TextIO] = None,
             title: Optional[str] = None,
             on_run: Optional[Callable[[str, Path], None]] = None,
-            compose: bool = True) -> CompareResult:
+            compose: bool = True, ablation: bool = False,
+            ablation_laws: Optional[Sequence[str]] = None) -> CompareResult:
     """Run ``scenario`` once per controller, keep the bags, write the report.
 
     Parameters
@@ -222,15 +224,24 @@ def compare(scenario: str, controllers: 'str | Sequence[str]', out_dir: 'str | P
         Graph runs: the five graph nodes in one process (``aftdo run
         --compose``; the default: the same messages as separate processes,
         bit for bit, in less wall time); False: one process per node.
+    ablation : bool
+        Also fly the ablation over the ``seeds`` seeds (``analysis.ablation``: every law
+        x its own, the AFTDO and no observer x estimator shared and none x noise x1
+        and x2), write ``ablation.json`` and its report section. Needs ``offline``
+        and ``seeds >= 1``.
+    ablation_laws : sequence of str, optional
+        The ablation's laws (default every family of ``registry.CONTROLLERS``).
 
     Raises
     ------
     ConfigError
         Bad controller list, mode, preset or scenario; an existing run folder
-        without ``force``.
+        without ``force``; ``ablation`` without ``offline`` or without seeds.
     """
     stream = stream if stream is not None else sys.stderr
     names = parse_controllers(controllers)
+    if ablation:
+        _check_ablation(offline, seeds, ablation_laws)
     if mode not in MODES:
         raise ConfigError(f'mode: {mode!r} is not one of {", ".join(MODES)}')
     out = Path(out_dir)
@@ -289,6 +300,9 @@ def compare(scenario: str, controllers: 'str | Sequence[str]', out_dir: 'str | P
     if seeds and int(seeds) > 0:
         bench_out, extra = _benchmark(scenario_arg, names, metrics, int(seeds), seed, duration,
                                       bench, robustness_scales, stream, out, graph=not offline)
+    if ablation:
+        extra = (extra or []) + _ablation(scenario_arg, bench_out['seeds'], duration,
+                                          bench.get('model'), ablation_laws, stream, out)
     report = write_report(runs, out, metrics=metrics, title=title, extra_sections=extra)
     table = table3_text(metrics)
     return CompareResult(report=report, bags=bags, metrics=metrics, table=table,
@@ -347,3 +361,35 @@ def _benchmark(scenario_arg, names, metrics, n_seeds, seed, duration, bench, sca
                                model=sc0.describe_model(), bandwidths=bws, robust=robust,
                                graph_agreement=graph_agree, paper=is_paper_scenario(sc0.name))
     return data, lines + obs_lines
+
+
+def _check_ablation(offline: bool, seeds, laws) -> None:
+    """ConfigError unless the ablation can run: offline, with seeds, known laws."""
+    if not offline:
+        raise ConfigError('ablation: --ablation runs only with --offline (its hundreds of '
+                          'runs are offline runs; add --offline)')
+    if not seeds or int(seeds) < 1:
+        raise ConfigError('ablation: --ablation needs --seeds N with N >= 1')
+    if laws is not None:
+        for law in laws:
+            check_controller(law, 'ablation')
+
+
+def _ablation(scenario_arg, seeds, duration, model, laws, stream, out: Path) -> list:
+    """Fly the ablation (``analysis.ablation``), write ablation.json, return its report
+    lines; the observer table is the benchmark's ``observers.json`` when it was written."""
+    laws = list(laws) if laws is not None else list(CONTROLLERS)
+    n = len(ab.configurations(laws)) * len(seeds)
+    stream.write(f'ablation: {n} offline runs ({len(laws)} laws, seeds {seeds[0]}..'
+                 f'{seeds[-1]})\n')
+    stream.flush()
+    res = ab.run_ablation(scenario_arg, seeds, laws=laws, model=model, duration=duration)
+    obs_path = out / 'observers.json'
+    obs = json.loads(obs_path.read_text()) if obs_path.exists() else None
+    sc0 = load_scenario(scenario_arg, seed=seeds[0], duration=duration, model=model)
+    data = ab.to_json(res, scenario=sc0.name, seeds=seeds, laws=laws,
+                      noise_scales=ab.NOISE_SCALES, model=sc0.describe_model(),
+                      observer_table=obs)
+    ab.write_ablation_json(data, out)
+    stream.write(f'ablation: done in {res["wall_time_s"]:.1f} s (ablation.json)\n')
+    return ab.section_lines(data)

@@ -7,6 +7,9 @@ base + N - 1``; every controller flies every seed with the same sensor-noise
 sequence (common random numbers, ``core.faults.noise``).
 
 - :func:`run_seeds`: metrics of every (controller, seed).
+- :func:`run_configs`: metrics of every (configuration, seed), a configuration
+  being a controller, an observer, an estimator and a noise scale (the ablation,
+  ``analysis.ablation``), all in one pool of workers.
 - :func:`summarise`: median and 10-90 % range of each metric per controller
   (None values left out and counted), loss-of-control count.
 - :func:`robustness`: per controller, the highest noise scale of a list at
@@ -21,7 +24,7 @@ from __future__ import annotations
 from concurrent.futures import ProcessPoolExecutor
 import math
 import multiprocessing as mp
-from typing import Optional, Sequence
+from typing import Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -32,7 +35,7 @@ from aftdo_ros.core.pipeline import observer_params
 from aftdo_ros.core.scenario import load_scenario
 from aftdo_ros.core.simulator import simulate
 
-__all__ = ['SUMMARY_KEYS', 'run_seeds', 'summarise', 'robustness', 'observer_bandwidths',
+__all__ = ['SUMMARY_KEYS', 'run_seeds', 'run_configs', 'Config', 'summarise', 'robustness', 'observer_bandwidths',
            'report_sections', 'ROBUSTNESS_SCALES', 'agreement']
 
 #: Metrics summarised over seeds, with their table headers and decimals (``columns``).
@@ -44,10 +47,11 @@ ROBUSTNESS_SCALES = (1.0, 2.0, 3.0, 4.0, 6.0, 8.0)
 
 
 def _one(job):
-    scenario, controller, seed, noise_scale, model, duration, estimator = job
+    scenario, controller, seed, noise_scale, model, duration, estimator = job[:7]
+    observer = job[7] if len(job) > 7 else None
     sc = load_scenario(scenario, seed=seed, noise_scale=noise_scale, model=model,
                        duration=duration, estimator=estimator)
-    m = simulate(sc, controller).metrics()
+    m = simulate(sc, controller, observer).metrics()
     return controller, seed, noise_scale, m
 
 
@@ -73,6 +77,25 @@ def run_seeds(scenario: str, controllers: Sequence[str], seeds: Sequence[int], *
     return out
 
 
+#: One configuration of :func:`run_configs`: ``(controller, observer, estimator,
+#: noise_scale)``; observer None: the family's default, estimator None: the scenario's,
+#: noise_scale None: the scenario's.
+Config = Tuple[str, Optional[str], Optional[str], Optional[float]]
+
+
+def run_configs(scenario: str, configs: Sequence[Config], seeds: Sequence[int], *,
+                model: Optional[str] = None, duration: Optional[float] = None,
+                workers: int = 2) -> dict:
+    """``{config: [metrics of seed s, ...]}`` (seed order) of the offline runs of every
+    configuration (:data:`Config`) over ``seeds``, in one pool of ``workers`` processes."""
+    configs = [tuple(c) for c in configs]
+    jobs = [(scenario, c, int(s), k, model, duration, e, o)
+            for (c, o, e, k) in configs for s in seeds]
+    results = _map(jobs, workers)
+    return {cfg: [m for _c, _s, _k, m in results[i * len(seeds):(i + 1) * len(seeds)]]
+            for i, cfg in enumerate(configs)}
+
+
 def _stats(values) -> dict:
     vals = [float(v) for v in values if v is not None and math.isfinite(float(v))]
     if not vals:
@@ -82,11 +105,12 @@ def _stats(values) -> dict:
             'p90': float(np.percentile(a, 90)), 'n': int(a.size)}
 
 
-def summarise(by_controller: dict) -> dict:
-    """Per controller: ``{metric: {median, p10, p90, n}}``, ``runs``, ``loss_of_control``."""
+def summarise(by_controller: dict, keys=SUMMARY_KEYS) -> dict:
+    """Per controller (or any key): ``{metric: {median, p10, p90, n}}`` for the metrics of
+    ``keys`` (``(key, header, decimals)`` rows), ``runs``, ``loss_of_control``."""
     out = {}
     for c, ms in by_controller.items():
-        row = {key: _stats([m.get(key) for m in ms]) for key, _h, _d in SUMMARY_KEYS}
+        row = {key: _stats([m.get(key) for m in ms]) for key, _h, _d in keys}
         row['runs'] = len(ms)
         row['loss_of_control'] = int(sum(bool(m.get('loss_of_control')) for m in ms))
         row['seeds'] = [m.get('seed') for m in ms]

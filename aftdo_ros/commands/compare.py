@@ -42,6 +42,12 @@ def add_parser(subparsers) -> None:
     parser.add_argument('--robustness', action='store_true',
                         help='add the robustness curve: per controller the highest noise '
                              'scale (1, 2, 3, 4, 6, 8) at which no seed loses control')
+    parser.add_argument('--ablation', action='store_true',
+                        help='with --offline: also fly the ablation, law x observer x '
+                             'estimator (every family with its own, the AFTDO and no '
+                             'observer, estimator shared and none, noise x1 and x2) over '
+                             'the --seeds seeds; writes DIR/ablation.json and a report '
+                             'section (docs/ablation.md)')
     parser.add_argument('--preset', default=None, help='vehicle preset override (paper, '
                                                        'realistic or a YAML file)')
     parser.add_argument('--duration', type=float, default=None, metavar='S',
@@ -76,7 +82,7 @@ def run(args) -> int:
                   noise_scale=args.noise_scale, model=args.model,
                   estimator=args.estimator, seeds=args.seeds,
                   robustness_scales=ROBUSTNESS_SCALES if args.robustness else None,
-                  compose=not args.separate)
+                  compose=not args.separate, ablation=args.ablation)
     out = sys.stderr if args.json else sys.stdout
     print(res.table, file=out)
     if not any(is_paper_scenario(m.get('scenario')) for m in res.metrics):
