@@ -148,7 +148,7 @@ def change(before, after, equal_pct: float = EQUAL_PCT) -> Optional[dict]:
         rel = 100.0 * delta / abs(float(before))
     else:
         rel = 0.0 if abs(delta) <= 1e-12 else math.copysign(math.inf, delta)
-    verdict = 'within' if abs(rel) <= equal_pct else ('lowers' if delta < 0 else 'raises')
+    verdict = 'within' if abs(rel) <= equal_pct + 1e-9 else ('lowers' if delta < 0 else 'raises')
     return {'before': float(before), 'after': float(after), 'rel_pct': rel,
             'verdict': verdict}
 
@@ -204,7 +204,7 @@ def _carry(cells: dict, law: str, k: float, metric: str, label: str,
     steps = dict(zip(('estimator', 'observer', 'law'),
                      (vals[1] - vals[0], vals[2] - vals[1], vals[3] - vals[2])))
     carrier = max(steps, key=lambda s: steps[s] * math.copysign(1.0, gap))
-    shares = ', '.join(f'the {s} {100.0 * d / gap:.0f} %' for s, d in steps.items())
+    shares = ', '.join(f'the {s} {round(100.0 * d / gap) or 0:d} %' for s, d in steps.items())
     return (f'{base}: the scheme {_clause(label, total)}; of that change {shares}: '
             f'the {carrier} carries it.')
 
