@@ -209,41 +209,36 @@ def _carry(cells: dict, law: str, k: float, metric: str, label: str,
             f'the {carrier} carries it.')
 
 
-def _law_sentences(cells, laws, k, equal_pct) -> list:
+def _step_sentences(cells, steps, equal_pct) -> list:
+    """One sentence per step ``(before cell, after cell, opening words)`` with a clause per
+    sentence metric; steps with no medians give none."""
     out = []
-    for law in laws:
-        if law == SCHEME[0]:
-            continue
-        cl = _effect(cells, (law, 'aftdo', 'shared', k), SCHEME + (k,), equal_pct)
+    for before, after, opening in steps:
+        cl = _effect(cells, before, after, equal_pct)
         if cl:
-            out.append(f'Law: with the same observer (AFTDO) and estimator (shared), '
-                       f'AFTDO-FTC\'s law in place of {_name(law)}\'s {_join(cl)}.')
+            out.append(f'{opening} {_join(cl)}.')
     return out
 
 
-def _observer_sentences(cells, laws, k, equal_pct) -> list:
-    out = []
+def _factor_steps(cells, laws, k) -> list:
+    """The law, observer and estimator steps of the module docstring at noise ``k``."""
+    scheme = SCHEME + (k,)
+    law_steps, obs_steps, est_steps = [], [], []
     for law in laws:
-        others = [c[1] for c in cells if c[0] == law and c[2] == 'shared' and c[3] == k
-                  and c[1] != 'aftdo']
-        for obs in others:
-            cl = _effect(cells, (law, obs, 'shared', k), (law, 'aftdo', 'shared', k),
-                         equal_pct)
-            if cl:
-                out.append(f'Observer: with {_name(law)}\'s law and the shared estimator, '
-                           f'the AFTDO observer in place of {_obs_text(obs)} {_join(cl)}.')
-    return out
-
-
-def _estimator_sentences(cells, laws, k, equal_pct) -> list:
-    out = []
-    for law in laws:
+        if law != SCHEME[0]:
+            law_steps.append(((law, 'aftdo', 'shared', k), scheme,
+                              'Law: with the same observer (AFTDO) and estimator (shared), '
+                              f'AFTDO-FTC\'s law in place of {_name(law)}\'s'))
+        for obs in [c[1] for c in cells if c[0] == law and c[2] == 'shared' and c[3] == k
+                    and c[1] != 'aftdo']:
+            obs_steps.append(((law, obs, 'shared', k), (law, 'aftdo', 'shared', k),
+                              f'Observer: with {_name(law)}\'s law and the shared estimator, '
+                              f'the AFTDO observer in place of {_obs_text(obs)}'))
         own = DEFAULT_OBSERVER[law]
-        cl = _effect(cells, (law, own, 'none', k), (law, own, 'shared', k), equal_pct)
-        if cl:
-            out.append(f'Estimator: with {_name(law)}\'s law and {_obs_text(own)}, the shared '
-                       f'estimator in place of the raw measurement {_join(cl)}.')
-    return out
+        est_steps.append(((law, own, 'none', k), (law, own, 'shared', k),
+                          f'Estimator: with {_name(law)}\'s law and {_obs_text(own)}, the '
+                          'shared estimator in place of the raw measurement'))
+    return law_steps + obs_steps + est_steps
 
 
 def _loss_sentence(cells, k) -> str:
@@ -338,9 +333,7 @@ def sentences(cells: dict, laws: Sequence[str], noise_scales: Sequence[float], *
                 s = _carry(cells, law, k, metric, label, equal_pct)
                 if s:
                     lines.append('Result: ' + s)
-        lines += _law_sentences(cells, laws, k, equal_pct)
-        lines += _observer_sentences(cells, laws, k, equal_pct)
-        lines += _estimator_sentences(cells, laws, k, equal_pct)
+        lines += _step_sentences(cells, _factor_steps(cells, laws, k), equal_pct)
         lines += _estimation_sentences(cells, laws, k, equal_pct)
         lines.append(_loss_sentence(cells, k))
         out[f'x{k:g}'] = lines

@@ -35,8 +35,8 @@ from aftdo_ros.core.pipeline import observer_params
 from aftdo_ros.core.scenario import load_scenario
 from aftdo_ros.core.simulator import simulate
 
-__all__ = ['SUMMARY_KEYS', 'run_seeds', 'run_configs', 'Config', 'summarise', 'robustness', 'observer_bandwidths',
-           'report_sections', 'ROBUSTNESS_SCALES', 'agreement']
+__all__ = ['SUMMARY_KEYS', 'run_seeds', 'run_configs', 'Config', 'summarise', 'robustness',
+           'observer_bandwidths', 'report_sections', 'ROBUSTNESS_SCALES', 'agreement']
 
 #: Metrics summarised over seeds, with their table headers and decimals (``columns``).
 SUMMARY_KEYS = columns(('overshoot_pct', 'fault_response_pct', 'estimation_error_pct',
