@@ -116,6 +116,14 @@ def test_sentences_name_the_component_that_carries_the_result(carrier):
     for other in {'law', 'observer', 'estimator'} - {carrier}:
         assert f'the {other} carries it' not in text
         assert f'the {other} 0 %' in text
+    fair = [s for s in ab.sentences(_cells(v), ('aftdo', 'adrc'), [1.0])['x1']
+            if s.startswith('Result (same estimate): ') and 'the overshoot' in s]
+    assert len(fair) == 1 and 'both with the shared estimator' in fair[0]
+    if carrier == 'estimator':     # with the same estimate there is no gap left
+        assert 'no component carries a difference' in fair[0]
+    else:
+        assert f'the {carrier} carries it' in fair[0] and 'estimator' not in \
+            fair[0].split(';')[1]
 
 
 def test_sentences_follow_the_numbers_when_the_scheme_is_worse():

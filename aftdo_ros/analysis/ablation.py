@@ -18,7 +18,9 @@ baseline's median; ``|change| <= EQUAL_PCT`` reads "within", else "lowers" or
 "raises". The result (AFTDO-FTC with the shared estimator against a baseline
 with its own observer and the raw measurement) is split into three steps that
 sum to it exactly: estimator, then observer, then law; the component whose step
-goes the result's way and is the largest carries it.
+goes the result's way and is the largest carries it. The same result with the
+shared estimator on both sides (the fair setting) splits into the observer and
+law steps.
 """
 from __future__ import annotations
 
@@ -183,28 +185,32 @@ def _obs_text(obs: str) -> str:
     return 'no observer' if obs == 'none' else f'the {obs.upper()} observer'
 
 
-def _carry(cells: dict, law: str, k: float, metric: str, label: str,
-           equal_pct: float) -> Optional[str]:
-    """The result on ``metric`` against ``law`` (own observer, raw measurement), split into
-    the estimator, observer and law steps; None when a median is missing."""
+def _carry(cells: dict, law: str, k: float, metric: str, label: str, equal_pct: float,
+           fair: bool = False) -> Optional[str]:
+    """The result on ``metric`` against ``law`` with its own observer, split into steps that
+    sum to it: estimator (from the raw measurement), observer, law; ``fair``: both with the
+    shared estimator, observer and law steps only. None when a median is missing."""
     own = DEFAULT_OBSERVER[law]
+    names = ('estimator', 'observer', 'law')
     path = [(law, own, 'none', k), (law, own, 'shared', k), (law, 'aftdo', 'shared', k),
             SCHEME + (k,)]
+    if fair:
+        names, path = names[1:], path[1:]
     vals = [_median(cells, c, metric) for c in path]
     if any(v is None for v in vals):
         return None
     total = change(vals[0], vals[-1], equal_pct)
     own_text = 'no observer' if own == 'none' else f'its {own.upper()} observer'
-    base = (f'AFTDO-FTC with the shared estimator against {_name(law)} with {own_text} '
-            'and the raw measurement')
+    base = (f'AFTDO-FTC against {_name(law)} with {own_text}, both with the shared estimator'
+            if fair else f'AFTDO-FTC with the shared estimator against {_name(law)} with '
+            f'{own_text} and the raw measurement')
     if total['verdict'] == 'within':
         return (f'{base}: the {label} is within {abs(total["rel_pct"]):.1f} % '
                 f'({_v(vals[0])} -> {_v(vals[-1])}); no component carries a difference.')
     gap = vals[-1] - vals[0]
-    steps = dict(zip(('estimator', 'observer', 'law'),
-                     (vals[1] - vals[0], vals[2] - vals[1], vals[3] - vals[2])))
-    carrier = max(steps, key=lambda s: steps[s] * math.copysign(1.0, gap))
-    shares = ', '.join(f'the {s} {round(100.0 * d / gap) or 0:d} %' for s, d in steps.items())
+    steps = {n: b - a for n, a, b in zip(names, vals[:-1], vals[1:])}
+    carrier = max(steps, key=lambda n: steps[n] * math.copysign(1.0, gap))
+    shares = ', '.join(f'the {n} {round(100.0 * d / gap) or 0:d} %' for n, d in steps.items())
     return (f'{base}: the scheme {_clause(label, total)}; of that change {shares}: '
             f'the {carrier} carries it.')
 
@@ -330,9 +336,10 @@ def sentences(cells: dict, laws: Sequence[str], noise_scales: Sequence[float], *
             if law == SCHEME[0]:
                 continue
             for metric, label in SENTENCE_METRICS:
-                s = _carry(cells, law, k, metric, label, equal_pct)
-                if s:
-                    lines.append('Result: ' + s)
+                for fair, head in ((True, 'Result (same estimate)'), (False, 'Result')):
+                    s = _carry(cells, law, k, metric, label, equal_pct, fair=fair)
+                    if s:
+                        lines.append(f'{head}: {s}')
         lines += _step_sentences(cells, _factor_steps(cells, laws, k), equal_pct)
         lines += _estimation_sentences(cells, laws, k, equal_pct)
         lines.append(_loss_sentence(cells, k))
