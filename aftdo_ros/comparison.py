@@ -65,6 +65,10 @@ class CompareResult:
         Controllers whose run reported a failure (graph path: a node failed).
     wall_s : list of float
         Wall time of each run, s.
+    benchmark : dict, optional
+        benchmark.json's content (``seeds`` > 0).
+    ablation : Path, optional
+        ``DIR/ablation.json`` (``ablation``).
     """
 
     report: Path
@@ -74,6 +78,7 @@ class CompareResult:
     failed: List[str] = field(default_factory=list)
     wall_s: List[float] = field(default_factory=list)
     benchmark: Optional[dict] = None
+    ablation: Optional[Path] = None
 
 
 def parse_controllers(text: 'str | Sequence[str]') -> list:
@@ -300,13 +305,16 @@ def compare(scenario: str, controllers: 'str | Sequence[str]', out_dir: 'str | P
     if seeds and int(seeds) > 0:
         bench_out, extra = _benchmark(scenario_arg, names, metrics, int(seeds), seed, duration,
                                       bench, robustness_scales, stream, out, graph=not offline)
+    ablation_path = None
     if ablation:
+        ablation_path = out / 'ablation.json'
         extra = (extra or []) + _ablation(scenario_arg, bench_out['seeds'], duration,
                                           bench.get('model'), ablation_laws, stream, out)
     report = write_report(runs, out, metrics=metrics, title=title, extra_sections=extra)
     table = table3_text(metrics)
     return CompareResult(report=report, bags=bags, metrics=metrics, table=table,
-                         failed=failed, wall_s=walls, benchmark=bench_out)
+                         failed=failed, wall_s=walls, benchmark=bench_out,
+                         ablation=ablation_path)
 
 
 def _benchmark(scenario_arg, names, metrics, n_seeds, seed, duration, bench, scales, stream,

@@ -168,9 +168,10 @@ def test_compare_ablation_end_to_end(tmp_path, capsys):
     per-seed metrics equal to ``aftdo sim --json`` of that configuration."""
     scen = early_fault_scenario(tmp_path, t_f=1.5)
     out = tmp_path / 'cmp'
-    compare(str(scen), 'aftdo', out, offline=True, duration=3.0, seeds=2, ablation=True,
-            ablation_laws=['aftdo', 'adrc'])
-    data = json.loads((out / 'ablation.json').read_text())
+    res = compare(str(scen), 'aftdo', out, offline=True, duration=3.0, seeds=2,
+                  ablation=True, ablation_laws=['aftdo', 'adrc'])
+    assert res.ablation == out / 'ablation.json'
+    data = json.loads(res.ablation.read_text())
     assert (out / 'observers.json').exists()
     assert data['observer_table']['file'] == 'observers.json'
     assert data['seeds'] == [1, 2] and data['laws'] == ['aftdo', 'adrc']

@@ -91,6 +91,8 @@ def run(args) -> int:
     print('recovery: s after the fault, 0.05 m band; paper recovery times converted from '
           'absolute (t_f = 8.5 s)', file=out)
     print(f'report: {res.report}', file=out)
+    if res.ablation is not None:
+        print(f'ablation: {res.ablation}', file=out)
     lost = []
     for m in res.metrics:
         text = lost_control_text(m)
@@ -100,7 +102,7 @@ def run(args) -> int:
         print(f'aftdo compare: {line}', file=out)
     if args.json:
         print_json({'report': res.report, 'bags': res.bags, 'metrics': res.metrics,
-                    'failed': res.failed, 'lost_control': lost})
+                    'failed': res.failed, 'lost_control': lost, 'ablation': res.ablation})
     if res.failed:
         print(f'aftdo compare: run(s) failed: {", ".join(res.failed)}', file=sys.stderr)
     return outcome_code(lost_control=bool(lost), failed=bool(res.failed))
