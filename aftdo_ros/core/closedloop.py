@@ -36,11 +36,10 @@ import numpy as np
 from numba import njit
 
 from aftdo_ros.core import stages as st
+from aftdo_ros.core.faults.sensor import Y_INDEX
 from aftdo_ros.core.loss import saturation_tol, tick_check
 
 OBS_CODE = st.OBS_CODE
-#: Sensor channel (0..11, faults.sensor.CHANNEL_INDEX) -> index in y (13,); -1: Euler.
-Y_INDEX = (0, 1, 2, 3, 4, 5, -1, -1, -1, 10, 11, 12)
 STATIC_ACTUATOR = ('loe', 'motor_failure')
 TIMED_SENSOR = ('sensor_bias', 'sensor_drift', 'sensor_noise')
 

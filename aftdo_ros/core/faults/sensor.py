@@ -23,11 +23,15 @@ import numpy as np
 
 from aftdo_ros.core import rotation
 from aftdo_ros.core.faults.actuator import ramp_fraction
-from aftdo_ros.core.faults.schedule import CHANNELS
+from aftdo_ros.core.faults.schedule import CHANNELS, HOLD_KINDS
 from aftdo_ros.core.faults.specs import SensorSpec
+from aftdo_ros.core.faults.wires import offsets_kernel
 
 #: Index into the 12-channel vector ``[x, y, z, vx, vy, vz, roll, pitch, yaw, p, q, r]``.
 CHANNEL_INDEX = {name: i for i, name in enumerate(CHANNELS)}
+#: Channel (0..11) -> its index in ``y`` (13,); -1 for the Euler angles (they live in
+#: the quaternion ``y[6:10]``, so their offsets are added in Euler space).
+Y_INDEX = (0, 1, 2, 3, 4, 5, -1, -1, -1, 10, 11, 12)
 
 
 def channels_of(y13: np.ndarray) -> np.ndarray:
@@ -102,17 +106,29 @@ class SensorFaults:
             self._last = ch
             self.dropped = ()
             return y
-        out = ch.copy()
         held: List[int] = []
         dropped: List[str] = []
+        adds = []
         for f in faults:
-            if f.kind in ('sensor_freeze', 'sensor_dropout'):
+            if f.kind in HOLD_KINDS:
                 if f.holds():
                     held.extend(f.channels)
                     if f.kind == 'sensor_dropout':
                         dropped.extend(CHANNELS[i] for i in f.channels)
             else:
-                out[f.channels[0]] += f.offset(t)
+                adds.append((f.channels[0], f.offset(t)))
+        # the additive faults: the one kernel the compiled loop runs (wires.offsets_kernel)
+        # on y's own entries, in schedule order; Euler channels in Euler space
+        eul = ch[6:9].copy()
+        lin = [(Y_INDEX[c], off) for c, off in adds if Y_INDEX[c] >= 0]
+        if lin:
+            offsets_kernel(y, np.array([i for i, _ in lin], dtype=np.int64),
+                           np.ones(len(lin), dtype=np.bool_),
+                           np.array([off for _, off in lin]))
+        for c, off in adds:
+            if Y_INDEX[c] < 0:
+                eul[c - 6] += off
+        out = np.concatenate([y[0:6], eul, y[10:13]])
         if held and self._last is not None:
             idx = sorted(set(held))
             out[idx] = self._last[idx]
