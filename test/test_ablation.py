@@ -224,3 +224,16 @@ def test_compare_help_lists_ablation(capsys):
     assert exc.value.code == 0
     text = ' '.join(capsys.readouterr().out.split())
     assert '--ablation' in text and 'with --offline' in text and 'ablation.json' in text
+
+
+def test_sentences_say_when_the_law_ignores_the_estimate_and_when_the_baseline_was_lost():
+    v = {('aftdo', 'aftdo', 'shared'): (1.0, 1.0), ('pid', 'none', 'none'): (3.0, 3.0),
+         ('pid', 'none', 'shared'): (2.0, 2.0), ('pid', 'aftdo', 'shared'): (2.0, 2.0)}
+    cells = _cells(v, lost={('pid', 'none', 'none'): 4})
+    text = _text(cells, laws=('aftdo', 'pid'))
+    assert ("the AFTDO observer in place of no observer leaves the overshoot within 0.0 % "
+            "(2 -> 2) and leaves the fault response within 0.0 % (2 -> 2): the same medians "
+            "of every metric of the flight, PID's law does not act on the estimate") in text
+    assert 'PID with no observer and estimator none lost control in 4 of 10 runs' in text
+    cells[('pid', 'aftdo', 'shared', 1.0)]['overshoot_pct']['median'] = 1.5
+    assert 'does not act on the estimate' not in _text(cells, laws=('aftdo', 'pid'))

@@ -204,25 +204,44 @@ def _carry(cells: dict, law: str, k: float, metric: str, label: str, equal_pct: 
     base = (f'AFTDO-FTC against {_name(law)} with {own_text}, both with the shared estimator'
             if fair else f'AFTDO-FTC with the shared estimator against {_name(law)} with '
             f'{own_text} and the raw measurement')
+    lost = [(c, cells[c]) for c in (path[0], path[-1]) if cells[c].get('loss_of_control')]
+    note = ''.join(f' ({_name(c[0])} with {_obs_text(c[1])} and estimator {c[2]} lost '
+                   f'control in {r["loss_of_control"]} of {r["runs"]} runs)' for c, r in lost)
     if total['verdict'] == 'within':
         return (f'{base}: the {label} is within {abs(total["rel_pct"]):.1f} % '
-                f'({_v(vals[0])} -> {_v(vals[-1])}); no component carries a difference.')
+                f'({_v(vals[0])} -> {_v(vals[-1])}){note}; no component carries a '
+                'difference.')
     gap = vals[-1] - vals[0]
     steps = {n: b - a for n, a, b in zip(names, vals[:-1], vals[1:])}
     carrier = max(steps, key=lambda n: steps[n] * math.copysign(1.0, gap))
     shares = ', '.join(f'the {n} {round(100.0 * d / gap) or 0:d} %' for n, d in steps.items())
-    return (f'{base}: the scheme {_clause(label, total)}; of that change {shares}: '
+    return (f'{base}: the scheme {_clause(label, total)}{note}; of that change {shares}: '
             f'the {carrier} carries it.')
+
+
+def _same_runs(cells, a: tuple, b: tuple) -> bool:
+    """Whether cells ``a`` and ``b`` have the same medians of every metric of
+    :data:`METRICS` but the estimation errors (the runs flew alike)."""
+    keys = [k for k, _h, _d in METRICS if not k.startswith('estimation')]
+    pairs = [(_median(cells, a, k), _median(cells, b, k)) for k in keys]
+    return (all(x is not None and x == y for x, y in pairs[:2])
+            and all(x == y for x, y in pairs))
 
 
 def _step_sentences(cells, steps, equal_pct) -> list:
     """One sentence per step ``(before cell, after cell, opening words)`` with a clause per
-    sentence metric; steps with no medians give none."""
+    sentence metric; steps with no medians give none. An observer step between cells that
+    flew alike says that the law does not act on the estimate."""
     out = []
     for before, after, opening in steps:
         cl = _effect(cells, before, after, equal_pct)
-        if cl:
-            out.append(f'{opening} {_join(cl)}.')
+        if not cl:
+            continue
+        tail = ''
+        if before[1] != after[1] and _same_runs(cells, before, after):
+            tail = (f': the same medians of every metric of the flight, {_name(before[0])}\'s '
+                    'law does not act on the estimate')
+        out.append(f'{opening} {_join(cl)}{tail}.')
     return out
 
 
