@@ -47,8 +47,7 @@ ROBUSTNESS_SCALES = (1.0, 2.0, 3.0, 4.0, 6.0, 8.0)
 
 
 def _one(job):
-    scenario, controller, seed, noise_scale, model, duration, estimator = job[:7]
-    observer = job[7] if len(job) > 7 else None
+    scenario, controller, seed, noise_scale, model, duration, estimator, observer = job
     sc = load_scenario(scenario, seed=seed, noise_scale=noise_scale, model=model,
                        duration=duration, estimator=estimator)
     m = simulate(sc, controller, observer).metrics()
@@ -69,12 +68,9 @@ def run_seeds(scenario: str, controllers: Sequence[str], seeds: Sequence[int], *
               workers: int = 2) -> dict:
     """``{controller: [metrics of seed s, ...]}`` (seed order) of the offline runs
     (``estimator``: ``shared`` or ``none``, None: the scenario's)."""
-    jobs = [(scenario, c, int(s), noise_scale, model, duration, estimator)
-            for c in controllers for s in seeds]
-    out = {c: [] for c in controllers}
-    for c, _s, _k, m in _map(jobs, workers):
-        out[c].append(m)
-    return out
+    by = run_configs(scenario, [(c, None, estimator, noise_scale) for c in controllers],
+                     seeds, model=model, duration=duration, workers=workers)
+    return {c: by[(c, None, estimator, noise_scale)] for c in controllers}
 
 
 #: One configuration of :func:`run_configs`: ``(controller, observer, estimator,
@@ -129,8 +125,8 @@ def robustness(scenario: str, controllers: Sequence[str], seeds: Sequence[int], 
     for k in scales:
         if not alive:
             break
-        jobs = [(scenario, c, int(s), float(k), model, duration, estimator) for c in alive
-                for s in seeds]
+        jobs = [(scenario, c, int(s), float(k), model, duration, estimator, None)
+                for c in alive for s in seeds]
         lost = {c: 0 for c in alive}
         for c, _s, _k, m in _map(jobs, workers):
             lost[c] += int(bool(m.get('loss_of_control')))
