@@ -37,7 +37,7 @@ from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.registry import CONTROLLERS, DEFAULT_OBSERVER, OBSERVER_CHOICES
 
 __all__ = ['METRICS', 'EQUAL_PCT', 'NOISE_SCALES', 'ESTIMATORS', 'OBSERVER_ROLES',
-           'configurations', 'run_ablation', 'change', 'sentences', 'section_lines',
+           'configurations', 'run_ablation', 'change', 'sentences', 'section_lines', 'to_json',
            'write_ablation_json', 'cell_id']
 
 #: Metrics of every cell: (key, header, decimals). ``steady_error_m`` is
