@@ -27,9 +27,10 @@ def test_replay_reproduces_the_recorded_estimate(flight):
 
 
 def test_observer_table_rows_from_replays(flight, tmp_path):
-    """Each row is the docs/metrics.md estimation error of its replay; the ESO that
-    differentiates the raw position is far noisier than the AFTDO (the benchmark
-    noise alone), and much less so on the shared estimate; observers.json round-trips."""
+    """Each row is the docs/metrics.md estimation error of its replay; the ESO,
+    corrected on the measured velocity (docs/observers.md#eso), is no noisier than the
+    AFTDO from the benchmark noise alone (an ESO that differentiated the angle was
+    more than 10 times noisier); observers.json round-trips."""
     sc, run = flight
     table = observer_table(sc, run, observers=('aftdo', 'eso'), inputs=('raw', 'estimated'))
     rows = {(r['observer'], r['input']): r for r in table['rows']}
@@ -42,8 +43,8 @@ def test_observer_table_rows_from_replays(flight, tmp_path):
     assert rows[('aftdo', 'raw')]['steady_pct'] == pytest.approx(
         estimation_error(run, 8.5)['pct'])
     a, e = rows[('aftdo', 'raw')]['noise_std'], rows[('eso', 'raw')]['noise_std']
-    assert e['roll'] > 10 * a['roll'] > 0.0
-    assert rows[('eso', 'estimated')]['noise_std']['roll'] < 0.2 * e['roll']
+    assert 0.0 < e['roll'] < 2.0 * a['roll']
+    assert 0.0 < e['z'] < 2.0 * a['z']
     assert all(len(r['t63_s']) == 6 for r in rows.values())
     path = write_observers_json(table, tmp_path)
     assert json.loads(path.read_text())['rows'][0]['observer'] == 'aftdo'
@@ -66,7 +67,7 @@ def test_estimation_replay_nees_matches_an_independent_replay():
     from aftdo_ros.analysis.nees import nees_summary, no_fault_scenario, replay
     from test_estimation import replay_nees
     sc = no_fault_scenario(seed=2, duration=6.0)
-    run = simulate(sc, 'pid')
+    run = simulate(sc, 'smc')
     rep = replay(sc, run)
     nt, na = replay_nees(sc, run, t0=2.0)
     sel = rep['t'] >= 2.0
