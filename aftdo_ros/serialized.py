@@ -14,11 +14,13 @@ written into its template and published 6 us.
 ``rclpy.serialization.deserialize_message`` of a nav_msgs/Odometry takes
 about ten times as long as building one (250 us against 25 us on an idle
 moment: its two double[36] covariances): the graph nodes take odometry raw
-(:data:`FAST_READERS`, ``GraphNode.subscribe``) and :func:`odometry_from_cdr`
-builds the message from the bytes.
+(:data:`FAST_READERS`, ``GraphNode.subscribe``) and :func:`odometry_view_from_cdr`
+reads the bytes into a view with the message's attributes (:func:`odometry_from_cdr`
+builds the message itself).
 """
 import math
 import struct
+import types
 from typing import Optional, Sequence
 
 import numpy as np
@@ -246,6 +248,8 @@ def clock_cdr(t_ns: int) -> bytes:
 
 _POSE_DOUBLES = struct.Struct('<43d')    # position 3, orientation 4, covariance 36
 _TWIST_DOUBLES = struct.Struct('<42d')   # linear 3, angular 3, covariance 36
+_STAMP = struct.Struct('<iI')             # builtin_interfaces/Time: sec, nanosec
+_View = types.SimpleNamespace             # a read-only view's nodes (odometry_view_from_cdr)
 
 
 def _cdr_string(data: bytes, off: int) -> tuple:
@@ -285,6 +289,40 @@ def odometry_from_cdr(data: bytes) -> Odometry:
     return msg
 
 
+def odometry_view_from_cdr(data: bytes):
+    """Return a read-only view of serialized (CDR) ``nav_msgs/Odometry`` bytes.
+
+    The view has the message's attributes (``header.stamp.sec``,
+    ``header.stamp.nanosec``, ``header.frame_id``, ``child_frame_id``,
+    ``pose.pose.position.x`` ..., ``pose.covariance``, ``twist.twist.linear``
+    ..., ``twist.covariance`` (36,) ndarray), each equal to the field of
+    ``deserialize_message`` bit for bit (test_graph_speed.py), in plain
+    namespaces instead of message objects: no message constructor and no
+    type-checking field setter runs (:func:`odometry_from_cdr` builds the
+    message, several times slower). What a graph node reads of an odometry
+    (:func:`aftdo_ros.messages.state_from_odometry`, ``from_time`` of its
+    stamp) reads the view the same way. Bytes that are not little-endian
+    plain CDR go to ``deserialize_message`` (a message).
+    """
+    data = bytes(data)
+    if data[:2] != b'\x00\x01':
+        return deserialize_message(data, Odometry)
+    sec, nanosec = _STAMP.unpack_from(data, 4)
+    frame_id, off = _cdr_string(data, 8)
+    child_frame_id, off = _cdr_string(data, off)
+    off = 4 + ((off + 7) & ~7)
+    p = _POSE_DOUBLES.unpack_from(data, off)
+    t = _TWIST_DOUBLES.unpack_from(data, off + _POSE_DOUBLES.size)
+    header = _View(stamp=_View(sec=sec, nanosec=nanosec), frame_id=frame_id)
+    pose = _View(pose=_View(position=_View(x=p[0], y=p[1], z=p[2]),
+                            orientation=_View(x=p[3], y=p[4], z=p[5], w=p[6])),
+                 covariance=np.array(p[7:]))
+    twist = _View(twist=_View(linear=_View(x=t[0], y=t[1], z=t[2]),
+                              angular=_View(x=t[3], y=t[4], z=t[5])),
+                  covariance=np.array(t[6:]))
+    return _View(header=header, child_frame_id=child_frame_id, pose=pose, twist=twist)
+
+
 #: message type name -> name of the function here that reads its serialized bytes
 #: (the graph nodes take these subscriptions raw: ``GraphNode.subscribe``)
-FAST_READERS = {'nav_msgs/msg/Odometry': 'odometry_from_cdr'}
+FAST_READERS = {'nav_msgs/msg/Odometry': 'odometry_view_from_cdr'}

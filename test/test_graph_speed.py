@@ -214,7 +214,51 @@ def test_odometry_reader_gives_what_rclpy_deserializes(frames):
     # what the nodes publish reads back too
     data = sz.odometry_cdr(x, 12_000_000, *frames)
     assert _ser(sz.odometry_from_cdr(data)) == _ser(m.odometry(x, 12_000_000, *frames))
-    assert sz.FAST_READERS['nav_msgs/msg/Odometry'] == 'odometry_from_cdr'
+    assert sz.FAST_READERS['nav_msgs/msg/Odometry'] == 'odometry_view_from_cdr'
+
+
+def _fields_as(view, like):
+    """:func:`_ser` of ``view`` read through the fields of message ``like`` (its attributes)."""
+    import struct
+
+    def walk(v, ref):
+        if hasattr(ref, 'get_fields_and_field_types'):
+            return tuple((k, walk(getattr(v, k), getattr(ref, k)))
+                         for k in ref.get_fields_and_field_types())
+        if isinstance(ref, float):
+            assert isinstance(v, float), v
+            return struct.pack('<d', v)
+        if hasattr(ref, 'tolist'):
+            assert isinstance(v, np.ndarray) and v.dtype == ref.dtype, v
+            return tuple(struct.pack('<d', x) for x in v.tolist())
+        assert type(v) is type(ref), (v, ref)
+        return v
+    return (type(like).__name__, walk(view, like))
+
+
+@pytest.mark.parametrize('frames', [('odom', 'base_link'), ('', ''), ('a', 'uav1/base_link_x'),
+                                    ('abcd', 'abcdefg'), ('map', 'é/base')])
+def test_odometry_view_has_every_field_rclpy_deserializes(frames):
+    """The view the graph nodes read (FAST_READERS) has the message's every field, bit for
+    bit, and the measured state and stamp the nodes take from it are the message's."""
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import deserialize_message, serialize_message
+    rng = np.random.default_rng(len(frames[0]) * 5 + len(frames[1]))
+    for k in range(30):
+        edge = np.array([EDGE[(i + k) % len(EDGE)] for i in range(13)])
+        x = rng.standard_normal(13) if k % 3 else edge
+        msg = m.odometry(x, int(rng.integers(0, 2 ** 31 - 1)) * 1_000_000_000 + k, *frames)
+        msg.pose.covariance = rng.standard_normal(36)
+        msg.twist.covariance = rng.standard_normal(36)
+        data = bytes(serialize_message(msg))
+        view = sz.odometry_view_from_cdr(data)
+        ref = deserialize_message(data, Odometry)
+        assert _fields_as(view, ref) == _ser(ref) == _ser(msg)
+        np.testing.assert_array_equal(m.state_from_odometry(view), m.state_from_odometry(ref))
+        assert m.from_time(view.header.stamp) == m.from_time(ref.header.stamp)
+    data = sz.odometry_cdr(x, 12_000_000, *frames)
+    assert _fields_as(sz.odometry_view_from_cdr(data), m.odometry(x, 12_000_000, *frames)) \
+        == _ser(m.odometry(x, 12_000_000, *frames))
 
 
 def test_serialized_messages_are_exactly_as_long_as_the_message():

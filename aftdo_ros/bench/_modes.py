@@ -43,6 +43,8 @@ MODES = ('separate', 'composed')
 ABLATIONS = {
     'run_step throttled': {'AFTDO_CONTAINER_LOOP': 'every'},
     'raw odometry reader': {_profile.BASELINE_ENV: 'readers'},
+    'odometry view': {_profile.BASELINE_ENV: 'odometry_message'},
+    'one /clock subscription': {'AFTDO_CONTAINER_CLOCK': 'own'},
     'serialized builders': {_profile.BASELINE_ENV: 'cdr'},
     'serialized and fast message builders': {_profile.BASELINE_ENV: 'messages'},
 }

@@ -18,6 +18,9 @@ Command line::
 
     graph_container --node sim_node --ros-args ... --node fault_injector_node --ros-args ...
 
+Sim time: one ``/clock`` subscription (``sim_node``'s) sets every node's
+clock (:func:`share_sim_clock`).
+
 Loop: ``spin_once`` of the shared executor (at most 20 ms) until
 :data:`STEP_S` of wall time went by since the last turn, then every node's
 ``run_step`` (:class:`~aftdo_ros.nodes.process.RunHooks`: its wall-clock
@@ -63,6 +66,8 @@ LEAD_NODE = 'sim_node'
 STEP_S = 0.005
 #: environment variable choosing the loop: ``every`` (run_step after every spin_once)
 LOOP_ENV = 'AFTDO_CONTAINER_LOOP'
+#: environment variable: ``own`` keeps one ``/clock`` subscription per node (share_sim_clock)
+CLOCK_ENV = 'AFTDO_CONTAINER_CLOCK'
 
 
 def parse_argv(argv: Sequence[str]) -> List[Tuple[str, List[str]]]:
@@ -112,6 +117,36 @@ def container_argv(node_argvs: Sequence[Tuple[str, Sequence[str]]]) -> List[str]
     return out
 
 
+def share_sim_clock(lead, nodes) -> int:
+    """Drive every node's ROS clock from ``lead``'s ``/clock`` subscription; return how many.
+
+    Each rclpy node with ``use_sim_time`` subscribes to ``/clock`` on its own
+    (its ``TimeSource``): five nodes in one process took five ``/clock``
+    messages per lockstep tick, a third of the executor's callbacks. Here the
+    time source of every other node with sim time active is detached from its
+    node (its subscription destroyed) and the node's clock is attached to the
+    lead's time source, which sets every attached clock from one message. The
+    nodes keep their ``use_sim_time`` parameter (true, as outside tools see
+    it) and their clocks read the same sim time. Set ``AFTDO_CONTAINER_CLOCK=own``
+    to keep one subscription per node (the baseline of ``aftdo bench graph
+    --profile --ablate``).
+    """
+    if os.environ.get(CLOCK_ENV, '') == 'own':
+        return 0
+    source = getattr(lead, '_time_source', None)
+    if source is None or not source.ros_time_is_active:
+        return 0
+    shared = 0
+    for node in nodes:
+        own = getattr(node, '_time_source', None)
+        if node is lead or own is None or not own.ros_time_is_active:
+            continue
+        own.detach_node()
+        source.attach_clock(node.get_clock())
+        shared += 1
+    return shared
+
+
 def _close(node) -> None:
     """The node's own cleanup (:meth:`RunHooks.run_close`), never raising."""
     try:
@@ -149,6 +184,7 @@ def run_composed(specs: Sequence[Tuple[str, List[str]]]) -> int:
                 break
         if code == 0:
             lead = next(n for n in nodes if n.get_name() == LEAD_NODE)
+            share_sim_clock(lead, nodes)
             executor = process.make_executor(lead.executor_kind)
             for node in nodes:
                 executor.add_node(node)

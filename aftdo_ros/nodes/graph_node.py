@@ -194,8 +194,8 @@ class GraphNode(RunHooks, WholeNumberDoubles, Node):
         # a user command carries no stamp and is applied at the node's own time, so it
         # never waits for the stamp epoch (holding it could drop it past MAX_HELD_INPUTS)
         held = topic.qos != topics.QOS_COMMAND
-        # odometry is taken serialized and read by serialized.odometry_from_cdr (rclpy's
-        # deserialization of its covariances costs several times more)
+        # odometry is taken serialized and read by serialized.odometry_view_from_cdr (rclpy's
+        # deserialization of its covariances, or building the message, costs several times more)
         reader = serialized.FAST_READERS.get(topic.type_name)
         reader = getattr(serialized, reader) if reader else None
 
