@@ -18,6 +18,7 @@ moment: its two double[36] covariances): the graph nodes take odometry raw
 reads the bytes into a view with the message's attributes (:func:`odometry_from_cdr`
 builds the message itself).
 """
+import array
 import math
 import struct
 import types
@@ -323,6 +324,92 @@ def odometry_view_from_cdr(data: bytes):
     return _View(header=header, child_frame_id=child_frame_id, pose=pose, twist=twist)
 
 
+def _header_view(data: bytes) -> tuple:
+    """Return ``(std_msgs/Header view, payload offset after it)`` of CDR ``data``."""
+    sec, nanosec = _STAMP.unpack_from(data, 4)
+    frame_id, off = _cdr_string(data, 8)
+    return _View(stamp=_View(sec=sec, nanosec=nanosec), frame_id=frame_id), off
+
+
+def _doubles(data: bytes, off: int, n: int) -> tuple:
+    """Return ``(n doubles, payload offset after them)`` from payload offset ``off``
+    (aligned to 8 first; a message ends with at least the doubles it declares)."""
+    off = (off + 7) & ~7
+    return struct.unpack_from(f'<{n}d', data, 4 + off), off + 8 * n
+
+
+def _double_sequence(data: bytes, off: int) -> tuple:
+    """Return ``(array('d'), payload offset after it)`` of the CDR sequence<double> at ``off``.
+
+    An empty sequence is its length alone (no alignment of its first element).
+    """
+    off = (off + 3) & ~3
+    (n,) = struct.unpack_from('<I', data, 4 + off)
+    off += 4
+    if n == 0:
+        return array.array('d'), off
+    vals, off = _doubles(data, off, n)
+    return array.array('d', vals), off
+
+
+def joint_state_view_from_cdr(data: bytes):
+    """Return a read-only view of serialized (CDR) ``sensor_msgs/JointState`` bytes.
+
+    Attributes as the message's (``header.stamp``, ``header.frame_id``,
+    ``name`` list of str, ``position``, ``velocity``, ``effort`` as
+    ``array('d')``), each equal to ``deserialize_message``'s field bit for bit
+    (test_graph_speed.py); see :func:`odometry_view_from_cdr`. Bytes that are
+    not little-endian plain CDR go to ``deserialize_message`` (a message).
+    """
+    data = bytes(data)
+    if data[:2] != b'\x00\x01':
+        return deserialize_message(data, JointState)
+    header, off = _header_view(data)
+    off = (off + 3) & ~3
+    (n,) = struct.unpack_from('<I', data, 4 + off)
+    off += 4
+    names = []
+    for _i in range(n):
+        name, off = _cdr_string(data, off)
+        names.append(name)
+    position, off = _double_sequence(data, off)
+    velocity, off = _double_sequence(data, off)
+    effort, off = _double_sequence(data, off)
+    return _View(header=header, name=names, position=position, velocity=velocity,
+                 effort=effort)
+
+
+def accel_view_from_cdr(data: bytes):
+    """Return a read-only view of serialized (CDR) ``geometry_msgs/AccelStamped`` bytes.
+
+    ``header`` and ``accel.linear``/``accel.angular`` (``x``, ``y``, ``z``), as
+    :func:`joint_state_view_from_cdr`.
+    """
+    data = bytes(data)
+    if data[:2] != b'\x00\x01':
+        return deserialize_message(data, AccelStamped)
+    header, off = _header_view(data)
+    a, _off = _doubles(data, off, 6)
+    return _View(header=header, accel=_View(linear=_View(x=a[0], y=a[1], z=a[2]),
+                                            angular=_View(x=a[3], y=a[4], z=a[5])))
+
+
+def vector3_view_from_cdr(data: bytes):
+    """Return a read-only view of serialized (CDR) ``geometry_msgs/Vector3Stamped`` bytes.
+
+    ``header`` and ``vector`` (``x``, ``y``, ``z``), as :func:`joint_state_view_from_cdr`.
+    """
+    data = bytes(data)
+    if data[:2] != b'\x00\x01':
+        return deserialize_message(data, Vector3Stamped)
+    header, off = _header_view(data)
+    v, _off = _doubles(data, off, 3)
+    return _View(header=header, vector=_View(x=v[0], y=v[1], z=v[2]))
+
+
 #: message type name -> name of the function here that reads its serialized bytes
 #: (the graph nodes take these subscriptions raw: ``GraphNode.subscribe``)
-FAST_READERS = {'nav_msgs/msg/Odometry': 'odometry_view_from_cdr'}
+FAST_READERS = {'nav_msgs/msg/Odometry': 'odometry_view_from_cdr',
+                'sensor_msgs/msg/JointState': 'joint_state_view_from_cdr',
+                'geometry_msgs/msg/AccelStamped': 'accel_view_from_cdr',
+                'geometry_msgs/msg/Vector3Stamped': 'vector3_view_from_cdr'}

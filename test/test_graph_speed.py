@@ -8,7 +8,9 @@ of ``aftdo bench graph --profile --ablate``), and the serialized builders
 same name, for random values and for the edge cases (-0.0, NaN, inf, huge
 and tiny numbers, large stamps).
 """
+import array
 import math
+import re
 
 import numpy as np
 import pytest
@@ -217,6 +219,76 @@ def test_odometry_reader_gives_what_rclpy_deserializes(frames):
     assert sz.FAST_READERS['nav_msgs/msg/Odometry'] == 'odometry_view_from_cdr'
 
 
+def _stream_cases(rng):
+    """JointState / AccelStamped / Vector3Stamped messages with varied lengths and values."""
+    from geometry_msgs.msg import AccelStamped, Vector3Stamped
+    from sensor_msgs.msg import JointState
+    out = []
+    for k in range(24):
+        edge = [EDGE[(i + k) % len(EDGE)] for i in range(6)]
+        vals = list(rng.standard_normal(6)) if k % 3 else edge
+        frame = ['', 'a', 'base_link', 'abcd', 'é/x', 'world'][k % 6]
+        stamp = (int(rng.integers(0, 2 ** 31 - 1)), int(rng.integers(0, 10 ** 9)))
+        js = JointState()
+        js.header.frame_id = frame
+        js.header.stamp.sec, js.header.stamp.nanosec = stamp
+        n = k % 5
+        js.name = [f'motor{i + 1}' + 'x' * (k % 3) for i in range(k % 6)]
+        js.position = vals[:(k + 1) % 4]
+        js.velocity = (vals + vals)[:n] if k != 7 else []
+        js.effort = vals[:k % 3]
+        acc = AccelStamped()
+        acc.header = js.header
+        a = acc.accel
+        a.linear.x, a.linear.y, a.linear.z, a.angular.x, a.angular.y, a.angular.z = vals
+        vec = Vector3Stamped()
+        vec.header = js.header
+        vec.vector.x, vec.vector.y, vec.vector.z = vals[:3]
+        out += [js, acc, vec]
+    return out
+
+
+def test_stream_views_have_every_field_rclpy_deserializes():
+    """The views of the other raw streams (FAST_READERS: JointState, AccelStamped,
+    Vector3Stamped) have every field of the message bit for bit, what the nodes read of
+    them is the message's, and a malformed JointState is rejected the same way."""
+    from rclpy.serialization import deserialize_message, serialize_message
+    readers = {'JointState': sz.joint_state_view_from_cdr, 'AccelStamped': sz.accel_view_from_cdr,
+               'Vector3Stamped': sz.vector3_view_from_cdr}
+    for msg in _stream_cases(np.random.default_rng(3)):
+        data = bytes(serialize_message(msg))
+        view = readers[type(msg).__name__](data)
+        ref = deserialize_message(data, type(msg))
+        assert _fields_as(view, ref) == _ser(ref) == _ser(msg)
+        assert m.from_time(view.header.stamp) == m.from_time(ref.header.stamp)
+        if type(msg).__name__ == 'JointState':
+            try:
+                want = m.speeds_from_joint_state(ref)
+            except ValueError as exc:
+                with pytest.raises(ValueError, match=re.escape(str(exc))):
+                    m.speeds_from_joint_state(view)
+            else:
+                np.testing.assert_array_equal(m.speeds_from_joint_state(view), want)
+        elif type(msg).__name__ == 'AccelStamped':
+            np.testing.assert_array_equal(m.disturbance_from_accel(view),
+                                          m.disturbance_from_accel(ref))
+        else:
+            np.testing.assert_array_equal(m.vector_from_msg(view), m.vector_from_msg(ref))
+            np.testing.assert_array_equal(m.thrust_from_msg(view), m.thrust_from_msg(ref))
+    # what the nodes publish reads back
+    w = np.array([400.0, 401.5, 0.0, 1e-300])
+    js = sz.joint_state_view_from_cdr(sz.joint_state_cdr(w, 5_000_000))
+    np.testing.assert_array_equal(m.speeds_from_joint_state(js), w)
+    assert m.from_time(js.header.stamp) == 5_000_000
+    d = np.arange(6.0) / 3.0
+    np.testing.assert_array_equal(
+        m.disturbance_from_accel(sz.accel_view_from_cdr(sz.accel_cdr(d, 7))), d)
+    assert m.thrust_from_msg(sz.vector3_view_from_cdr(sz.thrust_cdr(2.5, 9))) == 2.5
+    assert set(sz.FAST_READERS) == {'nav_msgs/msg/Odometry', 'sensor_msgs/msg/JointState',
+                                    'geometry_msgs/msg/AccelStamped',
+                                    'geometry_msgs/msg/Vector3Stamped'}
+
+
 def _fields_as(view, like):
     """:func:`_ser` of ``view`` read through the fields of message ``like`` (its attributes)."""
     import struct
@@ -228,9 +300,15 @@ def _fields_as(view, like):
         if isinstance(ref, float):
             assert isinstance(v, float), v
             return struct.pack('<d', v)
-        if hasattr(ref, 'tolist'):
+        if isinstance(ref, np.ndarray):
             assert isinstance(v, np.ndarray) and v.dtype == ref.dtype, v
             return tuple(struct.pack('<d', x) for x in v.tolist())
+        if isinstance(ref, array.array):
+            assert isinstance(v, array.array) and v.typecode == ref.typecode, v
+            return tuple(struct.pack('<d', x) for x in v.tolist())
+        if isinstance(ref, list):
+            assert isinstance(v, list) and v == ref, (v, ref)
+            return tuple(v)
         assert type(v) is type(ref), (v, ref)
         return v
     return (type(like).__name__, walk(view, like))

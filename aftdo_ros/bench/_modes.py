@@ -42,8 +42,9 @@ MODES = ('separate', 'composed')
 #: optimisation -> environment that switches it off (``--ablate``: before/after)
 ABLATIONS = {
     'run_step throttled': {'AFTDO_CONTAINER_LOOP': 'every'},
-    'raw odometry reader': {_profile.BASELINE_ENV: 'readers'},
+    'raw readers': {_profile.BASELINE_ENV: 'readers'},
     'odometry view': {_profile.BASELINE_ENV: 'odometry_message'},
+    'joint state, accel and vector3 views': {_profile.BASELINE_ENV: 'odometry_view_only'},
     'one /clock subscription': {'AFTDO_CONTAINER_CLOCK': 'own'},
     'serialized builders': {_profile.BASELINE_ENV: 'cdr'},
     'serialized and fast message builders': {_profile.BASELINE_ENV: 'messages'},

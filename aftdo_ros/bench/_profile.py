@@ -52,8 +52,9 @@ ENV = 'AFTDO_PROFILE_DIR'
 #: environment variable: baselines put back in the profiled process, comma-separated
 #: (:func:`aftdo_ros.bench._baseline.install`: ``cdr``: message objects instead of the
 #: serialized builders; ``messages``: that, with the field-by-field builders;
-#: ``readers``: odometry subscriptions deserialized by rclpy, not taken raw;
-#: ``odometry_message``: raw odometry read into a message, not a view)
+#: ``readers``: every stream deserialized by rclpy, none taken raw;
+#: ``odometry_message``: only odometry taken raw, read into a message, not a view;
+#: ``odometry_view_only``: only odometry taken raw (a view))
 BASELINE_ENV = 'AFTDO_PROFILE_BASELINE'
 
 #: message builders (numpy -> message) and readers (message -> numpy) that are timed
@@ -63,7 +64,8 @@ BUILDERS = ('odometry', 'accel', 'joint_state', 'effectiveness_state', 'referenc
 SERIALIZED_BUILDERS = ('odometry_cdr', 'joint_state_cdr', 'effectiveness_state_cdr',
                        'accel_cdr', 'vector3_cdr', 'thrust_cdr', 'wind_cdr', 'quaternion_cdr',
                        'clock_cdr')
-SERIALIZED_READERS = ('odometry_from_cdr', 'odometry_view_from_cdr')
+SERIALIZED_READERS = ('odometry_from_cdr', 'odometry_view_from_cdr', 'joint_state_view_from_cdr',
+                      'accel_view_from_cdr', 'vector3_view_from_cdr')
 READERS = ('state_from_odometry', 'disturbance_from_accel', 'speeds_from_joint_state',
            'quaternion_from_msg', 'vector_from_msg', 'thrust_from_msg', 'from_time',
            'json_from_string')
@@ -209,8 +211,11 @@ def install(process: str) -> bool:
     baselines = os.environ.get(BASELINE_ENV, '').split(',')
     if 'readers' in baselines:
         serialized.FAST_READERS.clear()     # odometry deserialized by rclpy again
-    elif 'odometry_message' in baselines:   # raw odometry read into a message, not a view
-        serialized.FAST_READERS['nav_msgs/msg/Odometry'] = 'odometry_from_cdr'
+    elif 'odometry_message' in baselines or 'odometry_view_only' in baselines:
+        odometry = serialized.FAST_READERS['nav_msgs/msg/Odometry']
+        serialized.FAST_READERS.clear()     # the other streams deserialized by rclpy
+        serialized.FAST_READERS['nav_msgs/msg/Odometry'] = (
+            'odometry_from_cdr' if 'odometry_message' in baselines else odometry)
     for which in ('messages', 'cdr'):
         if which in baselines:
             _baseline.install(which)
