@@ -67,6 +67,7 @@ def run_probed(cfg, probed: Sequence[str], timeout: float):
     cfg.extra_subscribers = probe.names
     try:
         res = launcher.run_graph(cfg, timeout=timeout)
+        drain_probe(probe, res, probed)
     finally:
         probe.close()
     data = {}
@@ -74,6 +75,22 @@ def run_probed(cfg, probed: Sequence[str], timeout: float):
         recs = sorted(probe.snapshot(topic), key=lambda r: r[1])
         data[topic] = (np.array([r[1] for r in recs]), np.array([r[2] for r in recs]))
     return res, data
+
+
+def drain_probe(probe, res, probed: Sequence[str], timeout: float = 30.0) -> None:
+    """Wait (at most ``timeout`` wall s) until the probe took every message of ``probed``.
+
+    The graph's publishers' counts (``res.stats``) are what the probe must hold: a
+    probe thread starved of CPU on a loaded machine is still taking the end of the
+    run (reliable, :data:`~aftdo_ros.bench.graph.PROBE_DEPTH` deep) when the graph
+    has ended.
+    """
+    want = {t: sum(st.get('published', {}).get(t, 0) for st in res.stats.values())
+            for t in probed}
+    deadline = time.monotonic() + timeout
+    while (any(probe.count(t) < n for t, n in want.items())
+           and time.monotonic() < deadline):
+        time.sleep(0.05)
 
 
 def iter_mcap(folder: Path) -> Iterator[Tuple[str, str, int, object]]:

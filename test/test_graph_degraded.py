@@ -107,47 +107,56 @@ def test_attitude_killed_plant_holds_then_cuts_motors(tmp_path):
     assert stats['ticks'] == 1000
 
 
-def test_loss_of_control_ends_the_run_like_the_offline_simulator(tmp_path):
-    """Scenario A with SMC loses control offline; the lockstep graph stops at the same tick."""
-    from aftdo_ros.core.scenario import load_scenario
-    from aftdo_ros.core.simulator import simulate
-    off = simulate(load_scenario('paper_a', duration=9.0), 'smc')
-    assert off.loss_of_control['lost'] and off.stopped_early
-    dom = graph_util.fresh_domain()
-    probe = Probe(['sim/odom'])
-    try:
-        res = launcher.run_graph(launcher.GraphConfig(
-            scenario='paper_a', controller='smc', mode='lockstep', duration=9.0,
-            out=str(tmp_path / 'run'), domain_id=dom,
-            record=False, extra_subscribers=probe.names), timeout=120.0)
-    finally:
-        probe.close()
-    assert res.ok, (res.codes, res.failed)
-    loc = res.stats['sim_node']['loss_of_control']
-    assert loc['reason'] == off.loss_of_control['reason']
-    assert loc['time_s'] == pytest.approx(off.loss_of_control['time_s'], abs=1e-9)
-    z = np.array([r[2][2] for r in sorted(probe.snapshot('sim/odom'), key=lambda r: r[1])])
-    assert z.shape == off.t.shape
-    assert float(np.sqrt(np.mean((z - off.state[:, 2]) ** 2))) < 1e-3
-
-
-def test_aftdo_run_reports_the_loss_of_control_and_the_bag_carries_it(tmp_path):
-    """`aftdo run` of a flight that loses control: exit 3, the reason in summary and JSON,
-    the bag's sim/loss_of_control event, and the analysis of the bag agrees."""
-    import json
+@pytest.fixture(scope='module')
+def lost_flight(tmp_path_factory):
+    """``aftdo run paper_a --controller smc`` (lockstep, recorded): the flight that loses
+    control, run once for the two tests below; returns (the process result, its folder)."""
     import subprocess
     import sys
     from pathlib import Path
-
-    from aftdo_ros.analysis.rundata import load_run
-    from aftdo_ros.commands.status import EXIT_LOST_CONTROL
-    from aftdo_ros.core.metrics import compute_metrics
     exe = Path(sys.executable).parent / 'aftdo'
-    out = tmp_path / 'run'
+    out = tmp_path_factory.mktemp('lost') / 'run'
     res = subprocess.run([str(exe), 'run', 'paper_a', '--controller', 'smc', '--duration',
                           '9.0', '--out', str(out), '--domain-id', str(graph_util.fresh_domain()),
                           '--json', '--timeout', '120'],
                          capture_output=True, text=True, timeout=150)
+    return res, out
+
+
+def test_loss_of_control_ends_the_run_like_the_offline_simulator(lost_flight):
+    """Scenario A with SMC loses control offline; the lockstep graph stops at the same tick,
+    every node exits 0, and the flight up to there is the offline one (the recorded
+    sim/odom, every tick of it)."""
+    import json
+    from aftdo_ros.core.scenario import load_scenario
+    from aftdo_ros.core.simulator import simulate
+    off = simulate(load_scenario('paper_a', duration=9.0), 'smc')
+    assert off.loss_of_control['lost'] and off.stopped_early
+    res, out = lost_flight
+    summary = json.loads(res.stdout)
+    assert summary['failed'] == [] and summary['node_errors'] == {}, res.stderr
+    assert set(summary['exit_codes']) == set(registry.graph_nodes('none')) | {launcher.RECORDER}
+    assert set(summary['exit_codes'].values()) == {0}
+    stats = json.loads((out / 'stats' / 'sim_node.json').read_text())
+    loc = stats['loss_of_control']
+    assert loc['reason'] == off.loss_of_control['reason']
+    assert loc['time_s'] == pytest.approx(off.loss_of_control['time_s'], abs=1e-9)
+    odom = sorted((m.header.stamp.sec * 10**9 + m.header.stamp.nanosec, m.pose.pose.position.z)
+                  for topic, _s, _t, m in graph_util.iter_mcap(out / 'bag')
+                  if topic == '/sim/odom')
+    np.testing.assert_array_equal([t for t, _z in odom], np.arange(len(odom)) * 4_000_000)
+    z = np.array([z for _t, z in odom])
+    assert z.shape == off.t.shape
+    assert float(np.sqrt(np.mean((z - off.state[:, 2]) ** 2))) < 1e-3
+
+
+def test_aftdo_run_reports_the_loss_of_control_and_the_bag_carries_it(lost_flight):
+    """`aftdo run` of a flight that loses control: exit 3, the reason in summary and JSON,
+    the bag's sim/loss_of_control event, and the analysis of the bag agrees."""
+    from aftdo_ros.analysis.rundata import load_run
+    from aftdo_ros.commands.status import EXIT_LOST_CONTROL
+    from aftdo_ros.core.metrics import compute_metrics
+    res, out = lost_flight
     assert res.returncode == EXIT_LOST_CONTROL, res.stderr
     summary = json.loads(res.stdout)
     assert summary['outcome'] == 'lost control' and summary['ok'] is False

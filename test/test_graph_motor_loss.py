@@ -4,7 +4,9 @@ isolation message at the same tick as offline.
 Scenario A shortened to 9.5 s (motor 1 fails at 8.5 s, isolated and switched about
 20 ms later, then ~1 s in the mode): the graph's rotor commands and state equal
 ``aftdo sim`` to rounding (the odometry round trip, as test_graph_lockstep.py), the
-isolation and the switch are in the bag with the same times.
+isolation and the switch are in the bag with the same times. The graph is the composed
+one (the five nodes in one process: the same bytes as separate processes,
+test_graph_lockstep.py; a start-up of one process instead of five).
 """
 import json
 
@@ -27,7 +29,8 @@ def graph(tmp_path_factory):
     out = tmp_path_factory.mktemp('motor_loss') / 'run'
     cfg = launcher.GraphConfig(scenario='paper_a', controller='aftdo', mode='lockstep',
                                out=str(out), duration=DURATION,
-                               domain_id=graph_util.fresh_domain(), record=True)
+                               domain_id=graph_util.fresh_domain(), record=True,
+                               compose=True)
     return graph_util.run_probed(cfg, PROBED, timeout=200.0)
 
 

@@ -70,11 +70,13 @@ def test_launch_file_expressions_follow_the_same_rules():
                     "else ''") == name
 
 
-def _fly(tmp_path, mode: str, duration: float, timeout: float):
-    """Run paper_b without the controller nodes, the example node in their place."""
+def _fly(tmp_path, mode: str, duration: float, timeout: float, compose: bool = False):
+    """Run paper_b without the controller nodes, the example node in their place
+    (``compose``: the graph's other nodes in one process)."""
     dom = graph_util.fresh_domain()
     cfg = launcher.GraphConfig(scenario='paper_b', mode=mode, out=str(tmp_path / mode),
-                               duration=duration, domain_id=dom, without=WITHOUT)
+                               duration=duration, domain_id=dom, without=WITHOUT,
+                               compose=compose)
     graph = launcher.Graph(cfg)
     env = dict(os.environ, ROS_DOMAIN_ID=str(dom), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                FASTDDS_BUILTIN_TRANSPORTS='UDPv4', PYTHONUNBUFFERED='1')
@@ -106,7 +108,13 @@ def _check_flight(graph, duration: float):
     sim = graph.stats()['sim_node']
     assert sim['loss_of_control'] is None
     assert sim['ticks'] == int(round(duration * 250))
+    # the left-out nodes did not run (no process, no node in the container, no stats)
     assert 'position_node' not in graph.procs and 'attitude_node' not in graph.procs
+    if launcher.CONTAINER in graph.procs:
+        argv = graph.node_argv(launcher.CONTAINER)
+        assert 'position_node' not in argv and 'attitude_node' not in argv
+        assert 'sim_node' in argv
+    assert 'position_node' not in graph.stats() and 'attitude_node' not in graph.stats()
     bag = graph.out / 'bag'
     info = json.loads(next(m.data for n, _s, _l, m in iter_mcap(bag) if n == '/run/info'))
     assert info['controller'] == 'external'
@@ -119,7 +127,7 @@ def _check_flight(graph, duration: float):
 @pytest.mark.slow
 @pytest.mark.timeout(900)
 def test_example_controller_flies_paper_b_lockstep_and_is_reported(tmp_path):
-    graph = _fly(tmp_path, 'lockstep', 20.0, timeout=800.0)
+    graph = _fly(tmp_path, 'lockstep', 20.0, timeout=800.0, compose=True)
     run, m = _check_flight(graph, 20.0)
     # it holds the hover point through the 8.5 s faults: within 0.5 m over the last 5 s
     import numpy as np
