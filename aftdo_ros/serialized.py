@@ -47,8 +47,9 @@ class CdrTemplate:
         Dotted paths of the double fields, in the order of :meth:`encode`'s
         values (``'pose.pose.position.x'``; ``'velocity[2]'`` for an array
         element).
-    stamp : str or None
-        Dotted path of the ``builtin_interfaces/Time`` field (None: none).
+    stamp : str, tuple of str or None
+        Dotted path of the ``builtin_interfaces/Time`` field (None: none; a
+        tuple: several, all set to the one stamp: the transforms of a TFMessage).
     trailing_words : int or None
         When the message ends after ``fields[-1]``: the 4-byte words after it
         (JointState: 1, the empty ``effort`` length); None: the message ends
@@ -69,16 +70,16 @@ class CdrTemplate:
                      for i in range(len(fields))]
         for path, v in zip(fields, sentinels):
             _set_path(msg, path, v)
+        stamps = () if stamp is None else (stamp,) if isinstance(stamp, str) else tuple(stamp)
         sec, nsec = 0x5A3C96E1, 0x3A1D7B55
-        if stamp is not None:
-            t = _get_path(msg, stamp)
-            t.sec, t.nanosec = sec, nsec
+        for i, path in enumerate(stamps):
+            t = _get_path(msg, path)
+            t.sec, t.nanosec = sec + i, nsec
         data = bytes(serialize_message(msg))
         offsets = [_find_once(data, struct.pack('<d', v), path)
                    for path, v in zip(fields, sentinels)]
-        self.stamp_offset = None
-        if stamp is not None:
-            self.stamp_offset = _find_once(data, struct.pack('<iI', sec, nsec), stamp)
+        self.stamp_offsets = [_find_once(data, struct.pack('<iI', sec + i, nsec), path)
+                              for i, path in enumerate(stamps)]
         end = (len(data) if trailing_words is None
                else offsets[-1] + 8 + 4 * trailing_words)
         if end > len(data):
@@ -98,8 +99,10 @@ class CdrTemplate:
     def encode(self, t_ns: Optional[int], values: Sequence[float]) -> bytes:
         """Return the serialized message with stamp ``t_ns`` (ns) and the doubles ``values``."""
         buf = bytearray(self.template)
-        if self.stamp_offset is not None:
-            self._stamp.pack_into(buf, self.stamp_offset, *divmod(int(t_ns), 1_000_000_000))
+        if self.stamp_offsets:
+            sec_nsec = divmod(int(t_ns), 1_000_000_000)
+            for off in self.stamp_offsets:
+                self._stamp.pack_into(buf, off, *sec_nsec)
         for i, j, off, st in self._runs:
             st.pack_into(buf, off, *values[i:j])
         return bytes(buf)
@@ -107,7 +110,11 @@ class CdrTemplate:
 
 def _get_path(msg, path: str):
     for part in path.split('.'):
-        msg = getattr(msg, part)
+        if part.endswith(']'):
+            name, idx = part[:-1].split('[')
+            msg = getattr(msg, name)[int(idx)]
+        else:
+            msg = getattr(msg, part)
     return msg
 
 

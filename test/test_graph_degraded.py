@@ -20,7 +20,7 @@ from aftdo_ros.bench.graph import Probe
 import graph_util
 from graph_util import hover_scenario, wait_sim_done, wait_sim_time
 
-pytestmark = pytest.mark.timeout(150)
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(150)]
 
 WIND = (2.0, 1.0, 0.0)   # m/s, world: constant wind the loop must reject
 KILL_AT = 4.0

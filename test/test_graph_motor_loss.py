@@ -21,7 +21,7 @@ DURATION = 9.5
 N_TICKS = 2375
 PROBED = ['sim/odom', 'control/motor_cmd']
 
-pytestmark = pytest.mark.timeout(240)
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(240)]
 
 
 @pytest.fixture(scope='module')

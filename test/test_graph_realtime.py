@@ -27,7 +27,7 @@ from aftdo_ros.bench.graph import Probe
 import graph_util
 from graph_util import hover_scenario, wait_sim_time
 
-pytestmark = pytest.mark.timeout(150)
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(150)]
 
 BAD_COMMANDS = [
     'this is not json',

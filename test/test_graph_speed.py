@@ -361,3 +361,27 @@ def test_serialized_messages_are_exactly_as_long_as_the_message():
         stamp = msg.clock if type_name.endswith('Clock') else msg.header.stamp
         assert (stamp.sec, stamp.nanosec) == (0, 5), type_name
     assert list(store.deserialize_cdr(cases[0][0], cases[0][1]).velocity) == [1.0, 2.0, 3.0, 4.0]
+
+
+def test_tf_template_gives_the_tf_message_of_the_transforms():
+    """``frames.tf_cdr`` (the live /tf of sim_node and fault_injector_node): the fields of
+    the TFMessage of ``frames.transform`` bit for bit, one or five transforms, each stamped."""
+    from aftdo_ros.nodes import frames as fr
+    if not fr.tf_available():
+        pytest.skip('tf2_msgs not built (scripts/build_tf2_msgs.sh)')
+    from rclpy.serialization import deserialize_message
+    rng = np.random.default_rng(11)
+    cases = [[('odom', 'base_link')], [('uav2/odom', 'uav2/base_link_measured')],
+             [('odom', 'base_link')] + [(f'arm_{i}', f'rotor_{i}') for i in range(1, 5)]]
+    for k in range(12):
+        frames = cases[k % 3]
+        t_ns = int(rng.integers(0, 2 ** 31 - 1)) * 1_000_000_000 + k
+        vals = [EDGE[(i + k) % len(EDGE)] if k % 4 == 0 else float(v)
+                for i, v in enumerate(rng.standard_normal(7 * len(frames)))]
+        data = fr.tf_cdr(frames, t_ns, vals)
+        want = fr.TFMessage(transforms=[
+            fr.transform(p, c, t_ns, vals[7 * i:7 * i + 3], vals[7 * i + 3:7 * i + 7])
+            for i, (p, c) in enumerate(frames)])
+        assert _de(data, want) == _ser(want)
+        back = deserialize_message(data, fr.TFMessage)
+        assert [m.from_time(t.header.stamp) for t in back.transforms] == [t_ns] * len(frames)

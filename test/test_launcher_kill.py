@@ -57,6 +57,7 @@ def _sim_time(log: Path) -> float:
         return 0.0
 
 
+@pytest.mark.slow
 def test_sigkilled_launcher_leaves_no_process_and_a_closed_bag(tmp_path):
     exe = Path(sys.executable).parent / 'aftdo'
     out = tmp_path / 'run'

@@ -13,7 +13,7 @@ cannot be imported (a pip-wheel venv without ``scripts/build_tf2_msgs.sh``)
 the ``/tf`` topics are not created, the node logs it once, and the recorder
 derives ``/tf`` from the odometry for the bag (:mod:`aftdo_ros.recording.tf`).
 """
-from typing import Optional
+from typing import Dict, Optional, Sequence, Tuple
 
 from geometry_msgs.msg import TransformStamped
 import numpy as np
@@ -21,6 +21,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from aftdo_ros import messages as m
+from aftdo_ros import serialized as sz
 from aftdo_ros import topics as tp
 from aftdo_ros import vehicle_model as vm
 from aftdo_ros.core.plant.rotors import rotor_positions
@@ -55,6 +56,33 @@ def transform(parent: str, child: str, t_ns: int, xyz, quat):
     return tr
 
 
+_TF_TEMPLATES: Dict[tuple, sz.CdrTemplate] = {}
+
+
+def tf_cdr(frames: Sequence[Tuple[str, str]], t_ns: int, values: Sequence[float]) -> bytes:
+    """Return the serialized ``tf2_msgs/TFMessage`` of the transforms ``frames``.
+
+    ``frames``: ``[(parent, child), ...]``; ``values``: per transform its
+    translation ``x, y, z`` (m) and rotation ``x, y, z, w``, 7 doubles each;
+    every transform stamped ``t_ns``. The bytes of ``serialize_message`` of
+    the TFMessage of :func:`transform` (every field bit for bit,
+    test_graph_speed.py), written into a template per ``frames``
+    (:class:`aftdo_ros.serialized.CdrTemplate`).
+    """
+    key = tuple(frames)
+    tpl = _TF_TEMPLATES.get(key)
+    if tpl is None:
+        n = len(key)
+        msg = TFMessage(transforms=[transform(p, c, 0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))
+                                    for p, c in key])
+        fields = [f'transforms[{i}].transform.{part}.{a}' for i in range(n)
+                  for part, axes in (('translation', 'xyz'), ('rotation', 'xyzw'))
+                  for a in axes]
+        tpl = _TF_TEMPLATES[key] = sz.CdrTemplate(
+            msg, fields, stamp=tuple(f'transforms[{i}].header.stamp' for i in range(n)))
+    return tpl.encode(t_ns, values)
+
+
 class MeasuredFrame:
     """``odom -> base_link_measured`` on ``/tf`` from the measured state (one node's part)."""
 
@@ -73,9 +101,9 @@ class MeasuredFrame:
         """Publish the measured pose ``y[0:3]`` (m, odom), ``y[6:10]`` (xyzw) stamped ``t_ns``."""
         if not self.enabled:
             return
-        tr = transform(self.prefix + tp.FRAME_WORLD, self.prefix + tp.FRAME_BODY_MEASURED,
-                       t_ns, y[0:3], y[6:10])
-        self.node.publish(tp.TF, TFMessage(transforms=[tr]), t_ns)
+        frames = ((self.prefix + tp.FRAME_WORLD, self.prefix + tp.FRAME_BODY_MEASURED),)
+        vals = [float(v) for v in y[0:3]] + [float(v) for v in y[6:10]]
+        self.node.publish(tp.TF, tf_cdr(frames, t_ns, vals), t_ns)
 
 
 class VehicleFrames:
@@ -140,11 +168,13 @@ class VehicleFrames:
             self.node.publish(tp.JOINT_STATES, js, t_ns)
         if self.enabled:
             p = self.prefix
-            trs = [transform(p + tp.FRAME_WORLD, p + tp.FRAME_BODY, t_ns, x[0:3], x[6:10])]
+            frames = [(p + tp.FRAME_WORLD, p + tp.FRAME_BODY)]
+            vals = [float(v) for v in x[0:3]] + [float(v) for v in x[6:10]]
             if joints:
                 for (parent, child, xyz, yaw0), a in zip(self.joints, self.theta):
-                    trs.append(transform(parent, child, t_ns, xyz,
-                                         vm.yaw_quaternion(yaw0 + a)))
-            self.node.publish(tp.TF, TFMessage(transforms=trs), t_ns)
+                    frames.append((parent, child))
+                    vals += [float(v) for v in xyz]
+                    vals += [float(v) for v in vm.yaw_quaternion(yaw0 + a)]
+            self.node.publish(tp.TF, tf_cdr(frames, t_ns, vals), t_ns)
         self.theta = vm.advance_rotor_angles(self.theta, omega, self.spin,
                                              self.tc if dt is None else dt)
