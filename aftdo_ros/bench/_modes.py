@@ -45,6 +45,7 @@ ABLATIONS = {
     'raw readers': {_profile.BASELINE_ENV: 'readers'},
     'odometry view': {_profile.BASELINE_ENV: 'odometry_message'},
     'joint state, accel and vector3 views': {_profile.BASELINE_ENV: 'odometry_view_only'},
+    '/tf templates': {_profile.BASELINE_ENV: 'tf_message'},
     'one /clock subscription': {'AFTDO_CONTAINER_CLOCK': 'own'},
     'serialized builders': {_profile.BASELINE_ENV: 'cdr'},
     'serialized and fast message builders': {_profile.BASELINE_ENV: 'messages'},

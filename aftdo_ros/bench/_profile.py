@@ -54,7 +54,8 @@ ENV = 'AFTDO_PROFILE_DIR'
 #: serialized builders; ``messages``: that, with the field-by-field builders;
 #: ``readers``: every stream deserialized by rclpy, none taken raw;
 #: ``odometry_message``: only odometry taken raw, read into a message, not a view;
-#: ``odometry_view_only``: only odometry taken raw (a view))
+#: ``odometry_view_only``: only odometry taken raw (a view);
+#: ``tf_message``: the live /tf built as a TFMessage, serialised by rclpy)
 BASELINE_ENV = 'AFTDO_PROFILE_BASELINE'
 
 #: message builders (numpy -> message) and readers (message -> numpy) that are timed
@@ -198,6 +199,17 @@ def dump(folder: str, process: str) -> Path:
     return path
 
 
+def _tf_messages() -> None:
+    """Put back the live /tf built as a message (the baseline of ``frames.tf_cdr``)."""
+    from aftdo_ros.nodes import frames
+
+    def tf_message(key, t_ns, values):
+        return frames.TFMessage(transforms=[
+            frames.transform(p, c, t_ns, values[7 * i:7 * i + 3], values[7 * i + 3:7 * i + 7])
+            for i, (p, c) in enumerate(key)])
+    frames.tf_cdr = tf_message
+
+
 def install(process: str) -> bool:
     """Profile this process when ``$AFTDO_PROFILE_DIR`` is set; return True when it is.
 
@@ -216,6 +228,8 @@ def install(process: str) -> bool:
         serialized.FAST_READERS.clear()     # the other streams deserialized by rclpy
         serialized.FAST_READERS['nav_msgs/msg/Odometry'] = (
             'odometry_from_cdr' if 'odometry_message' in baselines else odometry)
+    if 'tf_message' in baselines:
+        _tf_messages()
     for which in ('messages', 'cdr'):
         if which in baselines:
             _baseline.install(which)
