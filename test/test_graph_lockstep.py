@@ -22,7 +22,7 @@ DURATION = 9.0
 N_TICKS = 2250      # 9.0 s * 250 Hz
 PROBED = ['sim/odom', 'control/motor_cmd', 'sim/rotor_speed', 'control/thrust_setpoint']
 
-pytestmark = pytest.mark.timeout(180)
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(180)]
 
 
 def _run(tmp_path_factory, name, record, compose=False):
@@ -56,11 +56,6 @@ def _graph_seen(names: dict, stop: threading.Event) -> None:
 @pytest.fixture(scope='module')
 def run_a(tmp_path_factory):
     return _run(tmp_path_factory, 'lockstep_a', record=True)
-
-
-@pytest.fixture(scope='module')
-def run_b(tmp_path_factory):
-    return _run(tmp_path_factory, 'lockstep_b', record=False)
 
 
 @pytest.fixture(scope='module')
@@ -118,8 +113,10 @@ def test_lockstep_altitude_matches_offline(run_a, offline):
     np.testing.assert_allclose(cmd, offline.motor_cmd, rtol=0, atol=1e-3)
 
 
-def test_two_lockstep_runs_identical_controller_outputs(run_a, run_b):
-    da, (rb, db) = run_a[1], run_b
+def test_two_lockstep_runs_identical_controller_outputs(run_a, run_composed):
+    """Two lockstep runs (run_a and the composed run, two graphs one after the other)
+    give the same controller outputs bit for bit."""
+    da, (rb, db) = run_a[1], run_composed[:2]
     assert rb.ok, (rb.codes, rb.failed)
     for topic in ('control/motor_cmd', 'control/thrust_setpoint'):
         np.testing.assert_array_equal(da[topic][0], db[topic][0])
