@@ -119,9 +119,11 @@ def test_fault_from_a_second_shell_finds_the_run(tmp_path):
     out = tmp_path / 'run'
     domain = graph_util.fresh_domain()
     env = dict(os.environ, PYTHONUNBUFFERED='1')
+    # composed (the five nodes in one process): the same nodes and topics, a fraction of
+    # the CPU of five processes, so the realtime run keeps its pace on a loaded machine
     run = subprocess.Popen([AFTDO, 'run', str(scenario), '--controller', 'aftdo', '--mode',
                             'realtime', '--out', str(out), '--domain-id', str(domain),
-                            '--namespace', 'uav7', '--json', '--timeout', '150'],
+                            '--namespace', 'uav7', '--json', '--timeout', '150', '--compose'],
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     try:
         first = run.stderr.readline()
