@@ -14,11 +14,14 @@ written into its template and published 6 us.
 ``rclpy.serialization.deserialize_message`` of a nav_msgs/Odometry takes
 about ten times as long as building one (250 us against 25 us on an idle
 moment: its two double[36] covariances): the graph nodes take odometry raw
-(:data:`FAST_READERS`, ``GraphNode.subscribe``) and :func:`odometry_from_cdr`
-builds the message from the bytes.
+(:data:`FAST_READERS`, ``GraphNode.subscribe``) and :func:`odometry_view_from_cdr`
+reads the bytes into a view with the message's attributes (:func:`odometry_from_cdr`
+builds the message itself).
 """
+import array
 import math
 import struct
+import types
 from typing import Optional, Sequence
 
 import numpy as np
@@ -44,8 +47,9 @@ class CdrTemplate:
         Dotted paths of the double fields, in the order of :meth:`encode`'s
         values (``'pose.pose.position.x'``; ``'velocity[2]'`` for an array
         element).
-    stamp : str or None
-        Dotted path of the ``builtin_interfaces/Time`` field (None: none).
+    stamp : str, tuple of str or None
+        Dotted path of the ``builtin_interfaces/Time`` field (None: none; a
+        tuple: several, all set to the one stamp: the transforms of a TFMessage).
     trailing_words : int or None
         When the message ends after ``fields[-1]``: the 4-byte words after it
         (JointState: 1, the empty ``effort`` length); None: the message ends
@@ -66,16 +70,16 @@ class CdrTemplate:
                      for i in range(len(fields))]
         for path, v in zip(fields, sentinels):
             _set_path(msg, path, v)
+        stamps = () if stamp is None else (stamp,) if isinstance(stamp, str) else tuple(stamp)
         sec, nsec = 0x5A3C96E1, 0x3A1D7B55
-        if stamp is not None:
-            t = _get_path(msg, stamp)
-            t.sec, t.nanosec = sec, nsec
+        for i, path in enumerate(stamps):
+            t = _get_path(msg, path)
+            t.sec, t.nanosec = sec + i, nsec
         data = bytes(serialize_message(msg))
         offsets = [_find_once(data, struct.pack('<d', v), path)
                    for path, v in zip(fields, sentinels)]
-        self.stamp_offset = None
-        if stamp is not None:
-            self.stamp_offset = _find_once(data, struct.pack('<iI', sec, nsec), stamp)
+        self.stamp_offsets = [_find_once(data, struct.pack('<iI', sec + i, nsec), path)
+                              for i, path in enumerate(stamps)]
         end = (len(data) if trailing_words is None
                else offsets[-1] + 8 + 4 * trailing_words)
         if end > len(data):
@@ -95,8 +99,10 @@ class CdrTemplate:
     def encode(self, t_ns: Optional[int], values: Sequence[float]) -> bytes:
         """Return the serialized message with stamp ``t_ns`` (ns) and the doubles ``values``."""
         buf = bytearray(self.template)
-        if self.stamp_offset is not None:
-            self._stamp.pack_into(buf, self.stamp_offset, *divmod(int(t_ns), 1_000_000_000))
+        if self.stamp_offsets:
+            sec_nsec = divmod(int(t_ns), 1_000_000_000)
+            for off in self.stamp_offsets:
+                self._stamp.pack_into(buf, off, *sec_nsec)
         for i, j, off, st in self._runs:
             st.pack_into(buf, off, *values[i:j])
         return bytes(buf)
@@ -104,7 +110,11 @@ class CdrTemplate:
 
 def _get_path(msg, path: str):
     for part in path.split('.'):
-        msg = getattr(msg, part)
+        if part.endswith(']'):
+            name, idx = part[:-1].split('[')
+            msg = getattr(msg, name)[int(idx)]
+        else:
+            msg = getattr(msg, part)
     return msg
 
 
@@ -246,6 +256,8 @@ def clock_cdr(t_ns: int) -> bytes:
 
 _POSE_DOUBLES = struct.Struct('<43d')    # position 3, orientation 4, covariance 36
 _TWIST_DOUBLES = struct.Struct('<42d')   # linear 3, angular 3, covariance 36
+_STAMP = struct.Struct('<iI')             # builtin_interfaces/Time: sec, nanosec
+_View = types.SimpleNamespace             # a read-only view's nodes (odometry_view_from_cdr)
 
 
 def _cdr_string(data: bytes, off: int) -> tuple:
@@ -285,6 +297,126 @@ def odometry_from_cdr(data: bytes) -> Odometry:
     return msg
 
 
+def odometry_view_from_cdr(data: bytes):
+    """Return a read-only view of serialized (CDR) ``nav_msgs/Odometry`` bytes.
+
+    The view has the message's attributes (``header.stamp.sec``,
+    ``header.stamp.nanosec``, ``header.frame_id``, ``child_frame_id``,
+    ``pose.pose.position.x`` ..., ``pose.covariance``, ``twist.twist.linear``
+    ..., ``twist.covariance`` (36,) ndarray), each equal to the field of
+    ``deserialize_message`` bit for bit (test_graph_speed.py), in plain
+    namespaces instead of message objects: no message constructor and no
+    type-checking field setter runs (:func:`odometry_from_cdr` builds the
+    message, several times slower). What a graph node reads of an odometry
+    (:func:`aftdo_ros.messages.state_from_odometry`, ``from_time`` of its
+    stamp) reads the view the same way. Bytes that are not little-endian
+    plain CDR go to ``deserialize_message`` (a message).
+    """
+    data = bytes(data)
+    if data[:2] != b'\x00\x01':
+        return deserialize_message(data, Odometry)
+    sec, nanosec = _STAMP.unpack_from(data, 4)
+    frame_id, off = _cdr_string(data, 8)
+    child_frame_id, off = _cdr_string(data, off)
+    off = 4 + ((off + 7) & ~7)
+    p = _POSE_DOUBLES.unpack_from(data, off)
+    t = _TWIST_DOUBLES.unpack_from(data, off + _POSE_DOUBLES.size)
+    header = _View(stamp=_View(sec=sec, nanosec=nanosec), frame_id=frame_id)
+    pose = _View(pose=_View(position=_View(x=p[0], y=p[1], z=p[2]),
+                            orientation=_View(x=p[3], y=p[4], z=p[5], w=p[6])),
+                 covariance=np.array(p[7:]))
+    twist = _View(twist=_View(linear=_View(x=t[0], y=t[1], z=t[2]),
+                              angular=_View(x=t[3], y=t[4], z=t[5])),
+                  covariance=np.array(t[6:]))
+    return _View(header=header, child_frame_id=child_frame_id, pose=pose, twist=twist)
+
+
+def _header_view(data: bytes) -> tuple:
+    """Return ``(std_msgs/Header view, payload offset after it)`` of CDR ``data``."""
+    sec, nanosec = _STAMP.unpack_from(data, 4)
+    frame_id, off = _cdr_string(data, 8)
+    return _View(stamp=_View(sec=sec, nanosec=nanosec), frame_id=frame_id), off
+
+
+def _doubles(data: bytes, off: int, n: int) -> tuple:
+    """Return ``(n doubles, payload offset after them)`` from payload offset ``off``
+    (aligned to 8 first; a message ends with at least the doubles it declares)."""
+    off = (off + 7) & ~7
+    return struct.unpack_from(f'<{n}d', data, 4 + off), off + 8 * n
+
+
+def _double_sequence(data: bytes, off: int) -> tuple:
+    """Return ``(array('d'), payload offset after it)`` of the CDR sequence<double> at ``off``.
+
+    An empty sequence is its length alone (no alignment of its first element).
+    """
+    off = (off + 3) & ~3
+    (n,) = struct.unpack_from('<I', data, 4 + off)
+    off += 4
+    if n == 0:
+        return array.array('d'), off
+    vals, off = _doubles(data, off, n)
+    return array.array('d', vals), off
+
+
+def joint_state_view_from_cdr(data: bytes):
+    """Return a read-only view of serialized (CDR) ``sensor_msgs/JointState`` bytes.
+
+    Attributes as the message's (``header.stamp``, ``header.frame_id``,
+    ``name`` list of str, ``position``, ``velocity``, ``effort`` as
+    ``array('d')``), each equal to ``deserialize_message``'s field bit for bit
+    (test_graph_speed.py); see :func:`odometry_view_from_cdr`. Bytes that are
+    not little-endian plain CDR go to ``deserialize_message`` (a message).
+    """
+    data = bytes(data)
+    if data[:2] != b'\x00\x01':
+        return deserialize_message(data, JointState)
+    header, off = _header_view(data)
+    off = (off + 3) & ~3
+    (n,) = struct.unpack_from('<I', data, 4 + off)
+    off += 4
+    names = []
+    for _i in range(n):
+        name, off = _cdr_string(data, off)
+        names.append(name)
+    position, off = _double_sequence(data, off)
+    velocity, off = _double_sequence(data, off)
+    effort, off = _double_sequence(data, off)
+    return _View(header=header, name=names, position=position, velocity=velocity,
+                 effort=effort)
+
+
+def accel_view_from_cdr(data: bytes):
+    """Return a read-only view of serialized (CDR) ``geometry_msgs/AccelStamped`` bytes.
+
+    ``header`` and ``accel.linear``/``accel.angular`` (``x``, ``y``, ``z``), as
+    :func:`joint_state_view_from_cdr`.
+    """
+    data = bytes(data)
+    if data[:2] != b'\x00\x01':
+        return deserialize_message(data, AccelStamped)
+    header, off = _header_view(data)
+    a, _off = _doubles(data, off, 6)
+    return _View(header=header, accel=_View(linear=_View(x=a[0], y=a[1], z=a[2]),
+                                            angular=_View(x=a[3], y=a[4], z=a[5])))
+
+
+def vector3_view_from_cdr(data: bytes):
+    """Return a read-only view of serialized (CDR) ``geometry_msgs/Vector3Stamped`` bytes.
+
+    ``header`` and ``vector`` (``x``, ``y``, ``z``), as :func:`joint_state_view_from_cdr`.
+    """
+    data = bytes(data)
+    if data[:2] != b'\x00\x01':
+        return deserialize_message(data, Vector3Stamped)
+    header, off = _header_view(data)
+    v, _off = _doubles(data, off, 3)
+    return _View(header=header, vector=_View(x=v[0], y=v[1], z=v[2]))
+
+
 #: message type name -> name of the function here that reads its serialized bytes
 #: (the graph nodes take these subscriptions raw: ``GraphNode.subscribe``)
-FAST_READERS = {'nav_msgs/msg/Odometry': 'odometry_from_cdr'}
+FAST_READERS = {'nav_msgs/msg/Odometry': 'odometry_view_from_cdr',
+                'sensor_msgs/msg/JointState': 'joint_state_view_from_cdr',
+                'geometry_msgs/msg/AccelStamped': 'accel_view_from_cdr',
+                'geometry_msgs/msg/Vector3Stamped': 'vector3_view_from_cdr'}
