@@ -7,11 +7,11 @@
   8.5 s) with its roll-gyro bias replaced by one sensor fault from 8.5 s to
   9.0 s: a freeze, a dropout (probability 0.5 per sample) or a bias step of
   each gyro axis (``p q r``, 0.05 rad/s), attitude axis (``roll pitch yaw``,
-  0.05 rad) and velocity axis (``vx vy vz``, 0.2 m/s); and ``noise x4``
-  (paper_b's LOE and bias with every noise sigma x4). Counted: runs that
+  0.05 rad) and velocity axis (``vx vy vz``, 0.2 m/s), each run to 11 s; and
+  ``noise x4``: hover in paper_b's wind with no fault and every noise sigma x4. Counted: runs that
   isolate a motor (every motor is healthy or at 81 % thrust: any isolation is
   false) and runs that lose control.
-- True losses: ``paper_a`` with each of motors 1-4 lost completely: runs
+- True losses: ``paper_a`` with each of motors 1-4 lost completely, run to 12 s: runs
   isolated, the right motor, the time to isolate (min, median, max), runs that
   keep control.
 - Partial loss: ``paper_b`` without its faults and motor 1 at 70 % speed (49 %
@@ -28,6 +28,9 @@ from dataclasses import replace
 GYRO, ATT, VEL = ('p', 'q', 'r'), ('roll', 'pitch', 'yaw'), ('vx', 'vy', 'vz')
 BIAS = {**{c: 0.05 for c in GYRO}, **{c: 0.05 for c in ATT}, **{c: 0.2 for c in VEL}}
 T_F, T_END = 8.5, 9.0
+#: Run lengths (s): a sensor-fault run ends 2 s after its fault, a true loss 3.5 s
+#: after (the isolation and the first spin-up), a partial loss runs the full 20 s.
+T_SENSOR, T_LOSS = 11.0, 12.0
 
 
 def sensor_cases() -> list:
@@ -51,16 +54,19 @@ def build(case: str, seed: int, estimator: str):
     from aftdo_ros.core.faults.specs import Loe, MotorFailure, SensorSpec
     from aftdo_ros.core.scenario import load_scenario
     if case.startswith('loss '):
-        sc = load_scenario('paper_a', seed=seed, estimator=estimator)
+        sc = load_scenario('paper_a', seed=seed, estimator=estimator, duration=T_LOSS)
         motor = int(case.split()[1])
         faults = [replace(f, motor=motor) if isinstance(f, MotorFailure) else f
                   for f in sc.faults]
         return sc.with_overrides(faults=faults)
     if case == 'noise x4':
-        return load_scenario('paper_b', seed=seed, estimator=estimator, noise_scale=4.0)
-    sc = load_scenario('paper_b', seed=seed, estimator=estimator)
+        sc = load_scenario('paper_b', seed=seed, estimator=estimator, noise_scale=4.0,
+                           duration=T_SENSOR)
+        return sc.with_overrides(faults=[])
     if case == 'partial 70%':
+        sc = load_scenario('paper_b', seed=seed, estimator=estimator)
         return sc.with_overrides(faults=[Loe(motor=1, efficiency=0.7, start=T_F)])
+    sc = load_scenario('paper_b', seed=seed, estimator=estimator, duration=T_SENSOR)
     kind, channel = case.split()
     faults = [f for f in sc.faults if not isinstance(f, SensorSpec)]
     return sc.with_overrides(faults=faults + [sensor_fault(kind, channel)])

@@ -99,32 +99,33 @@ class IsolationParams:
         Persistence (s) for the opposing-pair hypothesis (its fit has no pitch
         or roll signal, only the noisier thrust and yaw rows: 1 sigma ~0.18 in
         ``mu``, so it must persist longer than a single rotor's, ~0.025).
-    agree_window_s : float
-        Window (s) of the translational agreement test: the thrust-row residual
-        averaged over this window (the velocity change over it, so its noise falls
-        as ``1 / window``).
-    agree_fraction : float
-        A hypothesis is isolated only when that windowed thrust deficit (against
-        its baseline) is at least this fraction of the deficit the torque fit
-        implies, ``(1 - mu) F``: a rotor that lost thrust lowers the collective
-        thrust as much as it makes torque, a gyro fault makes torque only.
-    tau_baseline : float
-        Time constant (s) of the thrust-row baseline (the steady model mismatch,
-        e.g. +3 N with the benchmark's mass and ``k_f`` errors), held while a
-        hypothesis counts.
+    measured_fraction : float
+        A hypothesis is isolated only when the *measured* change of the channel rates
+        alone (without the nominal model's acceleration) carries at least this
+        fraction of the deficit its fit implies: a rotor that lost thrust
+        accelerates the vehicle, a frozen or held gyro only makes the model's
+        commanded acceleration look unexplained (:func:`measured_agrees`).
+    complete_loss : float
+        Complete-loss threshold on the d_hat effectiveness (thrust fraction): a
+        hypothesis whose d_hat estimate has settled on its fit (within ``settled``)
+        at or above this value is a partial loss, which keeps full attitude control
+        (docs/motor_loss.md#graded-response: hover trim with full attitude control
+        needs ``lambda >= m g / (4 F_max) = 0.455`` on the realistic preset).
+    settled : float
+        The d_hat estimate counts as settled when it is within this of the fit.
     """
 
     tau_filter: float = 0.008
     f_floor: float = 0.2
-    threshold: float = 0.3
+    threshold: float = 0.5
     persistence_s: float = 0.008
     window_s: float = 0.25
     sigma_thrust: float = 7.0
     sigma_torque: float = 0.03
     pair_persistence_s: float = 0.02
-    agree_window_s: float = 0.02
-    agree_fraction: float = 0.4
-    tau_baseline: float = 0.5
+    measured_fraction: float = 0.3
+    complete_loss: float = 0.45
+    settled: float = 0.15
 
 
 def isolation_params(cfg: dict | None) -> IsolationParams:
@@ -175,14 +176,16 @@ def effectiveness_kernel(y, d, u, Binv, mass, inertia, k_f, f_floor, a, raw, val
 
 @njit(cache=True, inline='always')
 def isolation_fit_kernel(y, x2, a_nom, u, x2_prev, flag, G, hyp, mass, inertia, k_f,
-                         f_floor, dt, fit, w):
+                         f_floor, dt, fit, fitm, w):
     """One tick of the isolator's fits (module docstring), in place.
 
     ``x2_prev`` (6,) and ``flag`` (1,) int (1 once ``x2_prev`` holds a sample)
     are the residual's memory; ``G`` (H, 4) the weighted single-hypothesis
     fits; ``hyp`` (H, 2) int the motors (0..3) of each hypothesis, ``-1`` unused;
-    ``fit`` (H,) <- ``mu`` (1.0 where undefined); ``w`` (4,) <- the residual wrench
-    ``w_rho`` (N body z, N m body). Returns False on the first call.
+    ``fit`` (H,) <- ``mu`` (1.0 where undefined); ``fitm`` (H,) <- the same fit of the
+    measured rate change alone, ``(x2_k - x2_{k-1}) / dt`` without ``a_nom``; ``w`` (4,)
+    <- the residual wrench ``w_rho`` (N body z, N m body). Returns False on the first
+    call.
     """
     if flag[0] == 0:
         for i in range(6):
@@ -190,14 +193,20 @@ def isolation_fit_kernel(y, x2, a_nom, u, x2_prev, flag, G, hyp, mass, inertia, 
         flag[0] = 1
         for j in range(fit.shape[0]):
             fit[j] = 1.0
+            fitm[j] = 1.0
         return False
     rho = np.empty(6)
+    meas = np.empty(6)
     for i in range(6):
-        rho[i] = (x2[i] - x2_prev[i]) / dt - a_nom[i]
+        meas[i] = (x2[i] - x2_prev[i]) / dt
+        rho[i] = meas[i] - a_nom[i]
         x2_prev[i] = x2[i]
+    wm = np.empty(4)
+    wrench_kernel(y, meas, mass, inertia, wm)
     wrench_kernel(y, rho, mass, inertia, w)
     for j in range(fit.shape[0]):
         dF = G[j, 0] * w[0] + G[j, 1] * w[1] + G[j, 2] * w[2] + G[j, 3] * w[3]
+        dFm = G[j, 0] * wm[0] + G[j, 1] * wm[1] + G[j, 2] * wm[2] + G[j, 3] * wm[3]
         F = 0.0
         n = 0
         ok = True
@@ -210,6 +219,7 @@ def isolation_fit_kernel(y, x2, a_nom, u, x2_prev, flag, G, hyp, mass, inertia, 
                 F += Fi
                 n += 1
         fit[j] = 1.0 + dF / (F / n) if ok else 1.0
+        fitm[j] = 1.0 + dFm / (F / n) if ok else 1.0
     return True
 
 
@@ -236,18 +246,15 @@ def effectiveness_step(s, y, d, u):
 class IsoState(NamedTuple):
     """The loss isolator's record.
 
-    ``c`` (9,) ``[dt (s), mass (kg), k_f (N s^2), f_floor (N), threshold, window_s (s),
-    t_first (s, time of the first decision; nan before), agree_fraction, baseline gain
-    (per tick)]``; ``n`` (2,) int the persistence counts of a single rotor and of a
-    pair (ticks); ``inertia`` (3,); ``G`` (H, 4) and ``hyp`` (H, 2) the hypotheses'
-    fits and motors; ``x2_prev`` (6,) and ``flag`` (1,) the residual's memory; ``fits``
-    (H,) the last fits ``mu``; ``fit`` (4,) the single-rotor ones; ``count`` (H,) int
-    the persistence counts; ``free`` (H,) int 1 while no motor of the hypothesis is
-    isolated; ``w`` (4,) the last residual wrench; ``ring`` (N,) the thrust-row
-    residuals (N) of the last ``N`` ticks (the agreement window) and ``ri`` (2,) int
-    ``[next slot, slots filled]``; ``tw`` (4,) ``[thrust-row baseline (N), baseline
-    started (0/1), windowed thrust deficit (N) and the deficit the torque fit implies
-    (N) at the last agreement test]``.
+    ``c`` (8,) ``[dt (s), mass (kg), k_f (N s^2), f_floor (N), threshold, window_s (s),
+    t_first (s, time of the first decision; nan before), measured_fraction]``; ``n``
+    (2,) int the persistence counts of a single rotor and of a pair (ticks);
+    ``inertia`` (3,); ``G`` (H, 4) and ``hyp`` (H, 2) the hypotheses' fits and motors;
+    ``x2_prev`` (6,) and ``flag`` (1,) the residual's memory; ``fits`` (H,) the last
+    fits ``mu``; ``fit`` (4,) the single-rotor ones; ``count`` (H,) int the
+    persistence counts; ``free`` (H,) int 1 while no motor of the hypothesis is
+    isolated; ``fitm`` (H,) the last fits of the measured rate change alone; ``w``
+    (4,) the last residual wrench.
     """
 
     c: np.ndarray
@@ -261,10 +268,8 @@ class IsoState(NamedTuple):
     fit: np.ndarray
     count: np.ndarray
     free: np.ndarray
+    fitm: np.ndarray
     w: np.ndarray
-    ring: np.ndarray
-    ri: np.ndarray
-    tw: np.ndarray
 
 
 @njit(cache=True, inline='always')
@@ -301,75 +306,40 @@ def count_step(fits, free, count, n_single, n_pair, threshold):
 
 
 @njit(cache=True, inline='always')
-def thrust_agrees(j, fits, hyp, u, k_f, fraction, ring, ri, tw):
-    """The translational agreement test of hypothesis ``j`` (module docstring).
-
-    The thrust-row residual averaged over the full window ``ring`` (N, one entry per
-    tick) minus its baseline ``tw[0]`` must show a thrust deficit of at least
-    ``fraction (1 - mu_j) F_j`` (``F_j`` the nominal thrust of the hypothesis'
-    motors at the speeds ``u``, N). Writes the windowed deficit and the implied one
-    into ``tw[2]``, ``tw[3]``. False while the window is not full.
-    """
-    n = ring.shape[0]
-    if ri[1] < n:
-        return False
-    acc = 0.0
-    for k in range(n):
-        acc += ring[k]
-    F = 0.0
-    for m in range(hyp.shape[1]):
-        i = hyp[j, m]
-        if i >= 0:
-            F += k_f * u[i] * u[i]
-    tw[2] = tw[0] - acc / n
-    tw[3] = (1.0 - fits[j]) * F
-    return tw[2] >= fraction * tw[3]
+def measured_agrees(j, fits, fitm, fraction):
+    """The measured-acceleration test of hypothesis ``j`` (module docstring): the fit of
+    the measured rate change alone, ``fitm[j]``, shows at least ``fraction`` of the
+    deficit of the residual's fit ``fits[j]``, ``1 - fitm >= fraction (1 - fit)``."""
+    return 1.0 - fitm[j] >= fraction * (1.0 - fits[j])
 
 
 @njit(cache=True, inline='always')
 def isolation_step(s, t, y, x2, a_nom, u, paired):
-    """One tick of the isolator's fits, persistence counts and agreement test on ``s``.
+    """One tick of the isolator's fits, persistence counts and measured test on ``s``.
 
     Returns the hypothesis (row of ``s.hyp``) whose fit has been the lowest of the
     free ones (a single rotor: of the free single rotors) and below ``threshold``
-    for its persistence (:func:`count_step`) and whose thrust deficit agrees
-    (:func:`thrust_agrees`; a hypothesis that does not agree keeps its count and is
-    tested again at the next tick), else -1. The thrust-row baseline follows the
-    residual while no hypothesis counts. A tick that is not ``paired``
-    (``LossIsolator.update``) resets the residual pair, the counts and the window;
-    after ``window_s`` from the first decision no further hypothesis is returned.
+    for its persistence (:func:`count_step`) and whose measured rate change agrees
+    (:func:`measured_agrees`; one that does not keeps its count and is tested again
+    at the next tick), else -1. A tick that is not ``paired``
+    (``LossIsolator.update``) resets the residual pair and the counts; after
+    ``window_s`` from the first decision no further hypothesis is returned.
     """
     c, count, fits, free = s.c, s.count, s.fits, s.free
-    ring, ri, tw = s.ring, s.ri, s.tw
     if not paired:
         s.flag[0] = 0
-        ri[1] = 0
         for j in range(count.shape[0]):
             count[j] = 0
     if not isolation_fit_kernel(y, x2, a_nom, u, s.x2_prev, s.flag, s.G, s.hyp, c[1],
-                                s.inertia, c[2], c[3], c[0], fits, s.w):
+                                s.inertia, c[2], c[3], c[0], fits, s.fitm, s.w):
         return -1
-    ring[ri[0]] = s.w[0]
-    ri[0] = (ri[0] + 1) % ring.shape[0]
-    if ri[1] < ring.shape[0]:
-        ri[1] += 1
     if not math.isnan(c[6]) and t > c[6] + c[5]:
         return -1
     fit = s.fit
     for i in range(4):
         fit[i] = fits[i]
     j = count_step(fits, free, count, s.n[0], s.n[1], c[4])
-    counting = False
-    for h in range(count.shape[0]):
-        if count[h] > 0:
-            counting = True
-    if not counting:
-        if tw[1] == 0.0:
-            tw[0] = s.w[0]
-            tw[1] = 1.0
-        else:
-            tw[0] += c[8] * (s.w[0] - tw[0])
-    if j >= 0 and not thrust_agrees(j, fits, s.hyp, u, c[2], c[7], ring, ri, tw):
+    if j >= 0 and not measured_agrees(j, fits, s.fitm, c[7]):
         return -1
     return j
 
@@ -464,15 +434,12 @@ class LossIsolator(_NominalVehicle):
         hyp_idx = np.array([list(h) + [-1] * (2 - len(h)) for h in self.hyp], dtype=np.int64)
         self.n_pair = max(1, int(round(self.cfg.pair_persistence_s / self.dt)))
         H = len(self.hyp)
-        n_w = max(1, int(round(self.cfg.agree_window_s / self.dt)))
         self.record = IsoState(
             np.array([self.dt, self.mass, self.k_f, self.f_floor, self.cfg.threshold,
-                      self.cfg.window_s, math.nan, self.cfg.agree_fraction,
-                      1.0 - math.exp(-self.dt / self.cfg.tau_baseline)]),
+                      self.cfg.window_s, math.nan, self.cfg.measured_fraction]),
             np.array([self.n_persist, self.n_pair], dtype=np.int64), self.inertia, G, hyp_idx,
             np.zeros(6), np.zeros(1, dtype=np.int64), np.ones(H), np.ones(4),
-            np.zeros(H, dtype=np.int64), np.ones(H, dtype=np.int64), np.zeros(4),
-            np.zeros(n_w), np.zeros(2, dtype=np.int64), np.zeros(4))
+            np.zeros(H, dtype=np.int64), np.ones(H, dtype=np.int64), np.ones(H), np.zeros(4))
         self.G, self.hyp_idx, self.count = G, hyp_idx, self.record.count
         self.x2_prev, self.flag = self.record.x2_prev, self.record.flag
         self.fits, self.fit = self.record.fits, self.record.fit
@@ -494,6 +461,22 @@ class LossIsolator(_NominalVehicle):
             return True
         others = {i for j in free for i in self.hyp[j]} - set(hyp)
         return not others or min(lam[i] for i in hyp) <= min(lam[i] for i in others)
+
+    def partial(self, j: int, lam4) -> bool:
+        """Whether hypothesis ``j`` is a partial loss (graded response): the d_hat
+        effectiveness ``lam4`` of its motors has settled on the fit (within
+        ``settled``) at or above ``complete_loss``. A complete loss is decided before
+        d_hat has followed it (d_hat's slew bound: 0.93 at 20 ms for a lost rotor) or
+        once it reads below the threshold. False without a sound estimate (as
+        :meth:`consistent`)."""
+        if lam4 is None or self.isolated:
+            return False
+        lam = np.asarray(lam4, dtype=float)
+        if lam.shape != (4,) or not np.all(np.isfinite(lam)):
+            return False
+        low = min(lam[i] for i in self.hyp[j])
+        return (low >= self.cfg.complete_loss
+                and abs(low - float(self.fits[j])) <= self.cfg.settled)
 
     def update(self, t: float, y13, x2, a_nom, u4, lam4=None, paired: bool = True
                ) -> dict | None:
@@ -531,7 +514,7 @@ class LossIsolator(_NominalVehicle):
         if j < 0:
             return None
         free = [h for h in range(len(self.hyp)) if self.record.free[h]]
-        if not self.consistent(self.hyp[j], free, lam4):
+        if not self.consistent(self.hyp[j], free, lam4) or self.partial(j, lam4):
             return None
         fit = self.fits
         motors = [i + 1 for i in self.hyp[j]]
@@ -543,8 +526,7 @@ class LossIsolator(_NominalVehicle):
         lam_i = min(lam)
         dec = {'motor': motors[0], 'effectiveness': lam_i,
                'efficiency': math.sqrt(max(0.0, lam_i)), 'fit': float(fit[j]),
-               'thrust_deficit': float(self.record.tw[2]),
-               'thrust_deficit_fit': float(self.record.tw[3]),
+               'fit_measured': float(self.record.fitm[j]),
                't_detect': float(t), 'motors': list(self.isolated)}
         if not self.decisions:
             self.record.c[6] = float(t)
