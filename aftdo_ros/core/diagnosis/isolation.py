@@ -53,10 +53,17 @@ stays below ``threshold`` for ``pair_persistence_s`` as the lowest of all
 hypotheses (the pairs' fits have no gyro signal and are noisy, so a pair that
 dips below a single rotor does not restart that rotor's count). A one-tick
 spike (a gyro-bias step gives one ``0.05 / dt`` rad/s^2 sample) does not pass
-the persistence. The decision
+the persistence. Two more tests tell a sensor fault and a partial loss from a
+complete loss (docs/motor_loss.md#isolation-under-sensor-faults-and-partial-losses):
+the fit ``mu_m`` of the *measured* rate change alone, ``(x2_k - x2_{k-1}) / dt``,
+must carry a fraction of the deficit (``1 - mu_m >= measured_fraction (1 - mu)``:
+a frozen or held gyro shows no change, a lost rotor accelerates the vehicle;
+:func:`measured_agrees`), and a hypothesis whose d_hat effectiveness has settled
+on its fit at or above ``complete_loss`` (0.45, the hover-trim limit) is a partial
+loss and gives no decision (``LossIsolator.partial``: full attitude control). The decision
 is a dict ``{"motor": i (1..4), "effectiveness": lambda_i (thrust, the
 filtered d_hat estimate), "efficiency": sqrt(lambda_i) (speed), "fit": mu_i,
-"t_detect": s, "motors": [all isolated so far]}``.
+"fit_measured": mu_m, "t_detect": s, "motors": [all isolated so far]}``.
 """
 from dataclasses import dataclass
 import math

@@ -1,0 +1,115 @@
+"""The loss isolator tells sensor faults and partial losses from a complete loss
+(docs/motor_loss.md#isolation-under-sensor-faults-and-partial-losses)."""
+import math
+
+import numpy as np
+import pytest
+
+from aftdo_ros.core.diagnosis.isolation import LossIsolator
+from aftdo_ros.core.faults.specs import Loe, SensorFreeze, SensorSpec
+from aftdo_ros.core.scenario import load_scenario
+from aftdo_ros.core.simulator import simulate
+
+DT = 0.004
+
+
+def _hover():
+    """Nominal parameters of paper_a, the hover speed (rad/s) and the pitch deficit
+    (rad/s^2, Euler pitch acceleration) of motor 1 lost ('+': motor 1 on +x)."""
+    params = load_scenario('paper_a').nominal_params
+    u = np.full(4, float(params.hover_speed))
+    iso = LossIsolator(params, DT)
+    # the Euler acceleration a lost motor 1 leaves: tau = B[:, 0] * (-F_hover)
+    F = float(params.k_f) * u[0] ** 2
+    tau = iso.B[1:, 0] * -F
+    acc = tau / np.asarray(params.inertia, dtype=float)
+    return params, u, acc
+
+
+def _feed(iso, u, x2_seq, a_seq, lam4=None):
+    """Feed the isolator hover ticks with the given channel rates and nominal
+    accelerations; return the first decision (or None)."""
+    y = np.zeros(13)
+    y[2], y[9] = 5.0, 1.0
+    for k, (x2, a) in enumerate(zip(x2_seq, a_seq)):
+        dec = iso.update(k * DT, y, x2, a, u, lam4)
+        if dec is not None:
+            return dec
+    return None
+
+
+def test_a_measured_deficit_is_isolated_from_the_measurements_alone():
+    """No plant, no truth: a rotor deficit seen in the measured rates is isolated."""
+    params, u, acc = _hover()
+    x2 = [np.zeros(6)]
+    for _ in range(6):
+        x2.append(x2[-1] + np.r_[0.0, 0.0, 0.0, acc] * DT)
+    dec = _feed(LossIsolator(params, DT), u, x2, [np.zeros(6)] * len(x2))
+    assert dec is not None and dec['motor'] == 1
+    assert dec['t_detect'] <= 3 * DT + 1e-9
+
+
+def test_a_frozen_gyro_is_not_a_rotor_loss():
+    """The same residual from a held rate (the model commands the acceleration, the
+    measured rate does not move): the residual's fit reads a lost rotor, the measured
+    change carries none of it, no decision."""
+    params, u, acc = _hover()
+    n = 40
+    a = [np.zeros(6)] + [np.r_[0.0, 0.0, 0.0, -acc]] * (n - 1)
+    iso = LossIsolator(params, DT)
+    assert _feed(iso, u, [np.zeros(6)] * n, a) is None
+    assert iso.fits[0] < iso.cfg.threshold      # the residual alone would isolate motor 1
+
+
+def test_a_settled_partial_loss_keeps_full_attitude_control():
+    """Graded response: a deficit of half a rotor whose d_hat estimate has settled on the
+    fit above the complete-loss threshold is not isolated; the same residual with d_hat
+    not yet following (a sudden loss) or below the threshold is."""
+    params, u, acc = _hover()
+    x2 = [np.zeros(6)]
+    for _ in range(6):
+        x2.append(x2[-1] + np.r_[0.0, 0.0, 0.0, 0.52 * acc] * DT)
+    a = [np.zeros(6)] * len(x2)
+    fit = 1.0 - 0.52
+    assert _feed(LossIsolator(params, DT), u, x2, a, np.r_[fit, 1.0, 1.0, 1.0]) is None
+    dec = _feed(LossIsolator(params, DT), u, x2, a, np.r_[0.93, 1.0, 1.0, 1.0])
+    assert dec is not None and dec['motor'] == 1
+    low = LossIsolator(params, DT)
+    assert low.cfg.complete_loss > 0.40
+    dec = _feed(low, u, x2, a, np.r_[0.40, 1.0, 1.0, 1.0])
+    assert dec is not None and dec['motor'] == 1
+
+
+def _paper_b(seed, fault, duration):
+    sc = load_scenario('paper_b', seed=seed, estimator='shared', duration=duration)
+    keep = [] if isinstance(fault, Loe) else [f for f in sc.faults
+                                               if not isinstance(f, SensorSpec)]
+    return sc.with_overrides(faults=keep + [fault])
+
+
+@pytest.mark.parametrize('seed', [1, 2])
+def test_pitch_gyro_freeze_switches_no_motor_off(seed):
+    """A 0.5 s freeze of the pitch gyro on paper_b (seed 2 isolated motor 3 at 8.80 s
+    with the residual test alone)."""
+    sc = _paper_b(seed, SensorFreeze(channel='q', start=8.5, end=9.0), 9.3)
+    r = simulate(sc, 'aftdo')
+    assert r.isolation_events == [] and r.mode_events == []
+
+
+def test_partial_loss_at_70_percent_speed_is_flown_without_switch_off():
+    """Motor 1 at 70 % speed (49 % thrust): isolated at 8.672 s with the residual test
+    alone; now no decision and full attitude control."""
+    sc = _paper_b(1, Loe(motor=1, efficiency=0.7, start=8.5), 9.2)
+    r = simulate(sc, 'aftdo')
+    assert r.isolation_events == [] and r.mode_events == []
+    assert not r.metrics()['loss_of_control']
+
+
+def test_complete_loss_is_still_isolated_fast():
+    sc = load_scenario('paper_a', seed=1, estimator='shared', duration=8.7)
+    r = simulate(sc, 'aftdo')
+    assert [e['motor'] for e in r.isolation_events] == [1]
+    delay = r.isolation_events[0]['t_detect'] - 8.5
+    assert 0.0 < delay <= 0.024 + 1e-9
+    assert r.mode_events and r.mode_events[0]['mode'] == 'reduced_attitude'
+    assert math.isfinite(r.isolation_events[0]['fit_measured'])
