@@ -112,6 +112,10 @@ class IsolationParams:
         fraction of the deficit its fit implies: a rotor that lost thrust
         accelerates the vehicle, a frozen or held gyro only makes the model's
         commanded acceleration look unexplained (:func:`measured_agrees`).
+    mu_floor : float
+        A fit below this (a deficit of more than ``1 - mu_floor`` rotors' thrust,
+        which no rotor loss makes) is a sensor jump, e.g. a held gyro catching up:
+        the hypothesis' count restarts.
     complete_loss : float
         Complete-loss threshold on the d_hat effectiveness (thrust fraction): a
         hypothesis whose d_hat estimate has settled on its fit (within ``settled``)
@@ -131,6 +135,7 @@ class IsolationParams:
     sigma_torque: float = 0.03
     pair_persistence_s: float = 0.02
     measured_fraction: float = 0.3
+    mu_floor: float = -0.5
     complete_loss: float = 0.45
     settled: float = 0.15
 
@@ -253,8 +258,9 @@ def effectiveness_step(s, y, d, u):
 class IsoState(NamedTuple):
     """The loss isolator's record.
 
-    ``c`` (8,) ``[dt (s), mass (kg), k_f (N s^2), f_floor (N), threshold, window_s (s),
-    t_first (s, time of the first decision; nan before), measured_fraction]``; ``n``
+    ``c`` (9,) ``[dt (s), mass (kg), k_f (N s^2), f_floor (N), threshold, window_s (s),
+    t_first (s, time of the first decision; nan before), measured_fraction,
+    mu_floor]``; ``n``
     (2,) int the persistence counts of a single rotor and of a pair (ticks);
     ``inertia`` (3,); ``G`` (H, 4) and ``hyp`` (H, 2) the hypotheses' fits and motors;
     ``x2_prev`` (6,) and ``flag`` (1,) the residual's memory; ``fits`` (H,) the last
@@ -321,6 +327,13 @@ def measured_agrees(j, fits, fitm, fraction):
 
 
 @njit(cache=True, inline='always')
+def plausible(j, fits, fitm, floor):
+    """Whether both fits of hypothesis ``j`` are at least ``floor``: a larger deficit
+    than ``1 - floor`` rotors' thrust is no rotor loss (a sensor jump)."""
+    return fits[j] >= floor and fitm[j] >= floor
+
+
+@njit(cache=True, inline='always')
 def isolation_step(s, t, y, x2, a_nom, u, paired):
     """One tick of the isolator's fits, persistence counts and measured test on ``s``.
 
@@ -328,7 +341,8 @@ def isolation_step(s, t, y, x2, a_nom, u, paired):
     free ones (a single rotor: of the free single rotors) and below ``threshold``
     for its persistence (:func:`count_step`) and whose measured rate change agrees
     (:func:`measured_agrees`; one that does not keeps its count and is tested again
-    at the next tick), else -1. A tick that is not ``paired``
+    at the next tick), else -1. A counting hypothesis with an implausible fit
+    (:func:`plausible`) restarts its count. A tick that is not ``paired``
     (``LossIsolator.update``) resets the residual pair and the counts; after
     ``window_s`` from the first decision no further hypothesis is returned.
     """
@@ -346,6 +360,11 @@ def isolation_step(s, t, y, x2, a_nom, u, paired):
     for i in range(4):
         fit[i] = fits[i]
     j = count_step(fits, free, count, s.n[0], s.n[1], c[4])
+    for h in range(count.shape[0]):
+        if count[h] > 0 and not plausible(h, fits, s.fitm, c[8]):
+            count[h] = 0
+            if h == j:
+                j = -1
     if j >= 0 and not measured_agrees(j, fits, s.fitm, c[7]):
         return -1
     return j
@@ -443,7 +462,8 @@ class LossIsolator(_NominalVehicle):
         H = len(self.hyp)
         self.record = IsoState(
             np.array([self.dt, self.mass, self.k_f, self.f_floor, self.cfg.threshold,
-                      self.cfg.window_s, math.nan, self.cfg.measured_fraction]),
+                      self.cfg.window_s, math.nan, self.cfg.measured_fraction,
+                      self.cfg.mu_floor]),
             np.array([self.n_persist, self.n_pair], dtype=np.int64), self.inertia, G, hyp_idx,
             np.zeros(6), np.zeros(1, dtype=np.int64), np.ones(H), np.ones(4),
             np.zeros(H, dtype=np.int64), np.ones(H, dtype=np.int64), np.ones(H), np.zeros(4))
