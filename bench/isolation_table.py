@@ -1,4 +1,6 @@
-"""False isolation, isolation time and partial loss (docs/motor_loss.md#isolation-under-sensor-faults).
+"""False isolation, isolation time and partial loss (docs/motor_loss.md).
+
+See docs/motor_loss.md#isolation-under-sensor-faults-and-partial-losses.
 
 ``python bench/isolation_table.py [--seeds 1-10] [--jobs 2] [--estimator shared]
 [--cases all] [--json]``: offline, default noise and model mismatch, AFTDO-FTC.

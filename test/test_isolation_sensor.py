@@ -82,8 +82,8 @@ def test_a_settled_partial_loss_keeps_full_attitude_control():
 
 def _paper_b(seed, fault, duration):
     sc = load_scenario('paper_b', seed=seed, estimator='shared', duration=duration)
-    keep = [] if isinstance(fault, Loe) else [f for f in sc.faults
-                                               if not isinstance(f, SensorSpec)]
+    keep = [] if isinstance(fault, Loe) else [
+        f for f in sc.faults if not isinstance(f, SensorSpec)]
     return sc.with_overrides(faults=keep + [fault])
 
 

@@ -27,6 +27,15 @@ def _run(stage, ticks):
     return out
 
 
+def _residual_only(stage):
+    """The stage with the isolator's measured-acceleration test off (``c[7]``,
+    ``measured_fraction`` = 0): a command the measurement does not show has the
+    signature of a held gyro, which that test also rejects; these tests check the
+    pairing rule on its own."""
+    stage._iso.record.c[7] = 0.0
+    return stage
+
+
 def _newer_command_ticks(scn, with_stamps):
     """Hover, measured at rest; from tick 100 on, for 10 ticks, the node holds the
     command of the current tick (not yet applied: the measurement does not show it)
@@ -51,7 +60,7 @@ def test_newer_command_would_isolate_motor_1_without_stamps():
     """The unpaired inputs of the scenario below do trip a (false) isolation when the
     isolator is not told (the check that the scenario is a real one)."""
     scn = load_scenario('paper_b', noise_scale=0.0)
-    stage = ObserverStage(scn, 'aftdo', motor_model=False)
+    stage = _residual_only(ObserverStage(scn, 'aftdo', motor_model=False))
     dec = _run(stage, _newer_command_ticks(scn, with_stamps=False))
     assert dec and dec[0]['motor'] == 1
 
@@ -60,8 +69,10 @@ def test_newer_command_does_not_isolate():
     """A command stamped at the current tick (not the one applied over the interval)
     does not count: no isolation at hover."""
     scn = load_scenario('paper_b', noise_scale=0.0)
-    stage = ObserverStage(scn, 'aftdo', motor_model=False)
+    stage = _residual_only(ObserverStage(scn, 'aftdo', motor_model=False))
     assert _run(stage, _newer_command_ticks(scn, with_stamps=True)) == []
+    full = ObserverStage(scn, 'aftdo', motor_model=False)
+    assert _run(full, _newer_command_ticks(scn, with_stamps=False)) == []
 
 
 def test_missed_ticks_restart_the_pair():

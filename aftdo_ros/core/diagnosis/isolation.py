@@ -120,8 +120,9 @@ class IsolationParams:
         Complete-loss threshold on the d_hat effectiveness (thrust fraction): a
         hypothesis whose d_hat estimate has settled on its fit (within ``settled``)
         at or above this value is a partial loss, which keeps full attitude control
-        (docs/motor_loss.md#graded-response: hover trim with full attitude control
-        needs ``lambda >= m g / (4 F_max) = 0.455`` on the realistic preset).
+        (hover trim with full attitude control needs ``lambda >= m g / (4 F_max) =
+        0.455`` on the realistic preset;
+        docs/motor_loss.md#isolation-under-sensor-faults-and-partial-losses).
     settled : float
         The d_hat estimate counts as settled when it is within this of the fit.
     """
