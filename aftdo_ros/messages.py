@@ -8,8 +8,11 @@ recovers the control-tick time exactly as the offline simulator computes it.
 Frames: pose and linear quantities of world-frame vectors use ``odom`` (ENU);
 ``nav_msgs/Odometry`` twist is in ``base_link`` (FLU): ``twist.linear`` is
 the body-frame velocity ``R^T v`` and ``twist.angular`` the body rate ``w``.
-The world velocity round trip ``R (R^T v)`` is exact to a few ulp (1e-15
-relative), every other field is copied bit for bit.
+Every field is copied bit for bit except the world velocity: its round trip
+``R (R^T v)`` (``core.rotation.to_body_xyz`` / ``to_world_xyz``) differs from
+``v`` by a few ulp (1e-15 relative). The offline loops apply the same round
+trip on the same wires (``core.stages.odometry_wire``), so a lockstep graph
+and ``aftdo sim`` compute on the same bits.
 """
 import json
 import math
@@ -169,7 +172,7 @@ def _odometry_fields(s: np.ndarray) -> list:
     if s.shape[0] < 13:
         raise ValueError(f'state: expected at least 13 values, got {s.shape[0]}')
     x = s[:13].tolist()
-    v_body = (rotation.quat_to_rot(s[6:10]).T @ s[3:6]).tolist()
+    v_body = list(rotation.to_body_xyz_py(*x[6:10], *x[3:6]))
     return x[0:3] + x[6:10] + v_body + x[10:13]
 
 
@@ -179,9 +182,8 @@ def state_from_odometry(msg: Odometry) -> np.ndarray:
     o = msg.pose.pose.orientation
     lin = msg.twist.twist.linear
     ang = msg.twist.twist.angular
-    q = np.array([o.x, o.y, o.z, o.w])
-    v = rotation.quat_to_rot(q) @ np.array([lin.x, lin.y, lin.z])
-    return np.array([p.x, p.y, p.z, v[0], v[1], v[2], q[0], q[1], q[2], q[3],
+    v = rotation.to_world_xyz_py(o.x, o.y, o.z, o.w, lin.x, lin.y, lin.z)
+    return np.array([p.x, p.y, p.z, v[0], v[1], v[2], o.x, o.y, o.z, o.w,
                      ang.x, ang.y, ang.z], dtype=np.float64)
 
 

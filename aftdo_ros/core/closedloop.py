@@ -132,6 +132,8 @@ def run_ticks(k0, k1, loop, plan, log, wires, plant, est, obs, pos, att):
     every, stop_crash = loop.n[0], loop.n[1] != 0
     lo, hi = wires.lim[0], wires.lim[1]
     y = np.empty(13)
+    xw = np.empty(13)
+    yw = np.empty(13)
     no_off = np.zeros(4, dtype=np.bool_)   # no rotor switched off: no mode runs here
     dha = np.empty(3)
     app = np.empty(4)
@@ -141,8 +143,12 @@ def run_ticks(k0, k1, loop, plan, log, wires, plant, est, obs, pos, att):
         t = k * Tc
         for i in range(17):
             Lstate[k, i] = x[i]
-        st.measure_step(wires, x, draw[j], s_on[j], s_off[j], y)
-        st.estimator_stage_step(est, t, y, cmd_prev)
+        # the odometry wires of the graph: sim/odom to the injector, sensors/odom to its
+        # reader (stages.odometry_wire; estimator/odom's inside the estimator stage)
+        st.odometry_wire(x, xw)
+        st.measure_step(wires, xw, draw[j], s_on[j], s_off[j], y)
+        st.odometry_wire(y, yw)
+        st.estimator_stage_step(est, t, yw, cmd_prev)
         hyp = st.observer_stage_step(obs, t, yh, cmd_prev, math.nan)
         if hyp >= 0:
             return -1

@@ -5,8 +5,8 @@ simulator (``core.simulator``) calls them in exactly the order of the
 lockstep graph, so an offline run and a lockstep run agree. One control tick
 ``k`` at ``t_k``::
 
-    y     = injector.measure(t_k, plant.state[:13])
-    y_hat = estimator.update(t_k, y, cmd_prev)         # cmd applied over [t_{k-1}, t_k]
+    y     = injector.measure(t_k, wire(plant.state[:13]))
+    y_hat = estimator.update(t_k, wire(y), cmd_prev)   # cmd applied over [t_{k-1}, t_k]
     d_hat = observer.update(t_k, y_hat, cmd_prev)
     if k % (Tp/Tc) == 0: q_d, f = position.update(t_k, y_hat, d_hat)
     cmd   = attitude.update(t_k, y_hat, d_hat, q_d, f)
@@ -15,7 +15,8 @@ lockstep graph, so an offline run and a lockstep run agree. One control tick
 
 ``y_hat`` is the shared state estimate (``scenario.estimator == 'shared'``,
 docs/estimation.md) or ``y`` itself (``'none'``): every controller family and
-the observer get the same input.
+the observer get the same input. ``wire`` (``stages.odometry_wire``) is the
+odometry message a node decodes (``simulator`` module docstring).
 
 Periods: ``Tc = 1 / scenario.control_hz``, ``Tp = 1 / scenario.position_hz``,
 plant step ``scenario.plant_dt``. The stages take the time of each call and
@@ -221,9 +222,11 @@ class EstimatorStage:
 
     ``update(t, y13, omega_cmd_prev4) -> y_hat13``: the estimate in the measurement
     layout ``[p, v, q, w]`` from the raw measurement and the command applied over
-    ``[t_prev, t]``, or the raw measurement itself for ``scenario.estimator ==
+    ``[t_prev, t]``, as the readers of ``estimator/odom`` decode it
+    (``stages.odometry_wire``), or the measurement itself for ``scenario.estimator ==
     'none'``. The position and attitude controllers of every family and the
-    observer read ``y_hat`` where they would read ``y``.
+    observer read ``y_hat`` where they would read ``y``. :attr:`estimate` is the
+    estimate itself (what estimator_node publishes).
 
     Attributes
     ----------
@@ -257,6 +260,11 @@ class EstimatorStage:
         st.estimator_stage_step(self.record, float(t), np.asarray(y13, dtype=float),
                                 np.asarray(omega_cmd_prev4, dtype=float))
         return self.record.y.copy()
+
+    @property
+    def estimate(self) -> np.ndarray:
+        """The last estimate (13,) ``[p, v, q, w]`` before the odometry wire (``shared``)."""
+        return self.estimator.measurement()
 
     @property
     def gyro_bias(self) -> np.ndarray:

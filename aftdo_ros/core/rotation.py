@@ -16,7 +16,8 @@ Two forms, the same formulas:
   stacks use numpy's ufuncs, which may differ from :mod:`math` in the last
   bit for ``arctan2``/``arcsin``/``tan``.
 - numba kernels for the per-tick laws (``quat_to_euler3``, ``euler_to_quat4``,
-  ``euler_rates``, ``euler_xyzw``, ``euler_rates_xyz``, ``wrap``), scalar code
+  ``euler_rates``, ``euler_xyzw``, ``euler_rates_xyz``, ``to_body_xyz``,
+  ``to_world_xyz``, ``wrap``), scalar code
   that writes into preallocated arrays or returns tuples, so a control tick
   costs a few microseconds.
 
@@ -55,6 +56,27 @@ def _euler_torque(f, t, ix, iy, iz, a0, a1, a2):
     return (ix * (a0 - st * a2), iy * (cf * a1 + sf * ct * a2), iz * (-sf * a1 + cf * ct * a2))
 
 
+def _to_body_xyz(x, y, z, w, a, b, c):
+    """``R(q)^T (a, b, c)``: a world-frame vector in the body frame of the unit
+    quaternion ``(x, y, z, w)`` (the entries of :func:`quat_to_rot`, summed in index
+    order)."""
+    r00, r01, r02 = 1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w)
+    r10, r11, r12 = 2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w)
+    r20, r21, r22 = 2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y)
+    return (r00 * a + r10 * b + r20 * c, r01 * a + r11 * b + r21 * c,
+            r02 * a + r12 * b + r22 * c)
+
+
+def _to_world_xyz(x, y, z, w, a, b, c):
+    """``R(q) (a, b, c)``: a body-frame vector in the world frame (as
+    :func:`_to_body_xyz`)."""
+    r00, r01, r02 = 1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w)
+    r10, r11, r12 = 2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w)
+    r20, r21, r22 = 2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y)
+    return (r00 * a + r01 * b + r02 * c, r10 * a + r11 * b + r12 * c,
+            r20 * a + r21 * b + r22 * c)
+
+
 #: numba forms of the scalar kernels (same source).
 euler_xyzw = njit(cache=True)(_euler_xyzw)
 euler_rates_xyz = njit(cache=True)(_euler_rates_xyz)
@@ -62,6 +84,13 @@ euler_torque = njit(cache=True)(_euler_torque)
 #: The scalar kernels as plain Python (numpy-side callers; no compile).
 euler_xyzw_py = _euler_xyzw
 euler_torque_py = _euler_torque
+#: The world <-> body rotation of a vector: numba forms and plain Python (the
+#: odometry messages, ``messages.py``); the same bits (IEEE products and sums in
+#: the same order, no fused multiply-add).
+to_body_xyz = njit(cache=True)(_to_body_xyz)
+to_world_xyz = njit(cache=True)(_to_world_xyz)
+to_body_xyz_py = _to_body_xyz
+to_world_xyz_py = _to_world_xyz
 
 
 @njit(cache=True)

@@ -4,14 +4,19 @@ The loop calls the stages of :mod:`aftdo_ros.core.pipeline` in exactly the tick
 order of docs/internals.md (the lockstep graph's order), so an offline run and
 a lockstep run of the same scenario and seed agree::
 
-    y     = injector.measure(t_k, plant.state[:13])
-    y_hat = estimator.update(t_k, y, cmd_prev)    # the shared estimate, or y ('none')
+    y     = injector.measure(t_k, wire(plant.state[:13]))
+    y_hat = estimator.update(t_k, wire(y), cmd_prev)  # the shared estimate, or y ('none')
     d_hat = observer.update(t_k, y_hat, cmd_prev)
     if k % (Tp/Tc) == 0: q_d, f = position.update(t_k, y_hat, d_hat)
     cmd   = attitude.update(t_k, y_hat, d_hat, q_d, f)
     app   = injector.actuate(t_k, cmd); w = injector.wind(t_k)
     record tick k (state, d_true at t_k, ...); plant.advance(app, cmd, w)
 
+``wire`` is ``stages.odometry_wire``: a state as a node decodes it from the
+``nav_msgs/Odometry`` of ``sim/odom`` or ``sensors/odom`` (the world velocity
+rotated to the body frame and back, a few ulp), so the stages compute on the
+bits the lockstep graph's nodes receive; the estimator stage puts its estimate
+through the same wire (``estimator/odom``).
 ``cmd_prev`` at the first tick is the hover command (the plant starts in a
 trimmed hover). Deterministic for a given scenario seed (the only random
 elements are the injector's seeded noise/turbulence).
@@ -39,6 +44,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from aftdo_ros.core import closedloop
+from aftdo_ros.core import stages as st
 from aftdo_ros.core.loss import CODE_NONFINITE, LossMonitor
 from aftdo_ros.core.metrics import compute_metrics, saturation_limit
 from aftdo_ros.core.pipeline import (AttitudeStage, EstimatorStage, InjectorStage,
@@ -83,6 +89,14 @@ class SimResult(RunData):
         out['stopped_early'] = bool(self.stopped_early)
         out['stopped_at_s'] = float(self.t[-1]) if self.stopped_early and self.n else None
         return out
+
+
+def _wire(s: np.ndarray) -> np.ndarray:
+    """The 13-state of ``s`` (>= 13,) as a node decodes it from an odometry message
+    (``stages.odometry_wire``)."""
+    out = np.empty(13)
+    st.odometry_wire(np.ascontiguousarray(s[:13], dtype=float), out)
+    return out
 
 
 def run_info(scenario, controller: str, observer: str) -> dict:
@@ -197,8 +211,9 @@ def simulate(scenario, controller: str = 'aftdo', observer: Optional[str] = None
     for k in range(N):
         t = k * Tc
         x = plant.state
-        y = inj.measure(t, x[:13])
-        y_hat = est.update(t, y, cmd_prev)
+        # the odometry wires: sim/odom to the injector, sensors/odom to its reader
+        y = inj.measure(t, _wire(x))
+        y_hat = est.update(t, _wire(y), cmd_prev)
         d_hat = obs.update(t, y_hat, cmd_prev)
         dec = obs.isolation
         if dec is not None:

@@ -50,6 +50,7 @@ from aftdo_ros.core.observers.model import motor_lag_step, observer_inputs
 from aftdo_ros.core.observers.ndo import NdoState, ndo_update
 from aftdo_ros.core.plant._kernel import rk4_n
 from aftdo_ros.core.plant.lumped import lumped_disturbance_kernel
+from aftdo_ros.core.rotation import to_body_xyz, to_world_xyz
 
 OBS_NONE, OBS_AFTDO, OBS_NDO, OBS_ESO = 0, 1, 2, 3
 OBS_CODE = {'none': OBS_NONE, 'aftdo': OBS_AFTDO, 'ndo': OBS_NDO, 'eso': OBS_ESO}
@@ -109,11 +110,28 @@ def actuate_step(w, cmd, alpha, app):
     actuate_kernel(cmd, w.a_mot, alpha, w.lim[0], w.lim[1], app)
 
 
+@njit(cache=True, inline='always')
+def odometry_wire(s, out):
+    """``out`` (13,) <- the 13-state ``s`` as a node decodes it from a ``nav_msgs/Odometry``
+    (``messages.py``): the world velocity rotated to the body frame and back
+    (``rotation.to_body_xyz``, ``to_world_xyz``; a few ulp off ``v``), every other entry
+    copied. The offline loops put it on the wires the graph sends as odometry (``sim/odom``
+    to the injector, ``sensors/odom`` and ``estimator/odom`` to their readers), so that
+    they compute on the bits the lockstep graph's nodes receive."""
+    for i in range(13):
+        out[i] = s[i]
+    q0, q1, q2, q3 = s[6], s[7], s[8], s[9]
+    b0, b1, b2 = to_body_xyz(q0, q1, q2, q3, s[3], s[4], s[5])
+    out[3], out[4], out[5] = to_world_xyz(q0, q1, q2, q3, b0, b1, b2)
+
+
 class EstimatorStageState(NamedTuple):
     """The estimator stage's record: ``kind`` (1,) int (:data:`EST_CODE`); ``est`` the
-    shared estimator's record (``estimation.EstimatorState``, unused for ``none``);
-    ``y`` (13,) the controllers' and the observer's input of the last tick (the
-    estimate in the measurement layout, or the raw measurement for ``none``)."""
+    shared estimator's record (``estimation.EstimatorState``, unused for ``none``;
+    ``est.out[:13]`` the estimate estimator_node publishes); ``y`` (13,) the
+    controllers' and the observer's input of the last tick (the estimate in the
+    measurement layout as its readers decode it from ``estimator/odom``,
+    :func:`odometry_wire`, or the stage's input itself for ``none``)."""
 
     kind: np.ndarray
     est: EstimatorState
@@ -122,17 +140,16 @@ class EstimatorStageState(NamedTuple):
 
 @njit(cache=True, inline='always')
 def estimator_stage_step(s, t, y, u_prev):
-    """One estimator tick at ``t`` (s): ``s.y`` (13,) <- the estimate from the raw
+    """One estimator tick at ``t`` (s): ``s.y`` (13,) <- the estimate from the
     measurement ``y`` (13,) and the command ``u_prev`` (4,) rad/s applied over the
     period ending at ``t`` (``estimation.estimator_step``; a call at a time not after
-    the last tick keeps the last estimate), or ``y`` itself for ``none``."""
+    the last tick keeps the last estimate) through :func:`odometry_wire` (what the
+    readers of ``estimator/odom`` decode), or ``y`` itself for ``none``."""
     if s.kind[0] == EST_NONE:
         for i in range(13):
             s.y[i] = y[i]
         return
-    out = estimator_step(s.est, y, u_prev, t)
-    for i in range(13):
-        s.y[i] = out[i]
+    odometry_wire(estimator_step(s.est, y, u_prev, t), s.y)
 
 
 class ObserverStageState(NamedTuple):

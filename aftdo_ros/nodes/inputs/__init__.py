@@ -1,5 +1,7 @@
 """Inputs a node owns: each subscribes its topics on the node and turns messages into values.
 
+* :class:`~aftdo_ros.nodes.inputs.command.CommandInput`: ``control/motor_cmd``, the
+  previous tick's command (estimator_node, observer_node).
 * :class:`~aftdo_ros.nodes.inputs.dhat.DhatInput`: ``observer/disturbance``.
 * :class:`~aftdo_ros.nodes.inputs.isolation_input.IsolationInput`: ``fault/isolation``.
 * :class:`~aftdo_ros.nodes.inputs.measurement.MeasurementInput`: ``sensors/odom``,
