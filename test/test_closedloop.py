@@ -219,7 +219,8 @@ def test_observer_stage_object_and_step_agree_on_random_inputs(observer):
 def test_estimator_stage_object_and_step_agree_on_random_inputs(estimator):
     """``EstimatorStage.update`` is ``stages.estimator_stage_step`` (the step
     ``run_ticks`` calls), and with ``shared`` its output is the filter's own
-    (``StateEstimator.measurement()``), repeated ticks and a skipped tick included."""
+    (``StateEstimator.measurement()``, the stage's ``estimate``) through the odometry
+    wire (``stages.odometry_wire``), repeated ticks and a skipped tick included."""
     from aftdo_ros.core import stages as st
     from aftdo_ros.core.estimation import StateEstimator
     from aftdo_ros.core.pipeline import EstimatorStage
@@ -240,7 +241,10 @@ def test_estimator_stage_object_and_step_agree_on_random_inputs(estimator):
             assert np.array_equal(p, q, equal_nan=True)
         if estimator == 'shared':
             ref.step(y, u, t)
-            assert np.array_equal(out, ref.measurement())
+            assert np.array_equal(a.estimate, ref.measurement())
+            wired = np.empty(13)
+            st.odometry_wire(ref.measurement(), wired)
+            assert np.array_equal(out, wired)
         else:
             assert np.array_equal(out, y)
 

@@ -60,6 +60,26 @@ def test_odometry_round_trip_and_body_twist():
         np.testing.assert_allclose(y[3:6], x[3:6], rtol=0, atol=1e-14 * max(1.0, np.abs(x).max()))
 
 
+def test_odometry_round_trip_is_the_offline_odometry_wire():
+    """What a node decodes from an Odometry (CDR bytes included) is, bit for bit,
+    ``stages.odometry_wire`` (the offline loops' model of the wire), and the velocity
+    does differ from the sent one for some states (else the wire would be no test)."""
+    from aftdo_ros import serialized as sz
+    from aftdo_ros.core import stages as st
+    rng = np.random.default_rng(5)
+    differs = 0
+    for _ in range(200):
+        x = np.concatenate([rng.normal(size=6) * 3, _unit_quat(rng), rng.normal(size=3)])
+        wired = np.empty(13)
+        st.odometry_wire(x, wired)
+        got = m.state_from_odometry(_cdr(m.odometry(x, 4_000_000)))
+        raw = m.state_from_odometry(sz.odometry_from_cdr(sz.odometry_cdr(x, 4_000_000)))
+        np.testing.assert_array_equal(got, wired)
+        np.testing.assert_array_equal(raw, wired)
+        differs += int(not np.array_equal(wired[3:6], x[3:6]))
+    assert differs > 20
+
+
 def test_odometry_rejects_short_state():
     with pytest.raises(ValueError, match='13'):
         m.odometry(np.zeros(12), 0)
