@@ -15,10 +15,11 @@ At start the launch writes ``OUT/launch.json`` with the calling shell's
 ``ROS_DOMAIN_ID`` and the namespace, as ``aftdo run`` does, so that a second
 shell reaches the graph with ``aftdo fault --run OUT ...``.
 
-``estimator:=shared`` makes the observer and the controllers read
-``estimator/odom`` (empty: the scenario's ``estimator:`` key). The launch
-starts ``estimator_node`` in every run, unlike ``aftdo run``, which starts it
-only with the shared estimator.
+``estimator:=shared`` (the default: empty is the scenario's ``estimator:``
+key, else shared) makes the observer and the controllers read
+``estimator/odom``; ``estimator:=none`` makes them read ``sensors/odom`` (the
+ablation). The launch starts ``estimator_node`` in every run, unlike ``aftdo
+run``, which starts it only with the shared estimator.
 
 ``compose:=true`` starts the five graph nodes in one process on one executor
 (``graph_container``, ``aftdo_ros.nodes.container``) instead of five: the
@@ -52,8 +53,8 @@ from launch_ros.parameter_descriptions import ParameterValue
 
 from aftdo_ros.launch_support import CONTAINER, exit_verdict, NODE_FLAG, write_run_info
 
-from aftdo_ros.core.registry import (BAG_DIR, CONTROLLERS, ESTIMATORS, GRAPH_NODES, MODES,
-                                     OBSERVERS, STATS_DIR)
+from aftdo_ros.core.registry import (BAG_DIR, CONTROLLERS, DEFAULT_ESTIMATOR, ESTIMATORS,
+                                     GRAPH_NODES, MODES, OBSERVERS, STATS_DIR)
 
 
 def generate_launch_description():
@@ -75,7 +76,8 @@ def generate_launch_description():
                               description='duration override, s (<= 0: the scenario\'s)'),
         DeclareLaunchArgument('estimator', default_value='',
                               description=(' or '.join(ESTIMATORS) + ': the state estimator '
-                                           '(empty: the scenario\'s)')),
+                                           f'(empty: the scenario\'s, else '
+                                           f'{DEFAULT_ESTIMATOR})')),
         DeclareLaunchArgument('out', default_value='aftdo_run',
                               description=(f'output folder (bag in OUT/{BAG_DIR}, '
                                            f'stats in OUT/{STATS_DIR})')),

@@ -241,7 +241,7 @@ def test_readme_tour_flies_faults_views_and_reports():
     from aftdo_ros.commands.run import first_line
     shown = next(line.strip() for line in body.splitlines()
                  if line.strip().startswith('aftdo run: ROS_DOMAIN_ID='))
-    assert shown == first_line(57, '', 'paper_b', 'aftdo', 'realtime', out)
+    assert shown == first_line(57, '', 'paper_b', 'aftdo', 'realtime', 'shared', out)
     # and the commands parse as the CLI defines them
     import shlex
     from aftdo_ros.cli import build_parser

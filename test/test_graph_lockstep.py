@@ -5,8 +5,17 @@ the lockstep graph against the offline simulator of the same scenario and
 seed, two lockstep runs against each other, message counts of every topic.
 The composed graph (the five nodes in one process, ``compose=True``) against
 the separate processes of the same scenario: the same messages bit for bit,
-the same nodes seen from outside, the same counts in the bag.
+the same nodes seen from outside, the same counts in the bag. These runs pass
+``--estimator none`` (the raw path, the ablation).
+
+The shared estimator (``--estimator shared``, the default; six nodes): paper_b
+to 9.0 s and scenario A with its motor loss moved to 2 s, each in separate
+processes and composed, every probed array equal to ``aftdo sim`` bit for bit
+(estimate and gyro bias, d_hat, setpoints, commands, state; odometry as its
+subscribers decode it, the round trip the offline loops model,
+``core.stages.odometry_wire``).
 """
+import json
 import threading
 import time
 
@@ -28,7 +37,7 @@ pytestmark = pytest.mark.timeout(180)
 def _run(tmp_path_factory, name, record, compose=False):
     out = tmp_path_factory.mktemp(name) / 'run'
     cfg = launcher.GraphConfig(scenario='paper_b', controller='aftdo', mode='lockstep',
-                               out=str(out), duration=DURATION,
+                               out=str(out), duration=DURATION, estimator='none',
                                domain_id=graph_util.fresh_domain(), record=record,
                                compose=compose)
     return graph_util.run_probed(cfg, PROBED, timeout=150.0)
@@ -72,8 +81,8 @@ def run_composed(tmp_path_factory):
     try:
         out = tmp_path_factory.mktemp('lockstep_composed') / 'run'
         cfg = launcher.GraphConfig(scenario='paper_b', controller='aftdo', mode='lockstep',
-                                   out=str(out), duration=DURATION, domain_id=dom, record=True,
-                                   compose=True)
+                                   out=str(out), duration=DURATION, estimator='none',
+                                   domain_id=dom, record=True, compose=True)
         res, data = graph_util.run_probed(cfg, PROBED, timeout=150.0)
     finally:
         stop.set()
@@ -85,13 +94,13 @@ def run_composed(tmp_path_factory):
 def offline():
     from aftdo_ros.core.scenario import load_scenario
     from aftdo_ros.core.simulator import simulate
-    return simulate(load_scenario('paper_b', duration=DURATION), 'aftdo')
+    return simulate(load_scenario('paper_b', duration=DURATION, estimator='none'), 'aftdo')
 
 
 def test_run_succeeds_every_node_exits_zero(run_a):
     res, _data = run_a
     assert res.ok, (res.codes, res.failed)
-    # estimator none (the default): no estimator_node
+    # estimator none (the ablation): no estimator_node
     assert set(res.codes) == set(registry.graph_nodes('none')) | {launcher.RECORDER}
     assert 'estimator_node' not in res.codes
     assert all(c == 0 for c in res.codes.values())
@@ -169,56 +178,172 @@ def _check_counts(res):
     assert counts['/fault/active'] == pub['fault/active']
 
 
-@pytest.fixture(scope='module')
-def run_shared(tmp_path_factory):
-    out = tmp_path_factory.mktemp('lockstep_shared') / 'run'
-    cfg = launcher.GraphConfig(scenario='paper_b', controller='aftdo', mode='lockstep',
-                               out=str(out), duration=DURATION, estimator='shared',
-                               domain_id=graph_util.fresh_domain(), record=True)
-    return graph_util.run_probed(cfg, PROBED + ['estimator/odom', 'estimator/gyro_bias'],
-                                 timeout=150.0)
+def test_lockstep_none_equals_offline_bit_for_bit(run_a, offline):
+    """``--estimator none``: every probed array is the offline run's, bit for bit."""
+    _assert_equals_offline(run_a[1], offline, PROBED)
 
 
-def test_lockstep_shared_estimator_matches_offline(run_shared):
-    """``--estimator shared``: the graph's estimate and commands are the offline run's.
+#: the topics of the shared-estimator runs compared with ``aftdo sim`` bit for bit
+PROBED_SHARED = ['sim/odom', 'sim/rotor_speed', 'sensors/odom', 'estimator/odom',
+                 'estimator/gyro_bias', 'observer/disturbance', 'control/attitude_setpoint',
+                 'control/thrust_setpoint', 'control/motor_cmd', 'sim/motor_cmd']
 
-    The odometry message carries the body-frame velocity, so the estimate reaches the
-    consumers through the few-ulp round trip ``R (R^T v)`` (messages.py), as the
-    measurement does with ``none``: equal to the offline run to a tolerance, not bits.
-    """
+
+def _wired(states: np.ndarray) -> np.ndarray:
+    """The 13-states of ``states`` as a subscriber decodes them from their odometry."""
+    from aftdo_ros import messages as m
+    return np.array([m.state_from_odometry(m.odometry(x, 0)) for x in states[:, :13]])
+
+
+def _estimates(off, sc) -> tuple:
+    """The shared estimator replayed on the offline run's wired measurements and commands:
+    the estimates (N, 13) and gyro biases (N, 3) estimator_node must have published."""
     from aftdo_ros.core.estimation import StateEstimator
-    from aftdo_ros.core.scenario import load_scenario
-    from aftdo_ros.core.simulator import simulate
-    res, data = run_shared
-    assert res.ok, (res.codes, res.failed)
-    assert set(res.codes) == set(registry.graph_nodes('shared')) | {launcher.RECORDER}
-    assert all(c == 0 for c in res.codes.values())
-    sc = load_scenario('paper_b', duration=DURATION, estimator='shared')
-    off = simulate(sc, 'aftdo')
-    assert off.info['estimator'] == 'shared'
-    cmd_stamps, cmd = data['control/motor_cmd']
-    assert len(cmd_stamps) == N_TICKS
-    np.testing.assert_allclose(cmd, off.motor_cmd, rtol=0, atol=1e-3)
-    _s, odom = data['sim/odom']
-    np.testing.assert_allclose(odom[:, 2], off.state[:, 2], rtol=0, atol=1e-5)
-    # the published estimate is the filter of the offline run's measurements
     est = StateEstimator(sc.nominal_params, sc.control_dt, noise=sc.noise)
     prev = np.full(4, float(sc.params.hover_speed))
-    ref = []
+    y = _wired(off.y)
+    out, bias = [], []
     for k in range(off.n):
-        est.step(off.y[k], prev, float(off.t[k]))
-        ref.append(est.measurement())
+        est.step(y[k], prev, float(off.t[k]))
+        out.append(est.measurement())
+        bias.append(est.gyro_bias)
         prev = off.motor_cmd[k]
-    e_stamps, e = data['estimator/odom']
-    assert len(e_stamps) == N_TICKS
-    np.testing.assert_allclose(e, np.array(ref), rtol=0, atol=1e-6)
-    _b, bias = data['estimator/gyro_bias']
-    assert len(bias) == N_TICKS and np.all(np.isfinite(bias))
-    # the run names its estimator (run/info in the bag)
-    infos = [msg for topic, _schema, _t, msg in graph_util.iter_mcap(res.bag)
-             if topic == '/run/info']
-    import json
-    assert json.loads(infos[0].data)['estimator'] == 'shared'
+    return np.array(out), np.array(bias)
+
+
+def _assert_equals_offline(data: dict, off, probed, sc=None) -> None:
+    """Every probed topic's stamps and values equal the offline run's, bit for bit
+    (odometry as its subscribers decode it; position-rate topics on the position ticks)."""
+    n = off.n
+    pt = np.flatnonzero(off.position_tick)
+    tick_ns = np.arange(n) * 4_000_000
+    expect = {'sim/odom': _wired(off.state), 'sim/rotor_speed': off.state[:, 13:17],
+              'sensors/odom': _wired(off.y), 'observer/disturbance': off.d_hat,
+              'control/attitude_setpoint': off.q_d[pt], 'control/thrust_setpoint': (
+                  off.thrust_sp[pt][:, None] * np.array([0.0, 0.0, 1.0])),
+              'control/motor_cmd': off.motor_cmd, 'sim/motor_cmd': off.motor_applied}
+    if sc is not None:
+        est, bias = _estimates(off, sc)
+        expect['estimator/odom'] = _wired(est)
+        expect['estimator/gyro_bias'] = bias
+    for topic in probed:
+        stamps, values = data[topic]
+        rate_ticks = pt if topic in ('control/attitude_setpoint',
+                                     'control/thrust_setpoint') else np.arange(n)
+        np.testing.assert_array_equal(stamps, tick_ns[rate_ticks], err_msg=topic)
+        np.testing.assert_array_equal(values, expect[topic], err_msg=topic)
+
+
+def _shared_run(tmp_path_factory, name, scenario, duration, compose):
+    out = tmp_path_factory.mktemp(name) / 'run'
+    cfg = launcher.GraphConfig(scenario=str(scenario), controller='aftdo', mode='lockstep',
+                               out=str(out), duration=duration, estimator='shared',
+                               domain_id=graph_util.fresh_domain(), record=True,
+                               compose=compose)
+    return graph_util.run_probed(cfg, PROBED_SHARED, timeout=150.0)
+
+
+@pytest.fixture(scope='module')
+def run_shared(tmp_path_factory):
+    return _shared_run(tmp_path_factory, 'lockstep_shared', 'paper_b', DURATION, False)
+
+
+@pytest.fixture(scope='module')
+def run_shared_composed(tmp_path_factory):
+    return _shared_run(tmp_path_factory, 'lockstep_shared_composed', 'paper_b', DURATION,
+                       True)
+
+
+@pytest.fixture(scope='module')
+def offline_shared():
+    from aftdo_ros.core.scenario import load_scenario
+    from aftdo_ros.core.simulator import simulate
+    sc = load_scenario('paper_b', duration=DURATION, estimator='shared')
+    return simulate(sc, 'aftdo'), sc
+
+
+#: Scenario A with its faults (motor 1 lost, roll-gyro bias) at 2 s instead of 8.5 s,
+#: flown to 3 s: isolation, switch and about 1 s in the reduced-attitude mode
+LOSS_T, LOSS_DURATION = 2.0, 3.0
+
+
+@pytest.fixture(scope='module')
+def loss_scenario(tmp_path_factory):
+    import yaml
+    from aftdo_ros.core import paths
+    data, _path = paths.load_yaml('scenarios', 'paper_a')
+    data['name'], data['duration'] = 'paper_a_early', LOSS_DURATION
+    for f in data['faults']:
+        f['start'] = LOSS_T
+    path = tmp_path_factory.mktemp('loss_scenario') / 'paper_a_early.yaml'
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+@pytest.fixture(scope='module')
+def offline_loss(loss_scenario):
+    from aftdo_ros.core.scenario import load_scenario
+    from aftdo_ros.core.simulator import simulate
+    sc = load_scenario(str(loss_scenario), estimator='shared')
+    return simulate(sc, 'aftdo'), sc
+
+
+@pytest.fixture(scope='module')
+def run_loss(tmp_path_factory, loss_scenario):
+    return _shared_run(tmp_path_factory, 'lockstep_loss', loss_scenario, LOSS_DURATION, False)
+
+
+@pytest.fixture(scope='module')
+def run_loss_composed(tmp_path_factory, loss_scenario):
+    return _shared_run(tmp_path_factory, 'lockstep_loss_composed', loss_scenario,
+                       LOSS_DURATION, True)
+
+
+def _check_shared(run, off, sc, composed: bool) -> None:
+    res, data = run
+    assert res.ok, (res.codes, res.failed)
+    if composed:
+        assert res.codes == {launcher.CONTAINER: 0, launcher.RECORDER: 0}
+        assert all(res.stats[n]['exit_code'] == 0 for n in registry.graph_nodes('shared'))
+    else:
+        assert set(res.codes) == set(registry.graph_nodes('shared')) | {launcher.RECORDER}
+        assert all(c == 0 for c in res.codes.values())
+    assert off.info['estimator'] == 'shared' and off.n == round(sc.duration / sc.control_dt)
+    _assert_equals_offline(data, off, PROBED_SHARED, sc)
+    # the run names its estimator (run/info in the bag), the bag holds every estimate
+    # and the mode switches of the offline run
+    bag = {'/run/info': [], '/estimator/odom': [], '/control/mode': []}
+    for topic, _schema, _t, msg in graph_util.iter_mcap(res.bag):
+        if topic in bag:
+            bag[topic].append(msg)
+    assert json.loads(bag['/run/info'][0].data)['estimator'] == 'shared'
+    assert len(bag['/estimator/odom']) == off.n
+    assert [json.loads(msg.data) for msg in bag['/control/mode']] == off.mode_events
+
+
+@pytest.mark.parametrize('composed', [False, True], ids=['separate', 'composed'])
+def test_lockstep_shared_estimator_equals_offline_bit_for_bit(request, composed):
+    """``--estimator shared``, paper_b across its fault: the graph's every probed array
+    (estimate, gyro bias, d_hat, setpoints, commands, state) is ``aftdo sim``'s, bit for
+    bit, in separate processes and composed."""
+    run = request.getfixturevalue('run_shared_composed' if composed else 'run_shared')
+    off, sc = request.getfixturevalue('offline_shared')
+    assert np.ptp(off.state[2125:, 2]) > 1e-4     # the fault at 8.5 s moves the vehicle
+    _check_shared(run, off, sc, composed)
+
+
+@pytest.mark.parametrize('composed', [False, True], ids=['separate', 'composed'])
+def test_lockstep_shared_motor_loss_equals_offline_bit_for_bit(request, composed):
+    """``--estimator shared`` through a complete motor loss: isolation, the switch to the
+    reduced-attitude mode at the same tick and every probed array bit for bit."""
+    run = request.getfixturevalue('run_loss_composed' if composed else 'run_loss')
+    off, sc = request.getfixturevalue('offline_loss')
+    assert off.mode_events and LOSS_T < off.mode_events[0]['t'] < LOSS_DURATION - 0.5
+    _check_shared(run, off, sc, composed)
+    _res, data = run
+    k = int(round(off.mode_events[0]['t'] / sc.control_dt))
+    cmd = data['control/motor_cmd'][1]
+    assert cmd[k + 1:, 0].max() == 0.0 and cmd[k - 5, 0] > 0.0   # motor 1 off from the switch
 
 
 def test_composed_run_one_process_same_nodes_every_node_exits_zero(run_composed):

@@ -90,14 +90,16 @@ def injector_silent_text(summary: dict) -> str:
 
 
 def first_line(domain_id: int, namespace: str, scenario: str, controller: str, mode: str,
-               out: str) -> str:
+               estimator: str, out: str) -> str:
     """The first line ``aftdo run`` prints (stderr): where the graph runs, and how to reach it.
 
     ``ROS_DOMAIN_ID`` and namespace first, so that a second shell can talk to
-    the graph (``aftdo fault --run OUT ...`` reads both from ``OUT/launch.json``).
+    the graph (``aftdo fault --run OUT ...`` reads both from ``OUT/launch.json``);
+    then what flies: scenario, controller, time mode and the state estimator
+    (``shared`` or ``none``, the ablation).
     """
     return (f'aftdo run: ROS_DOMAIN_ID={domain_id} namespace={namespace or "/"}: '
-            f'{scenario} / {controller} ({mode}) -> {out} '
+            f'{scenario} / {controller} ({mode}, estimator {estimator}) -> {out} '
             f'(second shell: aftdo fault --run {out} ...)')
 
 
@@ -123,7 +125,7 @@ def run(args) -> int:
         graph.check_out()       # an existing run is refused (with --force: replaced at start)
     cfg.domain_id = graph.domain_id     # the domain announced here is the one the run uses
     print(first_line(graph.domain_id, graph.namespace, args.scenario, label,
-                     args.mode, out), file=sys.stderr, flush=True)
+                     args.mode, graph.estimator, out), file=sys.stderr, flush=True)
     if without:
         n = outside.outside_count(without, args.outside_nodes)
         print(f'aftdo run: without {", ".join(without)}: tick 0 waits (at most 120 s) for '
@@ -136,7 +138,7 @@ def run(args) -> int:
     code = outcome_code(interrupted=interrupted, lost_control=lost is not None,
                         failed=not res.ok)
     summary = {'ok': res.ok and lost is None, 'outcome': CODES[code], 'exit_code': code,
-               'lost_control': lost, 'loss_of_control': loss,
+               'estimator': graph.estimator, 'lost_control': lost, 'loss_of_control': loss,
                'out': str(res.out), 'bag': str(res.bag) if res.bag else None,
                'node_errors': failure_reasons(res.out, res.codes),
                'domain_id': res.domain_id, 'namespace': graph.namespace or '/',
@@ -174,7 +176,8 @@ def run(args) -> int:
         if silent:
             parts.append(silent)
         status = '; '.join(parts) or 'ok'
-        print(f'aftdo run: {status}; sim time {sim.get("sim_time_s")} s in '
+        print(f'aftdo run: {status}; estimator {graph.estimator}; '
+              f'sim time {sim.get("sim_time_s")} s in '
               f'{res.wall_s:.1f} s wall; domain {res.domain_id}; '
               f'namespace {graph.namespace or "/"}; output {res.out}')
         if summary.get('rates_hz'):

@@ -70,7 +70,8 @@ def summary(m: dict) -> str:
     """Readable multi-line summary of the metrics dict."""
     lines = [
         f"scenario {m.get('scenario')}  preset {m.get('preset')}  controller "
-        f"{m.get('controller')}  observer {m.get('observer')}  seed {m.get('seed')}",
+        f"{m.get('controller')}  observer {m.get('observer')}  estimator {m.get('estimator')}  "
+        f"seed {m.get('seed')}",
         f"duration {_fmt(m.get('duration_s'), ' s', 2)}  ticks {m.get('n_ticks')}  "
         f"fault time {_fmt(m.get('fault_time_s'), ' s', 2)}",
         f"overshoot           {_fmt(m.get('overshoot_pct'), ' %', 2)} "

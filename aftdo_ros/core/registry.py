@@ -25,9 +25,10 @@ DEFAULT_OBSERVER = {'aftdo': 'aftdo', 'smc': 'none', 'smc_robust': 'none', 'adrc
 
 #: State estimators a run accepts (``core.estimation``, docs/estimation.md): ``shared``
 #: (one estimate for every controller family and the observer) or ``none`` (the raw
-#: measurement); ``DEFAULT_ESTIMATOR`` when the scenario and the command line say nothing.
+#: measurement, the ablation); ``DEFAULT_ESTIMATOR`` when the scenario and the command
+#: line say nothing.
 ESTIMATORS = ('none', 'shared')
-DEFAULT_ESTIMATOR = 'none'
+DEFAULT_ESTIMATOR = 'shared'
 
 #: Time modes of the node graph: ``lockstep`` (sim_node publishes ``/clock`` and
 #: advances only on complete inputs) and ``realtime`` (steady wall-clock ticks).

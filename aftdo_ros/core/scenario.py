@@ -27,7 +27,8 @@ A scenario is a YAML mapping (``config/scenarios/<name>.yaml``)::
     model:                        # controllers' + observers' nominal model, factor x truth
       {mass: 1.10, inertia: 0.85, k_f: 0.95, motor_time_constant: 1.5}   # or: exact
     fault_time: 8.5               # optional explicit fault time t_f (s) of the metrics
-    estimator: none               # or shared: the state estimator (docs/estimation.md)
+    estimator: shared             # or none (the raw measurement, the ablation): the state
+                                  # estimator (docs/estimation.md); default shared
 
 Benchmark conditions (docs/faults.md#sensor-noise). ``noise`` and ``model`` are not
 faults: the fault time is the explicit ``fault_time`` or else the earliest

@@ -19,7 +19,7 @@ from rclpy.parameter import Parameter
 
 from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.paths import resolve
-from aftdo_ros.core.registry import CONTROLLERS, OBSERVER_CHOICES
+from aftdo_ros.core.registry import CONTROLLERS, DEFAULT_ESTIMATOR, OBSERVER_CHOICES
 from aftdo_ros.core.scenario import load_scenario
 
 EXECUTORS = ('events', 'single')
@@ -106,7 +106,8 @@ def declare_common(node) -> None:
         '(the plant itself)', read_only=True))
     node.declare_parameter('estimator', '', desc(
         'state estimator: shared (the controllers and the observer read estimator/odom) '
-        'or none (sensors/odom); empty: the scenario\'s', read_only=True))
+        'or none (sensors/odom, the ablation); empty: the scenario\'s, else '
+        f'{DEFAULT_ESTIMATOR}', read_only=True))
     node.declare_parameter('executor', os.environ.get('AFTDO_EXECUTOR', 'events'), desc(
         'executor: events (rclpy.experimental.EventsExecutor) or single '
         '(SingleThreadedExecutor)', read_only=True))
