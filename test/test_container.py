@@ -33,13 +33,15 @@ def test_launcher_builds_one_container_with_each_nodes_command_line(tmp_path):
     comp = launcher.Graph(launcher.GraphConfig(scenario='paper_b', out=str(tmp_path / 'a'),
                                                domain_id=60, compose=True,
                                                params={'sim_node': {'hold_s': 1.0}}))
-    # the default estimator is none: no estimator_node (registry.graph_nodes)
-    running = [n for n in launcher.GRAPH_NODES if n != 'estimator_node']
+    # the default estimator is shared: estimator_node runs (registry.graph_nodes)
+    running = list(launcher.GRAPH_NODES)
+    assert 'estimator_node' in running
     assert sep.processes == ['recorder_node'] + running
     assert comp.processes == ['recorder_node', CONTAINER]
-    shared = launcher.Graph(launcher.GraphConfig(scenario='paper_b', out=str(tmp_path / 'b'),
-                                                 domain_id=60, estimator='shared'))
-    assert shared.processes == ['recorder_node'] + list(launcher.GRAPH_NODES)
+    raw = launcher.Graph(launcher.GraphConfig(scenario='paper_b', out=str(tmp_path / 'b'),
+                                              domain_id=60, estimator='none'))
+    assert raw.processes == ['recorder_node'] + [n for n in launcher.GRAPH_NODES
+                                                 if n != 'estimator_node']
     assert comp.lead == CONTAINER and sep.lead == 'sim_node'
     from aftdo_ros.nodes.container import parse_argv
     argv = comp.node_argv(CONTAINER)

@@ -53,7 +53,7 @@ def test_observer_killed_mid_flight_vehicle_stays_within_bound(tmp_path):
         probe.close()
     assert codes['observer_node'] == -signal.SIGKILL
     assert {n: c for n, c in codes.items() if n != 'observer_node'} == {
-        n: 0 for n in registry.graph_nodes('none') if n != 'observer_node'}
+        n: 0 for n in registry.graph_nodes(registry.DEFAULT_ESTIMATOR) if n != 'observer_node'}
     recs = sorted(probe.snapshot('sim/odom'), key=lambda r: r[1])
     stamps = np.array([r[1] for r in recs])
     x = np.array([r[2] for r in recs])

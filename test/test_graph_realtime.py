@@ -71,8 +71,10 @@ def _status_for(probe, text, timeout=10.0):
 
 def test_faults_bad_inputs_and_sigterm(tmp_path):
     sc = hover_scenario(tmp_path / 'calm_hover.yaml', 'calm_hover', 60.0)
+    # estimator none: the controllers and the observer read sensors/odom, so the bad
+    # measurement below reaches each of them (the raw path)
     cfg = launcher.GraphConfig(scenario=str(sc), controller='aftdo', mode='lockstep',
-                               out=str(tmp_path / 'run'),
+                               out=str(tmp_path / 'run'), estimator='none',
                                domain_id=graph_util.fresh_domain(), record=False)
     probe = Probe(['sim/odom', 'sim/rotor_speed', 'control/motor_cmd', 'fault/status',
                    'fault/active'])

@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 
 from aftdo_ros import launcher, topics
+from aftdo_ros.core import registry
 from aftdo_ros.bench.graph import publisher_rates
 import graph_util
 from graph_util import (bag_metadata, bag_schemas, diagnostics_counts, hover_scenario,
@@ -41,18 +42,21 @@ def fq(name: str) -> str:
     return name if name.startswith('/') else '/' + name
 
 
-def graph_topics(mode: str):
+def graph_topics(mode: str, estimator: str = registry.DEFAULT_ESTIMATOR):
     """Topics of aftdo_ros.topics.TOPICS the graph publishes in ``mode``.
 
     ``fault/command`` comes from the user (nobody in these runs); ``/clock``
     only exists in lockstep; ``run/ready`` is a marker nobody publishes. Not
     here: ``/tf`` (two publishers, sim_node and fault_injector_node:
     :func:`check_tf`) and ``/diagnostics`` (every node publishes it:
-    :func:`check_diagnostics`); the ``estimator/*`` topics (estimator_node runs only
-    with ``--estimator shared``, test_graph_lockstep.py).
+    :func:`check_diagnostics`). The ``estimator/*`` topics are here when the run
+    has the shared estimator (the default; estimator_node runs only then,
+    ``registry.graph_nodes``).
     """
+    skip = ('user',) if registry.ESTIMATOR_NODE in registry.graph_nodes(estimator) else (
+        'user', registry.ESTIMATOR_NODE)
     return [t for t in topics.live()
-            if t.source not in ('user', 'estimator_node') and t.rate != topics.RATE_NEVER
+            if t.source not in skip and t.rate != topics.RATE_NEVER
             and not (t.name == '/clock' and mode != 'lockstep')
             and t.name not in (topics.DIAGNOSTICS.name, topics.TF.name)]
 
@@ -213,6 +217,10 @@ def test_lockstep_every_topic_recorded_with_zero_loss(lockstep):
     assert counts['/run/info'] == 1
     assert counts['/fault/status'] == 0
     assert counts['/fault/active'] >= 1      # the initial (empty or wind) state
+    # the default estimator (shared): its estimate is recorded and run/info names it
+    assert registry.DEFAULT_ESTIMATOR == 'shared' and counts['/estimator/odom'] == LOCK_TICKS
+    info = json.loads(next(iter_decoded(res.bag, '/run/info')).data)
+    assert info['estimator'] == 'shared'
     n_tf = check_tf(res, readers, ticks=LOCK_TICKS)
     diag = check_diagnostics(res, readers)
     print(f'  /tf {n_tf} (2 per tick), /diagnostics per node: '

@@ -41,7 +41,7 @@ def test_node_command_lines(tmp_path):
                                namespace='uav2', params={'sim_node': {'hold_s': 1.0}})
     g = launcher.Graph(cfg)
     assert cfg.observer == 'none'          # smc's default observer
-    assert g.names == list(registry.graph_nodes('none')) + ['recorder_node']
+    assert g.names == list(registry.graph_nodes(registry.DEFAULT_ESTIMATOR)) + ['recorder_node']
     env = g.environment()
     assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST' and env['ROS_DOMAIN_ID'] == '42'
     argv = g.node_argv('sim_node')
@@ -92,7 +92,7 @@ def test_realtime_no_sim_time(tmp_path):
                                             out=str(tmp_path), record=False))
     assert 'use_sim_time:=false' in g.node_argv('observer_node')
     assert 5 <= g.domain_id <= 95
-    assert g.names == list(registry.graph_nodes('none'))
+    assert g.names == list(registry.graph_nodes(registry.DEFAULT_ESTIMATOR))
 
 
 def test_launch_file_compiles(tmp_path):
