@@ -99,13 +99,15 @@ def test_launcher_leaves_the_without_nodes_out_of_the_container(tmp_path):
                                without=['position_node', 'attitude_node'])
     g = launcher.Graph(cfg)
     assert g.processes == ['recorder_node', CONTAINER]
-    assert g.names == ['sim_node', 'fault_injector_node', 'observer_node', 'recorder_node']
+    # the default estimator (shared): estimator_node runs with the nodes that stay
+    assert g.names == ['sim_node', 'fault_injector_node', 'estimator_node', 'observer_node',
+                       'recorder_node']
     specs = dict(parse_argv(g.node_argv(CONTAINER)[len(launcher.node_command(CONTAINER)):]))
-    assert list(specs) == ['sim_node', 'fault_injector_node', 'observer_node']
+    assert list(specs) == ['sim_node', 'fault_injector_node', 'estimator_node', 'observer_node']
     sim_args = ' '.join(specs['sim_node'])
     assert 'absent_nodes:=' in sim_args and 'position_node' in sim_args
     separate = launcher.Graph(launcher.GraphConfig(
         scenario='paper_b', controller='aftdo', mode='lockstep', out=str(tmp_path / 'p'),
         domain_id=42, without=['position_node', 'attitude_node']))
     assert separate.processes == ['recorder_node', 'sim_node', 'fault_injector_node',
-                                  'observer_node']
+                                  'estimator_node', 'observer_node']

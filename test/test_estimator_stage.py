@@ -1,8 +1,9 @@
 """The shared state estimator as a pipeline stage (docs/estimation.md#in-the-pipeline).
 
-With ``estimator: shared`` the position and attitude controllers of every family
-and the observer read the estimate (``StateEstimator.measurement()`` of the raw
-measurement and the previous command), with ``none`` the raw measurement.
+With ``estimator: shared`` (the default) the position and attitude controllers of
+every family and the observer read the estimate (``StateEstimator.measurement()``
+of the measurement and the previous command), with ``none`` the raw measurement;
+either as a node decodes it from its odometry message (``stages.odometry_wire``).
 """
 import numpy as np
 import pytest
@@ -30,14 +31,23 @@ def _spy(monkeypatch):
     return seen
 
 
+def _wire(y):
+    """``y`` (13,) as a node decodes it from its odometry (``stages.odometry_wire``)."""
+    from aftdo_ros.core import stages
+    out = np.empty(13)
+    stages.odometry_wire(np.ascontiguousarray(y[:13], dtype=float), out)
+    return out
+
+
 def _expected_estimates(sc, res):
-    """The estimator fed the run's raw measurements and previous commands, per tick."""
+    """The estimator fed the run's measurements and previous commands, per tick (both ends
+    through the odometry wire: sensors/odom in, estimator/odom out)."""
     est = StateEstimator(sc.nominal_params, sc.control_dt, noise=sc.noise)
     prev = np.full(4, float(sc.params.hover_speed))
     out = []
     for k in range(res.n):
-        est.step(res.y[k], prev, float(res.t[k]))
-        out.append(est.measurement())
+        est.step(_wire(res.y[k]), prev, float(res.t[k]))
+        out.append(_wire(est.measurement()))
         prev = res.motor_cmd[k]
     return np.array(out)
 
@@ -69,15 +79,22 @@ def test_every_family_and_its_observer_read_the_shared_estimate(controller, monk
 
 @pytest.mark.parametrize('controller', ['aftdo', 'pid'])
 def test_estimator_none_passes_the_raw_measurement(controller, monkeypatch):
-    sc = load_scenario('paper_b', duration=1.0)
-    assert sc.estimator == registry.DEFAULT_ESTIMATOR == 'none'
+    sc = load_scenario('paper_b', duration=1.0, estimator='none')
     seen = _spy(monkeypatch)
     res = simulate(sc, controller, observer='aftdo', compiled=False)
     assert res.info['estimator'] == 'none'
     for key in ('observer', 'position', 'attitude'):
         for t, y in seen[key]:
             k = int(round(t / sc.control_dt))
-            assert np.array_equal(y, res.y[k]), (key, t)
+            assert np.array_equal(y, _wire(res.y[k])), (key, t)
+
+
+def test_the_default_estimator_is_shared():
+    sc = load_scenario('paper_b', duration=1.0)
+    assert sc.estimator == registry.DEFAULT_ESTIMATOR == 'shared'
+    assert registry.check_estimator(None) == registry.check_estimator('') == 'shared'
+    assert simulate(sc, 'pid').info['estimator'] == 'shared'
+    assert registry.ESTIMATOR_NODE in registry.graph_nodes()
 
 
 def test_shared_and_none_fly_differently():

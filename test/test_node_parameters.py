@@ -96,14 +96,22 @@ def test_sensor_qos_best_effort_subscriptions_and_bad_value(ctx):
     node, _ = _make(ObserverNode, ctx, sensor_qos='best_effort')
     try:
         rel = {s.topic_name: s.qos_profile.reliability for s in node._subs}
-        assert rel['/sensors/odom'] == ReliabilityPolicy.BEST_EFFORT
+        # the measurement: estimator/odom with the default (shared) estimator
+        assert node.y_topic.name == 'estimator/odom'
+        assert rel['/estimator/odom'] == ReliabilityPolicy.BEST_EFFORT
         assert rel['/control/motor_cmd'] == ReliabilityPolicy.BEST_EFFORT
     finally:
         node.destroy_node()
     node, _ = _make(ObserverNode, ctx)
     try:
         rel = {s.topic_name: s.qos_profile.reliability for s in node._subs}
-        assert rel['/sensors/odom'] == ReliabilityPolicy.RELIABLE
+        assert rel['/estimator/odom'] == ReliabilityPolicy.RELIABLE
+    finally:
+        node.destroy_node()
+    node, _ = _make(ObserverNode, ctx, sensor_qos='best_effort', estimator='none')
+    try:
+        rel = {s.topic_name: s.qos_profile.reliability for s in node._subs}
+        assert rel['/sensors/odom'] == ReliabilityPolicy.BEST_EFFORT
     finally:
         node.destroy_node()
     with pytest.raises(ConfigError, match='sensor_qos'):
@@ -142,7 +150,7 @@ def test_realtime_consumer_holds_inputs_until_run_info_gives_the_epoch(ctx):
     try:
         assert node.epoch_ns is None
         epoch = 1_797_000_000_000_000_000          # ROS clock at tick 0, ns
-        sub = [s for s in node._subs if s.topic_name == '/sensors/odom'][0]
+        sub = [s for s in node._subs if s.topic_name == '/' + node.y_topic.name][0]
         x = np.zeros(13)
         x[2], x[9] = 5.0, 1.0
         for k in range(3):
