@@ -183,10 +183,37 @@ def test_lockstep_none_equals_offline_bit_for_bit(run_a, offline):
     _assert_equals_offline(run_a[1], offline, PROBED)
 
 
-#: the topics of the shared-estimator runs compared with ``aftdo sim`` bit for bit
-PROBED_SHARED = ['sim/odom', 'sim/rotor_speed', 'sensors/odom', 'estimator/odom',
-                 'estimator/gyro_bias', 'observer/disturbance', 'control/attitude_setpoint',
-                 'control/thrust_setpoint', 'control/motor_cmd', 'sim/motor_cmd']
+#: the topics of the shared-estimator runs compared with ``aftdo sim`` bit for bit, as
+#: recorded in the bag
+RECORDED_SHARED = ['sim/odom', 'sim/rotor_speed', 'sensors/odom', 'estimator/odom',
+                   'estimator/gyro_bias', 'observer/disturbance', 'control/attitude_setpoint',
+                   'control/thrust_setpoint', 'control/motor_cmd', 'sim/motor_cmd']
+#: ... and as a live subscriber (the probe) receives them (a probe of every topic falls
+#: behind the graph on a loaded machine and holds the nodes' DDS teardown)
+PROBED_SHARED = ['sim/odom', 'estimator/odom', 'control/motor_cmd']
+
+
+def _bag_arrays(bag, names) -> dict:
+    """``{topic: (stamps ns, values)}`` of the bag's messages on ``names`` (relative),
+    converted as the probe converts them (``aftdo_ros.messages``), sorted by stamp."""
+    from mcap_ros2.reader import read_ros2_messages
+    from aftdo_ros import messages as m
+    conv = {'nav_msgs/msg/Odometry': m.state_from_odometry,
+            'sensor_msgs/msg/JointState': m.speeds_from_joint_state,
+            'geometry_msgs/msg/AccelStamped': m.disturbance_from_accel,
+            'geometry_msgs/msg/Vector3Stamped': m.vector_from_msg,
+            'geometry_msgs/msg/QuaternionStamped': m.quaternion_from_msg}
+    want = {'/' + n: conv[topics.get(n).type_name] for n in names}
+    got = {t: [] for t in want}
+    for f in sorted(bag.glob('*.mcap')):
+        for rec in read_ros2_messages(str(f), topics=list(want)):
+            t = rec.channel.topic
+            got[t].append((m.from_time(rec.ros_msg.header.stamp), want[t](rec.ros_msg)))
+    out = {}
+    for t, recs in got.items():
+        recs.sort(key=lambda r: r[0])
+        out[t[1:]] = (np.array([r[0] for r in recs]), np.array([r[1] for r in recs]))
+    return out
 
 
 def _wired(states: np.ndarray) -> np.ndarray:
@@ -310,6 +337,7 @@ def _check_shared(run, off, sc, composed: bool) -> None:
         assert all(c == 0 for c in res.codes.values())
     assert off.info['estimator'] == 'shared' and off.n == round(sc.duration / sc.control_dt)
     _assert_equals_offline(data, off, PROBED_SHARED, sc)
+    _assert_equals_offline(_bag_arrays(res.bag, RECORDED_SHARED), off, RECORDED_SHARED, sc)
     # the run names its estimator (run/info in the bag), the bag holds every estimate
     # and the mode switches of the offline run
     bag = {'/run/info': [], '/estimator/odom': [], '/control/mode': []}
