@@ -14,7 +14,8 @@ from aftdo_ros.core.simulator import simulate
 
 @pytest.fixture(scope='module')
 def flight():
-    sc = load_scenario('paper_b', duration=12.0)
+    """A flight of the raw path (``--estimator none``: the observer reads y)."""
+    sc = load_scenario('paper_b', duration=12.0, estimator='none')
     return sc, simulate(sc, 'aftdo')
 
 
@@ -24,6 +25,19 @@ def test_replay_reproduces_the_recorded_estimate(flight):
     sc, run = flight
     d = replay_observer(sc, 'aftdo', run.t, run.y, run.motor_cmd)
     np.testing.assert_array_equal(d, run.d_hat)
+
+
+def test_replay_on_the_shared_estimate_reproduces_a_shared_flight():
+    """With the shared estimator (the default) the observer flew on the estimate: the
+    replay on the table's estimated stream gives the flight's d_hat bit for bit."""
+    from aftdo_ros.analysis.observer_table import _estimated
+    sc = load_scenario('paper_b', duration=3.0)
+    run = simulate(sc, 'aftdo')
+    assert run.info['estimator'] == 'shared'
+    d = replay_observer(sc, 'aftdo', run.t, _estimated(sc, run.y, run), run.motor_cmd)
+    np.testing.assert_array_equal(d, run.d_hat)
+    assert not np.array_equal(replay_observer(sc, 'aftdo', run.t, run.y, run.motor_cmd),
+                              run.d_hat)
 
 
 def test_observer_table_rows_from_replays(flight, tmp_path):

@@ -36,7 +36,7 @@ import numpy as np
 from aftdo_ros.core.estimation import StateEstimator
 from aftdo_ros.core.metrics import CHANNELS, estimation_error
 from aftdo_ros.core.observers import bandwidth
-from aftdo_ros.core.pipeline import ObserverStage, observer_params
+from aftdo_ros.core.pipeline import ObserverStage, observer_params, odometry_wire
 from aftdo_ros.core.registry import OBSERVERS
 from aftdo_ros.core.scenario import load_scenario
 from aftdo_ros.core.simulator import simulate
@@ -50,13 +50,14 @@ INPUTS = ('raw', 'estimated')
 
 def _estimated(scenario, y: np.ndarray, run) -> np.ndarray:
     """The shared estimator's output (N, 13) in the measurement layout, fed ``y``
-    (N, 13) and ``run``'s commands."""
+    (N, 13) as estimator_node decodes it (``pipeline.odometry_wire``) and ``run``'s
+    commands: what estimator_node publishes."""
     est = StateEstimator(scenario.nominal_params, scenario.control_dt,
                          noise=scenario.describe_noise()['sigma'])
     u = np.full(4, scenario.params.hover_speed)
     out = np.zeros((run.n, 13))
     for k in range(run.n):
-        est.step(y[k], u, run.t[k])
+        est.step(odometry_wire(y[k]), u, run.t[k])
         out[k] = est.measurement()
         u = run.motor_cmd[k]
     return out
@@ -64,13 +65,14 @@ def _estimated(scenario, y: np.ndarray, run) -> np.ndarray:
 
 def replay_observer(scenario, name: str, t: np.ndarray, y: np.ndarray,
                     cmd: np.ndarray) -> np.ndarray:
-    """``d_hat`` (N, 6) of observer ``name`` fed ``y`` (N, 13) and, at tick k, the
-    command of tick k-1 (``cmd`` (N, 4) rad/s; the hover command before the first)."""
+    """``d_hat`` (N, 6) of observer ``name`` fed ``y`` (N, 13; as observer_node decodes
+    it from its odometry, ``pipeline.odometry_wire``) and, at tick k, the command of
+    tick k-1 (``cmd`` (N, 4) rad/s; the hover command before the first)."""
     stage = ObserverStage(scenario, name)
     u = np.full(4, scenario.params.hover_speed)
     out = np.zeros((len(t), 6))
     for k in range(len(t)):
-        out[k] = stage.update(float(t[k]), y[k], u)
+        out[k] = stage.update(float(t[k]), odometry_wire(y[k]), u)
         u = cmd[k]
     return out
 

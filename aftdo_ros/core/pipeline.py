@@ -95,6 +95,15 @@ def observer_params(scenario, name: str) -> dict:
     return params
 
 
+def odometry_wire(state) -> np.ndarray:
+    """The 13-state of ``state`` (>= 13,) as a node decodes it from its
+    ``nav_msgs/Odometry`` (``stages.odometry_wire``: the world velocity rotated to the
+    body frame and back, a few ulp; the rest bit for bit)."""
+    out = np.empty(13)
+    st.odometry_wire(np.ascontiguousarray(np.asarray(state, dtype=float)[:13]), out)
+    return out
+
+
 def family_gains(scenario, controller: str, loop: str) -> dict:
     """Gain overrides of one loop: ``scenario.gains[family][loop]`` (``smc_robust``
     falls back to ``smc``'s)."""

@@ -44,11 +44,10 @@ from typing import Callable, Optional
 import numpy as np
 
 from aftdo_ros.core import closedloop
-from aftdo_ros.core import stages as st
 from aftdo_ros.core.loss import CODE_NONFINITE, LossMonitor
 from aftdo_ros.core.metrics import compute_metrics, saturation_limit
 from aftdo_ros.core.pipeline import (AttitudeStage, EstimatorStage, InjectorStage,
-                                     ObserverStage, PlantStage, PositionStage)
+                                     ObserverStage, odometry_wire, PlantStage, PositionStage)
 from aftdo_ros.core.registry import check_controller, check_observer
 from aftdo_ros.core.run import RunData, TickRecord
 
@@ -89,14 +88,6 @@ class SimResult(RunData):
         out['stopped_early'] = bool(self.stopped_early)
         out['stopped_at_s'] = float(self.t[-1]) if self.stopped_early and self.n else None
         return out
-
-
-def _wire(s: np.ndarray) -> np.ndarray:
-    """The 13-state of ``s`` (>= 13,) as a node decodes it from an odometry message
-    (``stages.odometry_wire``)."""
-    out = np.empty(13)
-    st.odometry_wire(np.ascontiguousarray(s[:13], dtype=float), out)
-    return out
 
 
 def run_info(scenario, controller: str, observer: str) -> dict:
@@ -212,8 +203,8 @@ def simulate(scenario, controller: str = 'aftdo', observer: Optional[str] = None
         t = k * Tc
         x = plant.state
         # the odometry wires: sim/odom to the injector, sensors/odom to its reader
-        y = inj.measure(t, _wire(x))
-        y_hat = est.update(t, _wire(y), cmd_prev)
+        y = inj.measure(t, odometry_wire(x))
+        y_hat = est.update(t, odometry_wire(y), cmd_prev)
         d_hat = obs.update(t, y_hat, cmd_prev)
         dec = obs.isolation
         if dec is not None:
