@@ -89,6 +89,7 @@ def test_sim_json_one_line_and_no_progress_bar_off_a_terminal(bag):
     _out, res = bag
     doc = _one_json_line(res.stdout)
     assert doc['controller'] == 'aftdo'
+    assert doc['estimator'] == 'shared'       # the default, named in the output
     assert '\r' not in res.stderr and 'tick/s' not in res.stderr
 
 

@@ -99,6 +99,9 @@ def test_report_tables_equal_compute_metrics(paper_bags, paper_report):
     assert expected[1]['estimation_error_pct'] is None
     # metrics.json holds exactly those dicts.
     assert json.loads((out / 'metrics.json').read_text()) == expected
+    # the runs table names each run's estimator
+    runs = table_rows(md, '| run | source | scenario')
+    assert [r[6] for r in runs] == [m['estimator'] for m in expected]
 
 
 def test_report_table3_beside_paper(paper_bags, paper_report):
