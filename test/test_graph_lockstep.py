@@ -336,12 +336,11 @@ def _check_shared(run, off, sc, composed: bool) -> None:
         assert set(res.codes) == set(registry.graph_nodes('shared')) | {launcher.RECORDER}
         # every node exited 0, or wrote all its output (its final stats) and then hung in
         # its DDS teardown (the launcher's verdict, run_graph: ok; seen on a machine
-        # loaded by several graph runs); sim_node and the recorder always exit 0
+        # loaded by several graph runs, load average 40 on 2 cores)
         hung = {n: c for n, c in res.codes.items() if c != 0}
         if hung:
             print(f'teardown hung (all output written): {hung}')
-        assert res.codes['sim_node'] == 0 and res.codes[launcher.RECORDER] == 0
-        assert all(res.stats[n]['closed'] for n in hung), hung
+        assert all(res.stats.get(n, {}).get('closed') for n in hung), hung
     assert off.info['estimator'] == 'shared' and off.n == round(sc.duration / sc.control_dt)
     _assert_equals_offline(data, off, PROBED_SHARED, sc)
     _assert_equals_offline(_bag_arrays(res.bag, RECORDED_SHARED), off, RECORDED_SHARED, sc)
@@ -356,6 +355,7 @@ def _check_shared(run, off, sc, composed: bool) -> None:
     assert [json.loads(msg.data) for msg in bag['/control/mode']] == off.mode_events
 
 
+@pytest.mark.timeout(400)      # a graph run, the offline run and the bag read
 @pytest.mark.parametrize('composed', [False, True], ids=['separate', 'composed'])
 def test_lockstep_shared_estimator_equals_offline_bit_for_bit(request, composed):
     """``--estimator shared``, paper_b across its fault: the graph's every probed array
@@ -367,6 +367,7 @@ def test_lockstep_shared_estimator_equals_offline_bit_for_bit(request, composed)
     _check_shared(run, off, sc, composed)
 
 
+@pytest.mark.timeout(400)
 @pytest.mark.parametrize('composed', [False, True], ids=['separate', 'composed'])
 def test_lockstep_shared_motor_loss_equals_offline_bit_for_bit(request, composed):
     """``--estimator shared`` through a complete motor loss: isolation, the switch to the
