@@ -184,13 +184,11 @@ def test_lockstep_none_equals_offline_bit_for_bit(run_a, offline):
 
 
 #: the topics of the shared-estimator runs compared with ``aftdo sim`` bit for bit, as
-#: recorded in the bag
+#: recorded in the bag (the recorder is a reliable subscriber the run waits for; a live
+#: probe in the test process fell behind the graph on a machine at load 40)
 RECORDED_SHARED = ['sim/odom', 'sim/rotor_speed', 'sensors/odom', 'estimator/odom',
                    'estimator/gyro_bias', 'observer/disturbance', 'control/attitude_setpoint',
                    'control/thrust_setpoint', 'control/motor_cmd', 'sim/motor_cmd']
-#: ... and as a live subscriber (the probe) receives them (a probe of every topic falls
-#: behind the graph on a loaded machine and holds the nodes' DDS teardown)
-PROBED_SHARED = ['sim/odom', 'estimator/odom', 'control/motor_cmd']
 
 
 def _bag_arrays(bag, names) -> dict:
@@ -267,7 +265,8 @@ def _shared_run(tmp_path_factory, name, scenario, duration, compose):
                                out=str(out), duration=duration, estimator='shared',
                                domain_id=graph_util.fresh_domain(), record=True,
                                compose=compose)
-    return graph_util.run_probed(cfg, PROBED_SHARED, timeout=150.0)
+    res = launcher.run_graph(cfg, timeout=300.0)
+    return res, _bag_arrays(res.bag, RECORDED_SHARED) if res.bag else {}
 
 
 @pytest.fixture(scope='module')
@@ -342,8 +341,7 @@ def _check_shared(run, off, sc, composed: bool) -> None:
             print(f'teardown hung (all output written): {hung}')
         assert all(res.stats.get(n, {}).get('closed') for n in hung), hung
     assert off.info['estimator'] == 'shared' and off.n == round(sc.duration / sc.control_dt)
-    _assert_equals_offline(data, off, PROBED_SHARED, sc)
-    _assert_equals_offline(_bag_arrays(res.bag, RECORDED_SHARED), off, RECORDED_SHARED, sc)
+    _assert_equals_offline(data, off, RECORDED_SHARED, sc)
     # the run names its estimator (run/info in the bag), the bag holds every estimate
     # and the mode switches of the offline run
     bag = {'/run/info': [], '/estimator/odom': [], '/control/mode': []}
@@ -355,7 +353,7 @@ def _check_shared(run, off, sc, composed: bool) -> None:
     assert [json.loads(msg.data) for msg in bag['/control/mode']] == off.mode_events
 
 
-@pytest.mark.timeout(400)      # a graph run, the offline run and the bag read
+@pytest.mark.timeout(600)      # a graph run, the offline run and the bag read
 @pytest.mark.parametrize('composed', [False, True], ids=['separate', 'composed'])
 def test_lockstep_shared_estimator_equals_offline_bit_for_bit(request, composed):
     """``--estimator shared``, paper_b across its fault: the graph's every probed array
@@ -367,7 +365,7 @@ def test_lockstep_shared_estimator_equals_offline_bit_for_bit(request, composed)
     _check_shared(run, off, sc, composed)
 
 
-@pytest.mark.timeout(400)
+@pytest.mark.timeout(600)
 @pytest.mark.parametrize('composed', [False, True], ids=['separate', 'composed'])
 def test_lockstep_shared_motor_loss_equals_offline_bit_for_bit(request, composed):
     """``--estimator shared`` through a complete motor loss: isolation, the switch to the
