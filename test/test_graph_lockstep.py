@@ -10,7 +10,7 @@ the same nodes seen from outside, the same counts in the bag. These runs pass
 
 The shared estimator (``--estimator shared``, the default; six nodes): paper_b
 to 9.0 s and scenario A with its motor loss moved to 2 s, each in separate
-processes and composed, every probed array equal to ``aftdo sim`` bit for bit
+processes and composed, every recorded array (the bag) equal to ``aftdo sim`` bit for bit
 (estimate and gyro bias, d_hat, setpoints, commands, state; odometry as its
 subscribers decode it, the round trip the offline loops model,
 ``core.stages.odometry_wire``).
@@ -237,7 +237,7 @@ def _estimates(off, sc) -> tuple:
 
 
 def _assert_equals_offline(data: dict, off, probed, sc=None) -> None:
-    """Every probed topic's stamps and values equal the offline run's, bit for bit
+    """Every given topic's stamps and values equal the offline run's, bit for bit
     (odometry as its subscribers decode it; position-rate topics on the position ticks)."""
     n = off.n
     pt = np.flatnonzero(off.position_tick)
@@ -356,7 +356,7 @@ def _check_shared(run, off, sc, composed: bool) -> None:
 @pytest.mark.timeout(600)      # a graph run, the offline run and the bag read
 @pytest.mark.parametrize('composed', [False, True], ids=['separate', 'composed'])
 def test_lockstep_shared_estimator_equals_offline_bit_for_bit(request, composed):
-    """``--estimator shared``, paper_b across its fault: the graph's every probed array
+    """``--estimator shared``, paper_b across its fault: the graph's every recorded array
     (estimate, gyro bias, d_hat, setpoints, commands, state) is ``aftdo sim``'s, bit for
     bit, in separate processes and composed."""
     run = request.getfixturevalue('run_shared_composed' if composed else 'run_shared')
@@ -369,7 +369,7 @@ def test_lockstep_shared_estimator_equals_offline_bit_for_bit(request, composed)
 @pytest.mark.parametrize('composed', [False, True], ids=['separate', 'composed'])
 def test_lockstep_shared_motor_loss_equals_offline_bit_for_bit(request, composed):
     """``--estimator shared`` through a complete motor loss: isolation, the switch to the
-    reduced-attitude mode at the same tick and every probed array bit for bit."""
+    reduced-attitude mode at the same tick and every recorded array bit for bit."""
     run = request.getfixturevalue('run_loss_composed' if composed else 'run_loss')
     off, sc = request.getfixturevalue('offline_loss')
     assert off.mode_events and LOSS_T < off.mode_events[0]['t'] < LOSS_DURATION - 0.5
