@@ -33,13 +33,15 @@ def test_launcher_builds_one_container_with_each_nodes_command_line(tmp_path):
     comp = launcher.Graph(launcher.GraphConfig(scenario='paper_b', out=str(tmp_path / 'a'),
                                                domain_id=60, compose=True,
                                                params={'sim_node': {'hold_s': 1.0}}))
-    # the default estimator is none: no estimator_node (registry.graph_nodes)
-    running = [n for n in launcher.GRAPH_NODES if n != 'estimator_node']
+    # the default estimator is shared: estimator_node runs (registry.graph_nodes)
+    running = list(launcher.GRAPH_NODES)
+    assert 'estimator_node' in running
     assert sep.processes == ['recorder_node'] + running
     assert comp.processes == ['recorder_node', CONTAINER]
-    shared = launcher.Graph(launcher.GraphConfig(scenario='paper_b', out=str(tmp_path / 'b'),
-                                                 domain_id=60, estimator='shared'))
-    assert shared.processes == ['recorder_node'] + list(launcher.GRAPH_NODES)
+    raw = launcher.Graph(launcher.GraphConfig(scenario='paper_b', out=str(tmp_path / 'b'),
+                                              domain_id=60, estimator='none'))
+    assert raw.processes == ['recorder_node'] + [n for n in launcher.GRAPH_NODES
+                                                 if n != 'estimator_node']
     assert comp.lead == CONTAINER and sep.lead == 'sim_node'
     from aftdo_ros.nodes.container import parse_argv
     argv = comp.node_argv(CONTAINER)
@@ -97,13 +99,15 @@ def test_launcher_leaves_the_without_nodes_out_of_the_container(tmp_path):
                                without=['position_node', 'attitude_node'])
     g = launcher.Graph(cfg)
     assert g.processes == ['recorder_node', CONTAINER]
-    assert g.names == ['sim_node', 'fault_injector_node', 'observer_node', 'recorder_node']
+    # the default estimator (shared): estimator_node runs with the nodes that stay
+    assert g.names == ['sim_node', 'fault_injector_node', 'estimator_node', 'observer_node',
+                       'recorder_node']
     specs = dict(parse_argv(g.node_argv(CONTAINER)[len(launcher.node_command(CONTAINER)):]))
-    assert list(specs) == ['sim_node', 'fault_injector_node', 'observer_node']
+    assert list(specs) == ['sim_node', 'fault_injector_node', 'estimator_node', 'observer_node']
     sim_args = ' '.join(specs['sim_node'])
     assert 'absent_nodes:=' in sim_args and 'position_node' in sim_args
     separate = launcher.Graph(launcher.GraphConfig(
         scenario='paper_b', controller='aftdo', mode='lockstep', out=str(tmp_path / 'p'),
         domain_id=42, without=['position_node', 'attitude_node']))
     assert separate.processes == ['recorder_node', 'sim_node', 'fault_injector_node',
-                                  'observer_node']
+                                  'estimator_node', 'observer_node']

@@ -4,14 +4,19 @@ The loop calls the stages of :mod:`aftdo_ros.core.pipeline` in exactly the tick
 order of docs/internals.md (the lockstep graph's order), so an offline run and
 a lockstep run of the same scenario and seed agree::
 
-    y     = injector.measure(t_k, plant.state[:13])
-    y_hat = estimator.update(t_k, y, cmd_prev)    # the shared estimate, or y ('none')
+    y     = injector.measure(t_k, wire(plant.state[:13]))
+    y_hat = estimator.update(t_k, wire(y), cmd_prev)  # the shared estimate, or y ('none')
     d_hat = observer.update(t_k, y_hat, cmd_prev)
     if k % (Tp/Tc) == 0: q_d, f = position.update(t_k, y_hat, d_hat)
     cmd   = attitude.update(t_k, y_hat, d_hat, q_d, f)
     app   = injector.actuate(t_k, cmd); w = injector.wind(t_k)
     record tick k (state, d_true at t_k, ...); plant.advance(app, cmd, w)
 
+``wire`` is ``stages.odometry_wire``: a state as a node decodes it from the
+``nav_msgs/Odometry`` of ``sim/odom`` or ``sensors/odom`` (the world velocity
+rotated to the body frame and back, a few ulp), so the stages compute on the
+bits the lockstep graph's nodes receive; the estimator stage puts its estimate
+through the same wire (``estimator/odom``).
 ``cmd_prev`` at the first tick is the hover command (the plant starts in a
 trimmed hover). Deterministic for a given scenario seed (the only random
 elements are the injector's seeded noise/turbulence).
@@ -42,7 +47,7 @@ from aftdo_ros.core import closedloop
 from aftdo_ros.core.loss import CODE_NONFINITE, LossMonitor
 from aftdo_ros.core.metrics import compute_metrics, saturation_limit
 from aftdo_ros.core.pipeline import (AttitudeStage, EstimatorStage, InjectorStage,
-                                     ObserverStage, PlantStage, PositionStage)
+                                     ObserverStage, odometry_wire, PlantStage, PositionStage)
 from aftdo_ros.core.registry import check_controller, check_observer
 from aftdo_ros.core.run import RunData, TickRecord
 
@@ -197,8 +202,9 @@ def simulate(scenario, controller: str = 'aftdo', observer: Optional[str] = None
     for k in range(N):
         t = k * Tc
         x = plant.state
-        y = inj.measure(t, x[:13])
-        y_hat = est.update(t, y, cmd_prev)
+        # the odometry wires: sim/odom to the injector, sensors/odom to its reader
+        y = inj.measure(t, odometry_wire(x))
+        y_hat = est.update(t, odometry_wire(y), cmd_prev)
         d_hat = obs.update(t, y_hat, cmd_prev)
         dec = obs.isolation
         if dec is not None:
