@@ -13,8 +13,8 @@ from aftdo_ros import __version__
 from aftdo_ros.commands.status import guard
 
 # Order shown in --help.
-COMMANDS = ['sim', 'run', 'campaign', 'analyze', 'report', 'compare', 'fault', 'goto', 'bag',
-            'bench']
+COMMANDS = ['sim', 'run', 'campaign', 'analyze', 'report', 'compare', 'tune', 'fault', 'goto',
+            'bag', 'bench']
 
 
 def build_parser() -> argparse.ArgumentParser:

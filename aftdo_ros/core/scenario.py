@@ -17,8 +17,8 @@ A scenario is a YAML mapping (``config/scenarios/<name>.yaml``)::
     wind: {kind: constant, velocity: [2.0, 1.0, 0.0]}  # or a list of wind specs
     faults: [ {kind: loe, motor: 2, efficiency: 0.9, start: 8.5}, ... ]
     limits: {tilt_max_deg: 35.0, saturation_limit_s: 2.0}
-    gains:                        # per family, per loop (defaults in controllers/laws.py)
-      aftdo: {position: {k: 5.0}, attitude: {k: 60.0}}
+    gains:                        # per family, per loop (defaults in controllers/laws.py,
+      aftdo: {position: {k: 5.0}, attitude: {k: 60.0}}   # then config/gains/<family>.yaml)
     observers:                    # per observer, constructor keywords
       aftdo: {L_min: 5.0, mu: 0.01}
     command_filter: 40.0          # optional: command-filter bandwidth (rad/s), attitude.py
@@ -36,6 +36,13 @@ start of the actuator and sensor faults other than ``sensor_noise``.
 every sigma (0: no noise); ``model='exact'`` (``--model exact``) gives the
 controllers the plant's own parameters.
 
+Gains and observer parameters: the scenario's ``gains:`` and ``observers:``
+replace, key by key, the tuned files ``config/gains/<family>.yaml`` of the
+scenario's preset (``core.gainfiles``, docs/tuning.md), which replace the
+built-in defaults; ``Scenario.gains`` and ``Scenario.observers`` hold the
+layered result and ``Scenario.gains_files`` the files applied
+(``load_scenario(shipped_gains=False)``: none, the built-in defaults).
+
 Fault and wind specs are the format of docs/internals.md, parsed here once by
 the fault package's parser (``core.faults.schedule.validate_spec``) into typed,
 frozen specs (``core.faults.specs``): ``Scenario.faults`` and ``Scenario.wind``
@@ -50,7 +57,7 @@ from typing import Any, Optional
 
 import numpy as np
 
-from aftdo_ros.core import paths, registry
+from aftdo_ros.core import gainfiles, paths, registry
 from aftdo_ros.core.checks import finite_real, integer, is_finite_real
 from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.faults.noise import GROUPS, UNITS, parse_noise
@@ -102,6 +109,7 @@ class Scenario:
     model: dict = field(default_factory=dict)   # factors of MODEL_KEYS; {} = exact
     explicit_fault_time: Optional[float] = None
     estimator: str = registry.DEFAULT_ESTIMATOR   # the controllers' and observer's input
+    gains_files: dict = field(default_factory=dict)   # {family: path} of core.gainfiles
 
     # ---------------------------------------------------------------- rates
     @property
@@ -252,6 +260,7 @@ class Scenario:
             'noise': self.describe_noise(),
             'model': self.describe_model(),
             'estimator': self.estimator,
+            'gains_files': dict(self.gains_files),
             'reference': copy.deepcopy(self.reference),
             'faults': [f.to_dict() for f in self.faults],
             'wind': [w.to_dict() for w in self.wind],
@@ -356,10 +365,31 @@ def _parse_model(v) -> dict:
     return out
 
 
+def _check_layered(gains: dict, observers: dict, files: dict, preset: str) -> None:
+    """Validate the scenario's sections layered on the gains files (the combination)."""
+    for fam, path in files.items():
+        for loop, values in gains.get(fam, {}).items():
+            gain_array(loop, fam, values, where=f'gains.{fam}.{loop} (on {path})',
+                       preset=preset)
+    for obs, kw in observers.items():
+        kw = dict(kw)
+        kw.pop('equal_bandwidth', None)
+        try:
+            make_observer(obs, kw)
+        except ConfigError as exc:
+            raise ConfigError(f'observers.{obs} (on the gains files): {exc}') from None
+
+
 def scenario_from_dict(data: dict, source: str = 'scenario', preset: Optional[str] = None,
                        seed: Optional[int] = None, duration: Optional[float] = None,
-                       name: Optional[str] = None) -> Scenario:
-    """Validate a scenario mapping (see the module docstring) and load its preset."""
+                       name: Optional[str] = None, shipped_gains: bool = True,
+                       gains_dir=None) -> Scenario:
+    """Validate a scenario mapping (see the module docstring) and load its preset.
+
+    ``shipped_gains``: layer the tuned gains files of ``gains_dir`` (default
+    ``config/gains``) under the scenario's ``gains:`` and ``observers:``
+    (:func:`aftdo_ros.core.gainfiles.apply`); False: the built-in defaults.
+    """
     data = _mapping(data, source)
     for key in data:
         if key not in KNOWN_KEYS:
@@ -422,6 +452,11 @@ def scenario_from_dict(data: dict, source: str = 'scenario', preset: Optional[st
             msg = str(exc)
             raise ConfigError(msg if msg.startswith('observers.') else
                               f'observers.{obs}: {msg}') from None
+    gains_files = {}
+    if shipped_gains:
+        gains, observers, gains_files = gainfiles.apply(params.name, gains, observers,
+                                                        gains_dir)
+        _check_layered(gains, observers, gains_files, params.name)
     faults = fault_specs(data.get('faults'), 'faults')
     wind = fault_specs(data.get('wind'), 'wind')
     noise = parse_noise(data.get('noise'))
@@ -438,7 +473,7 @@ def scenario_from_dict(data: dict, source: str = 'scenario', preset: Optional[st
         command_filter=_num(data, 'command_filter', 'scenario', 40.0, positive=True),
         description=str(data.get('description', '')),
         source=str(source), params=params, noise=noise, model=model,
-        explicit_fault_time=t_f,
+        explicit_fault_time=t_f, gains_files=gains_files,
         estimator=registry.check_estimator(data.get('estimator', registry.DEFAULT_ESTIMATOR)))
     if ref_p is None:
         ref_p = [float(v) for v in scen.reference_at(0.0)[0]]
@@ -453,7 +488,8 @@ def scenario_from_dict(data: dict, source: str = 'scenario', preset: Optional[st
 
 def load_scenario(name_or_path: str, preset: Optional[str] = None, seed: Optional[int] = None,
                   duration: Optional[float] = None, noise_scale: Optional[float] = None,
-                  model: Optional[str] = None, estimator: Optional[str] = None) -> Scenario:
+                  model: Optional[str] = None, estimator: Optional[str] = None,
+                  shipped_gains: bool = True, gains_dir=None) -> Scenario:
     """Load and validate a scenario by name (``config/scenarios/``) or path.
 
     Parameters
@@ -468,6 +504,9 @@ def load_scenario(name_or_path: str, preset: Optional[str] = None, seed: Optiona
         ``'exact'``: the controllers' model is the plant (``'scenario'``: as written).
     estimator : str, optional
         ``'shared'`` or ``'none'`` (overrides the scenario's ``estimator:``).
+    shipped_gains, gains_dir : optional
+        Apply the tuned gains files (default: those of ``config/gains``); see
+        :func:`scenario_from_dict`.
 
     Raises
     ------
@@ -476,5 +515,6 @@ def load_scenario(name_or_path: str, preset: Optional[str] = None, seed: Optiona
     """
     data, path = paths.load_yaml('scenarios', name_or_path)
     scen = scenario_from_dict(data, source=path.stem, preset=preset, seed=seed,
-                              duration=duration, name=None)
+                              duration=duration, name=None, shipped_gains=shipped_gains,
+                              gains_dir=gains_dir)
     return scen.with_benchmark(noise_scale=noise_scale, model=model, estimator=estimator)

@@ -1,0 +1,17 @@
+# Training case of `aftdo tune` (docs/tuning.md): the no-fault hover. Scores the
+# tracking error under noise and wind, the command noise and the rotor-saturation
+# time. Not a benchmark scenario: its seeds and conditions are disjoint from paper_b's.
+name: train_hover
+description: "Tuning: no-fault hover at 5 m in a constant wind (not a benchmark case)"
+preset: realistic
+duration: 8.0
+seed: 101
+rates: {plant_dt: 0.001, control_hz: 250.0, position_hz: 50.0}
+reference: {kind: hover, position: [0.0, 0.0, 5.0], yaw: 0.0}
+limits: {tilt_max_deg: 35.0, saturation_limit_s: 2.0}
+# Benchmark noise and model mismatch of paper_b (docs/faults.md#sensor-noise).
+noise: {position: 0.005, velocity: 0.010, attitude: 0.002, body_rate: 0.003}
+model: {mass: 1.10, inertia: 0.85, k_f: 0.95, motor_time_constant: 1.5}
+estimator: shared
+wind:
+  - {kind: constant, velocity: [1.0, -1.5, 0.0]}
