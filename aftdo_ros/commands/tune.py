@@ -16,11 +16,11 @@ import sys
 from aftdo_ros.commands.output import add_force_flag, add_json_flag
 from aftdo_ros.commands.status import EXIT_FAILED, EXIT_OK
 from aftdo_ros.core.errors import ConfigError
-from aftdo_ros.core.registry import CONTROLLERS, OBSERVER_CHOICES
+from aftdo_ros.core.registry import CONTROLLERS, OBSERVER_CHOICES, check_controller
 from aftdo_ros.utils import print_json
 
-#: Default evaluation budget (the same for every family; docs/tuning.md#budget).
-DEFAULT_BUDGET = 320
+#: Default evaluation budget (the same for every family; docs/tuning.md#procedure-and-budget).
+DEFAULT_BUDGET = 240
 
 
 def add_parser(subparsers) -> None:
@@ -45,7 +45,7 @@ def add_parser(subparsers) -> None:
     p.add_argument('--seed', type=int, default=0, metavar='S',
                    help='seed of the differential evolution (default 0)')
     p.add_argument('--out', default=None, metavar='FILE',
-                   help='gains file to write (e.g. config/gains/FAMILY.yaml); required '
+                   help='gains file to write (e.g. config/gains/<family>.yaml); required '
                         'unless --check')
     p.add_argument('--workers', type=int, default=1, metavar='W',
                    help='processes scoring a generation (default 1; the result does not '
@@ -57,7 +57,7 @@ def add_parser(subparsers) -> None:
                         'observers)')
     p.add_argument('--gains', default=None, metavar='FILE',
                    help='with --check: the gains file (default the shipped '
-                        'config/gains/FAMILY.yaml)')
+                        'config/gains/<family>.yaml)')
     p.add_argument('--tolerance', type=float, default=None, metavar='F',
                    help='with --check: largest cost decrease allowed, a fraction '
                         '(default 0.01)')
@@ -89,30 +89,32 @@ def _fmt(v, digits=4) -> str:
     return 'n/a' if v is None else f'{v:.{digits}f}'
 
 
+def _row(name: str, r: dict, base: bool = False) -> str:
+    dcost = '' if base else f"{r['cost_change_pct']:+7.2f}%"
+    dov = None if base else r['overshoot_change_pct']
+    flag = '' if base else ('  BEATS THE FILE' if r['beats'] else '')
+    return (f"{name:32s} {_fmt(r['cost']):>8s} {dcost:>8s} {_fmt(r['overshoot_pct'], 3):>7s} "
+            f"{'' if base else ('n/a' if dov is None else f'{dov:+6.1f}%'):>7s} "
+            f"{_fmt(r['fault_response_pct'], 3):>7s} {1000 * r['rms_m']:6.2f} "
+            f"{r['var_rad_s']:6.1f} {r['sat_s']:6.3f} {r['lost']:4d} "
+            f"{'yes' if r['feasible'] else 'NO':>4s}{flag}")
+
+
 def check_table(res: dict) -> str:
     """The readable table of a check (``procedure.check``)."""
-    b = res['base']
     lines = [f"check {res['family']} (observer {res['observer']}) {res['file']}: "
-             f"{res['cases']} training flights; fails on a cost "
-             f"{100 * res['tolerance']:g} % or an overshoot "
-             f"{100 * res['overshoot_tolerance']:g} % below the file's",
-             f"{'variant':34s} {'cost':>8s} {'d cost':>8s} {'overshoot':>9s} "
-             f"{'d ovs':>7s} {'resp %':>7s} {'var':>6s} {'lost':>4s}",
-             f"{'(the file)':34s} {_fmt(b['cost']):>8s} {'':>8s} "
-             f"{_fmt(b['overshoot_pct'], 3):>9s} {'':>7s} "
-             f"{_fmt(b['fault_response_pct'], 3):>7s} {b['var_rad_s']:6.1f} {b['lost']:4d}"]
-    for r in res['rows']:
-        dov = r['overshoot_change_pct']
-        lines.append(
-            f"{r['variant']:34s} {_fmt(r['cost']):>8s} {r['cost_change_pct']:+7.2f}% "
-            f"{_fmt(r['overshoot_pct'], 3):>9s} "
-            f"{'n/a' if dov is None else f'{dov:+6.1f}%':>7s} "
-            f"{_fmt(r['fault_response_pct'], 3):>7s} {r['var_rad_s']:6.1f} {r['lost']:4d}"
-            + ('  BEATS THE FILE' if r['beats'] else ''))
+             f"{res['cases']} training flights (means); a variant beats the file with a cost "
+             f"{100 * res['tolerance']:g} % lower, or within the constraints (feas) an "
+             f"overshoot {100 * res['overshoot_tolerance']:g} % lower",
+             f"{'variant':32s} {'cost':>8s} {'d cost':>8s} {'ovs %':>7s} {'d ovs':>7s} "
+             f"{'resp %':>7s} {'rms mm':>6s} {'var':>6s} {'sat s':>6s} {'lost':>4s} "
+             f"{'feas':>4s}",
+             _row('(the file)', res['base'], base=True)]
+    lines += [_row(r['variant'], r) for r in res['rows']]
     rep = res.get('reproduced')
     lines.append(f"file's recorded cost {_fmt(res.get('file_cost'))}, scored now "
-                 f"{_fmt(b['cost'])}" + ('' if rep is None else
-                                         (' (reproduced)' if rep else ' (NOT reproduced)')))
+                 f"{_fmt(res['base']['cost'])}"
+                 + ('' if rep is None else (' (reproduced)' if rep else ' (NOT reproduced)')))
     lines.append('check: ok, no variant beats the file' if res['ok']
                  else 'check: FAILED, a variant beats the file')
     return '\n'.join(lines)
@@ -121,9 +123,9 @@ def check_table(res: dict) -> str:
 def run(args) -> int:
     """Tune or check; print the result; return the exit code (0, 1 check failed, 2 bad
     input)."""
-    from aftdo_ros.core import gainfiles, registry   # numba: paid by this verb only
-    from aftdo_ros.tuning import procedure
-    family = registry.check_controller(args.family, 'tune: family')
+    from aftdo_ros.tuning import procedure   # numba: paid by this verb only
+    gainfiles = procedure.gainfiles
+    family = check_controller(args.family, 'tune: family')
     if args.duration is not None and not args.duration > 0:
         raise ConfigError(f'tune: --duration: must be > 0, got {args.duration!r}')
     if args.check:
@@ -144,6 +146,7 @@ def run(args) -> int:
         return EXIT_OK if res['ok'] else EXIT_FAILED
     if args.gains or args.tolerance is not None:
         raise ConfigError('tune: --gains and --tolerance go with --check')
+    procedure.arguments(family, args.observer, args.budget, args.workers)
     out = _out_path(args)
     print(f'tune {family}: budget {args.budget}, seed {args.seed} ...', file=sys.stderr)
     content = procedure.tune_family(family, args.observer, budget=args.budget,

@@ -14,20 +14,24 @@ Cost of one flight (each term dimensionless; :data:`WEIGHTS` names them)::
         + P_VAR max(var / U_MAX - 1, 0) + P_SAT sat / SAT_REF
         + lost (P_LOST + P_LOST (1 - t_lost / T))
 
-- ``rms``: RMS of the 3-D true position error over the run (m);
+- ``rms``: RMS of the 3-D true position error from ``SETTLE_S`` (1 s) on (m; the
+  first second is the start-up from a windless trim, the same for every family);
 - ``response``: the largest 3-D deviation of the position error from its mean
   over the last second before the fault, over [t_f, t_f + 10 s] (m; 0 without a
   fault); an offset already there before the fault is not counted;
 - ``var``: mean over ticks of ``sum_i |omega_cmd_i(k) - omega_cmd_i(k-1)|``
   (rad/s per tick, the metrics' ``control_variation_rad_s``): command noise,
   with a steep penalty above ``U_MAX``;
-- ``sat``: time with any rotor command at a speed limit (s, the metrics'
-  ``saturation_time_s``);
+- ``sat``: time with any rotor command at a speed limit from ``SETTLE_S`` on (s,
+  the metrics' ``saturation_time_s`` without the start-up);
 - a loss of control (the simulator's rule) adds ``P_LOST`` plus up to ``P_LOST``
   more the earlier it happens (the flight stops there).
 
 The cost of a candidate is the mean of ``J`` over the cases. The same cases,
-weights and references for every family.
+weights and references for every family. The fault response carries the
+largest weight (the benchmark scores it); ``var <= U_MAX``, ``sat <= SAT_MAX``
+and no loss of control are the constraints a flight is *feasible* under
+(:func:`feasible`, used by ``aftdo tune --check``).
 """
 import math
 import time
@@ -36,6 +40,7 @@ from typing import Sequence
 
 import numpy as np
 
+from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.scenario import load_scenario
 from aftdo_ros.core.simulator import simulate
 
@@ -46,8 +51,12 @@ TRAINING_SEEDS = (101, 102)
 #: The benchmark's seeds: a training seed must not be one of them.
 BENCHMARK_SEEDS = tuple(range(1, 11))
 #: References and penalty weights of the cost (see the module docstring).
-WEIGHTS = {'E_RMS': 0.02, 'E_RESPONSE': 0.05, 'U_REF': 100.0, 'U_MAX': 40.0, 'P_VAR': 5.0,
+WEIGHTS = {'E_RMS': 0.02, 'E_RESPONSE': 0.01, 'U_REF': 100.0, 'U_MAX': 40.0, 'P_VAR': 5.0,
            'SAT_REF': 0.2, 'P_SAT': 5.0, 'P_LOST': 100.0}
+#: Start-up excluded from ``rms`` and ``sat`` (s).
+SETTLE_S = 1.0
+#: Longest saturation of a feasible flight (s; the benchmark's 0.2 s before the fault).
+SAT_MAX = 0.2
 #: Fault-response window after the fault (s) and pre-fault averaging window (s).
 RESPONSE_WINDOW_S = 10.0
 PRE_FAULT_S = 1.0
@@ -63,7 +72,6 @@ def training_cases(scenarios: Sequence[str] = TRAINING_SCENARIOS,
     """
     bad = sorted(set(int(s) for s in seeds) & set(BENCHMARK_SEEDS))
     if bad:
-        from aftdo_ros.core.errors import ConfigError   # only on this error path
         raise ConfigError(f'tune: training seeds must be disjoint from the benchmark\'s '
                           f'1-10, got {bad}')
     cases = []
@@ -82,7 +90,9 @@ def flight_terms(res, scenario) -> dict:
     t = res.t
     err = res.pos_true - res.pos_ref
     n = len(t)
-    rms = float(np.sqrt(np.mean(np.sum(err ** 2, axis=1)))) if n else math.inf
+    late = t >= SETTLE_S
+    rms = (float(np.sqrt(np.mean(np.sum(err[late] ** 2, axis=1)))) if np.any(late)
+           else math.inf)
     response = 0.0
     t_f = scenario.fault_time
     if t_f is not None and n:
@@ -96,7 +106,7 @@ def flight_terms(res, scenario) -> dict:
     p = scenario.params
     lo, hi = p.omega_min, p.omega_max
     at = np.any((cmd <= lo * (1 + 1e-6)) | (cmd >= hi * (1 - 1e-6)), axis=1)
-    sat = float(np.count_nonzero(at) * scenario.control_dt)
+    sat = float(np.count_nonzero(at & late) * scenario.control_dt)
     loc = res.loss_of_control or {}
     lost = bool(loc.get('lost')) or not np.all(np.isfinite(err))
     t_lost = loc.get('time_s')
@@ -117,6 +127,13 @@ def flight_cost(terms: dict, duration: float) -> float:
     j += w['P_VAR'] * max(terms['var_rad_s'] / w['U_MAX'] - 1.0, 0.0)
     j += w['P_SAT'] * terms['sat_s'] / w['SAT_REF']
     return float(j) if math.isfinite(j) else 2.0 * w['P_LOST']
+
+
+def feasible(terms: dict) -> bool:
+    """The flight keeps the constraints: no loss of control, ``var <= U_MAX``,
+    ``sat <= SAT_MAX``."""
+    return (not terms['lost'] and terms['var_rad_s'] <= WEIGHTS['U_MAX']
+            and terms['sat_s'] <= SAT_MAX)
 
 
 class Objective:
@@ -172,7 +189,8 @@ def summary(flights: list) -> dict:
     """Mean cost, mean terms and (with metrics) mean overshoot / fault response over the
     fault cases of :meth:`Objective.flights`."""
     out = {'cost': float(np.mean([f['cost'] for f in flights])),
-           'lost': int(sum(bool(f['terms']['lost']) for f in flights))}
+           'lost': int(sum(bool(f['terms']['lost']) for f in flights)),
+           'feasible': all(feasible(f['terms']) for f in flights)}
     for key in ('rms_m', 'response_m', 'var_rad_s', 'sat_s'):
         out[key] = float(np.mean([f['terms'][key] for f in flights]))
     ms = [f['metrics'] for f in flights if 'metrics' in f]

@@ -7,8 +7,9 @@ before and after, training scenarios and seeds, budget, optimiser and seed,
 package version, git commit, date). :func:`check` scores a gains file with
 each tuned parameter at 0.7 and 1.3 times its value, one at a time, and with
 each other observer the family's law can use (its shipped parameters), and
-says whether any of them lowers the cost by more than a tolerance, or the
-mean overshoot of the fault cases by more than 10 % (docs/tuning.md#check).
+says whether any of them lowers the cost by more than a tolerance, or, keeping
+the constraints (``objective.feasible``), the mean overshoot of the fault
+cases by more than 10 % (docs/tuning.md#check).
 """
 import datetime
 import math
@@ -55,7 +56,7 @@ def _observer(family: str, observer) -> str:
     return name
 
 
-def tune_family(family: str, observer=None, budget: int = 320, seed: int = 0,
+def tune_family(family: str, observer=None, budget: int = 240, seed: int = 0,
                 duration=None, scenarios=obj.TRAINING_SCENARIOS, seeds=obj.TRAINING_SEEDS,
                 workers: int = 1) -> dict:
     """Tune ``family`` (with ``observer``, default its own) and return the gains file's
@@ -79,10 +80,7 @@ def tune_family(family: str, observer=None, budget: int = 320, seed: int = 0,
     workers : int
         Processes scoring a generation (the result does not depend on it).
     """
-    family = registry.check_controller(family, 'tune: family')
-    observer = _observer(family, observer)
-    budget = _positive(budget, 'budget')
-    workers = _positive(workers, 'workers')
+    family, observer, budget, workers = arguments(family, observer, budget, workers)
     cases = obj.training_cases(scenarios, seeds, duration=duration)
     space = Space(family, observer, cases[0])
     objective = obj.Objective(family, observer, cases)
@@ -119,6 +117,14 @@ def tune_family(family: str, observer=None, budget: int = 320, seed: int = 0,
     return content
 
 
+def arguments(family: str, observer, budget, workers) -> tuple:
+    """Checked ``(family, observer, budget, workers)`` of a tuning (ConfigError naming the
+    bad one)."""
+    family = registry.check_controller(family, 'tune: family')
+    return family, _observer(family, observer), _positive(budget, 'budget'), \
+        _positive(workers, 'workers')
+
+
 def _positive(value, name: str) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
         raise ConfigError(f'tune: --{name}: must be an integer >= 1, got {value!r}')
@@ -147,7 +153,8 @@ def check(path, family=None, duration=None, tolerance: float = COST_TOLERANCE,
         Shorten the training cases (tests); default the file's training duration.
     tolerance, overshoot_tolerance : float
         A variant fails the check when its cost is below ``(1 - tolerance)`` times the
-        file's, or its mean overshoot below ``(1 - overshoot_tolerance)`` times.
+        file's, or when it keeps the constraints in every flight and its mean
+        overshoot is below ``(1 - overshoot_tolerance)`` times the file's.
     gains_dir : path, optional
         Folder of the shipped files giving the other observers' parameters.
 
@@ -201,9 +208,11 @@ def check(path, family=None, duration=None, tolerance: float = COST_TOLERANCE,
         ob, bo = row.get('overshoot_pct'), base.get('overshoot_pct')
         row['overshoot_change_pct'] = (None if ob is None or not bo
                                        else 100.0 * (ob / bo - 1.0))
-        beats = row['cost'] < (1.0 - tolerance) * base['cost']
-        if row['overshoot_change_pct'] is not None:
-            beats = beats or row['overshoot_change_pct'] < -100.0 * overshoot_tolerance
+        row['beats_cost'] = bool(row['cost'] < (1.0 - tolerance) * base['cost'])
+        row['beats_overshoot'] = bool(row['feasible'] and row['overshoot_change_pct'] is not None
+                                      and row['overshoot_change_pct']
+                                      < -100.0 * overshoot_tolerance)
+        beats = row['beats_cost'] or row['beats_overshoot']
         row['beats'] = bool(beats)
         ok = ok and not beats
     return {'family': family, 'observer': observer, 'file': str(path),

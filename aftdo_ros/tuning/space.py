@@ -5,18 +5,20 @@ Every family is tuned on a few physical parameters of its own law, per loop
 bandwidth of its observer when the law uses a disturbance estimate
 (docs/tuning.md#tunable-parameters):
 
-=============  ============================================  =====================
-family         law, per loop                                 observer
-=============  ============================================  =====================
-aftdo          ``delta`` ``k`` ``sigma`` (surface, reaching)  AFTDO ``L_min`` x2
-smc            ``delta`` ``k`` ``sigma``                     none
-smc_robust     ``delta`` ``k`` ``sigma`` ``eta_robust``      none
-adrc           ``w_c`` (the double pole)                     ESO ``w_o`` x2
-pid            ``kp`` ``kv`` ``ki``                          none
-=============  ============================================  =====================
+==========  ===================================================  ===================
+family      law, per loop                                        observer
+==========  ===================================================  ===================
+aftdo       ``delta`` ``k`` ``sigma`` (surface, reaching, power)  AFTDO ``L_min`` x2
+smc         ``delta`` ``k`` ``sigma``                            none
+smc_robust  ``delta`` ``k`` ``sigma`` ``eta_robust``             none
+adrc        ``w_c`` (double pole), ``w_o`` (its ESO states)      ESO ``w_o`` x2
+pid         ``kp`` ``kv`` ``ki``                                 none
+==========  ===================================================  ===================
 
 An observer parameter is tuned per channel group (translation x y z, rotation
-roll pitch yaw); the AFTDO's initial gain ``L0`` follows ``L_min``. Each
+roll pitch yaw); the AFTDO's initial gain ``L0`` follows ``L_min``. A key the
+gain array does not have (``controllers.laws.GAIN_KEYS``, ``DEFAULT_GAINS``) is
+not tuned. Each
 parameter ``p`` is searched in log space, ``p = p0 exp(x)`` with ``x`` in
 ``[-ln BOUND_FACTOR, ln BOUND_FACTOR]`` around its built-in default ``p0``
 (``controllers.laws.gain_array`` of the preset, the observer's parameters of
@@ -32,7 +34,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from aftdo_ros.core import registry
-from aftdo_ros.core.controllers.laws import G, gain_array
+from aftdo_ros.core.controllers.laws import DEFAULT_GAINS, G, gain_array
 from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.observers import make_observer
 from aftdo_ros.core.pipeline import observer_params
@@ -42,7 +44,7 @@ LAW_KEYS = {
     'aftdo': ('delta', 'k', 'sigma'),
     'smc': ('delta', 'k', 'sigma'),
     'smc_robust': ('delta', 'k', 'sigma', 'eta_robust'),
-    'adrc': ('w_c',),
+    'adrc': ('w_c', 'w_o'),
     'pid': ('kp', 'kv', 'ki'),
 }
 #: Families whose law uses the disturbance estimate (their observer is tuned too).
@@ -127,6 +129,8 @@ class Space:
         for loop in LOOPS:
             g = gain_array(loop, family, {}, preset=self.preset)
             for key in LAW_KEYS[family]:
+                if key not in G and key not in DEFAULT_GAINS[loop]:
+                    continue
                 col = G.get(key)
                 value = (float(np.mean(g[:, col])) if col is not None
                          else _law_default(loop, family, key, self.preset))
