@@ -23,8 +23,8 @@ from aftdo_ros.tuning import objective, optimiser, procedure
 from aftdo_ros.tuning.space import BOUND_FACTOR, Space
 
 SHIPPED = gainfiles.gains_dir()
-#: one short training flight: the fault (4.3 s) inside the 5.5 s
-QUICK = {'scenarios': ('train_loe_one',), 'seeds': (101,), 'duration': 5.5}
+#: one short training flight: the fault (3.3 s) inside the 4.5 s
+QUICK = {'scenarios': ('train_loe_one',), 'seeds': (101,), 'duration': 4.5}
 
 
 def _file(folder: Path, family='aftdo', preset='realistic', gains=None, observers=None,
@@ -185,23 +185,23 @@ def test_the_cost_penalises_a_lost_flight_and_command_noise():
 def test_the_budget_splits_into_evolution_and_pattern_search():
     assert optimiser._plan(1, 6) == (0, 0, 0)
     assert optimiser._plan(10, 6) == (0, 0, 9)
-    pop, gens, pattern = optimiser._plan(320, 8)
-    assert pop == 24 and 1 + pop * (gens + 1) + pattern == 320 and pattern >= 16
+    pop, gens, pattern = optimiser._plan(200, 8)
+    assert pop == 16 and 1 + pop * (gens + 1) + pattern == 200 and pattern >= 80
 
 
 def test_tuning_is_seeded_counted_and_lowers_the_cost():
-    """Differential evolution on (4 parameters of adrc, population 12, 1 generation)
-    plus the pattern search: the same seed gives the same file, any number of workers
-    the same result, the budget is never exceeded, the result is not worse."""
-    budget = 1 + 12 * 2 + 8
-    a = procedure.tune_family('adrc', budget=budget, seed=3, **QUICK)
-    b = procedure.tune_family('adrc', budget=budget, seed=3, workers=2, **QUICK)
+    """Differential evolution on pid (6 parameters, population 12, 1 generation) plus
+    the pattern search: the same seed gives the same file, any number of workers the
+    same result, the budget is never exceeded, the result is not worse."""
+    budget = 1 + 12 * 2 + 16
+    a = procedure.tune_family('pid', budget=budget, seed=3, **QUICK)
+    b = procedure.tune_family('pid', budget=budget, seed=3, workers=2, **QUICK)
     pa, pb = a['provenance'], b['provenance']
     assert pa['optimiser']['population'] == 12 and pa['optimiser']['generations'] == 1
     assert a['gains'] == b['gains'] and a['observers'] == b['observers']
     assert pa['cost_tuned'] == pb['cost_tuned'] <= pa['cost_default']
     assert pa['evaluations'] <= budget and pa['budget'] == budget
-    assert set(a['observers']) == {'eso'} and len(a['observers']['eso']['w_o']) == 6
+    assert a['observers'] == {} and set(a['gains']) == {'position', 'attitude'}
     assert pa['training']['seeds'] == [101] and pa['package_version']
     for key in ('date', 'git_commit', 'optimiser', 'parameters', 'wall_time_s'):
         assert key in pa
@@ -209,7 +209,7 @@ def test_tuning_is_seeded_counted_and_lowers_the_cost():
 
 def test_tune_writes_a_file_that_check_reproduces(tmp_path, capsys):
     out = tmp_path / 'pid.yaml'
-    code = cli.main(['tune', 'pid', '--budget', '13', '--duration', '5.5', '--out', str(out)])
+    code = cli.main(['tune', 'pid', '--budget', '13', '--duration', '4.5', '--out', str(out)])
     assert code == 0 and out.is_file()
     data = gainfiles.read(out)
     assert data['family'] == 'pid' and data['provenance']['budget'] == 13

@@ -20,7 +20,7 @@ from aftdo_ros.core.registry import CONTROLLERS, OBSERVER_CHOICES, check_control
 from aftdo_ros.utils import print_json
 
 #: Default evaluation budget (the same for every family; docs/tuning.md#procedure-and-budget).
-DEFAULT_BUDGET = 240
+DEFAULT_BUDGET = 200
 
 
 def add_parser(subparsers) -> None:

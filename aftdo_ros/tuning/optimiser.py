@@ -8,10 +8,11 @@ For a budget of ``N`` cost evaluations (every family gets the same ``N``):
    so the result does not depend on the number of workers, no gradient
    polish, the given seed) over the log-space bounds of
    :class:`~aftdo_ros.tuning.space.Space`, with a population of
-   ``POP_PER_PARAM`` members per parameter (at least 5, scipy's minimum) and
-   as many generations as ``N - 1 - N_pattern`` evaluations allow;
-3. a pattern search on what is left of the budget (at least ``N_pattern =
-   2 x params``, one sweep): each parameter in turn at 0.7 and 1.3 times its
+   ``POP_PER_PARAM`` (2) members per parameter (at least 5, scipy's minimum)
+   and as many whole generations as ``N - 1 - N_pattern`` evaluations allow;
+3. a pattern search on what is left of the budget (at least ``N_pattern``,
+   ``PATTERN_SHARE`` (40 %) of ``N`` and at least one sweep, ``2 x params``):
+   each parameter in turn at 0.7 and 1.3 times its
    value, a change kept when it lowers the cost, sweeps repeated until one
    changes nothing or the budget is spent. This is the move ``aftdo tune
    --check`` tries, so a tuning that finishes its sweep passes that check on
@@ -30,7 +31,9 @@ from scipy.stats import qmc
 from aftdo_ros.tuning.objective import Objective
 
 #: Population members per tuned parameter (the population is at least 5).
-POP_PER_PARAM = 3
+POP_PER_PARAM = 2
+#: Share of the budget kept for the pattern search.
+PATTERN_SHARE = 0.4
 #: Relative steps of the pattern search (and of ``--check``).
 STEPS = (0.7, 1.3)
 #: The optimiser's name in the provenance.
@@ -128,11 +131,12 @@ def _worker_cost(key: tuple) -> float:
 
 
 def _plan(budget: int, n_params: int) -> tuple:
-    """``(population, generations, pattern)``: the evaluation split of ``budget``."""
-    pattern = 2 * n_params
+    """``(population, generations, pattern)``: the evaluation split of ``budget``: the
+    pattern search keeps :data:`PATTERN_SHARE` of it (at least one sweep, ``2 n``), the
+    differential evolution whole generations of the rest."""
+    pattern = max(2 * n_params, int(round(PATTERN_SHARE * budget)))
     pop = max(5, POP_PER_PARAM * n_params)
-    de = budget - 1 - pattern
-    gens = de // pop - 1
+    gens = (budget - 1 - pattern) // pop - 1
     if gens < 0:
         return 0, 0, max(budget - 1, 0)
     return pop, gens, budget - 1 - pop * (gens + 1)

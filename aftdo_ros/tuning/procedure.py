@@ -56,7 +56,7 @@ def _observer(family: str, observer) -> str:
     return name
 
 
-def tune_family(family: str, observer=None, budget: int = 240, seed: int = 0,
+def tune_family(family: str, observer=None, budget: int = 200, seed: int = 0,
                 duration=None, scenarios=obj.TRAINING_SCENARIOS, seeds=obj.TRAINING_SEEDS,
                 workers: int = 1) -> dict:
     """Tune ``family`` (with ``observer``, default its own) and return the gains file's

@@ -4,7 +4,7 @@
 name: train_hover
 description: "Tuning: no-fault hover at 5 m in a constant wind (not a benchmark case)"
 preset: realistic
-duration: 8.0
+duration: 6.0
 seed: 101
 rates: {plant_dt: 0.001, control_hz: 250.0, position_hz: 50.0}
 reference: {kind: hover, position: [0.0, 0.0, 5.0], yaw: 0.0}

@@ -1,9 +1,9 @@
 # Training case of `aftdo tune` (docs/tuning.md): one rotor loses effectiveness.
-# Motor 1 at 85 % speed (72 % thrust) at 4.3 s, another wind than paper_b's.
+# Motor 1 at 85 % speed (72 % thrust) at 3.3 s, another wind than paper_b's.
 name: train_loe_one
-description: "Tuning: motor 1 at 85 % speed at 4.3 s, hover 5 m, constant wind (not a benchmark case)"
+description: "Tuning: motor 1 at 85 % speed at 3.3 s, hover 5 m, constant wind (not a benchmark case)"
 preset: realistic
-duration: 10.0
+duration: 8.0
 seed: 102
 rates: {plant_dt: 0.001, control_hz: 250.0, position_hz: 50.0}
 reference: {kind: hover, position: [0.0, 0.0, 5.0], yaw: 0.0}
@@ -15,4 +15,4 @@ estimator: shared
 wind:
   - {kind: constant, velocity: [-1.5, 1.0, 0.0]}
 faults:
-  - {kind: loe, motor: 1, efficiency: 0.85, start: 4.3}
+  - {kind: loe, motor: 1, efficiency: 0.85, start: 3.3}

@@ -2,9 +2,9 @@
 # effectiveness together with a pitch-rate gyro bias (paper_b's kind of combined
 # fault on other motors, at another time and magnitude).
 name: train_loe_two
-description: "Tuning: motors 3 and 4 at 88 % speed + q gyro bias at 4.7 s, hover 5 m, wind (not a benchmark case)"
+description: "Tuning: motors 3 and 4 at 88 % speed + q gyro bias at 3.7 s, hover 5 m, wind (not a benchmark case)"
 preset: realistic
-duration: 10.0
+duration: 8.0
 seed: 103
 rates: {plant_dt: 0.001, control_hz: 250.0, position_hz: 50.0}
 reference: {kind: hover, position: [0.0, 0.0, 5.0], yaw: 0.0}
@@ -16,6 +16,6 @@ estimator: shared
 wind:
   - {kind: constant, velocity: [1.5, 1.5, 0.0]}
 faults:
-  - {kind: loe, motor: 3, efficiency: 0.88, start: 4.7}
-  - {kind: loe, motor: 4, efficiency: 0.88, start: 4.7}
-  - {kind: sensor_bias, channel: q, value: -0.04, start: 4.7}
+  - {kind: loe, motor: 3, efficiency: 0.88, start: 3.7}
+  - {kind: loe, motor: 4, efficiency: 0.88, start: 3.7}
+  - {kind: sensor_bias, channel: q, value: -0.04, start: 3.7}
