@@ -24,9 +24,10 @@ from aftdo_ros.core.pipeline import family_gains
 #: the gains each family's law reads that are columns of its gain array
 #: (core/controllers/laws.py: FAMILY_KEYS; smc_robust's eta_robust is a default only)
 FAMILY_KEYS = {fam: tuple(k for k in keys if k in G) for fam, keys in LAW_KEYS.items()}
-#: allowed range of each gain (rcl refuses a value outside it)
+#: allowed range of each gain (rcl refuses a value outside it); the default range holds
+#: every value the tuner may ship (PID's attitude ki: w_c^3 ~ 4.5e3, searched up to 4x)
 RANGES = {'a': (0.01, 0.99), 'eps': (1e-4, 100.0), 'phi': (1e-4, 100.0)}
-DEFAULT_RANGE = (0.0, 1e4)
+DEFAULT_RANGE = (0.0, 1e6)
 PREFIX = 'gains.'
 
 
