@@ -43,9 +43,10 @@ def test_every_shipped_file_is_the_gain_array_a_run_uses(family):
     """A shipped gains file's values are the gain array of the stages of a loaded
     scenario of its preset (paper_b), and its observer parameters the observer's."""
     path = SHIPPED / f'{family}.yaml'
-    if not path.is_file():
-        pytest.skip(f'no shipped gains file for {family}')
+    assert path.is_file(), f'every family ships its tuned gains: {path}'
     data = gainfiles.read(path)
+    assert data['family'] == family and data['provenance']['budget'] >= 100
+    assert data['provenance']['cost_tuned'] <= data['provenance']['cost_default']
     sc = load_scenario('paper_b')
     assert sc.params.name == data['preset']
     assert sc.gains_files[family] == str(path)
@@ -61,6 +62,16 @@ def test_every_shipped_file_is_the_gain_array_a_run_uses(family):
         obs = ObserverStage(sc, own).observer
         for key, v in data['observers'][own].items():
             np.testing.assert_array_equal(getattr(obs, key), np.broadcast_to(v, 6))
+
+
+def test_every_family_was_tuned_with_the_same_budget_seed_and_cases():
+    prov = [gainfiles.read(SHIPPED / f'{f}.yaml')['provenance'] for f in CONTROLLERS]
+    for key in ('budget', 'training', 'cost', 'bound_factor', 'digits'):
+        assert all(p[key] == prov[0][key] for p in prov), key
+    assert len({p['optimiser']['seed'] for p in prov}) == 1
+    assert prov[0]['training']['duration_s'] is None           # the full training flights
+    assert prov[0]['training']['scenarios'] == list(objective.TRAINING_SCENARIOS)
+    assert prov[0]['cost']['weights'] == objective.WEIGHTS
 
 
 def test_a_file_replaces_the_defaults_and_a_scenario_gain_replaces_the_file(tmp_path):
