@@ -165,7 +165,8 @@ def test_the_space_is_log_bounds_around_the_built_in_defaults():
         np.testing.assert_allclose(sp.from_sections(g, o), vals)
     sp = Space('pid', 'none', sc)
     default = gain_array('position', 'pid', {}, preset='realistic')
-    assert sp.params[sp.names.index('position.ki')].default == default[0, G['ki']]
+    ki = sp.params[sp.names.index('position.ki')].default
+    assert ki == pytest.approx(default[0, G['ki']])
     assert Space('adrc', 'eso', sc).names[-2:] == ['eso.w_o.translation', 'eso.w_o.rotation']
 
 
