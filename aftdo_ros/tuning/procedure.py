@@ -81,6 +81,7 @@ def tune_family(family: str, observer=None, budget: int = 200, seed: int = 0,
         Processes scoring a generation (the result does not depend on it).
     """
     family, observer, budget, workers = arguments(family, observer, budget, workers)
+    commit = git_commit(Path(__file__).resolve().parent)    # the code the tuning starts with
     cases = obj.training_cases(scenarios, seeds, duration=duration)
     space = Space(family, observer, cases[0])
     objective = obj.Objective(family, observer, cases)
@@ -108,7 +109,7 @@ def tune_family(family: str, observer=None, budget: int = 200, seed: int = 0,
                           'pattern_sweeps': res['pattern_sweeps'],
                           'scipy': scipy.__version__, 'workers': workers},
             'package_version': __version__,
-            'git_commit': git_commit(Path(__file__).resolve().parent),
+            'git_commit': commit,
             'python': platform.python_version(),
             'date': date.isoformat(),
             'wall_time_s': round(res['wall_time_s'], 1),
