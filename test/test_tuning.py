@@ -47,7 +47,7 @@ def test_every_shipped_file_is_the_gain_array_a_run_uses(family):
     data = gainfiles.read(path)
     assert data['family'] == family and data['provenance']['budget'] >= 100
     assert data['provenance']['cost_tuned'] <= data['provenance']['cost_default']
-    sc = load_scenario('paper_b')
+    sc = load_scenario('paper_b', estimator=data['provenance']['training']['estimator'])
     assert sc.params.name == data['preset']
     assert sc.gains_files[family] == str(path)
     assert sc.info()['gains_files'][family] == str(path)
@@ -72,6 +72,17 @@ def test_every_family_was_tuned_with_the_same_budget_seed_and_cases():
     assert prov[0]['training']['duration_s'] is None           # the full training flights
     assert prov[0]['training']['scenarios'] == list(objective.TRAINING_SCENARIOS)
     assert prov[0]['cost']['weights'] == objective.WEIGHTS
+
+
+def test_a_shipped_file_flies_only_with_the_estimator_it_was_tuned_with():
+    """The files are tuned on the shared estimate; with the raw measurement
+    (``--estimator none``) every family flies its built-in defaults."""
+    assert set(load_scenario('paper_b', estimator='shared').gains_files) == set(CONTROLLERS)
+    raw = load_scenario('paper_b', estimator='none')
+    assert raw.gains_files == {}
+    ref = load_scenario('paper_b', estimator='none', shipped_gains=False)
+    np.testing.assert_array_equal(PositionStage(raw, 'pid').ctrl.gains,
+                                  PositionStage(ref, 'pid').ctrl.gains)
 
 
 def test_a_file_replaces_the_defaults_and_a_scenario_gain_replaces_the_file(tmp_path):
@@ -231,7 +242,7 @@ def test_tune_writes_a_file_that_check_reproduces(tmp_path, capsys):
     folder = tmp_path / 'ship'
     folder.mkdir()
     (folder / 'pid.yaml').write_text(out.read_text())
-    sc = load_scenario('paper_b', gains_dir=folder)
+    sc = load_scenario('paper_b', gains_dir=folder, estimator='shared')
     assert PositionStage(sc, 'pid').ctrl.gains[0, G['kp']] == data['gains']['position']['kp']
     res = procedure.check(out, 'pid')
     assert res['reproduced'] is True

@@ -6,8 +6,9 @@ key of an earlier one):
 1. the built-in defaults (``controllers.laws.DEFAULT_GAINS``, the preset's
    ``PRESET_GAINS``, the derived ``w_c``/``kp``/``kv``/``ki``);
 2. the family's gains file ``config/gains/<family>.yaml``, written by
-   ``aftdo tune``, when the file exists and its ``preset`` is the scenario's
-   (a file absent, or tuned for another preset: step 1 alone);
+   ``aftdo tune``, when the file exists, its ``preset`` is the scenario's and
+   it was tuned with the run's state estimator (a file absent, or tuned for
+   another preset or estimator: step 1 alone);
 3. the scenario's ``gains: {<family>: {<loop>: {...}}}``.
 
 A gains file also carries the tuned parameters of the family's own observer
@@ -163,7 +164,8 @@ def shipped(family: str, folder=None) -> Optional[dict]:
     return dict(data, path=str(path))
 
 
-def apply(preset: str, gains: dict, observers: dict, folder=None) -> Tuple[dict, dict, dict]:
+def apply(preset: str, gains: dict, observers: dict, folder=None,
+          estimator: Optional[str] = None) -> Tuple[dict, dict, dict]:
     """Layer the shipped files of ``folder`` under a scenario's ``gains`` and ``observers``.
 
     Parameters
@@ -175,6 +177,9 @@ def apply(preset: str, gains: dict, observers: dict, folder=None) -> Tuple[dict,
         ``{observer: {key: value}}``); their keys replace the files'.
     folder : path, optional
         Folder of the gains files (default :func:`gains_dir`).
+    estimator : str, optional
+        The run's state estimator; a file tuned with another one
+        (``provenance.training.estimator``) is not applied.
 
     Returns
     -------
@@ -188,6 +193,9 @@ def apply(preset: str, gains: dict, observers: dict, folder=None) -> Tuple[dict,
     for family in registry.CONTROLLERS:
         data = shipped(family, folder)
         if data is None or data['preset'] != preset:
+            continue
+        tuned_with = (data['provenance'].get('training') or {}).get('estimator')
+        if estimator is not None and tuned_with is not None and tuned_with != estimator:
             continue
         files[family] = data['path']
         fam = out_g.setdefault(family, {})

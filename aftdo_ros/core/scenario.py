@@ -383,12 +383,13 @@ def _check_layered(gains: dict, observers: dict, files: dict, preset: str) -> No
 def scenario_from_dict(data: dict, source: str = 'scenario', preset: Optional[str] = None,
                        seed: Optional[int] = None, duration: Optional[float] = None,
                        name: Optional[str] = None, shipped_gains: bool = True,
-                       gains_dir=None) -> Scenario:
+                       gains_dir=None, estimator: Optional[str] = None) -> Scenario:
     """Validate a scenario mapping (see the module docstring) and load its preset.
 
     ``shipped_gains``: layer the tuned gains files of ``gains_dir`` (default
     ``config/gains``) under the scenario's ``gains:`` and ``observers:``
-    (:func:`aftdo_ros.core.gainfiles.apply`); False: the built-in defaults.
+    (:func:`aftdo_ros.core.gainfiles.apply`; only files tuned with the run's
+    estimator, ``estimator`` or else the scenario's); False: the built-in defaults.
     """
     data = _mapping(data, source)
     for key in data:
@@ -454,8 +455,9 @@ def scenario_from_dict(data: dict, source: str = 'scenario', preset: Optional[st
                               f'observers.{obs}: {msg}') from None
     gains_files = {}
     if shipped_gains:
+        run_est = registry.check_estimator(estimator or data.get('estimator'))
         gains, observers, gains_files = gainfiles.apply(params.name, gains, observers,
-                                                        gains_dir)
+                                                        gains_dir, estimator=run_est)
         _check_layered(gains, observers, gains_files, params.name)
     faults = fault_specs(data.get('faults'), 'faults')
     wind = fault_specs(data.get('wind'), 'wind')
@@ -516,5 +518,5 @@ def load_scenario(name_or_path: str, preset: Optional[str] = None, seed: Optiona
     data, path = paths.load_yaml('scenarios', name_or_path)
     scen = scenario_from_dict(data, source=path.stem, preset=preset, seed=seed,
                               duration=duration, name=None, shipped_gains=shipped_gains,
-                              gains_dir=gains_dir)
+                              gains_dir=gains_dir, estimator=estimator)
     return scen.with_benchmark(noise_scale=noise_scale, model=model, estimator=estimator)
