@@ -1,9 +1,10 @@
 """Per-rotor survival table of a complete motor loss (docs/motor_loss.md#results-measured).
 
-``python bench/motor_loss_table.py [--omega-max W] [--motors 1 2 3 4] [--seeds 1-10]
-[--jobs 2] [--json]``: scenario ``paper_a`` (default noise and model mismatch,
-offline) with the lost motor replaced by each of ``--motors`` and the preset's
-``omega_max`` by ``W`` (rad/s); per rotor: runs that keep control, altitude loss
+``python bench/motor_loss_table.py [--omega-max W] [--estimator shared|none]
+[--motors 1 2 3 4] [--seeds 1-10] [--duration S] [--jobs 2] [--json]``: scenario
+``paper_a`` (default noise and model mismatch, offline) with the lost motor
+replaced by each of ``--motors``, the preset's ``omega_max`` by ``W`` (rad/s) and
+the state estimator by ``--estimator`` (default: the scenario's); per rotor: runs that keep control, altitude loss
 median and max, horizontal peak from t_f (median, max), max tilt after the
 fault (median, max), the longest saturation of a rotor (max over runs).
 """
@@ -15,10 +16,12 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 
 
-def scenario(motor: int, seed: int, omega_max=None, scen: str = 'paper_a'):
-    """paper_a with motor ``motor`` lost (and ``omega_max`` rad/s when given)."""
+def scenario(motor: int, seed: int, omega_max=None, scen: str = 'paper_a',
+             estimator=None, duration=None):
+    """paper_a with motor ``motor`` lost (and ``omega_max`` rad/s, the estimator
+    ``estimator`` and the duration ``duration`` s when given)."""
     from aftdo_ros.core.scenario import load_scenario
-    sc = load_scenario(scen, seed=seed)
+    sc = load_scenario(scen, seed=seed, estimator=estimator, duration=duration)
     faults = []
     for f in sc.faults:
         if f.kind == 'motor_failure':
@@ -31,10 +34,11 @@ def scenario(motor: int, seed: int, omega_max=None, scen: str = 'paper_a'):
 
 
 def one(job):
-    """Metrics of one run (motor, seed, omega_max)."""
-    motor, seed, omega_max = job
+    """Metrics of one run (motor, seed, omega_max, scenario, estimator, duration)."""
+    motor, seed, omega_max, scen, estimator, duration = job
     from aftdo_ros.core.simulator import simulate
-    m = simulate(scenario(motor, seed, omega_max), 'aftdo').metrics()
+    m = simulate(scenario(motor, seed, omega_max, scen, estimator, duration),
+                 'aftdo').metrics()
     m['motor'], m['seed_run'] = motor, seed
     return m
 
@@ -77,10 +81,12 @@ def main(argv=None) -> int:
     p.add_argument('--seeds', default='1-10', help='first-last')
     p.add_argument('--jobs', type=int, default=2)
     p.add_argument('--scenario', default='paper_a')
+    p.add_argument('--estimator', choices=['shared', 'none'], default=None)
+    p.add_argument('--duration', type=float, default=None, help='s (default: the scenario)')
     p.add_argument('--json', action='store_true')
     a = p.parse_args(argv)
     s0, s1 = (int(v) for v in a.seeds.split('-'))
-    jobs = [(mot, s, a.omega_max) for mot in a.motors for s in range(s0, s1 + 1)]
+    jobs = [(mot, s, a.omega_max, a.scenario, a.estimator, a.duration) for mot in a.motors for s in range(s0, s1 + 1)]
     with ProcessPoolExecutor(a.jobs) as ex:
         rows = list(ex.map(one, jobs))
     tab = table(rows, a.motors)
