@@ -269,3 +269,39 @@ def test_bag_round_trip_motor_loss_fields(tmp_path):
     for key in ('max_altitude_loss_m', 'horizontal_error_max_m', 'spin_rate_rad_s',
                 'fault_detected_motors', 'fault_detection_delay_s', 'fault_mode_switch_s'):
         assert a[key] == pytest.approx(b[key], abs=1e-9), key
+
+
+def test_mode_uses_only_its_inputs_and_the_nominal_model(monkeypatch):
+    """The reduced-attitude controller is a function of what the pipeline hands it
+    (measured or estimated state, observer estimate, position-loop demand) and of the
+    nominal model: replayed on those inputs alone, a fresh controller built from
+    ``nominal_params`` gives the run's commands bit for bit; built from the plant's
+    truth it does not (so the replay sees the model used), and the state it was handed
+    is not the plant's (sensor noise, model mismatch: paper_a's defaults)."""
+    from aftdo_ros.core.controllers import reduced_attitude as ra
+    calls = []
+    orig = ra.ReducedAttitudeController.update
+
+    def spy(self, dt, y, d_hat, n_des, f_des):
+        out = orig(self, dt, y, d_hat, n_des, f_des)
+        calls.append((dt, np.array(y, dtype=float), None if d_hat is None else np.array(d_hat),
+                      np.array(n_des, dtype=float), float(f_des), out.copy()))
+        return out
+
+    monkeypatch.setattr(ra.ReducedAttitudeController, 'update', spy)
+    sc = load_scenario('paper_a', duration=9.3)
+    res = simulate(sc, 'aftdo')
+    assert res.mode_events and len(calls) > 150
+
+    def replay(params):
+        ctl = ra.ReducedAttitudeController(params, res.mode_events[0]['motors'])
+        return np.array([orig(ctl, dt, y, d, n, f) for dt, y, d, n, f, _ in calls])
+
+    logged = np.array([c[-1] for c in calls])
+    np.testing.assert_array_equal(replay(sc.nominal_params), logged)
+    assert np.abs(replay(sc.params) - logged).max() > 1.0          # rad/s
+    t_mode = res.mode_events[0]['t'] + sc.control_dt * np.arange(len(calls))
+    k = np.searchsorted(res.t, t_mode - 1e-9)
+    truth = res.state[k, 0:13]
+    y = np.array([c[1] for c in calls])
+    assert np.all(np.abs(y - truth).max(axis=1) > 1e-6)

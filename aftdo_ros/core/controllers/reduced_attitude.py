@@ -74,7 +74,9 @@ DEFAULT_GAINS = {'q_w': 30.0, 'q_s': 100.0, 'q_s_spun': 1000.0, 'r_u': 10.0,
                  'gain_step': 0.25, 'r_spun': (4.0, 8.0), 'eps_max': 0.25,
                  'opp_max_frac': 0.25, 'thrust_dir_min': 0.5, 'tilt_max_deg': 20.0,
                  'tilt_max_spun_deg': 25.0, 'n_filter_s': 0.0, 'use_dhat': True,
-                 'tau_d_filter_s': 0.0}
+                 'tau_d_filter_s': 0.0, 'vertical_priority': True, 'tilt_min_deg': 5.0,
+                 'thrust_avail_frac': 1.0, 'climb_frac': 0.02, 'tilt_climb_frac': 0.0, 'tilt_rate_deg_s': 40.0,
+                 'climb_reserve': True, 'sink_gain_s_m': 0.5}
 
 #: Overrides of ``DEFAULT_GAINS`` when two rotors remain (two opposing lost): one torque
 #: axis only, so a stiffer pointing loop and cheaper torque; the pair runs at 95 % of
@@ -291,6 +293,8 @@ class ReducedAttitudeController:
         self.f_opp = 0.0
         self.n_filt = None
         self.tau_d_f = None
+        self.f_hover = None
+        self.tilt_lim = None
 
     def _primary_axis(self, r: float) -> np.ndarray:
         """Primary axis ``n_B`` (body, unit) at spin ``r`` (:func:`opposite_thrust`)."""
@@ -308,14 +312,40 @@ class ReducedAttitudeController:
         r0, r1 = self.gains['r_spun']
         return min(1.0, max(0.0, (abs(r) - r0) / (r1 - r0)))
 
-    def _shape_direction(self, dt: float, n_des: np.ndarray, r: float) -> np.ndarray:
+    def thrust_available(self, n_B: np.ndarray) -> float:
+        """Thrust (N, nominal model) the remaining rotors can put along ``n_B`` (body unit).
+
+        The rotors other than the opposite one at ``F_max`` plus the opposite
+        rotor's trim thrust ``f_opp``, times ``n_B,z`` (the part of the body-z
+        thrust along the primary axis) and ``thrust_avail_frac``.
+        """
+        n_full = len(self.keep) - (0 if self.opp is None else 1)
+        return (n_full * self.f_max + self.f_opp) * float(n_B[2]) * self.gains['thrust_avail_frac']
+
+    def _shape_direction(self, dt: float, n_des: np.ndarray, r: float,
+                         f_des: float = 0.0, f_avail: float = 0.0) -> np.ndarray:
         """Tilt-limit and low-pass (``n_filter_s``) the desired direction.
 
         The tilt limit is ``tilt_max_deg`` while the vehicle spins up (little
         gyroscopic stiffness) and ``tilt_max_spun_deg`` once it spins (``r_spun``).
+        With ``vertical_priority`` it is also at most the tilt at which the thrust
+        ``f_avail`` (N, :meth:`thrust_available`) still gives the demanded vertical
+        force ``f_des n_des,z`` (N), and at least ``tilt_min_deg``: when the rotors
+        cannot give both, the vertical part wins and the horizontal part is dropped.
         """
         g = self.gains
         tilt = g['tilt_max_deg'] + (g['tilt_max_spun_deg'] - g['tilt_max_deg']) * self._spun(r)
+        nz_des = float(n_des[2]) / math.sqrt(float(n_des @ n_des))
+        if self.f_hover is None:
+            self.f_hover = min(max(f_des * nz_des, 0.8 * self.W), 1.2 * self.W)
+        if g['vertical_priority'] and f_avail > 0.0 and f_des > 0.0 and nz_des > 0.0:
+            f_z = min(f_des * nz_des, (1.0 + g['tilt_climb_frac']) * self.f_hover)
+            ratio = min(1.0, f_z / f_avail)
+            tilt = min(tilt, max(g['tilt_min_deg'], math.degrees(math.acos(ratio))))
+        if self.tilt_lim is not None and g['tilt_rate_deg_s'] > 0.0:
+            step = g['tilt_rate_deg_s'] * dt
+            tilt = min(max(tilt, self.tilt_lim - step), self.tilt_lim + step)
+        self.tilt_lim = tilt
         c = math.cos(math.radians(tilt))
         n = n_des / math.sqrt(float(n_des @ n_des))
         if n[2] < c:
@@ -400,11 +430,12 @@ class ReducedAttitudeController:
             [2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw)],
             [2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy)]])
         w = np.asarray(y[10:13], dtype=float)
-        n_cmd = self._shape_direction(dt, np.asarray(n_des, dtype=float), float(w[2]))
-        h = R.T @ n_cmd
         r = float(w[2])
         n_B = self._primary_axis(r)
         self.n_B = n_B
+        n_cmd = self._shape_direction(dt, np.asarray(n_des, dtype=float), r, float(f_des),
+                                      self.thrust_available(n_B))
+        h = R.T @ n_cmd
         h_rot = self.Ir * float(self.spin @ self.omega_prev)
         if d_hat is not None and self.gains['use_dhat']:
             d = np.asarray(d_hat, dtype=float)
@@ -431,6 +462,13 @@ class ReducedAttitudeController:
         n_d_z = float(n_d[2]) / math.sqrt(float(n_d @ n_d))
         f_cmd = (float(f_des) * n_d_z / float(n_cmd[2])
                  if n_d_z > 0.0 and n_cmd[2] > n_d_z else float(f_des))
+        g = self.gains
+        if g['climb_reserve'] and n_cmd[2] > 0.0:
+            # climb back with a thrust reserve: the vertical demand at most
+            # (1 + climb_frac) f_hover, raised while sinking (full thrust to stop a sink)
+            vz = float(y[5])
+            cap = (1.0 + g['climb_frac'] + g['sink_gain_s_m'] * max(0.0, -vz)) * self.f_hover
+            f_cmd = min(f_cmd, cap / float(n_cmd[2]))
         f = f_cmd / max(float(h @ n_B) * float(n_B[2]), self.gains['thrust_dir_min'])
         F = self._allocate(f, u[0], u[1])
         tau_real = (self.B[1:3, self.keep] @ F)
