@@ -4,10 +4,11 @@
 [--motors 1 2 3 4] [--seeds 1-10] [--duration S] [--gains JSON] [--jobs 2] [--json]``: scenario
 ``paper_a`` (default noise and model mismatch, offline) with the lost motor
 replaced by each of ``--motors``, the preset's ``omega_max`` by ``W`` (rad/s) and
-the state estimator by ``--estimator`` (default: the scenario's), ``--gains`` a JSON
-dict of overrides of the mode's ``DEFAULT_GAINS`` (experiments); per rotor: runs that keep control, altitude loss
-median and max, horizontal peak from t_f (median, max), max tilt after the
-fault (median, max), the longest saturation of a rotor (max over runs).
+the state estimator by ``--estimator`` (default: the scenario's), ``--gains`` a
+JSON dict of overrides of the mode's ``DEFAULT_GAINS`` (experiments); per rotor:
+runs that keep control, altitude loss median and max, horizontal peak from t_f
+(median, max), max tilt after the fault (median, max), the longest saturation of
+a rotor (max over runs).
 """
 import argparse
 import json

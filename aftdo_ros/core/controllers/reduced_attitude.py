@@ -75,8 +75,8 @@ DEFAULT_GAINS = {'q_w': 30.0, 'q_s': 100.0, 'q_s_spun': 1000.0, 'r_u': 10.0,
                  'opp_max_frac': 0.25, 'thrust_dir_min': 0.5, 'tilt_max_deg': 20.0,
                  'tilt_max_spun_deg': 25.0, 'n_filter_s': 0.0, 'use_dhat': True,
                  'tau_d_filter_s': 0.0, 'vertical_priority': True, 'tilt_min_deg': 5.0,
-                 'thrust_avail_frac': 1.0, 'climb_frac': 0.02, 'tilt_climb_frac': 0.0, 'tilt_rate_deg_s': 40.0,
-                 'climb_reserve': True, 'sink_gain_s_m': 0.5}
+                 'thrust_avail_frac': 1.0, 'climb_frac': 0.02, 'tilt_climb_frac': 0.0,
+                 'tilt_rate_deg_s': 40.0, 'climb_reserve': True, 'sink_gain_s_m': 0.5}
 
 #: Overrides of ``DEFAULT_GAINS`` when two rotors remain (two opposing lost): one torque
 #: axis only, so a stiffer pointing loop and cheaper torque; the pair runs at 95 % of
