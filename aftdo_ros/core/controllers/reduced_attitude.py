@@ -76,7 +76,8 @@ DEFAULT_GAINS = {'q_w': 30.0, 'q_s': 100.0, 'q_s_spun': 1000.0, 'r_u': 10.0,
                  'tilt_max_spun_deg': 25.0, 'n_filter_s': 0.0, 'use_dhat': True,
                  'tau_d_filter_s': 0.0, 'vertical_priority': True, 'tilt_min_deg': 5.0,
                  'thrust_avail_frac': 1.0, 'climb_frac': 0.02, 'tilt_climb_frac': 0.0,
-                 'tilt_rate_deg_s': 40.0, 'climb_reserve': True, 'sink_gain_s_m': 0.5}
+                 'tilt_sink': False, 'tilt_rate_deg_s': 40.0, 'climb_reserve': True,
+                 'sink_gain_s_m': 0.5}
 
 #: Overrides of ``DEFAULT_GAINS`` when two rotors remain (two opposing lost): one torque
 #: axis only, so a stiffer pointing loop and cheaper torque; the pair runs at 95 % of
@@ -322,8 +323,16 @@ class ReducedAttitudeController:
         n_full = len(self.keep) - (0 if self.opp is None else 1)
         return (n_full * self.f_max + self.f_opp) * float(n_B[2]) * self.gains['thrust_avail_frac']
 
+    def _vertical_cap(self, vz: float, frac: float) -> float:
+        """Vertical force (N) the mode asks for at most: ``(1 + frac) f_hover``, raised by
+        ``sink_gain_s_m`` per m/s of sink while ``vz`` (m/s, world) is negative (only
+        while ``tilt_sink`` for the tilt limit)."""
+        g = self.gains
+        return (1.0 + frac + g['sink_gain_s_m'] * max(0.0, -vz)) * self.f_hover
+
     def _shape_direction(self, dt: float, n_des: np.ndarray, r: float,
-                         f_des: float = 0.0, f_avail: float = 0.0) -> np.ndarray:
+                         f_des: float = 0.0, f_avail: float = 0.0,
+                         vz: float = 0.0) -> np.ndarray:
         """Tilt-limit and low-pass (``n_filter_s``) the desired direction.
 
         The tilt limit is ``tilt_max_deg`` while the vehicle spins up (little
@@ -339,7 +348,7 @@ class ReducedAttitudeController:
         if self.f_hover is None:
             self.f_hover = min(max(f_des * nz_des, 0.8 * self.W), 1.2 * self.W)
         if g['vertical_priority'] and f_avail > 0.0 and f_des > 0.0 and nz_des > 0.0:
-            f_z = min(f_des * nz_des, (1.0 + g['tilt_climb_frac']) * self.f_hover)
+            f_z = min(f_des * nz_des, self._vertical_cap(vz, g['tilt_climb_frac']))
             ratio = min(1.0, f_z / f_avail)
             tilt = min(tilt, max(g['tilt_min_deg'], math.degrees(math.acos(ratio))))
         if self.tilt_lim is not None and g['tilt_rate_deg_s'] > 0.0:
@@ -433,8 +442,10 @@ class ReducedAttitudeController:
         r = float(w[2])
         n_B = self._primary_axis(r)
         self.n_B = n_B
+        vz = float(y[5])
         n_cmd = self._shape_direction(dt, np.asarray(n_des, dtype=float), r, float(f_des),
-                                      self.thrust_available(n_B))
+                                      self.thrust_available(n_B),
+                                      vz if self.gains['tilt_sink'] else 0.0)
         h = R.T @ n_cmd
         h_rot = self.Ir * float(self.spin @ self.omega_prev)
         if d_hat is not None and self.gains['use_dhat']:
@@ -466,9 +477,7 @@ class ReducedAttitudeController:
         if g['climb_reserve'] and n_cmd[2] > 0.0:
             # climb back with a thrust reserve: the vertical demand at most
             # (1 + climb_frac) f_hover, raised while sinking (full thrust to stop a sink)
-            vz = float(y[5])
-            cap = (1.0 + g['climb_frac'] + g['sink_gain_s_m'] * max(0.0, -vz)) * self.f_hover
-            f_cmd = min(f_cmd, cap / float(n_cmd[2]))
+            f_cmd = min(f_cmd, self._vertical_cap(vz, g['climb_frac']) / float(n_cmd[2]))
         f = f_cmd / max(float(h @ n_B) * float(n_B[2]), self.gains['thrust_dir_min'])
         F = self._allocate(f, u[0], u[1])
         tau_real = (self.B[1:3, self.keep] @ F)
