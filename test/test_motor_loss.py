@@ -305,3 +305,31 @@ def test_mode_uses_only_its_inputs_and_the_nominal_model(monkeypatch):
     truth = res.state[k, 0:13]
     y = np.array([c[1] for c in calls])
     assert np.all(np.abs(y - truth).max(axis=1) > 1e-6)
+
+
+@pytest.mark.parametrize('motor, seed', [(1, 1), (2, 1), (3, 6), (4, 7)])
+def test_every_rotor_lost_keeps_control_with_margin(motor, seed):
+    """paper_a with each rotor lost (defaults: noise, mismatch, shared estimator), to
+    t_f + 2.5 s (past the 2 s saturation rule's first chance at t_f + 2.03 s): control
+    kept, the altitude loss below 0.4 m, and no rotor held at ``omega_max``, counted
+    as the rule does (any rotor), for more than 1.7 s on end. Measured 1.38-1.45 s;
+    without the mode's vertical priority and climb-back reserve 1.40-2.27 s (seed 6
+    of motor 3 tripped the rule, seeds 7, 8 of motor 4 1.93 s). The 40-run tables:
+    ``bench/motor_loss_table.py`` (docs/motor_loss.md#every-rotor-issue-21)."""
+    from dataclasses import replace
+    from aftdo_ros.core import loss
+    sc = load_scenario('paper_a', seed=seed, duration=11.0, estimator='shared')
+    sc = sc.with_overrides(faults=[replace(f, motor=motor) if f.kind == 'motor_failure'
+                                   else f for f in sc.faults])
+    res = simulate(sc, 'aftdo')
+    m = res.metrics()
+    assert m['fault_detected_motors'] == [motor]
+    assert m['loss_of_control'] is False, m['loss_of_control_events']
+    assert m['max_altitude_loss_m'] < 0.4
+    sat = loss.saturated(res.motor_cmd, (sc.params.omega_min, sc.params.omega_max),
+                         loss.off_mask(res.t, res.mode_events),
+                         loss.mode_mask(res.t, res.mode_events))
+    longest = loss.longest_run_s(res.t, sat)
+    print(f'motor {motor} seed {seed}: altitude loss {m["max_altitude_loss_m"]:.3f} m, '
+          f'longest saturation (any rotor) {longest:.3f} s')
+    assert longest < 1.7
