@@ -40,6 +40,17 @@ estimate in the place of Sun et al.'s (T-RO 2020) INDI increment.
   stiffness) the pointing weight is ``q_s`` and the commanded tilt at most
   ``tilt_max_deg`` (20 deg: enough to hold the position against the wind);
   once it spins, ``q_s_spun`` and ``tilt_max_spun_deg``.
+- Vertical priority (``vertical_priority``): the tilt limit is also at most the
+  tilt at which the thrust the rotors can give (:meth:`thrust_available`: the
+  rotors other than the opposite one at ``F_max`` plus the opposite rotor's trim
+  thrust, along ``n_B``) still holds the vertical demand, capped at the hover
+  demand ``f_hover`` (the position loop's vertical demand at the switch), and at
+  least ``tilt_min_deg``; the limit moves by at most ``tilt_rate_deg_s``. While the
+  pair is thrust-limited (spin-up) the horizontal part of the demand is dropped
+  first. Climb-back reserve (``climb_reserve``): the vertical demand is at most
+  ``(1 + climb_frac + sink_gain_s_m max(0, -v_z)) f_hover``: a sink is stopped
+  at full thrust, the altitude is then regained at ``climb_frac g`` with the pair
+  below its limit (docs/motor_loss.md#every-rotor-issue-21).
 - Allocation: ``F_S = A^+ [f; tau_x; tau_y]`` over the remaining rotors ``S``
   (``A`` = rows 0..2 of ``B``, pseudo-inverse for two rotors, whose LQR is
   designed for the torque ``A_xy A^+`` they can realise, the roll torque
@@ -257,7 +268,14 @@ class ReducedAttitudeController:
         ``thrust_dir_min`` (lowest ``(h . n_B) n_B,z`` used to scale the thrust),
         ``tilt_max_deg`` and ``tilt_max_spun_deg`` (deg), ``n_filter_s`` (s,
         low-pass on ``n_des``, 0 off), ``use_dhat`` (bool), ``tau_d_filter_s``
-        (s, low-pass on the torque estimate, 0 off).
+        (s, low-pass on the torque estimate, 0 off); vertical priority:
+        ``vertical_priority`` (bool), ``tilt_min_deg`` (deg), ``thrust_avail_frac``
+        (fraction of :meth:`thrust_available`), ``tilt_climb_frac`` (fraction of
+        ``f_hover`` above it reserved by the tilt limit), ``tilt_sink`` (bool: the
+        reserve raised while sinking, as the climb cap), ``tilt_rate_deg_s``
+        (deg/s, 0 off); climb-back reserve: ``climb_reserve`` (bool),
+        ``climb_frac`` (fraction of ``f_hover``), ``sink_gain_s_m`` (fraction of
+        ``f_hover`` per m/s of sink).
     """
 
     def __init__(self, params, failed, gains: dict | None = None) -> None:
