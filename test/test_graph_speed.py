@@ -8,7 +8,9 @@ of ``aftdo bench graph --profile --ablate``), and the serialized builders
 same name, for random values and for the edge cases (-0.0, NaN, inf, huge
 and tiny numbers, large stamps).
 """
+import array
 import math
+import re
 
 import numpy as np
 import pytest
@@ -214,7 +216,127 @@ def test_odometry_reader_gives_what_rclpy_deserializes(frames):
     # what the nodes publish reads back too
     data = sz.odometry_cdr(x, 12_000_000, *frames)
     assert _ser(sz.odometry_from_cdr(data)) == _ser(m.odometry(x, 12_000_000, *frames))
-    assert sz.FAST_READERS['nav_msgs/msg/Odometry'] == 'odometry_from_cdr'
+    assert sz.FAST_READERS['nav_msgs/msg/Odometry'] == 'odometry_view_from_cdr'
+
+
+def _stream_cases(rng):
+    """JointState / AccelStamped / Vector3Stamped messages with varied lengths and values."""
+    from geometry_msgs.msg import AccelStamped, Vector3Stamped
+    from sensor_msgs.msg import JointState
+    out = []
+    for k in range(24):
+        edge = [EDGE[(i + k) % len(EDGE)] for i in range(6)]
+        vals = list(rng.standard_normal(6)) if k % 3 else edge
+        frame = ['', 'a', 'base_link', 'abcd', 'é/x', 'world'][k % 6]
+        stamp = (int(rng.integers(0, 2 ** 31 - 1)), int(rng.integers(0, 10 ** 9)))
+        js = JointState()
+        js.header.frame_id = frame
+        js.header.stamp.sec, js.header.stamp.nanosec = stamp
+        n = k % 5
+        js.name = [f'motor{i + 1}' + 'x' * (k % 3) for i in range(k % 6)]
+        js.position = vals[:(k + 1) % 4]
+        js.velocity = (vals + vals)[:n] if k != 7 else []
+        js.effort = vals[:k % 3]
+        acc = AccelStamped()
+        acc.header = js.header
+        a = acc.accel
+        a.linear.x, a.linear.y, a.linear.z, a.angular.x, a.angular.y, a.angular.z = vals
+        vec = Vector3Stamped()
+        vec.header = js.header
+        vec.vector.x, vec.vector.y, vec.vector.z = vals[:3]
+        out += [js, acc, vec]
+    return out
+
+
+def test_stream_views_have_every_field_rclpy_deserializes():
+    """The views of the other raw streams (FAST_READERS: JointState, AccelStamped,
+    Vector3Stamped) have every field of the message bit for bit, what the nodes read of
+    them is the message's, and a malformed JointState is rejected the same way."""
+    from rclpy.serialization import deserialize_message, serialize_message
+    readers = {'JointState': sz.joint_state_view_from_cdr, 'AccelStamped': sz.accel_view_from_cdr,
+               'Vector3Stamped': sz.vector3_view_from_cdr}
+    for msg in _stream_cases(np.random.default_rng(3)):
+        data = bytes(serialize_message(msg))
+        view = readers[type(msg).__name__](data)
+        ref = deserialize_message(data, type(msg))
+        assert _fields_as(view, ref) == _ser(ref) == _ser(msg)
+        assert m.from_time(view.header.stamp) == m.from_time(ref.header.stamp)
+        if type(msg).__name__ == 'JointState':
+            try:
+                want = m.speeds_from_joint_state(ref)
+            except ValueError as exc:
+                with pytest.raises(ValueError, match=re.escape(str(exc))):
+                    m.speeds_from_joint_state(view)
+            else:
+                np.testing.assert_array_equal(m.speeds_from_joint_state(view), want)
+        elif type(msg).__name__ == 'AccelStamped':
+            np.testing.assert_array_equal(m.disturbance_from_accel(view),
+                                          m.disturbance_from_accel(ref))
+        else:
+            np.testing.assert_array_equal(m.vector_from_msg(view), m.vector_from_msg(ref))
+            np.testing.assert_array_equal(m.thrust_from_msg(view), m.thrust_from_msg(ref))
+    # what the nodes publish reads back
+    w = np.array([400.0, 401.5, 0.0, 1e-300])
+    js = sz.joint_state_view_from_cdr(sz.joint_state_cdr(w, 5_000_000))
+    np.testing.assert_array_equal(m.speeds_from_joint_state(js), w)
+    assert m.from_time(js.header.stamp) == 5_000_000
+    d = np.arange(6.0) / 3.0
+    np.testing.assert_array_equal(
+        m.disturbance_from_accel(sz.accel_view_from_cdr(sz.accel_cdr(d, 7))), d)
+    assert m.thrust_from_msg(sz.vector3_view_from_cdr(sz.thrust_cdr(2.5, 9))) == 2.5
+    assert set(sz.FAST_READERS) == {'nav_msgs/msg/Odometry', 'sensor_msgs/msg/JointState',
+                                    'geometry_msgs/msg/AccelStamped',
+                                    'geometry_msgs/msg/Vector3Stamped'}
+
+
+def _fields_as(view, like):
+    """:func:`_ser` of ``view`` read through the fields of message ``like`` (its attributes)."""
+    import struct
+
+    def walk(v, ref):
+        if hasattr(ref, 'get_fields_and_field_types'):
+            return tuple((k, walk(getattr(v, k), getattr(ref, k)))
+                         for k in ref.get_fields_and_field_types())
+        if isinstance(ref, float):
+            assert isinstance(v, float), v
+            return struct.pack('<d', v)
+        if isinstance(ref, np.ndarray):
+            assert isinstance(v, np.ndarray) and v.dtype == ref.dtype, v
+            return tuple(struct.pack('<d', x) for x in v.tolist())
+        if isinstance(ref, array.array):
+            assert isinstance(v, array.array) and v.typecode == ref.typecode, v
+            return tuple(struct.pack('<d', x) for x in v.tolist())
+        if isinstance(ref, list):
+            assert isinstance(v, list) and v == ref, (v, ref)
+            return tuple(v)
+        assert type(v) is type(ref), (v, ref)
+        return v
+    return (type(like).__name__, walk(view, like))
+
+
+@pytest.mark.parametrize('frames', [('odom', 'base_link'), ('', ''), ('a', 'uav1/base_link_x'),
+                                    ('abcd', 'abcdefg'), ('map', 'é/base')])
+def test_odometry_view_has_every_field_rclpy_deserializes(frames):
+    """The view the graph nodes read (FAST_READERS) has the message's every field, bit for
+    bit, and the measured state and stamp the nodes take from it are the message's."""
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import deserialize_message, serialize_message
+    rng = np.random.default_rng(len(frames[0]) * 5 + len(frames[1]))
+    for k in range(30):
+        edge = np.array([EDGE[(i + k) % len(EDGE)] for i in range(13)])
+        x = rng.standard_normal(13) if k % 3 else edge
+        msg = m.odometry(x, int(rng.integers(0, 2 ** 31 - 1)) * 1_000_000_000 + k, *frames)
+        msg.pose.covariance = rng.standard_normal(36)
+        msg.twist.covariance = rng.standard_normal(36)
+        data = bytes(serialize_message(msg))
+        view = sz.odometry_view_from_cdr(data)
+        ref = deserialize_message(data, Odometry)
+        assert _fields_as(view, ref) == _ser(ref) == _ser(msg)
+        np.testing.assert_array_equal(m.state_from_odometry(view), m.state_from_odometry(ref))
+        assert m.from_time(view.header.stamp) == m.from_time(ref.header.stamp)
+    data = sz.odometry_cdr(x, 12_000_000, *frames)
+    assert _fields_as(sz.odometry_view_from_cdr(data), m.odometry(x, 12_000_000, *frames)) \
+        == _ser(m.odometry(x, 12_000_000, *frames))
 
 
 def test_serialized_messages_are_exactly_as_long_as_the_message():
@@ -239,3 +361,27 @@ def test_serialized_messages_are_exactly_as_long_as_the_message():
         stamp = msg.clock if type_name.endswith('Clock') else msg.header.stamp
         assert (stamp.sec, stamp.nanosec) == (0, 5), type_name
     assert list(store.deserialize_cdr(cases[0][0], cases[0][1]).velocity) == [1.0, 2.0, 3.0, 4.0]
+
+
+def test_tf_template_gives_the_tf_message_of_the_transforms():
+    """``frames.tf_cdr`` (the live /tf of sim_node and fault_injector_node): the fields of
+    the TFMessage of ``frames.transform`` bit for bit, one or five transforms, each stamped."""
+    from aftdo_ros.nodes import frames as fr
+    if not fr.tf_available():
+        pytest.skip('tf2_msgs not built (scripts/build_tf2_msgs.sh)')
+    from rclpy.serialization import deserialize_message
+    rng = np.random.default_rng(11)
+    cases = [[('odom', 'base_link')], [('uav2/odom', 'uav2/base_link_measured')],
+             [('odom', 'base_link')] + [(f'arm_{i}', f'rotor_{i}') for i in range(1, 5)]]
+    for k in range(12):
+        frames = cases[k % 3]
+        t_ns = int(rng.integers(0, 2 ** 31 - 1)) * 1_000_000_000 + k
+        vals = [EDGE[(i + k) % len(EDGE)] if k % 4 == 0 else float(v)
+                for i, v in enumerate(rng.standard_normal(7 * len(frames)))]
+        data = fr.tf_cdr(frames, t_ns, vals)
+        want = fr.TFMessage(transforms=[
+            fr.transform(p, c, t_ns, vals[7 * i:7 * i + 3], vals[7 * i + 3:7 * i + 7])
+            for i, (p, c) in enumerate(frames)])
+        assert _de(data, want) == _ser(want)
+        back = deserialize_message(data, fr.TFMessage)
+        assert [m.from_time(t.header.stamp) for t in back.transforms] == [t_ns] * len(frames)

@@ -52,7 +52,10 @@ ENV = 'AFTDO_PROFILE_DIR'
 #: environment variable: baselines put back in the profiled process, comma-separated
 #: (:func:`aftdo_ros.bench._baseline.install`: ``cdr``: message objects instead of the
 #: serialized builders; ``messages``: that, with the field-by-field builders;
-#: ``readers``: odometry subscriptions deserialized by rclpy, not taken raw)
+#: ``readers``: every stream deserialized by rclpy, none taken raw;
+#: ``odometry_message``: only odometry taken raw, read into a message, not a view;
+#: ``odometry_view_only``: only odometry taken raw (a view);
+#: ``tf_message``: the live /tf built as a TFMessage, serialised by rclpy)
 BASELINE_ENV = 'AFTDO_PROFILE_BASELINE'
 
 #: message builders (numpy -> message) and readers (message -> numpy) that are timed
@@ -62,7 +65,8 @@ BUILDERS = ('odometry', 'accel', 'joint_state', 'effectiveness_state', 'referenc
 SERIALIZED_BUILDERS = ('odometry_cdr', 'joint_state_cdr', 'effectiveness_state_cdr',
                        'accel_cdr', 'vector3_cdr', 'thrust_cdr', 'wind_cdr', 'quaternion_cdr',
                        'clock_cdr')
-SERIALIZED_READERS = ('odometry_from_cdr',)
+SERIALIZED_READERS = ('odometry_from_cdr', 'odometry_view_from_cdr', 'joint_state_view_from_cdr',
+                      'accel_view_from_cdr', 'vector3_view_from_cdr')
 READERS = ('state_from_odometry', 'disturbance_from_accel', 'speeds_from_joint_state',
            'quaternion_from_msg', 'vector_from_msg', 'thrust_from_msg', 'from_time',
            'json_from_string')
@@ -195,6 +199,17 @@ def dump(folder: str, process: str) -> Path:
     return path
 
 
+def _tf_messages() -> None:
+    """Put back the live /tf built as a message (the baseline of ``frames.tf_cdr``)."""
+    from aftdo_ros.nodes import frames
+
+    def tf_message(key, t_ns, values):
+        return frames.TFMessage(transforms=[
+            frames.transform(p, c, t_ns, values[7 * i:7 * i + 3], values[7 * i + 3:7 * i + 7])
+            for i, (p, c) in enumerate(key)])
+    frames.tf_cdr = tf_message
+
+
 def install(process: str) -> bool:
     """Profile this process when ``$AFTDO_PROFILE_DIR`` is set; return True when it is.
 
@@ -208,6 +223,13 @@ def install(process: str) -> bool:
     baselines = os.environ.get(BASELINE_ENV, '').split(',')
     if 'readers' in baselines:
         serialized.FAST_READERS.clear()     # odometry deserialized by rclpy again
+    elif 'odometry_message' in baselines or 'odometry_view_only' in baselines:
+        odometry = serialized.FAST_READERS['nav_msgs/msg/Odometry']
+        serialized.FAST_READERS.clear()     # the other streams deserialized by rclpy
+        serialized.FAST_READERS['nav_msgs/msg/Odometry'] = (
+            'odometry_from_cdr' if 'odometry_message' in baselines else odometry)
+    if 'tf_message' in baselines:
+        _tf_messages()
     for which in ('messages', 'cdr'):
         if which in baselines:
             _baseline.install(which)

@@ -53,10 +53,17 @@ stays below ``threshold`` for ``pair_persistence_s`` as the lowest of all
 hypotheses (the pairs' fits have no gyro signal and are noisy, so a pair that
 dips below a single rotor does not restart that rotor's count). A one-tick
 spike (a gyro-bias step gives one ``0.05 / dt`` rad/s^2 sample) does not pass
-the persistence. The decision
+the persistence. Two more tests tell a sensor fault and a partial loss from a
+complete loss (docs/motor_loss.md#isolation-under-sensor-faults-and-partial-losses):
+the fit ``mu_m`` of the *measured* rate change alone, ``(x2_k - x2_{k-1}) / dt``,
+must carry a fraction of the deficit (``1 - mu_m >= measured_fraction (1 - mu)``:
+a frozen or held gyro shows no change, a lost rotor accelerates the vehicle;
+:func:`measured_agrees`), and a hypothesis whose d_hat effectiveness has settled
+on its fit at or above ``complete_loss`` (0.45, the hover-trim limit) is a partial
+loss and gives no decision (``LossIsolator.partial``: full attitude control). The decision
 is a dict ``{"motor": i (1..4), "effectiveness": lambda_i (thrust, the
 filtered d_hat estimate), "efficiency": sqrt(lambda_i) (speed), "fit": mu_i,
-"t_detect": s, "motors": [all isolated so far]}``.
+"fit_measured": mu_m, "t_detect": s, "motors": [all isolated so far]}``.
 """
 from dataclasses import dataclass
 import math
@@ -99,6 +106,25 @@ class IsolationParams:
         Persistence (s) for the opposing-pair hypothesis (its fit has no pitch
         or roll signal, only the noisier thrust and yaw rows: 1 sigma ~0.18 in
         ``mu``, so it must persist longer than a single rotor's, ~0.025).
+    measured_fraction : float
+        A hypothesis is isolated only when the *measured* change of the channel rates
+        alone (without the nominal model's acceleration) carries at least this
+        fraction of the deficit its fit implies: a rotor that lost thrust
+        accelerates the vehicle, a frozen or held gyro only makes the model's
+        commanded acceleration look unexplained (:func:`measured_agrees`).
+    mu_floor : float
+        A fit below this (a deficit of more than ``1 - mu_floor`` rotors' thrust,
+        which no rotor loss makes) is a sensor jump, e.g. a held gyro catching up:
+        the hypothesis' count restarts.
+    complete_loss : float
+        Complete-loss threshold on the d_hat effectiveness (thrust fraction): a
+        hypothesis whose d_hat estimate has settled on its fit (within ``settled``)
+        at or above this value is a partial loss, which keeps full attitude control
+        (hover trim with full attitude control needs ``lambda >= m g / (4 F_max) =
+        0.455`` on the realistic preset;
+        docs/motor_loss.md#isolation-under-sensor-faults-and-partial-losses).
+    settled : float
+        The d_hat estimate counts as settled when it is within this of the fit.
     """
 
     tau_filter: float = 0.008
@@ -109,6 +135,10 @@ class IsolationParams:
     sigma_thrust: float = 7.0
     sigma_torque: float = 0.03
     pair_persistence_s: float = 0.02
+    measured_fraction: float = 0.3
+    mu_floor: float = -0.5
+    complete_loss: float = 0.45
+    settled: float = 0.15
 
 
 def isolation_params(cfg: dict | None) -> IsolationParams:
@@ -159,13 +189,16 @@ def effectiveness_kernel(y, d, u, Binv, mass, inertia, k_f, f_floor, a, raw, val
 
 @njit(cache=True, inline='always')
 def isolation_fit_kernel(y, x2, a_nom, u, x2_prev, flag, G, hyp, mass, inertia, k_f,
-                         f_floor, dt, fit):
+                         f_floor, dt, fit, fitm, w):
     """One tick of the isolator's fits (module docstring), in place.
 
     ``x2_prev`` (6,) and ``flag`` (1,) int (1 once ``x2_prev`` holds a sample)
     are the residual's memory; ``G`` (H, 4) the weighted single-hypothesis
     fits; ``hyp`` (H, 2) int the motors (0..3) of each hypothesis, ``-1`` unused;
-    ``fit`` (H,) <- ``mu`` (1.0 where undefined). Returns False on the first call.
+    ``fit`` (H,) <- ``mu`` (1.0 where undefined); ``fitm`` (H,) <- the same fit of the
+    measured rate change alone, ``(x2_k - x2_{k-1}) / dt`` without ``a_nom``; ``w`` (4,)
+    <- the residual wrench ``w_rho`` (N body z, N m body). Returns False on the first
+    call.
     """
     if flag[0] == 0:
         for i in range(6):
@@ -173,15 +206,20 @@ def isolation_fit_kernel(y, x2, a_nom, u, x2_prev, flag, G, hyp, mass, inertia, 
         flag[0] = 1
         for j in range(fit.shape[0]):
             fit[j] = 1.0
+            fitm[j] = 1.0
         return False
     rho = np.empty(6)
+    meas = np.empty(6)
     for i in range(6):
-        rho[i] = (x2[i] - x2_prev[i]) / dt - a_nom[i]
+        meas[i] = (x2[i] - x2_prev[i]) / dt
+        rho[i] = meas[i] - a_nom[i]
         x2_prev[i] = x2[i]
-    w = np.empty(4)
+    wm = np.empty(4)
+    wrench_kernel(y, meas, mass, inertia, wm)
     wrench_kernel(y, rho, mass, inertia, w)
     for j in range(fit.shape[0]):
         dF = G[j, 0] * w[0] + G[j, 1] * w[1] + G[j, 2] * w[2] + G[j, 3] * w[3]
+        dFm = G[j, 0] * wm[0] + G[j, 1] * wm[1] + G[j, 2] * wm[2] + G[j, 3] * wm[3]
         F = 0.0
         n = 0
         ok = True
@@ -194,6 +232,7 @@ def isolation_fit_kernel(y, x2, a_nom, u, x2_prev, flag, G, hyp, mass, inertia, 
                 F += Fi
                 n += 1
         fit[j] = 1.0 + dF / (F / n) if ok else 1.0
+        fitm[j] = 1.0 + dFm / (F / n) if ok else 1.0
     return True
 
 
@@ -220,13 +259,16 @@ def effectiveness_step(s, y, d, u):
 class IsoState(NamedTuple):
     """The loss isolator's record.
 
-    ``c`` (7,) ``[dt (s), mass (kg), k_f (N s^2), f_floor (N), threshold, window_s (s),
-    t_first (s, time of the first decision; nan before)]``; ``n`` (2,) int the
-    persistence counts of a single rotor and of a pair (ticks); ``inertia`` (3,);
-    ``G`` (H, 4) and ``hyp`` (H, 2) the hypotheses' fits and motors; ``x2_prev`` (6,)
-    and ``flag`` (1,) the residual's memory; ``fits`` (H,) the last fits ``mu``;
-    ``fit`` (4,) the single-rotor ones; ``count`` (H,) int the persistence counts;
-    ``free`` (H,) int 1 while no motor of the hypothesis is isolated.
+    ``c`` (9,) ``[dt (s), mass (kg), k_f (N s^2), f_floor (N), threshold, window_s (s),
+    t_first (s, time of the first decision; nan before), measured_fraction,
+    mu_floor]``; ``n``
+    (2,) int the persistence counts of a single rotor and of a pair (ticks);
+    ``inertia`` (3,); ``G`` (H, 4) and ``hyp`` (H, 2) the hypotheses' fits and motors;
+    ``x2_prev`` (6,) and ``flag`` (1,) the residual's memory; ``fits`` (H,) the last
+    fits ``mu``; ``fit`` (4,) the single-rotor ones; ``count`` (H,) int the
+    persistence counts; ``free`` (H,) int 1 while no motor of the hypothesis is
+    isolated; ``fitm`` (H,) the last fits of the measured rate change alone; ``w``
+    (4,) the last residual wrench.
     """
 
     c: np.ndarray
@@ -240,6 +282,8 @@ class IsoState(NamedTuple):
     fit: np.ndarray
     count: np.ndarray
     free: np.ndarray
+    fitm: np.ndarray
+    w: np.ndarray
 
 
 @njit(cache=True, inline='always')
@@ -276,14 +320,32 @@ def count_step(fits, free, count, n_single, n_pair, threshold):
 
 
 @njit(cache=True, inline='always')
+def measured_agrees(j, fits, fitm, fraction):
+    """The measured-acceleration test of hypothesis ``j`` (module docstring): the fit of
+    the measured rate change alone, ``fitm[j]``, shows at least ``fraction`` of the
+    deficit of the residual's fit ``fits[j]``, ``1 - fitm >= fraction (1 - fit)``."""
+    return 1.0 - fitm[j] >= fraction * (1.0 - fits[j])
+
+
+@njit(cache=True, inline='always')
+def plausible(j, fits, fitm, floor):
+    """Whether both fits of hypothesis ``j`` are at least ``floor``: a larger deficit
+    than ``1 - floor`` rotors' thrust is no rotor loss (a sensor jump)."""
+    return fits[j] >= floor and fitm[j] >= floor
+
+
+@njit(cache=True, inline='always')
 def isolation_step(s, t, y, x2, a_nom, u, paired):
-    """One tick of the isolator's fits and persistence counts on its record ``s``.
+    """One tick of the isolator's fits, persistence counts and measured test on ``s``.
 
     Returns the hypothesis (row of ``s.hyp``) whose fit has been the lowest of the
     free ones (a single rotor: of the free single rotors) and below ``threshold``
-    for its persistence (:func:`count_step`), else -1. A tick that is
-    not ``paired`` (``LossIsolator.update``) resets the residual pair and the counts;
-    after ``window_s`` from the first decision no further hypothesis is returned.
+    for its persistence (:func:`count_step`) and whose measured rate change agrees
+    (:func:`measured_agrees`; one that does not keeps its count and is tested again
+    at the next tick), else -1. A counting hypothesis with an implausible fit
+    (:func:`plausible`) restarts its count. A tick that is not ``paired``
+    (``LossIsolator.update``) resets the residual pair and the counts; after
+    ``window_s`` from the first decision no further hypothesis is returned.
     """
     c, count, fits, free = s.c, s.count, s.fits, s.free
     if not paired:
@@ -291,14 +353,22 @@ def isolation_step(s, t, y, x2, a_nom, u, paired):
         for j in range(count.shape[0]):
             count[j] = 0
     if not isolation_fit_kernel(y, x2, a_nom, u, s.x2_prev, s.flag, s.G, s.hyp, c[1],
-                                s.inertia, c[2], c[3], c[0], fits):
+                                s.inertia, c[2], c[3], c[0], fits, s.fitm, s.w):
         return -1
     if not math.isnan(c[6]) and t > c[6] + c[5]:
         return -1
     fit = s.fit
     for i in range(4):
         fit[i] = fits[i]
-    return count_step(fits, free, count, s.n[0], s.n[1], c[4])
+    j = count_step(fits, free, count, s.n[0], s.n[1], c[4])
+    for h in range(count.shape[0]):
+        if count[h] > 0 and not plausible(h, fits, s.fitm, c[8]):
+            count[h] = 0
+            if h == j:
+                j = -1
+    if j >= 0 and not measured_agrees(j, fits, s.fitm, c[7]):
+        return -1
+    return j
 
 
 class _NominalVehicle:
@@ -393,10 +463,11 @@ class LossIsolator(_NominalVehicle):
         H = len(self.hyp)
         self.record = IsoState(
             np.array([self.dt, self.mass, self.k_f, self.f_floor, self.cfg.threshold,
-                      self.cfg.window_s, math.nan]),
+                      self.cfg.window_s, math.nan, self.cfg.measured_fraction,
+                      self.cfg.mu_floor]),
             np.array([self.n_persist, self.n_pair], dtype=np.int64), self.inertia, G, hyp_idx,
             np.zeros(6), np.zeros(1, dtype=np.int64), np.ones(H), np.ones(4),
-            np.zeros(H, dtype=np.int64), np.ones(H, dtype=np.int64))
+            np.zeros(H, dtype=np.int64), np.ones(H, dtype=np.int64), np.ones(H), np.zeros(4))
         self.G, self.hyp_idx, self.count = G, hyp_idx, self.record.count
         self.x2_prev, self.flag = self.record.x2_prev, self.record.flag
         self.fits, self.fit = self.record.fits, self.record.fit
@@ -418,6 +489,22 @@ class LossIsolator(_NominalVehicle):
             return True
         others = {i for j in free for i in self.hyp[j]} - set(hyp)
         return not others or min(lam[i] for i in hyp) <= min(lam[i] for i in others)
+
+    def partial(self, j: int, lam4) -> bool:
+        """Whether hypothesis ``j`` is a partial loss (graded response): the d_hat
+        effectiveness ``lam4`` of its motors has settled on the fit (within
+        ``settled``) at or above ``complete_loss``. A complete loss is decided before
+        d_hat has followed it (d_hat's slew bound: 0.93 at 20 ms for a lost rotor) or
+        once it reads below the threshold. False without a sound estimate (as
+        :meth:`consistent`)."""
+        if lam4 is None or self.isolated:
+            return False
+        lam = np.asarray(lam4, dtype=float)
+        if lam.shape != (4,) or not np.all(np.isfinite(lam)):
+            return False
+        low = min(lam[i] for i in self.hyp[j])
+        return (low >= self.cfg.complete_loss
+                and abs(low - float(self.fits[j])) <= self.cfg.settled)
 
     def update(self, t: float, y13, x2, a_nom, u4, lam4=None, paired: bool = True
                ) -> dict | None:
@@ -455,7 +542,7 @@ class LossIsolator(_NominalVehicle):
         if j < 0:
             return None
         free = [h for h in range(len(self.hyp)) if self.record.free[h]]
-        if not self.consistent(self.hyp[j], free, lam4):
+        if not self.consistent(self.hyp[j], free, lam4) or self.partial(j, lam4):
             return None
         fit = self.fits
         motors = [i + 1 for i in self.hyp[j]]
@@ -467,6 +554,7 @@ class LossIsolator(_NominalVehicle):
         lam_i = min(lam)
         dec = {'motor': motors[0], 'effectiveness': lam_i,
                'efficiency': math.sqrt(max(0.0, lam_i)), 'fit': float(fit[j]),
+               'fit_measured': float(self.record.fitm[j]),
                't_detect': float(t), 'motors': list(self.isolated)}
         if not self.decisions:
             self.record.c[6] = float(t)
