@@ -63,7 +63,8 @@ class LoopState(NamedTuple):
 class Plan(NamedTuple):
     """Per-tick inputs (rows ``k - k0``): ``draw`` (n, 12) sensor-noise normals,
     ``s_on``/``s_off`` (n, ns) additive sensor faults, ``alpha`` (n, na) speed
-    effectiveness, ``wind`` (n, 3) world m/s, ``ref`` (n, 10) position references."""
+    effectiveness, ``wind`` (n, 3) world m/s, ``ref`` (n, 10) raw position references
+    (the position stage shapes them)."""
 
     draw: np.ndarray
     s_on: np.ndarray
@@ -127,6 +128,7 @@ def run_ticks(k0, k1, loop, plan, log, wires, plant, est, obs, pos, att):
                                           loop.yaw_ref)
     x, d_true = plant.x, plant.d_true
     d, eff, p_out, a_out = obs.d, obs.eff.norm, pos.ctrl.out, att.ctrl.out
+    p_shaped = pos.ref
     yh = est.y
     Tc, ground_z, tol = loop.c[0], loop.c[1], loop.c[2]
     every, stop_crash = loop.n[0], loop.n[1] != 0
@@ -150,11 +152,10 @@ def run_ticks(k0, k1, loop, plan, log, wires, plant, est, obs, pos, att):
             dha[i] = d[3 + i]
         is_pos = (k % every) == 0
         if is_pos:
-            r = ref[j]
+            st.position_stage_step(pos, t, yh, ref[j], d)
             for i in range(3):
-                p_ref[i] = r[i]
-            yaw_ref[0] = r[9]
-            st.position_stage_step(pos, t, yh, r, d)
+                p_ref[i] = p_shaped[i]
+            yaw_ref[0] = p_shaped[9]
             for i in range(4):
                 q_d[i] = p_out[i]
             f_T[0] = p_out[4]

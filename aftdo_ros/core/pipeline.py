@@ -39,6 +39,7 @@ from aftdo_ros.core.controllers.attitude import AttitudeController
 from aftdo_ros.core.controllers.laws import G, gain_array
 from aftdo_ros.core.controllers.position import PositionController
 from aftdo_ros.core.controllers.reduced_attitude import ReducedAttitudeController, recoverable
+from aftdo_ros.core.controllers.shaper import new_shaper, shaper_limits
 from aftdo_ros.core.estimation import StateEstimator
 from aftdo_ros.core.faults.injector import FaultInjector
 from aftdo_ros.core.diagnosis.isolation import (EffectivenessEstimator, LossIsolator,
@@ -366,8 +367,13 @@ class ObserverStage:
 class PositionStage:
     """Reference and position controller (position_node).
 
-    ``reference(t) -> (p_ref (3) m, yaw_ref rad)``;
-    ``update(t, y13, d_hat6 | None) -> (q_d (4) xyzw, thrust N)``.
+    ``update(t, y13, d_hat6 | None) -> (q_d (4) xyzw, thrust N)``; the raw
+    reference ``scenario.reference_at(t)`` (``reference(t)``) goes through the
+    reference shaper (``controllers.shaper``, limits from the nominal vehicle and
+    the tilt limit, ``shaper_limits``; none with the scenario's ``limits:
+    {reference_shaper: false}``) before the law; ``last_reference`` is the
+    shaped ``(p (3) m, yaw rad)`` of the last tick, ``shaped`` the whole shaped
+    reference (10,).
     """
 
     def __init__(self, scenario, controller: str) -> None:
@@ -376,9 +382,11 @@ class PositionStage:
         self.ctrl = PositionController(self.controller, scenario.nominal_params,
                                        family_gains(scenario, self.controller, 'position'),
                                        tilt_max_deg=scenario.tilt_max_deg)
-        self.record = st.PositionStageState(new_clock(),
-                                            np.array([scenario.position_dt, math.nan]),
-                                            self.ctrl.record)
+        self.record = st.PositionStageState(
+            new_clock(), np.array([scenario.position_dt, math.nan]), self.ctrl.record,
+            new_shaper(shaper_limits(scenario.nominal_params, scenario.tilt_max_deg)
+                       if getattr(scenario, 'reference_shaper', True) else np.full(4, np.inf)),
+            np.zeros(10))
         self._zero = np.zeros(3)
         self._initial = st.copy_record(self.record)
         self._start()
@@ -393,9 +401,15 @@ class PositionStage:
         self._start()
 
     def reference(self, t: float):
-        """Position reference (3,) world m and yaw reference (rad) at ``t``."""
+        """Raw position reference (3,) world m and yaw reference (rad) at ``t`` (before
+        the shaper)."""
         p, _, _, yaw = self.scenario.reference_at(t)
         return p, yaw
+
+    @property
+    def shaped(self) -> np.ndarray:
+        """Copy of the shaped reference of the last tick (10,) ``[p, v, a, yaw]``."""
+        return self.record.ref.copy()
 
     def update(self, t: float, y13, d_hat6):
         """Attitude set-point quaternion (4,) [x, y, z, w] and thrust (N)."""
@@ -405,7 +419,8 @@ class PositionStage:
         dh = self._zero if d_hat6 is None else np.asarray(d_hat6, float)[:3]
         if st.position_stage_step(self.record, float(t), np.asarray(y13, dtype=float), ref,
                                   dh):
-            self.last_reference = (p, yaw)
+            r = self.record.ref
+            self.last_reference = (r[0:3].copy(), float(r[9]))
         out = self.record.ctrl.out
         return out[:4].copy(), float(out[4])
 

@@ -13,10 +13,12 @@ A scenario is a YAML mapping (``config/scenarios/<name>.yaml``)::
     #   ... or a circle (phase rate ramped up over `ramp` s from rest):
     #   {kind: circle, center: [0.0, 0.0], radius: 2.0, period: 10.0,
     #    altitude: 5.0, yaw: 0.0, ramp: 2.0}
+    #   ... or a step from `position` to `target` at `start` s:
+    #   {kind: step, position: [0.0, 0.0, 5.0], target: [3.0, 2.0, 5.0], start: 5.0}
     initial: {position: [0.0, 0.0, 5.0], yaw: 0.0}   # optional: default p_ref(0)
     wind: {kind: constant, velocity: [2.0, 1.0, 0.0]}  # or a list of wind specs
     faults: [ {kind: loe, motor: 2, efficiency: 0.9, start: 8.5}, ... ]
-    limits: {tilt_max_deg: 35.0, saturation_limit_s: 2.0}
+    limits: {tilt_max_deg: 35.0, saturation_limit_s: 2.0}   # reference_shaper: false: raw
     gains:                        # per family, per loop (defaults in controllers/laws.py)
       aftdo: {position: {k: 5.0}, attitude: {k: 60.0}}
     observers:                    # per observer, constructor keywords
@@ -28,6 +30,10 @@ A scenario is a YAML mapping (``config/scenarios/<name>.yaml``)::
       {mass: 1.10, inertia: 0.85, k_f: 0.95, motor_time_constant: 1.5}   # or: exact
     fault_time: 8.5               # optional explicit fault time t_f (s) of the metrics
     estimator: none               # or shared: the state estimator (docs/estimation.md)
+
+Every reference reaches the position loop through the reference shaper
+(``core.controllers.shaper``: speed and acceleration limited, the same for
+every family), so a step is flown as a time-optimal trapezoid.
 
 Benchmark conditions (docs/faults.md#sensor-noise). ``noise`` and ``model`` are not
 faults: the fault time is the explicit ``fault_time`` or else the earliest
@@ -92,6 +98,7 @@ class Scenario:
     faults: list        # of typed actuator/sensor specs, in file order
     tilt_max_deg: float = 35.0
     saturation_limit_s: float = 2.0
+    reference_shaper: bool = True   # shape the reference (core.controllers.shaper)
     gains: dict = field(default_factory=dict)
     observers: dict = field(default_factory=dict)
     command_filter: float = 40.0
@@ -211,6 +218,9 @@ class Scenario:
         if ref['kind'] == 'hover':
             p = np.array(ref['position'], float)
             return p, np.zeros(3), np.zeros(3), float(ref['yaw'])
+        if ref['kind'] == 'step':
+            p = np.array(ref['target'] if t >= ref['start'] else ref['position'], float)
+            return p, np.zeros(3), np.zeros(3), float(ref['yaw'])
         c = ref['center']
         r, w, tr = ref['radius'], 2.0 * math.pi / ref['period'], ref['ramp']
         if tr > 0.0 and t < tr:
@@ -257,7 +267,8 @@ class Scenario:
             'wind': [w.to_dict() for w in self.wind],
             'limits': {'omega_min': p.omega_min, 'omega_max': p.omega_max,
                        'tilt_max_deg': self.tilt_max_deg,
-                       'saturation_limit_s': self.saturation_limit_s},
+                       'saturation_limit_s': self.saturation_limit_s,
+                       'reference_shaper': self.reference_shaper},
             'vehicle': {'mass': p.mass, 'omega_min': p.omega_min,
                         'omega_max': p.omega_max, 'hover_speed': p.hover_speed},
         }
@@ -319,7 +330,15 @@ def _parse_reference(ref: Any) -> dict:
                 'altitude': _num(ref, 'altitude', 'reference', positive=True),
                 'yaw': _num(ref, 'yaw', 'reference', 0.0),
                 'ramp': _num(ref, 'ramp', 'reference', 2.0, nonneg=True)}
-    raise ConfigError(f"reference.kind: must be 'hover' or 'circle', got {kind!r}")
+    if kind == 'step':
+        extra = set(ref) - {'kind', 'position', 'target', 'start', 'yaw'}
+        if extra:
+            raise ConfigError(f'reference.{sorted(extra)[0]}: unknown key for a step')
+        return {'kind': 'step', 'position': _vec(ref, 'position', 'reference', 3),
+                'target': _vec(ref, 'target', 'reference', 3),
+                'start': _num(ref, 'start', 'reference', nonneg=True),
+                'yaw': _num(ref, 'yaw', 'reference', 0.0)}
+    raise ConfigError(f"reference.kind: must be 'hover', 'circle' or 'step', got {kind!r}")
 
 
 def fault_specs(v: Any, where: str) -> list:
@@ -392,8 +411,12 @@ def scenario_from_dict(data: dict, source: str = 'scenario', preset: Optional[st
                                                         'position': [0.0, 0.0, 5.0]}))
     limits = _mapping(data.get('limits'), 'limits')
     for key in limits:
-        if key not in ('tilt_max_deg', 'saturation_limit_s'):
-            raise ConfigError(f'limits.{key}: unknown key (tilt_max_deg, saturation_limit_s)')
+        if key not in ('tilt_max_deg', 'saturation_limit_s', 'reference_shaper'):
+            raise ConfigError(f'limits.{key}: unknown key (tilt_max_deg, saturation_limit_s, '
+                              'reference_shaper)')
+    shaper = limits.get('reference_shaper', True)
+    if not isinstance(shaper, bool):
+        raise ConfigError(f'limits.reference_shaper: must be true or false, got {shaper!r}')
     tilt = _num(limits, 'tilt_max_deg', 'limits', 35.0, positive=True)
     if tilt >= 80.0:
         raise ConfigError(f'limits.tilt_max_deg: must be < 80, got {tilt!r}')
@@ -434,6 +457,7 @@ def scenario_from_dict(data: dict, source: str = 'scenario', preset: Optional[st
         name=str(name or data.get('name') or source), preset=preset_name, duration=dur,
         seed=int(sd), plant_dt=dt, control_hz=chz, position_hz=phz, reference=reference,
         initial={}, wind=wind, faults=faults, tilt_max_deg=tilt, saturation_limit_s=sat_s,
+        reference_shaper=shaper,
         gains=copy.deepcopy(gains), observers=copy.deepcopy(observers),
         command_filter=_num(data, 'command_filter', 'scenario', 40.0, positive=True),
         description=str(data.get('description', '')),

@@ -39,6 +39,7 @@ from numba import njit
 from aftdo_ros.core.clock import fresh_tick
 from aftdo_ros.core.controllers.attitude import AttitudeState, attitude_step
 from aftdo_ros.core.controllers.position import PositionState, position_step
+from aftdo_ros.core.controllers.shaper import ShaperState, shape_step
 from aftdo_ros.core.estimation.estimator import EstimatorState, estimator_step
 from aftdo_ros.core.diagnosis.isolation import (EffState, IsoState, effectiveness_step,
                                                 isolation_step)
@@ -201,23 +202,29 @@ def observer_stage_step(s, t, y, u_prev, cmd_t):
 
 class PositionStageState(NamedTuple):
     """The position stage's record: ``clock`` (2,); ``c`` (2,) ``[dt (s), t_free (s):
-    heading free after this time, nan: never]``; ``ctrl`` the controller's record."""
+    heading free after this time, nan: never]``; ``ctrl`` the controller's record;
+    ``shape`` the reference shaper's (``controllers.shaper``); ``ref`` (10,) the shaped
+    reference of the last tick ``[p (3) m, v (3) m/s, a (3) m/s^2, yaw rad]``."""
 
     clock: np.ndarray
     c: np.ndarray
     ctrl: PositionState
+    shape: ShaperState
+    ref: np.ndarray
 
 
 @njit(cache=True, inline='always')
 def position_stage_step(s, t, y, ref, dhat):
-    """One position tick at ``t`` (s); ``ref`` (10,) the reference at ``t``
+    """One position tick at ``t`` (s); ``ref`` (10,) the raw reference at ``t``, shaped
+    into ``s.ref`` (``controllers.shaper.shape_step``) for the law
     (``controllers.position.position_step``). False (nothing changes) when ``t`` is
     not after the last tick. After ``t_free`` the controller is heading free."""
     if not fresh_tick(s.clock, t):
         return False
     if not math.isnan(s.c[1]) and t > s.c[1] + 1e-9:
         s.ctrl.hf[0] = 1
-    position_step(s.ctrl, s.c[0], y, ref, dhat)
+    shape_step(s.shape, s.c[0], ref, s.ref)
+    position_step(s.ctrl, s.c[0], y, s.ref, dhat)
     return True
 
 

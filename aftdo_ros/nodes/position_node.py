@@ -79,8 +79,8 @@ class PositionNode(TickNode):
         """Run the position controller for tick ``t_ns`` and publish the setpoints."""
         t = self.t_of(t_ns)
         d_hat = self.dhat.for_tick(t_ns, missing)
-        p_ref, yaw_ref = self.stage.reference(t)
         q_d, thrust = self.stage.update(t, y, d_hat)
+        p_ref, yaw_ref = self.stage.last_reference     # the shaped reference the law used
         self.publish(tp.CONTROL_REFERENCE, m.reference(p_ref, yaw_ref, t_ns), t_ns)
         self.publish(tp.CONTROL_ATTITUDE_SETPOINT, sz.quaternion_cdr(q_d, t_ns), t_ns)
         self.publish(tp.CONTROL_THRUST_SETPOINT, sz.thrust_cdr(thrust, t_ns), t_ns)

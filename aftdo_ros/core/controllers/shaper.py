@@ -1,0 +1,197 @@
+"""Reference shaper: a rate- and acceleration-limited position reference.
+
+The position stage shapes every reference before the position law sees it
+(the scenario's, a step, a goal from ROS), the same for every controller
+family, one step per position tick ``Tp`` (``stages.position_stage_step``, so
+the compiled offline loop, the stage loop and the lockstep graph run the same
+arithmetic). The shaped reference ``(p_s, v_s, a_s)`` (world ENU; m, m/s,
+m/s^2) is a double integrator with the acceleration held over the tick::
+
+    p_s(k+1) = p_s(k) + Tp v_s(k) + Tp^2 a_s(k) / 2,   v_s(k+1) = v_s(k) + Tp a_s(k)
+
+Locked: while the raw reference ``(p_r, v_r, a_r)`` continues that prediction
+(``|p_r - p_pred| <= TOL_P``, ``|v_r - v_pred| <= TOL_V``) and stays within
+the limits, the shaped reference is the raw one, bit for bit (a hover point, a
+ramped circle). A jump (a step, a new goal) unlocks it: the shaper then
+tracks the raw reference with the error ``e = p_s - p_r``, ``e' = v_s - v_r``
+in the horizontal plane and on the vertical axis separately; along ``-e`` the
+speed toward the target follows the discrete braking curve (the speed ``w``
+after the tick whose stop at the limit ``A`` ends exactly at the target)::
+
+    w = -A Tp / 2 + sqrt(A^2 Tp^2 / 4 + 2 A (d - u Tp / 2)),   w <= V
+
+(``d = |e|``, ``u`` the speed toward the target), the speed across ``e`` is
+removed, and the acceleration ``a_s = a_r + (w - u) / Tp ...`` is clipped to
+``A``. A step from rest is so the time-optimal trapezoid (or triangle) of
+speed ``V`` and acceleration ``A`` up to one tick: the target is reached at
+``D / V + V / A`` (``D >= V^2 / A``) or ``2 sqrt(D / A)``. Within
+``TOL_LOCK`` of the raw reference it locks again.
+
+Limits (:func:`shaper_limits`) follow from the vehicle the controllers know
+(the nominal model) and the tilt limit, a fraction ``SHARE`` of each margin
+left to the loop for disturbances and tracking errors:
+
+- horizontal acceleration ``A_xy = SHARE g tan(tilt_max)`` (the tilt limit at
+  the hover thrust);
+- vertical acceleration ``A_z = SHARE min((4 F_max / (m g) - 1) g, 0.8 g)`` (the
+  thrust margin up, the loop's free-fall floor ``0.2 g`` down);
+- speeds ``V_xy = SHARE_V A_xy``, ``V_z = SHARE_V A_z`` (``SHARE_V`` in s: the
+  time the loop has to brake a speed error).
+"""
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+#: Share of the tilt and thrust margins the reference may use.
+SHARE = 0.5
+#: Speed limit over acceleration limit, s.
+SHARE_V = 1.0
+#: Lock tolerances: position (m) and velocity (m/s) of the raw reference against the
+#: shaped prediction; TOL_LOCK: error (m and m/s) under which the shaper locks again.
+TOL_P = 1e-3
+TOL_V = 1e-2
+TOL_LOCK = 1e-6
+
+
+class ShaperState(NamedTuple):
+    """The shaper's record: ``lim`` (4,) ``[V_xy (m/s), V_z (m/s), A_xy (m/s^2),
+    A_z (m/s^2)]`` (inf or <= 0: no limit on that axis group); ``x`` (9,) the
+    shaped ``[p (3) m, v (3) m/s, a (3) m/s^2]``; ``flag`` (2,) int ``[started,
+    locked]``."""
+
+    lim: np.ndarray
+    x: np.ndarray
+    flag: np.ndarray
+
+
+def shaper_limits(params, tilt_max_deg: float, share: float = SHARE,
+                  share_v: float = SHARE_V) -> np.ndarray:
+    """The limits ``[V_xy, V_z, A_xy, A_z]`` (m/s, m/s^2) of the vehicle ``params``.
+
+    Parameters
+    ----------
+    params : VehicleParams
+        The controllers' (nominal) vehicle: mass (kg), gravity (m/s^2), ``f_max`` (N
+        per rotor).
+    tilt_max_deg : float
+        The position loop's tilt limit (deg).
+    share : float
+        Share of the tilt and thrust margins given to the reference.
+    share_v : float
+        Speed limit over acceleration limit (s).
+    """
+    g = float(params.gravity)
+    a_xy = share * g * math.tan(math.radians(tilt_max_deg))
+    tw = 4.0 * float(params.f_max) / (float(params.mass) * g)
+    a_z = share * min(max(tw - 1.0, 0.0) * g, 0.8 * g)
+    return np.array([share_v * a_xy, share_v * a_z, a_xy, a_z])
+
+
+def new_shaper(limits) -> ShaperState:
+    """A shaper record with ``limits`` ``[V_xy, V_z, A_xy, A_z]``, not started."""
+    return ShaperState(np.asarray(limits, dtype=float).copy(), np.zeros(9),
+                       np.zeros(2, dtype=np.int64))
+
+
+@njit(cache=True, inline='always')
+def _group(x, raw, i0, n, V, A, T):
+    """Shape the axes ``i0 .. i0 + n - 1`` (the horizontal pair or z) of one tick.
+
+    ``x`` (9,) the shaped state predicted to this tick (``[p, v]`` in 0:6), ``raw``
+    (9,) ``[p, v, a]``; writes the shaped acceleration into ``x[6 + i0 + j]``; an
+    axis group without a limit (``A`` not finite or <= 0) takes the raw reference."""
+    if not (A > 0.0 and A < math.inf):
+        for j in range(n):
+            for m in (0, 3, 6):
+                x[m + i0 + j] = raw[m + i0 + j]
+        return
+    d = 0.0
+    for j in range(n):
+        e = x[i0 + j] - raw[i0 + j]
+        d += e * e
+    d = math.sqrt(d)
+    # unit vector toward the target, speed toward it u, velocity across it
+    u = 0.0
+    dirn = np.zeros(3)
+    if d > 0.0:
+        for j in range(n):
+            dirn[j] = (raw[i0 + j] - x[i0 + j]) / d
+            u += (x[3 + i0 + j] - raw[3 + i0 + j]) * dirn[j]
+    # the two-tick stop at the target (a1 then a2), where both are within A; else
+    # the speed after this tick on the braking curve
+    a1 = (d - 1.5 * u * T) / (T * T)
+    a2 = -u / T - a1
+    if abs(a1) <= A and abs(a2) <= A:
+        w = u + a1 * T
+    else:
+        arg = A * A * T * T / 4.0 + 2.0 * A * (d - u * T / 2.0)
+        if arg >= 0.0:
+            w = -A * T / 2.0 + math.sqrt(arg)
+        else:
+            w = -A * T / 2.0 - math.sqrt(-arg)
+    if V > 0.0 and w > V:
+        w = V
+    acc = np.zeros(3)
+    norm = 0.0
+    for j in range(n):
+        ev = x[3 + i0 + j] - raw[3 + i0 + j]
+        across = ev - u * dirn[j]
+        acc[j] = raw[6 + i0 + j] + ((w - u) * dirn[j] - across) / T
+        norm += acc[j] * acc[j]
+    norm = math.sqrt(norm)
+    k = A / norm if norm > A else 1.0
+    for j in range(n):
+        x[6 + i0 + j] = k * acc[j]
+
+
+@njit(cache=True, inline='always')
+def _feasible(raw, lim):
+    """True when the raw reference's speeds and accelerations are within ``lim``."""
+    vxy = math.sqrt(raw[3] * raw[3] + raw[4] * raw[4])
+    axy = math.sqrt(raw[6] * raw[6] + raw[7] * raw[7])
+    for val, L in ((vxy, lim[0]), (abs(raw[5]), lim[1]), (axy, lim[2]), (abs(raw[8]), lim[3])):
+        if L > 0.0 and val > L * (1.0 + 1e-9):
+            return False
+    return True
+
+
+@njit(cache=True, inline='always')
+def shape_step(s, T, raw, out):
+    """One tick of period ``T`` (s): ``raw`` (>= 9,) ``[p, v, a]`` world (m, m/s,
+    m/s^2) into the shaped ``out`` (>= 9,) (module docstring); ``s`` a
+    :class:`ShaperState`, updated. Entries past 9 of ``raw`` (the yaw) are copied."""
+    x = s.x
+    for i in range(9, min(raw.shape[0], out.shape[0])):
+        out[i] = raw[i]
+    if s.flag[0] == 0:
+        s.flag[0] = 1
+        s.flag[1] = 1
+        for i in range(9):
+            x[i] = raw[i]
+            out[i] = raw[i]
+        return
+    # the shaped state predicted to this tick
+    for i in range(3):
+        x[i] += T * x[3 + i] + 0.5 * T * T * x[6 + i]
+        x[3 + i] += T * x[6 + i]
+    dp = 0.0
+    dv = 0.0
+    for i in range(3):
+        dp = max(dp, abs(raw[i] - x[i]))
+        dv = max(dv, abs(raw[3 + i] - x[3 + i]))
+    feasible = _feasible(raw, s.lim)
+    if s.flag[1] != 0 and not (dp <= TOL_P and dv <= TOL_V and feasible):
+        s.flag[1] = 0
+    elif s.flag[1] == 0 and dp <= TOL_LOCK and dv <= TOL_LOCK and feasible:
+        s.flag[1] = 1
+    if s.flag[1] != 0:
+        for i in range(9):
+            x[i] = raw[i]
+            out[i] = raw[i]
+        return
+    _group(x, raw, 0, 2, s.lim[0], s.lim[2], T)
+    _group(x, raw, 2, 1, s.lim[1], s.lim[3], T)
+    for i in range(9):
+        out[i] = x[i]
