@@ -71,6 +71,8 @@ AXES = {
     'duration': ((0.0, math.inf), 's', 'run length'),
     'post_fault': ((0.0, math.inf), 's', 'run length after the fault time '
                    '(duration = fault_time + post_fault)'),
+    'omega_max': ((0.0, math.inf), 'rad/s', "top rotor speed (the scenario's "
+                  'vehicle.omega_max: the plant and the nominal model)'),
 }
 #: Model-mismatch axes: factor x truth of one key of the scenario's ``model:`` section
 #: (the controllers' and observers' nominal model; the plant keeps the preset).
@@ -434,6 +436,10 @@ def apply_axes(base: dict, values: dict) -> dict:
             model[name[len('model_'):]] = float(v)
         elif name == 'duration':
             sc['duration'] = float(v)
+        elif name == 'omega_max':
+            veh = sc.get('vehicle')
+            sc['vehicle'] = veh = dict(veh) if isinstance(veh, dict) else {}
+            veh['omega_max'] = float(v)
     if 'wind_speed' in values or 'wind_heading' in values:
         wind = sc.get('wind') or []
         if isinstance(wind, dict):

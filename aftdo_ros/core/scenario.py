@@ -5,6 +5,7 @@ A scenario is a YAML mapping (``config/scenarios/<name>.yaml``)::
     name: paper_b                 # optional, default the file stem
     description: text
     preset: realistic             # vehicle preset (config/presets/)
+    vehicle: {omega_max: 920.0}   # optional: preset parameters replaced (the plant's)
     duration: 20.0                # s
     seed: 1                       # seeds every random element (noise, Dryden)
     rates: {plant_dt: 0.001, control_hz: 250.0, position_hz: 50.0}
@@ -76,7 +77,8 @@ MAX_DURATION_S = 3600.0
 
 KNOWN_KEYS = ('name', 'description', 'preset', 'duration', 'seed', 'rates', 'reference',
               'initial', 'wind', 'faults', 'limits', 'gains', 'observers',
-              'command_filter', 'notes', 'noise', 'model', 'fault_time', 'estimator')
+              'command_filter', 'notes', 'noise', 'model', 'fault_time', 'estimator',
+              'vehicle')
 #: Vehicle parameters a ``model:`` section may scale (factor x the truth).
 MODEL_KEYS = ('mass', 'inertia', 'k_f', 'k_m', 'motor_time_constant')
 
@@ -385,6 +387,12 @@ def scenario_from_dict(data: dict, source: str = 'scenario', preset: Optional[st
             raise ConfigError(f'{source}: unknown key {key!r} (known: {", ".join(KNOWN_KEYS)})')
     preset_name = str(preset or data.get('preset') or 'realistic')
     params = load_preset(preset_name)
+    vehicle = _mapping(data.get('vehicle'), 'vehicle')
+    if vehicle:
+        try:
+            params = replace(params.with_overrides(vehicle), name=params.name)
+        except ConfigError as exc:
+            raise ConfigError(f'vehicle: {exc}') from None
     if duration is not None:
         dur = float(duration)
     else:

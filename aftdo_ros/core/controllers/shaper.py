@@ -45,7 +45,7 @@ import numpy as np
 from numba import njit
 
 #: Share of the tilt and thrust margins the reference may use.
-SHARE = 0.5
+SHARE = 0.1
 #: Speed limit over acceleration limit, s.
 SHARE_V = 1.0
 #: Lock tolerances: position (m) and velocity (m/s) of the raw reference against the
