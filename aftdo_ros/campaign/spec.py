@@ -7,6 +7,7 @@ A campaign file is a YAML mapping (``config/campaigns/<name>.yaml``)::
     scenario: loe_sweep            # base scenario (name in config/scenarios or a path,
                                    # relative paths from the campaign file's folder)
     preset: realistic              # optional: vehicle preset (overrides the scenario's)
+    estimator: shared              # optional: state estimator (overrides the scenario's)
     seed: 0                        # campaign seed (integer >= 0)
     seeds: 5                       # samples per grid point (random draws and noise seed)
     controllers:                   # names, or mappings {controller, observer, label}
@@ -47,11 +48,12 @@ from aftdo_ros.core import paths
 from aftdo_ros.core.checks import integer, is_finite_real
 from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.faults.schedule import ACTUATOR_KINDS
-from aftdo_ros.core.registry import check_controller, check_observer, DEFAULT_OBSERVER
+from aftdo_ros.core.registry import (check_controller, check_estimator, check_observer,
+                                     DEFAULT_OBSERVER)
 from aftdo_ros.core.scenario import fault_specs, scenario_from_dict
 
-KNOWN_KEYS = ('name', 'description', 'scenario', 'preset', 'seed', 'seeds', 'controllers',
-              'axes', 'report', 'bags', 'notes')
+KNOWN_KEYS = ('name', 'description', 'scenario', 'preset', 'estimator', 'seed', 'seeds',
+              'controllers', 'axes', 'report', 'bags', 'notes')
 REPORT_KEYS = ('heatmap', 'worst', 'bins')
 BAG_KEYS = ('worst', 'filter', 'metric')
 
@@ -317,6 +319,8 @@ def campaign_from_dict(data: Any, source: str = 'campaign',
     preset = data.get('preset')
     if preset is not None:
         base['preset'] = str(preset)
+    if data.get('estimator') is not None:
+        base['estimator'] = check_estimator(data['estimator'], 'estimator')
     seed = _int(data, 'seed', 0, 0)
     seeds = _int(data, 'seeds', 1, 1)
     controllers = _controllers(data.get('controllers', ['aftdo']))

@@ -39,7 +39,7 @@ from aftdo_ros.core.controllers.attitude import AttitudeController
 from aftdo_ros.core.controllers.laws import G, gain_array
 from aftdo_ros.core.controllers.position import PositionController
 from aftdo_ros.core.controllers.reduced_attitude import ReducedAttitudeController, recoverable
-from aftdo_ros.core.controllers.shaper import new_shaper, shaper_limits
+from aftdo_ros.core.controllers.shaper import average_ticks, new_shaper, shaper_limits
 from aftdo_ros.core.estimation import StateEstimator
 from aftdo_ros.core.faults.injector import FaultInjector
 from aftdo_ros.core.diagnosis.isolation import (EffectivenessEstimator, LossIsolator,
@@ -364,6 +364,15 @@ class ObserverStage:
         return self.record.d.copy()
 
 
+def _shaper(scenario):
+    """The reference shaper's record of ``scenario`` (unlimited, the raw reference, with
+    ``limits: {reference_shaper: false}``)."""
+    if not getattr(scenario, 'reference_shaper', True):
+        return new_shaper(np.full(4, np.inf))
+    return new_shaper(shaper_limits(scenario.nominal_params, scenario.tilt_max_deg),
+                      average_ticks(scenario.position_dt))
+
+
 class PositionStage:
     """Reference and position controller (position_node).
 
@@ -384,9 +393,7 @@ class PositionStage:
                                        tilt_max_deg=scenario.tilt_max_deg)
         self.record = st.PositionStageState(
             new_clock(), np.array([scenario.position_dt, math.nan]), self.ctrl.record,
-            new_shaper(shaper_limits(scenario.nominal_params, scenario.tilt_max_deg)
-                       if getattr(scenario, 'reference_shaper', True) else np.full(4, np.inf)),
-            np.zeros(10))
+            _shaper(scenario), np.zeros(10))
         self._zero = np.zeros(3)
         self._initial = st.copy_record(self.record)
         self._start()

@@ -35,8 +35,9 @@ left to the loop for disturbances and tracking errors:
   the hover thrust);
 - vertical acceleration ``A_z = SHARE min((4 F_max / (m g) - 1) g, 0.8 g)`` (the
   thrust margin up, the loop's free-fall floor ``0.2 g`` down);
-- speeds ``V_xy = SHARE_V A_xy``, ``V_z = SHARE_V A_z`` (``SHARE_V`` in s: the
-  time the loop has to brake a speed error).
+- speeds ``V_xy = m A_xy / D_xy``, ``V_z = m A_z / D_z`` (``D`` the air drag,
+  ``drag_wind``): the speed whose drag in still air asks as much as the acceleration
+  limit (none without drag).
 """
 import math
 from typing import NamedTuple
@@ -45,9 +46,10 @@ import numpy as np
 from numba import njit
 
 #: Share of the tilt and thrust margins the reference may use.
-SHARE = 0.1
-#: Speed limit over acceleration limit, s.
-SHARE_V = 1.0
+SHARE = 0.2
+#: Moving-average window of the time-optimal profile, s: spreads each acceleration
+#: step (a tilt step of the attitude command) over this time.
+SMOOTH_S = 0.5
 #: Lock tolerances: position (m) and velocity (m/s) of the raw reference against the
 #: shaped prediction; TOL_LOCK: error (m and m/s) under which the shaper locks again.
 TOL_P = 1e-3
@@ -58,41 +60,50 @@ TOL_LOCK = 1e-6
 class ShaperState(NamedTuple):
     """The shaper's record: ``lim`` (4,) ``[V_xy (m/s), V_z (m/s), A_xy (m/s^2),
     A_z (m/s^2)]`` (inf or <= 0: no limit on that axis group); ``x`` (9,) the
-    shaped ``[p (3) m, v (3) m/s, a (3) m/s^2]``; ``flag`` (2,) int ``[started,
-    locked]``."""
+    time-optimal ``[p (3) m, v (3) m/s, a (3) m/s^2]``; ``buf`` (N, 9) its last N
+    ticks (the moving average); ``flag`` (3,) int ``[started, locked, next row of
+    buf]``."""
 
     lim: np.ndarray
     x: np.ndarray
+    buf: np.ndarray
     flag: np.ndarray
 
 
-def shaper_limits(params, tilt_max_deg: float, share: float = SHARE,
-                  share_v: float = SHARE_V) -> np.ndarray:
+def shaper_limits(params, tilt_max_deg: float, share: float = SHARE) -> np.ndarray:
     """The limits ``[V_xy, V_z, A_xy, A_z]`` (m/s, m/s^2) of the vehicle ``params``.
 
     Parameters
     ----------
     params : VehicleParams
         The controllers' (nominal) vehicle: mass (kg), gravity (m/s^2), ``f_max`` (N
-        per rotor).
+        per rotor), ``drag_wind`` (N s/m, world x y z).
     tilt_max_deg : float
         The position loop's tilt limit (deg).
     share : float
         Share of the tilt and thrust margins given to the reference.
-    share_v : float
-        Speed limit over acceleration limit (s).
     """
     g = float(params.gravity)
+    m = float(params.mass)
     a_xy = share * g * math.tan(math.radians(tilt_max_deg))
-    tw = 4.0 * float(params.f_max) / (float(params.mass) * g)
+    tw = 4.0 * float(params.f_max) / (m * g)
     a_z = share * min(max(tw - 1.0, 0.0) * g, 0.8 * g)
-    return np.array([share_v * a_xy, share_v * a_z, a_xy, a_z])
+    drag = [float(v) for v in params.drag_wind]
+    v_xy = m * a_xy / drag[0] if drag[0] > 0.0 else math.inf
+    v_z = m * a_z / drag[2] if drag[2] > 0.0 else math.inf
+    return np.array([v_xy, v_z, a_xy, a_z])
 
 
-def new_shaper(limits) -> ShaperState:
-    """A shaper record with ``limits`` ``[V_xy, V_z, A_xy, A_z]``, not started."""
+def average_ticks(position_dt: float, smooth_s: float = SMOOTH_S) -> int:
+    """Ticks of the moving average: ``smooth_s / position_dt``, at least 1."""
+    return max(1, int(round(float(smooth_s) / float(position_dt))))
+
+
+def new_shaper(limits, n_avg: int = 1) -> ShaperState:
+    """A shaper record with ``limits`` ``[V_xy, V_z, A_xy, A_z]`` and a moving average
+    over ``n_avg`` ticks, not started."""
     return ShaperState(np.asarray(limits, dtype=float).copy(), np.zeros(9),
-                       np.zeros(2, dtype=np.int64))
+                       np.zeros((max(1, int(n_avg)), 9)), np.zeros(3, dtype=np.int64))
 
 
 @njit(cache=True, inline='always')
@@ -158,19 +169,28 @@ def _feasible(raw, lim):
 
 
 @njit(cache=True, inline='always')
+def _hold(s, raw, out):
+    """Locked: the shaped reference is the raw one (state, average window, output)."""
+    for i in range(9):
+        s.x[i] = raw[i]
+        out[i] = raw[i]
+        for r in range(s.buf.shape[0]):
+            s.buf[r, i] = raw[i]
+
+
+@njit(cache=True, inline='always')
 def shape_step(s, T, raw, out):
     """One tick of period ``T`` (s): ``raw`` (>= 9,) ``[p, v, a]`` world (m, m/s,
     m/s^2) into the shaped ``out`` (>= 9,) (module docstring); ``s`` a
     :class:`ShaperState`, updated. Entries past 9 of ``raw`` (the yaw) are copied."""
-    x = s.x
+    x, buf = s.x, s.buf
+    n = buf.shape[0]
     for i in range(9, min(raw.shape[0], out.shape[0])):
         out[i] = raw[i]
     if s.flag[0] == 0:
         s.flag[0] = 1
         s.flag[1] = 1
-        for i in range(9):
-            x[i] = raw[i]
-            out[i] = raw[i]
+        _hold(s, raw, out)
         return
     # the shaped state predicted to this tick
     for i in range(3):
@@ -182,16 +202,26 @@ def shape_step(s, T, raw, out):
         dp = max(dp, abs(raw[i] - x[i]))
         dv = max(dv, abs(raw[3 + i] - x[3 + i]))
     feasible = _feasible(raw, s.lim)
-    if s.flag[1] != 0 and not (dp <= TOL_P and dv <= TOL_V and feasible):
-        s.flag[1] = 0
-    elif s.flag[1] == 0 and dp <= TOL_LOCK and dv <= TOL_LOCK and feasible:
-        s.flag[1] = 1
     if s.flag[1] != 0:
-        for i in range(9):
-            x[i] = raw[i]
-            out[i] = raw[i]
-        return
+        if dp <= TOL_P and dv <= TOL_V and feasible:
+            _hold(s, raw, out)
+            return
+        s.flag[1] = 0
     _group(x, raw, 0, 2, s.lim[0], s.lim[2], T)
     _group(x, raw, 2, 1, s.lim[1], s.lim[3], T)
+    # the moving average of the last n ticks
+    j = s.flag[2]
     for i in range(9):
-        out[i] = x[i]
+        buf[j, i] = x[i]
+    s.flag[2] = (j + 1) % n
+    err = 0.0
+    for i in range(9):
+        acc = 0.0
+        for r in range(n):
+            acc += buf[r, i]
+        out[i] = acc / n
+        if i < 6:
+            err = max(err, abs(out[i] - raw[i]), abs(x[i] - raw[i]))
+    if err <= TOL_LOCK and feasible:
+        s.flag[1] = 1
+        _hold(s, raw, out)
