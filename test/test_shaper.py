@@ -1,7 +1,8 @@
 """The reference shaper (core/controllers/shaper.py) against closed-form answers.
 
 A step from rest is the time-optimal trapezoid (or triangle) of the limits, one
-tick late; a reference within the limits passes bit for bit; the position stage
+tick late, and the moving average of it; a reference within the limits passes bit
+for bit; the position stage
 shapes the step the same way in the compiled loop and the stage loop; the no-fault
 step flies for every family (short runs of the ``step`` scenario).
 """
@@ -80,6 +81,36 @@ def test_horizontal_step_is_the_closed_form_profile(target):
     assert np.array_equal(out[k_lock:, 3:9], np.zeros((n - k_lock, 6)))
     assert s.max() <= D + A * T * T          # no overshoot past a tick's rounding
     assert np.all(out[:, 9] == 0.3)          # yaw copied
+
+
+def test_moving_average_spreads_each_acceleration_step():
+    V, A, n = 1.5, 2.0, 25
+    p0, p1 = [0.0, 0.0, 5.0], [3.0, 2.0, 5.0]
+    raw_tof, _ = _run([V, 1.0, A, 1.0], p0, p1, 200)
+    s = new_shaper([V, 1.0, A, 1.0], n)
+    raw = np.zeros(10)
+    raw[0:3] = p0
+    out = np.zeros((200, 10))
+    locked = np.zeros(200, dtype=bool)
+    for k in range(200):
+        if k == 1:
+            raw[0:3] = p1
+        shape_step(s, T, raw, out[k])
+        locked[k] = bool(s.flag[1])
+    # the average of the last n ticks of the time-optimal profile (before: the start)
+    hist = np.vstack([np.tile(raw_tof[0], (n, 1)), raw_tof])
+    k_lock = int(np.argmax(locked[1:])) + 1
+    for k in range(1, k_lock):
+        np.testing.assert_allclose(out[k, 0:9], hist[k + 1:k + n + 1, 0:9].mean(axis=0),
+                                   rtol=0, atol=1e-12)
+    # limits kept, acceleration steps at most 2 A / n per tick, the target held once
+    # the window has passed the end of the time-optimal profile
+    assert np.linalg.norm(out[:, 6:8], axis=1).max() <= A * (1 + 1e-12)
+    assert np.linalg.norm(out[:, 3:5], axis=1).max() <= V * (1 + 1e-12)
+    assert np.abs(np.diff(out[:, 6:8], axis=0)).max() <= 2 * A / n * (1 + 1e-9)
+    t_end = math.hypot(3.0, 2.0) / V + V / A
+    assert (k_lock - 1) * T <= t_end + n * T + 2 * T + 1e-9
+    assert np.array_equal(out[-1, 0:3], p1) and locked[k_lock:].all()
 
 
 def test_vertical_step_uses_the_vertical_limits():
