@@ -4,8 +4,10 @@ Pure Python + numpy (no rclpy): position_node's ROS glue is
 :mod:`aftdo_ros.nodes.inputs.goals`.
 
 A setpoint is a position (m, ``odom``, ENU) and a yaw (rad) that becomes the
-position reference from its time on (zero-order hold: velocity and
-acceleration references 0, as a hover point). ``control/goal`` gives one,
+raw position reference from its time on (zero-order hold: velocity and
+acceleration references 0, as a hover point); the position stage's reference
+shaper (``core.controllers.shaper``) turns the jump into a speed- and
+acceleration-limited move, as for a scenario's step. ``control/goal`` gives one,
 ``control/path`` (``nav_msgs/Path``) one per pose. Each is checked
 (:func:`check_setpoint`): finite numbers, a unit-normable quaternion, the
 ``odom`` frame, inside the arena (:class:`Arena`); a refused message changes
