@@ -1,9 +1,9 @@
 """Per-rotor survival of a complete motor loss in hover, circling and a step (docs/motor_loss.md).
 
 ``python bench/motion_loss_table.py [--cases hover circle step] [--motors 1 2 3 4]
-[--seeds 1-10] [--omega-max W] [--estimator shared] [--jobs 2] [--json]``: AFTDO-FTC
-offline (``core.simulator.simulate``, the scenario's noise and model mismatch), the
-scenario's lost motor replaced by each of ``--motors`` (``faults[0].motor``).
+[--seeds 1-10] [--omega-max W] [--estimator shared] [--post-fault S] [--jobs 2]
+[--json]``: AFTDO-FTC offline (``core.simulator.simulate``, the scenario's noise and
+model mismatch), the scenario's lost motor replaced by each of ``--motors`` (``faults[0].motor``).
 Cases: ``hover`` = ``paper_a`` (motor lost at 8.5 s with the roll-gyro bias),
 ``circle`` = ``motor_loss_circle`` (circle_gusts with the mismatch, lost at 10 s),
 ``step`` = ``motor_loss_step`` (lost 0.8 s into a 2 m step). Per case and rotor: runs
@@ -25,10 +25,14 @@ CASES = {'hover': 'paper_a', 'circle': 'motor_loss_circle', 'step': 'motor_loss_
 FAMILIES = ('aftdo', 'smc', 'smc_robust', 'adrc', 'pid')
 
 
-def scenario(name: str, seed: int, motor=None, omega_max=None, estimator='shared'):
-    """Scenario ``name`` with its actuator fault on ``motor`` (and ``omega_max`` rad/s)."""
+def scenario(name: str, seed: int, motor=None, omega_max=None, estimator='shared',
+             post_fault=None):
+    """Scenario ``name`` with its actuator fault on ``motor`` (and ``omega_max`` rad/s;
+    ``post_fault`` s of flight after the fault time when given)."""
     from aftdo_ros.core.scenario import load_scenario
     sc = load_scenario(name, seed=seed, estimator=estimator)
+    if post_fault is not None and sc.fault_time is not None:
+        sc = sc.with_overrides(duration=min(sc.duration, sc.fault_time + float(post_fault)))
     if motor is not None:
         sc = sc.with_overrides(faults=[replace(f, motor=int(motor))
                                        if f.kind in ('motor_failure', 'loe') else f
@@ -40,10 +44,11 @@ def scenario(name: str, seed: int, motor=None, omega_max=None, estimator='shared
 
 def one(job):
     """Metrics of one run: ``(case, scenario, controller, motor, seed, omega_max,
-    estimator)``."""
-    case, name, controller, motor, seed, omega_max, estimator = job
+    estimator, post_fault)``."""
+    case, name, controller, motor, seed, omega_max, estimator, post_fault = job
     from aftdo_ros.core.simulator import simulate
-    m = simulate(scenario(name, seed, motor, omega_max, estimator), controller).metrics()
+    m = simulate(scenario(name, seed, motor, omega_max, estimator, post_fault),
+                 controller).metrics()
     keep = ('loss_of_control', 'loss_of_control_reason', 'loss_of_control_time_s',
             'max_altitude_loss_m', 'horizontal_error_peak_m', 'max_tilt_post_fault_deg',
             'max_tilt_deg', 'fault_detected_motor', 'fault_detected_motors',
@@ -145,6 +150,8 @@ def main(argv=None) -> int:
     p.add_argument('--seeds', default='1-10', help='first-last')
     p.add_argument('--omega-max', type=float, default=None, help='rad/s (the preset\'s)')
     p.add_argument('--estimator', default='shared', choices=['shared', 'none'])
+    p.add_argument('--post-fault', type=float, default=None,
+                   help='s of flight after the fault (default: the scenario\'s duration)')
     p.add_argument('--step-families', action='store_true',
                    help='the no-fault 3.6 m step for every family instead')
     p.add_argument('--jobs', type=int, default=2)
@@ -153,10 +160,10 @@ def main(argv=None) -> int:
     s0, s1 = (int(v) for v in a.seeds.split('-'))
     seeds = range(s0, s1 + 1)
     if a.step_families:
-        jobs = [('step', 'step', fam, None, s, a.omega_max, a.estimator)
+        jobs = [('step', 'step', fam, None, s, a.omega_max, a.estimator, None)
                 for fam in FAMILIES for s in seeds]
     else:
-        jobs = [(case, CASES[case], 'aftdo', mot, s, a.omega_max, a.estimator)
+        jobs = [(case, CASES[case], 'aftdo', mot, s, a.omega_max, a.estimator, a.post_fault)
                 for case in a.cases for mot in a.motors for s in seeds]
     with ProcessPoolExecutor(a.jobs) as ex:
         rows = list(ex.map(one, jobs))
