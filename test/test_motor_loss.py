@@ -12,8 +12,8 @@ import pytest
 
 from aftdo_ros.core.controllers.reduced_attitude import (opposite, recoverable,
                                                          relaxed_hover, steady_spin_rate)
-from aftdo_ros.core.diagnosis.isolation import (EffectivenessEstimator, LossIsolator,
-                                                motor_loss_metrics)
+from aftdo_ros.core.diagnosis.isolation import EffectivenessEstimator, LossIsolator
+from aftdo_ros.core.diagnosis.loss_metrics import motor_loss_metrics
 from aftdo_ros.core.observers.model import measured_channels
 from aftdo_ros.core.plant.lumped import nominal_kernel
 from aftdo_ros.core.plant.quadrotor import derivative, disturbance, hover_state, pack_params

@@ -201,7 +201,7 @@ def dump(folder: str, process: str) -> Path:
 
 def _tf_messages() -> None:
     """Put back the live /tf built as a message (the baseline of ``frames.tf_cdr``)."""
-    from aftdo_ros.nodes import frames
+    from aftdo_ros.nodes import frames   # rclpy messages: only for --ablate
 
     def tf_message(key, t_ns, values):
         return frames.TFMessage(transforms=[

@@ -100,7 +100,7 @@ import numpy as np
 
 from aftdo_ros.core import loss
 from aftdo_ros.core.run import RunData
-from aftdo_ros.core.diagnosis.isolation import motor_loss_metrics
+from aftdo_ros.core.diagnosis.loss_metrics import motor_loss_metrics
 
 __all__ = ['compute_metrics', 'omega_limits', 'recovery_time', 'fault_response',
            'estimation_error',
@@ -505,7 +505,7 @@ def compute_metrics(run: RunData, *, band: float = 0.05, band2: float = 0.1,
         'pre_fault_saturation_s': _num(pre_sat),
         'command_change_mean': _num(variation / 4.0),
     }
-    # complete motor loss (diagnosis.isolation.motor_loss_metrics): altitude loss after t_f,
+    # complete motor loss (diagnosis.loss_metrics.motor_loss_metrics): altitude loss after t_f,
     # horizontal error from t_f + 3 s, spin rate, isolation and the mode switch
     out.update(motor_loss_metrics(
         t, run.pos_true, run.pos_ref, None if run.state is None else run.state[:, 12],

@@ -18,6 +18,7 @@ combines three axes with the attitude filter.
 """
 import numpy as np
 from numba import njit
+from scipy.linalg import solve_discrete_are
 
 __all__ = ['axis_model', 'steady_state_gain', 'kf_axis_step']
 
@@ -48,7 +49,6 @@ def steady_state_gain(F: np.ndarray, Q: np.ndarray, H: np.ndarray, R: np.ndarray
     ``P = F P F' - F P H' (H P H' + R)^-1 H P F' + Q``, ``K = P H' (H P H' + R)^-1``
     (the gain of the measurement update of the prior ``P``).
     """
-    from scipy.linalg import solve_discrete_are   # scipy.linalg: paid at the first use only
     P = solve_discrete_are(F.T, H.T, Q, R)
     K = P @ H.T @ np.linalg.inv(H @ P @ H.T + R)
     return K, P
