@@ -237,7 +237,7 @@ def test_observer_position_attitude_adapters_match_stages(ctx, scenario):
             cmd = m.speeds_from_joint_state(att_sent[-1][1])
             np.testing.assert_array_equal(cmd, cmd_ref)
             assert len(att_sent) == k + 1
-            obs._on_cmd(att_sent[-1][1])
+            obs.command.on_message(att_sent[-1][1])
             cmd_prev = cmd
     finally:
         for n in (obs, pos, att):

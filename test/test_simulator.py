@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from aftdo_ros import cli
-from aftdo_ros.core.pipeline import (AttitudeStage, InjectorStage, ObserverStage, PlantStage,
-                                     PositionStage)
+from aftdo_ros.core.pipeline import (AttitudeStage, EstimatorStage, InjectorStage,
+                                     ObserverStage, PlantStage, PositionStage, odometry_wire)
 from aftdo_ros.core.scenario import load_scenario
 from aftdo_ros.core.simulator import simulate
 
@@ -29,17 +29,19 @@ def test_tick_order_matches_internals_loop():
     """simulate() equals a hand-written loop in the docs/internals.md order."""
     sc = load_scenario('paper_b', duration=9.0)   # crosses the 8.5 s fault
     res = simulate(sc, 'aftdo')
-    plant, inj = PlantStage(sc), InjectorStage(sc)
+    assert sc.estimator == 'shared'               # the default: the estimator stage runs
+    plant, inj, est = PlantStage(sc), InjectorStage(sc), EstimatorStage(sc)
     obs, pos, att = ObserverStage(sc, 'aftdo'), PositionStage(sc, 'aftdo'), AttitudeStage(
         sc, 'aftdo')
     cmd_prev = np.full(4, sc.params.hover_speed)
     for k in range(sc.n_ticks):
         t = k / 250.0
-        y = inj.measure(t, plant.state[:13])
-        d_hat = obs.update(t, y, cmd_prev)
+        y = inj.measure(t, odometry_wire(plant.state[:13]))
+        y_hat = est.update(t, odometry_wire(y), cmd_prev)
+        d_hat = obs.update(t, y_hat, cmd_prev)
         if k % 5 == 0:
-            q_d, f = pos.update(t, y, d_hat)
-        cmd = att.update(t, y, d_hat, q_d, f)
+            q_d, f = pos.update(t, y_hat, d_hat)
+        cmd = att.update(t, y_hat, d_hat, q_d, f)
         app = inj.actuate(t, cmd)
         w = inj.wind(t)
         if k in (0, 1000, 2125, 2200, sc.n_ticks - 1):
