@@ -5,7 +5,10 @@ own command noise enters ``d_true``, docs/estimation.md), so observers are
 compared here on the same data: the measurement and command streams of one
 recorded flight (by default AFTDO-FTC's paper_b flight, seed 1), replayed
 through each observer with the public :class:`aftdo_ros.core.pipeline.ObserverStage`
-and scored against that flight's ``d_true``:
+and scored against that flight's ``d_true``. Every observer runs with its
+documented equal-bandwidth defaults and the scenario's own ``observers:``
+(``Scenario.comparison_observers``, no gains file; docs/observers.md#equal-bandwidths),
+not the tuned observer its family flies:
 
 - ``steady_pct``, ``transient_pct``, ``peak_pct``, ``time_90_s``: the
   estimation metrics of docs/metrics.md (``core.metrics.estimation_error``) of
@@ -84,7 +87,8 @@ def observer_table(scenario, run, observers: Sequence[str] = OBSERVERS,
     Parameters
     ----------
     scenario : Scenario
-        The flight's scenario (observer parameters, nominal model, noise).
+        The flight's scenario (nominal model, noise; the observers of
+        ``scenario.comparison_observers()``: its own ``observers:``, no gains file).
     run : RunData
         The recorded flight with ``y``, ``motor_cmd``, ``state`` and a fault.
     observers : sequence of str
@@ -103,6 +107,7 @@ def observer_table(scenario, run, observers: Sequence[str] = OBSERVERS,
     t_f = run.fault_time
     if t_f is None:
         raise ValueError('observer_table: the flight has no fault')
+    scenario = scenario.comparison_observers()
     clean = np.asarray(run.state[:, :13], dtype=float)
     streams = {'raw': (np.asarray(run.y, dtype=float), clean)}
     if 'estimated' in inputs:

@@ -142,7 +142,11 @@ def robustness(scenario: str, controllers: Sequence[str], seeds: Sequence[int], 
 
 def observer_bandwidths(scenario) -> dict:
     """``{observer: {'t63_s': [6], 'bandwidth_rad_s': [6], 'params': {...}}}`` measured on
-    the observers as the scenario configures them (``pipeline.observer_params``)."""
+    the observers of the comparison (``pipeline.observer_params`` of
+    ``scenario.comparison_observers()``: the scenario's own ``observers:``, no gains
+    file, so the ESO's and NDO's bandwidths are matched to the AFTDO's,
+    docs/observers.md#equal-bandwidths; each family flies its tuned observer)."""
+    scenario = scenario.comparison_observers()
     out = {}
     for name in ('aftdo', 'eso', 'ndo'):
         p = observer_params(scenario, name)

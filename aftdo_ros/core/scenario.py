@@ -50,6 +50,11 @@ scenario's preset (``core.gainfiles``, docs/tuning.md), which replace the
 built-in defaults; ``Scenario.gains`` and ``Scenario.observers`` hold the
 layered result and ``Scenario.gains_files`` the files applied
 (``load_scenario(shipped_gains=False)``: none, the built-in defaults).
+Each family flies its tuned observer; the observer comparison (equal
+bandwidths, the observer table on common data) uses
+:meth:`Scenario.comparison_observers`: the scenario's own ``observers:``
+alone, i.e. the observers' documented equal-bandwidth defaults
+(docs/observers.md#equal-bandwidths).
 
 Fault and wind specs are the format of docs/internals.md, parsed here once by
 the fault package's parser (``core.faults.schedule.validate_spec``) into typed,
@@ -120,6 +125,15 @@ class Scenario:
     explicit_fault_time: Optional[float] = None
     estimator: str = registry.DEFAULT_ESTIMATOR   # the controllers' and observer's input
     gains_files: dict = field(default_factory=dict)   # {family: path} of core.gainfiles
+    #: the scenario's own ``observers:`` section, without the gains files' layers
+    own_observers: dict = field(default_factory=dict)
+
+    def comparison_observers(self) -> 'Scenario':
+        """This scenario with the observers of its own ``observers:`` section alone (no
+        gains file): the observers' documented equal-bandwidth defaults, the common
+        ground of the observer comparison (``analysis.seeds.observer_bandwidths``,
+        ``analysis.observer_table``). Gains and everything else are unchanged."""
+        return replace(self, observers=copy.deepcopy(self.own_observers))
 
     # ---------------------------------------------------------------- rates
     @property
@@ -485,6 +499,7 @@ def scenario_from_dict(data: dict, source: str = 'scenario', preset: Optional[st
             msg = str(exc)
             raise ConfigError(msg if msg.startswith('observers.') else
                               f'observers.{obs}: {msg}') from None
+    own_observers = copy.deepcopy(observers)
     gains_files = {}
     if shipped_gains:
         run_est = registry.check_estimator(estimator or data.get('estimator'))
@@ -508,7 +523,7 @@ def scenario_from_dict(data: dict, source: str = 'scenario', preset: Optional[st
         command_filter=_num(data, 'command_filter', 'scenario', 40.0, positive=True),
         description=str(data.get('description', '')),
         source=str(source), params=params, noise=noise, model=model,
-        explicit_fault_time=t_f, gains_files=gains_files,
+        explicit_fault_time=t_f, gains_files=gains_files, own_observers=own_observers,
         estimator=registry.check_estimator(data.get('estimator', registry.DEFAULT_ESTIMATOR)))
     if ref_p is None:
         ref_p = [float(v) for v in scen.reference_at(0.0)[0]]
