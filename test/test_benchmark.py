@@ -271,10 +271,15 @@ def test_adrc_eso_estimates_from_the_velocity():
     """ADRC's ESO, corrected on the measured velocity (docs/observers.md#eso), estimates
     the disturbance on paper_b (shared estimate, seeds 1-4) with a steady error of the
     AFTDO's order (both below 5 %); the ESO that differentiated the position had about
-    48 % at the same rise time."""
-    from aftdo_ros.analysis.seeds import run_seeds
-    by = run_seeds('paper_b', ['aftdo', 'adrc'], [1, 2, 3, 4], estimator='shared', workers=1)
-    err = {c: [m['estimation_error_pct'] for m in by[c]] for c in by}
+    48 % at the same rise time. Same rise time: the observers at their documented
+    equal-bandwidth defaults with the built-in gains (no gains file; the tuned files
+    give the ESO other bandwidths, docs/observers.md#equal-bandwidths)."""
+    err = {c: [] for c in ('aftdo', 'adrc')}
+    for seed in (1, 2, 3, 4):
+        sc = load_scenario('paper_b', seed=seed, estimator='shared', shipped_gains=False)
+        assert sc.gains_files == {}
+        for c in err:
+            err[c].append(simulate(sc, c).metrics()['estimation_error_pct'])
     assert all(e is not None for v in err.values() for e in v)
     assert float(np.median(err['adrc'])) < 5.0
     assert float(np.median(err['aftdo'])) < 5.0
