@@ -208,3 +208,99 @@ def test_compiled_loop_equals_the_python_calls():
     loop(a.state, Y, U, T, out)
     ref = np.array([b.step(Y[k], U[k], k * T) for k in range(300)])
     np.testing.assert_array_equal(out, ref)
+
+
+def rocking_flight(freeze=None, sigma_w=0.003, n=1000, seed=4, params=None):
+    """A synthetic pitch rocking ``q(t) = 0.5 sin(3 t)`` rad/s (level start, roll and yaw
+    at rest) measured with the benchmark's noise (attitude 2 mrad, gyro ``sigma_w``);
+    ``freeze`` a ``(t0, t1)`` s window where the pitch gyro holds its last sample.
+    Returns the times, the true rates and the estimator's ``w_hat`` per tick."""
+    rng = np.random.default_rng(seed)
+    nominal = load_preset('realistic')
+    est = StateEstimator(nominal, T, params=params,
+                         noise={'position': 0.005, 'velocity': 0.01, 'attitude': 0.002,
+                                'body_rate': sigma_w})
+    u = np.full(4, nominal.hover_speed)
+    y = np.zeros(13)
+    y[2] = 5.0
+    theta, w_out, w_true, ts = 0.0, [], [], []
+    held = None
+    for k in range(n):
+        t = k * T
+        wq = 0.5 * np.sin(3.0 * t)
+        theta = 0.5 / 3.0 * (1.0 - np.cos(3.0 * t))
+        qt = np.array([0.0, np.sin(theta / 2), 0.0, np.cos(theta / 2)])
+        dn = 0.002 * rng.standard_normal(3)
+        qn = np.array([*(0.5 * dn), 1.0])
+        qm = quat_multiply(qt, qn / np.linalg.norm(qn))
+        y[6:10] = qm
+        y[10:13] = np.array([0.0, wq, 0.0]) + sigma_w * rng.standard_normal(3)
+        if freeze and freeze[0] <= t < freeze[1]:
+            held = y[11] if held is None else held
+            y[11] = held
+        est.step(y, u, t)
+        ts.append(t)
+        w_true.append(wq)
+        w_out.append(est.body_rates)
+    return est, np.array(ts), np.array(w_true), np.array(w_out)
+
+
+def test_a_frozen_gyro_axis_falls_back_to_the_attitude_rate():
+    """A pitch gyro frozen for 0.5 s while the vehicle rocks at 0.5 rad/s: from the third
+    identical sample on, the pitch ``w_hat`` follows the true rate (within 0.1 rad/s;
+    the frozen sample is up to 1 rad/s off), the other axes keep their gyro, and the
+    gyro bias is held on the frozen axis; after the freeze the gyro is used again."""
+    t0, t1 = 1.5, 2.0
+    est, t, wq, w = rocking_flight(freeze=(t0, t1), n=int(2.5 / T))
+    stale = (t >= t0 + 3 * T) & (t < t1)
+    assert np.max(np.abs(w[stale, 1] - wq[stale])) < 0.1
+    assert np.max(np.abs(w[stale, 0])) < 0.02 and np.max(np.abs(w[stale, 2])) < 0.02
+    after = t >= t1 + T
+    assert np.max(np.abs(w[after, 1] - wq[after])) < 0.02
+    assert abs(est.gyro_bias[1]) < 0.01
+    # without the fallback the frozen sample is the pitch rate
+    _e, _t, _wq, w_off = rocking_flight(freeze=(t0, t1), n=int(2.5 / T),
+                                        params={'stale_gyro_samples': 0})
+    assert np.max(np.abs(w_off[stale, 1] - wq[stale])) > 0.5
+
+
+def test_the_stale_gyro_detector_is_off_with_a_noiseless_gyro():
+    """With zero gyro noise repeated samples are legitimate: nothing is flagged stale and
+    ``w_hat`` is the (frozen) gyro minus the bias."""
+    est, t, wq, w = rocking_flight(freeze=(1.5, 2.0), sigma_w=0.0, n=int(1.9 / T))
+    assert est.state.par[14] == 0.0
+    assert np.all(est.state.g_cnt == 0.0)
+    assert abs(w[-1, 1] - (w[-2, 1])) < 1e-3          # still the held sample
+
+
+def test_a_noisy_live_gyro_never_trips_the_detector():
+    """Over a whole paper_b flight (faults included) the noisy gyro never repeats a
+    sample: the detector's counters stay at zero on every tick."""
+    sc = scenario_from_dict(yaml.safe_load(
+        (config_dir() / 'scenarios' / 'paper_b.yaml').read_text()), name='paper_b')
+    run = simulate(sc, 'aftdo')
+    est = StateEstimator(sc.nominal_params, sc.control_dt, noise=sc.noise)
+    assert est.state.par[14] > 0.0
+    cmd_prev = np.full(4, sc.params.hover_speed)
+    worst = 0.0
+    for k in range(run.n):
+        est.step(run.y[k], cmd_prev, run.t[k])
+        cmd_prev = run.motor_cmd[k]
+        worst = max(worst, float(np.max(est.state.g_cnt)))
+    assert worst == 0.0
+
+
+@pytest.mark.parametrize('channel', ['p', 'q'])
+def test_a_frozen_gyro_keeps_control_with_the_shared_estimator(channel):
+    """paper_b with its gyro bias replaced by a 0.5 s freeze of one gyro axis at the
+    LOE (8.5-9.0 s): AFTDO-FTC on the shared estimator keeps control (it loses it with
+    the frozen rate in ``w_hat``: tilt > 90 deg at about 9 s)."""
+    data = yaml.safe_load((config_dir() / 'scenarios' / 'paper_b.yaml').read_text())
+    data['faults'] = [f for f in data['faults'] if f['kind'] == 'loe']
+    data['faults'].append({'kind': 'sensor_freeze', 'channel': channel, 'start': 8.5,
+                           'end': 9.0})
+    data['estimator'] = 'shared'
+    sc = scenario_from_dict(data, name='freeze', duration=11.0)
+    run = simulate(sc, 'aftdo')
+    assert not run.loss_of_control.get('lost')
+    assert np.max(np.abs(run.state[:, 2] - 5.0)) < 0.5

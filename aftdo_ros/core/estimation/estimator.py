@@ -20,6 +20,18 @@ Per period ``T``:
    gyro samples of the two ends of the period and the measured attitude.
 5. Body rates: ``w_hat = w_meas - b_g`` (the gyro at the tick, bias removed).
 
+Stale gyro (docs/estimation.md#stale-gyro): a live gyro carries noise, so when
+the gyro noise sigma is > 0, ``stale_gyro_samples`` (N) consecutive
+bit-identical samples of one axis mark that axis stale until its sample
+changes. A rate tracker runs on the measured attitude every period: per body
+axis a steady-state observer of ``[angle, rate, unmodelled angular
+acceleration]`` driven by the nominal torque of ``u_eff`` (``J_nom^-1 tau``)
+and corrected by the body-frame attitude increments
+``2 vec(q_m,prev* (x) q_m)``, its three poles at ``exp(-w_n T)``,
+``w_n = stale_rate_bandwidth``. While an axis is stale its ``w_hat`` is the tracker's rate, the
+MEKF propagates that axis with it (the gyro sample replaced by
+``w_trk + b_g``) and its gyro bias is held.
+
 State record: :class:`EstimatorState`, one named tuple of arrays; the
 compiled :func:`estimator_step` advances it. A call at a time not after the
 last tick returns the last output (the stage rule of core.pipeline).
@@ -30,9 +42,11 @@ from typing import NamedTuple, Optional
 import numpy as np
 from numba import njit
 
-from aftdo_ros.core.estimation.mekf import mekf_step
+from aftdo_ros.core.estimation.mekf import mekf_step, quat_mul
 from aftdo_ros.core.estimation.translation import axis_model, kf_axis_step
 from aftdo_ros.core.observers.model import motor_lag_step
+from aftdo_ros.core.plant._kernel import P_IX, P_IY, P_IZ, P_KF, P_KM, P_RX, P_RY, P_S
+from aftdo_ros.core.plant.quadrotor import pack_params
 from aftdo_ros.core.rotation import quat_to_rot
 
 __all__ = ['EstimatorState', 'estimator_step', 'StateEstimator', 'DEFAULTS', 'OUTPUT_SIZE',
@@ -51,6 +65,8 @@ DEFAULTS = {
     'sigma_attitude_model': 1e-5,   # rad per period
     'sigma_gyro_bias': 2e-3,        # rad/s / sqrt(s)
     'sigma_gyro_bias0': 0.02,       # rad/s, initial
+    'stale_gyro_samples': 3,        # identical samples that mark a gyro axis stale (0: off)
+    'stale_rate_bandwidth': 40.0,   # rad/s, natural frequency of the attitude rate tracker
 }
 
 #: Layout of the output vector (19,): p (3), v (3), q xyzw (4), w (3), b_g (3), b_a (3).
@@ -71,8 +87,13 @@ class EstimatorState(NamedTuple):
     ``u_eff`` (4,) the nominal motor model; ``out`` (19,) the last output;
     ``nis`` (2,) the last innovation norms (translation summed over axes,
     attitude); ``F`` (3, 3), ``B`` (3,), ``Q`` (3, 3, 3) the axis models;
-    ``par`` (14,) the scalar constants (see :class:`StateEstimator`); ``P0`` (5,)
-    the initial variances ``[p, v, b_a, dtheta, b_g]`` of a (re)start.
+    ``par`` (17,) the scalar constants (see :class:`StateEstimator`); ``P0`` (5,)
+    the initial variances ``[p, v, b_a, dtheta, b_g]`` of a (re)start;
+    ``g_cnt`` (3,) per gyro axis the count of samples equal to the one before;
+    ``g_raw`` (3,) the last raw gyro sample (rad/s); ``trk`` (3, 3) the attitude
+    rate tracker ``[residual (rad), rate (rad/s), unmodelled acceleration
+    (rad/s^2)]`` per body axis; ``qm_prev`` (4,) the last measured attitude (xyzw);
+    ``Pn`` the packed nominal vehicle (``plant.quadrotor.pack_params``).
     """
 
     clock: np.ndarray
@@ -91,10 +112,16 @@ class EstimatorState(NamedTuple):
     Q: np.ndarray
     par: np.ndarray
     P0: np.ndarray
+    g_cnt: np.ndarray
+    g_raw: np.ndarray
+    trk: np.ndarray
+    qm_prev: np.ndarray
+    Pn: np.ndarray
 
 
 # indices of EstimatorState.par
-_T, _KF, _M, _G, _DECAY, _AVG, _WLO, _WHI, _USE, _RP, _RV, _RQ, _QTH, _QBG = range(14)
+(_T, _KF, _M, _G, _DECAY, _AVG, _WLO, _WHI, _USE, _RP, _RV, _RQ, _QTH, _QBG, _NST, _TA,
+ _TB, _TC) = range(18)
 
 
 @njit(cache=True)
@@ -103,7 +130,10 @@ def _write_out(st, y):
     for i in range(3):
         o[i] = st.s[i, 0]
         o[3 + i] = st.s[i, 1]
-        o[10 + i] = y[10 + i] - st.bg[i]
+        if st.par[_NST] > 0.0 and st.g_cnt[i] >= st.par[_NST]:
+            o[10 + i] = st.trk[1, i]
+        else:
+            o[10 + i] = y[10 + i] - st.bg[i]
         o[13 + i] = st.bg[i]
         o[16 + i] = st.s[i, 2]
     for i in range(4):
@@ -123,13 +153,67 @@ def _start(st, y):
         st.Ps[i, 2, 2] = P0[2]
         st.bg[i] = 0.0
         st.w_prev[i] = y[10 + i]
+        st.g_cnt[i] = 0.0
+        st.g_raw[i] = y[10 + i]
+        st.trk[0, i] = 0.0
+        st.trk[1, i] = y[10 + i]
+        st.trk[2, i] = 0.0
     n = math.sqrt(y[6] ** 2 + y[7] ** 2 + y[8] ** 2 + y[9] ** 2)
     for i in range(4):
         st.q[i] = y[6 + i] / n
+        st.qm_prev[i] = st.q[i]
     st.Pa[:, :] = 0.0
     for i in range(3):
         st.Pa[i, i] = P0[3]
         st.Pa[3 + i, 3 + i] = P0[4]
+
+
+@njit(cache=True)
+def _gyro_watch(st, y):
+    """Count repeated gyro samples per axis and advance the attitude rate tracker.
+
+    ``g_cnt[i]`` <- ``g_cnt[i] + 1`` when ``y[10 + i]`` equals the last raw sample
+    bit for bit, else 0 (always 0 with the detector off). Tracker per body axis,
+    from the measured attitude increment ``d = 2 vec(q_m,prev* (x) q_m)`` (rad) and
+    the nominal angular acceleration ``al = tau(u_eff) / J_nom`` (rad/s^2):
+    ``e = m + d - T w - T^2 / 2 (al + c)``, ``m <- (1 - l1) e``,
+    ``w <- w + T (al + c) + l2 e``, ``c <- c + l3 e`` with ``m`` the measured minus
+    the tracked angle after the update and ``c`` the unmodelled acceleration.
+    """
+    par = st.par
+    on = par[_NST] > 0.0
+    for i in range(3):
+        if on and y[10 + i] == st.g_raw[i]:
+            st.g_cnt[i] += 1.0
+        else:
+            st.g_cnt[i] = 0.0
+        st.g_raw[i] = y[10 + i]
+    qc = np.empty(4)
+    qc[0], qc[1], qc[2], qc[3] = -st.qm_prev[0], -st.qm_prev[1], -st.qm_prev[2], st.qm_prev[3]
+    qm = y[6:10].copy()
+    r = np.empty(4)
+    quat_mul(qc, qm, r)
+    sgn = 2.0 if r[3] >= 0.0 else -2.0
+    T = par[_T]
+    Pn = st.Pn
+    al = np.zeros(3)
+    for j in range(4):
+        f = Pn[P_KF] * st.u_eff[j] * st.u_eff[j]
+        al[0] += Pn[P_RY + j] * f
+        al[1] -= Pn[P_RX + j] * f
+        al[2] -= Pn[P_S + j] * Pn[P_KM] * st.u_eff[j] * st.u_eff[j]
+    al[0] /= Pn[P_IX]
+    al[1] /= Pn[P_IY]
+    al[2] /= Pn[P_IZ]
+    trk = st.trk
+    for i in range(3):
+        acc = al[i] + trk[2, i]
+        e = trk[0, i] + sgn * r[i] - T * trk[1, i] - 0.5 * T * T * acc
+        trk[0, i] = (1.0 - par[_TA]) * e
+        trk[1, i] += T * acc + par[_TB] * e
+        trk[2, i] += par[_TC] * e
+    for i in range(4):
+        st.qm_prev[i] = qm[i]
 
 
 @njit(cache=True)
@@ -165,14 +249,42 @@ def estimator_step(st, y, u, t):
             nt += kf_axis_step(st.s[i], st.Ps[i], acc[i], y[i], y[3 + i], st.F, st.B,
                                st.Q[i], par[_RP], par[_RV])
         st.nis[0] = nt
-        st.nis[1] = mekf_step(st.q, st.bg, st.Pa, st.w_prev, y[10:13].copy(), y[6:10].copy(),
-                              par[_T], par[_QTH], par[_QBG], par[_RQ])
+        _gyro_watch(st, y)
+        w1 = y[10:13].copy()
+        bg0 = st.bg.copy()
+        stale = False
         for i in range(3):
-            st.w_prev[i] = y[10 + i]
+            if par[_NST] > 0.0 and st.g_cnt[i] >= par[_NST]:
+                w1[i] = st.trk[1, i] + bg0[i]
+                stale = True
+        st.nis[1] = mekf_step(st.q, st.bg, st.Pa, st.w_prev, w1, y[6:10].copy(),
+                              par[_T], par[_QTH], par[_QBG], par[_RQ])
+        if stale:
+            for i in range(3):
+                if st.g_cnt[i] >= par[_NST]:
+                    st.bg[i] = bg0[i]
+        for i in range(3):
+            st.w_prev[i] = w1[i]
     st.clock[0] = t
     st.clock[1] = 1.0
     _write_out(st, y)
     return st.out
+
+
+def _tracker_gains(wn: float, T: float) -> tuple:
+    """Gains ``(l1, l2, l3)`` of the rate tracker of :func:`_gyro_watch`: the state
+    ``[angle, rate, acceleration]`` with ``A = [[1, T, T^2/2], [0, 1, T], [0, 0, 1]]``
+    measured after the prediction (``C A``, ``C = [1, 0, 0]``); Ackermann's formula
+    puts the three poles of ``A - L C A`` at ``exp(-wn T)`` (``wn`` rad/s, ``T`` s)."""
+    if wn <= 0.0:
+        raise ValueError('estimator: stale_rate_bandwidth must be > 0')
+    A = np.array([[1.0, T, 0.5 * T * T], [0.0, 1.0, T], [0.0, 0.0, 1.0]])
+    Cf = np.array([1.0, 0.0, 0.0]) @ A
+    O = np.array([Cf, Cf @ A, Cf @ A @ A])
+    z = math.exp(-wn * T)
+    M = A - z * np.eye(3)
+    L = M @ M @ M @ np.linalg.solve(O, np.array([0.0, 0.0, 1.0]))
+    return float(L[0]), float(L[1]), float(L[2])
 
 
 class StateEstimator:
@@ -218,12 +330,24 @@ class StateEstimator:
         decay = math.exp(-T / tau) if use else 0.0
         avg = (1.0 - decay) / (T / tau) if use else 0.0
         sg = float(p['sigma_body_rate'])
+        # detector on only for a noisy gyro: the scenario's gyro noise when given
+        gn = sg
+        if noise and 'sigma_body_rate' not in user:
+            gn = float(noise.get('body_rate', 0.0)) * float(noise.get('scale', 1.0))
+        nst = int(p['stale_gyro_samples'])
+        if nst < 0:
+            raise ValueError('estimator: stale_gyro_samples must be >= 0')
+        # N identical samples = N - 1 repeats
+        reps = float(nst - 1) if nst > 1 and gn > 0.0 else 0.0
+        if nst == 1 and gn > 0.0:
+            raise ValueError('estimator: stale_gyro_samples must be 0 or >= 2')
+        ta, tb, tc = _tracker_gains(float(p['stale_rate_bandwidth']), T)
         par = np.array([T, nominal.k_f, nominal.mass, nominal.gravity, decay, avg,
                         nominal.omega_min, nominal.omega_max, 1.0 if use else 0.0,
                         p['sigma_position'] ** 2, p['sigma_velocity'] ** 2,
                         p['sigma_attitude'] ** 2,
                         0.5 * sg * sg * T * T + p['sigma_attitude_model'] ** 2,
-                        p['sigma_gyro_bias'] ** 2 * T], dtype=float)
+                        p['sigma_gyro_bias'] ** 2 * T, reps, ta, tb, tc], dtype=float)
         P0 = np.array([p['sigma_position'] ** 2, p['sigma_velocity'] ** 2,
                        p['sigma_accel_bias0'] ** 2, p['sigma_attitude'] ** 2,
                        p['sigma_gyro_bias0'] ** 2])
@@ -233,7 +357,9 @@ class StateEstimator:
             q=np.array([0.0, 0.0, 0.0, 1.0]), bg=np.zeros(3), Pa=np.zeros((6, 6)),
             w_prev=np.zeros(3), omega_m=np.full(4, self._omega0),
             u_eff=np.full(4, self._omega0), out=np.zeros(OUTPUT_SIZE), nis=np.zeros(2),
-            F=F, B=B, Q=Q, par=par, P0=P0)
+            F=F, B=B, Q=Q, par=par, P0=P0, g_cnt=np.zeros(3), g_raw=np.zeros(3),
+            trk=np.zeros((3, 3)), qm_prev=np.array([0.0, 0.0, 0.0, 1.0]),
+            Pn=pack_params(nominal))
 
     def reset(self) -> None:
         """Forget the estimate; the next :meth:`step` starts from its measurement."""
