@@ -280,10 +280,10 @@ def _tracker_gains(wn: float, T: float) -> tuple:
         raise ValueError('estimator: stale_rate_bandwidth must be > 0')
     A = np.array([[1.0, T, 0.5 * T * T], [0.0, 1.0, T], [0.0, 0.0, 1.0]])
     Cf = np.array([1.0, 0.0, 0.0]) @ A
-    O = np.array([Cf, Cf @ A, Cf @ A @ A])
+    Ob = np.array([Cf, Cf @ A, Cf @ A @ A])
     z = math.exp(-wn * T)
     M = A - z * np.eye(3)
-    L = M @ M @ M @ np.linalg.solve(O, np.array([0.0, 0.0, 1.0]))
+    L = M @ M @ M @ np.linalg.solve(Ob, np.array([0.0, 0.0, 1.0]))
     return float(L[0]), float(L[1]), float(L[2])
 
 
