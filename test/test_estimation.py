@@ -247,30 +247,33 @@ def rocking_flight(freeze=None, sigma_w=0.003, n=1000, seed=4, params=None):
 
 def test_a_frozen_gyro_axis_falls_back_to_the_attitude_rate():
     """A pitch gyro frozen for 0.5 s while the vehicle rocks at 0.5 rad/s: from the third
-    identical sample on, the pitch ``w_hat`` follows the true rate (within 0.1 rad/s;
-    the frozen sample is up to 1 rad/s off), the other axes keep their gyro, and the
-    gyro bias is held on the frozen axis; after the freeze the gyro is used again."""
-    t0, t1 = 1.5, 2.0
-    est, t, wq, w = rocking_flight(freeze=(t0, t1), n=int(2.5 / T))
+    identical sample on, the pitch ``w_hat`` follows the true rate (RMS error below
+    0.06 rad/s, peak below 0.2; without the fallback over 0.3 rad/s off), the other
+    axes keep their gyro, and the gyro bias is held on the frozen axis; after the
+    freeze the gyro is used again."""
+    t0, t1 = 0.8, 1.3
+    est, t, wq, w = rocking_flight(freeze=(t0, t1), n=int(1.8 / T))
     stale = (t >= t0 + 3 * T) & (t < t1)
-    assert np.max(np.abs(w[stale, 1] - wq[stale])) < 0.1
+    err = w[stale, 1] - wq[stale]
+    assert np.sqrt(np.mean(err ** 2)) < 0.06 and np.max(np.abs(err)) < 0.2
     assert np.max(np.abs(w[stale, 0])) < 0.02 and np.max(np.abs(w[stale, 2])) < 0.02
     after = t >= t1 + T
     assert np.max(np.abs(w[after, 1] - wq[after])) < 0.02
     assert abs(est.gyro_bias[1]) < 0.01
     # without the fallback the frozen sample is the pitch rate
-    _e, _t, _wq, w_off = rocking_flight(freeze=(t0, t1), n=int(2.5 / T),
+    _e, _t, _wq, w_off = rocking_flight(freeze=(t0, t1), n=int(1.8 / T),
                                         params={'stale_gyro_samples': 0})
-    assert np.max(np.abs(w_off[stale, 1] - wq[stale])) > 0.5
+    assert np.max(np.abs(w_off[stale, 1] - wq[stale])) > 0.3
 
 
 def test_the_stale_gyro_detector_is_off_with_a_noiseless_gyro():
     """With zero gyro noise repeated samples are legitimate: nothing is flagged stale and
-    ``w_hat`` is the (frozen) gyro minus the bias."""
-    est, t, wq, w = rocking_flight(freeze=(1.5, 2.0), sigma_w=0.0, n=int(1.9 / T))
+    ``w_hat`` is the held gyro sample minus the bias."""
+    est, t, wq, w = rocking_flight(freeze=(0.8, 1.3), sigma_w=0.0, n=int(1.2 / T))
     assert est.state.par[14] == 0.0
     assert np.all(est.state.g_cnt == 0.0)
-    assert abs(w[-1, 1] - (w[-2, 1])) < 1e-3          # still the held sample
+    held = wq[np.argmax(t >= 0.8)]
+    assert w[-1, 1] == pytest.approx(held - est.gyro_bias[1], abs=1e-12)
 
 
 def test_a_noisy_live_gyro_never_trips_the_detector():

@@ -419,7 +419,8 @@ class StateEstimator:
         """Covariance (18, 18) of ``[p, v, b_a (world), dtheta, w, b_g (body)]``
         (:data:`COV_INDEX`); translation axes are independent, ``dtheta`` is the
         body-frame attitude error, ``w_hat = w_meas - b_g`` has
-        ``cov = sigma_w^2 I + P_bg`` and ``cov(w_hat, b_g) = -P_bg``."""
+        ``cov = sigma_w^2 I + P_bg`` and ``cov(w_hat, b_g) = -P_bg`` (the live-gyro
+        figure also on a stale axis, whose rate is noisier: docs/estimation.md)."""
         st = self.state
         C = np.zeros((18, 18))
         for i in range(3):
