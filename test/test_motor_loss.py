@@ -12,8 +12,8 @@ import pytest
 
 from aftdo_ros.core.controllers.reduced_attitude import (opposite, recoverable,
                                                          relaxed_hover, steady_spin_rate)
-from aftdo_ros.core.diagnosis.isolation import (EffectivenessEstimator, LossIsolator,
-                                                motor_loss_metrics)
+from aftdo_ros.core.diagnosis.isolation import EffectivenessEstimator, LossIsolator
+from aftdo_ros.core.diagnosis.loss_metrics import motor_loss_metrics
 from aftdo_ros.core.observers.model import measured_channels
 from aftdo_ros.core.plant.lumped import nominal_kernel
 from aftdo_ros.core.plant.quadrotor import derivative, disturbance, hover_state, pack_params
@@ -269,3 +269,67 @@ def test_bag_round_trip_motor_loss_fields(tmp_path):
     for key in ('max_altitude_loss_m', 'horizontal_error_max_m', 'spin_rate_rad_s',
                 'fault_detected_motors', 'fault_detection_delay_s', 'fault_mode_switch_s'):
         assert a[key] == pytest.approx(b[key], abs=1e-9), key
+
+
+def test_mode_uses_only_its_inputs_and_the_nominal_model(monkeypatch):
+    """The reduced-attitude controller is a function of what the pipeline hands it
+    (measured or estimated state, observer estimate, position-loop demand) and of the
+    nominal model: replayed on those inputs alone, a fresh controller built from
+    ``nominal_params`` gives the run's commands bit for bit; built from the plant's
+    truth it does not (so the replay sees the model used), and the state it was handed
+    is not the plant's (sensor noise, model mismatch: paper_a's defaults)."""
+    from aftdo_ros.core.controllers import reduced_attitude as ra
+    calls = []
+    orig = ra.ReducedAttitudeController.update
+
+    def spy(self, dt, y, d_hat, n_des, f_des):
+        out = orig(self, dt, y, d_hat, n_des, f_des)
+        calls.append((dt, np.array(y, dtype=float), None if d_hat is None else np.array(d_hat),
+                      np.array(n_des, dtype=float), float(f_des), out.copy()))
+        return out
+
+    monkeypatch.setattr(ra.ReducedAttitudeController, 'update', spy)
+    sc = load_scenario('paper_a', duration=9.3)
+    res = simulate(sc, 'aftdo')
+    assert res.mode_events and len(calls) > 150
+
+    def replay(params):
+        ctl = ra.ReducedAttitudeController(params, res.mode_events[0]['motors'])
+        return np.array([orig(ctl, dt, y, d, n, f) for dt, y, d, n, f, _ in calls])
+
+    logged = np.array([c[-1] for c in calls])
+    np.testing.assert_array_equal(replay(sc.nominal_params), logged)
+    assert np.abs(replay(sc.params) - logged).max() > 1.0          # rad/s
+    t_mode = res.mode_events[0]['t'] + sc.control_dt * np.arange(len(calls))
+    k = np.searchsorted(res.t, t_mode - 1e-9)
+    truth = res.state[k, 0:13]
+    y = np.array([c[1] for c in calls])
+    assert np.all(np.abs(y - truth).max(axis=1) > 1e-6)
+
+
+@pytest.mark.parametrize('motor, seed', [(1, 1), (2, 1), (3, 6), (4, 7)])
+def test_every_rotor_lost_keeps_control_with_margin(motor, seed):
+    """paper_a with each rotor lost (defaults: noise, mismatch, shared estimator), to
+    t_f + 2.5 s (past the 2 s saturation rule's first chance at t_f + 2.03 s): control
+    kept, the altitude loss below 0.4 m, and no rotor held at ``omega_max``, counted
+    as the rule does (any rotor), for more than 1.7 s on end. Measured 1.38-1.45 s;
+    without the mode's vertical priority and climb-back reserve 1.40-2.27 s (seed 6
+    of motor 3 tripped the rule, seeds 7, 8 of motor 4 1.93 s). The 40-run tables:
+    ``bench/motor_loss_table.py`` (docs/motor_loss.md#every-rotor-issue-21)."""
+    from dataclasses import replace
+    from aftdo_ros.core import loss
+    sc = load_scenario('paper_a', seed=seed, duration=11.0, estimator='shared')
+    sc = sc.with_overrides(faults=[replace(f, motor=motor) if f.kind == 'motor_failure'
+                                   else f for f in sc.faults])
+    res = simulate(sc, 'aftdo')
+    m = res.metrics()
+    assert m['fault_detected_motors'] == [motor]
+    assert m['loss_of_control'] is False, m['loss_of_control_events']
+    assert m['max_altitude_loss_m'] < 0.4
+    sat = loss.saturated(res.motor_cmd, (sc.params.omega_min, sc.params.omega_max),
+                         loss.off_mask(res.t, res.mode_events),
+                         loss.mode_mask(res.t, res.mode_events))
+    longest = loss.longest_run_s(res.t, sat)
+    print(f'motor {motor} seed {seed}: altitude loss {m["max_altitude_loss_m"]:.3f} m, '
+          f'longest saturation (any rotor) {longest:.3f} s')
+    assert longest < 1.7

@@ -5,6 +5,7 @@ A scenario is a YAML mapping (``config/scenarios/<name>.yaml``)::
     name: paper_b                 # optional, default the file stem
     description: text
     preset: realistic             # vehicle preset (config/presets/)
+    vehicle: {omega_max: 920.0}   # optional: preset parameters replaced (the plant's)
     duration: 20.0                # s
     seed: 1                       # seeds every random element (noise, Dryden)
     rates: {plant_dt: 0.001, control_hz: 250.0, position_hz: 50.0}
@@ -13,12 +14,14 @@ A scenario is a YAML mapping (``config/scenarios/<name>.yaml``)::
     #   ... or a circle (phase rate ramped up over `ramp` s from rest):
     #   {kind: circle, center: [0.0, 0.0], radius: 2.0, period: 10.0,
     #    altitude: 5.0, yaw: 0.0, ramp: 2.0}
+    #   ... or a step from `position` to `target` at `start` s:
+    #   {kind: step, position: [0.0, 0.0, 5.0], target: [3.0, 2.0, 5.0], start: 5.0}
     initial: {position: [0.0, 0.0, 5.0], yaw: 0.0}   # optional: default p_ref(0)
     wind: {kind: constant, velocity: [2.0, 1.0, 0.0]}  # or a list of wind specs
     faults: [ {kind: loe, motor: 2, efficiency: 0.9, start: 8.5}, ... ]
-    limits: {tilt_max_deg: 35.0, saturation_limit_s: 2.0}
-    gains:                        # per family, per loop (defaults in controllers/laws.py)
-      aftdo: {position: {k: 5.0}, attitude: {k: 60.0}}
+    limits: {tilt_max_deg: 35.0, saturation_limit_s: 2.0}   # reference_shaper: false: raw
+    gains:                        # per family, per loop (defaults in controllers/laws.py,
+      aftdo: {position: {k: 5.0}, attitude: {k: 60.0}}   # then config/gains/<family>.yaml)
     observers:                    # per observer, constructor keywords
       aftdo: {L_min: 5.0, mu: 0.01}
     command_filter: 40.0          # optional: command-filter bandwidth (rad/s), attitude.py
@@ -30,12 +33,23 @@ A scenario is a YAML mapping (``config/scenarios/<name>.yaml``)::
     estimator: shared             # or none (the raw measurement, the ablation): the state
                                   # estimator (docs/estimation.md); default shared
 
+Every reference reaches the position loop through the reference shaper
+(``core.controllers.shaper``: speed and acceleration limited, the same for
+every family), so a step is flown as a time-optimal trapezoid.
+
 Benchmark conditions (docs/faults.md#sensor-noise). ``noise`` and ``model`` are not
 faults: the fault time is the explicit ``fault_time`` or else the earliest
 start of the actuator and sensor faults other than ``sensor_noise``.
 ``noise_scale`` (``load_scenario(noise_scale=K)``, ``--noise-scale K``) scales
 every sigma (0: no noise); ``model='exact'`` (``--model exact``) gives the
 controllers the plant's own parameters.
+
+Gains and observer parameters: the scenario's ``gains:`` and ``observers:``
+replace, key by key, the tuned files ``config/gains/<family>.yaml`` of the
+scenario's preset (``core.gainfiles``, docs/tuning.md), which replace the
+built-in defaults; ``Scenario.gains`` and ``Scenario.observers`` hold the
+layered result and ``Scenario.gains_files`` the files applied
+(``load_scenario(shipped_gains=False)``: none, the built-in defaults).
 
 Fault and wind specs are the format of docs/internals.md, parsed here once by
 the fault package's parser (``core.faults.schedule.validate_spec``) into typed,
@@ -51,7 +65,7 @@ from typing import Any, Optional
 
 import numpy as np
 
-from aftdo_ros.core import paths, registry
+from aftdo_ros.core import gainfiles, paths, registry
 from aftdo_ros.core.checks import finite_real, integer, is_finite_real
 from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.faults.noise import GROUPS, UNITS, parse_noise
@@ -71,7 +85,8 @@ MAX_DURATION_S = 3600.0
 
 KNOWN_KEYS = ('name', 'description', 'preset', 'duration', 'seed', 'rates', 'reference',
               'initial', 'wind', 'faults', 'limits', 'gains', 'observers',
-              'command_filter', 'notes', 'noise', 'model', 'fault_time', 'estimator')
+              'command_filter', 'notes', 'noise', 'model', 'fault_time', 'estimator',
+              'vehicle')
 #: Vehicle parameters a ``model:`` section may scale (factor x the truth).
 MODEL_KEYS = ('mass', 'inertia', 'k_f', 'k_m', 'motor_time_constant')
 
@@ -93,6 +108,7 @@ class Scenario:
     faults: list        # of typed actuator/sensor specs, in file order
     tilt_max_deg: float = 35.0
     saturation_limit_s: float = 2.0
+    reference_shaper: bool = True   # shape the reference (core.controllers.shaper)
     gains: dict = field(default_factory=dict)
     observers: dict = field(default_factory=dict)
     command_filter: float = 40.0
@@ -103,6 +119,7 @@ class Scenario:
     model: dict = field(default_factory=dict)   # factors of MODEL_KEYS; {} = exact
     explicit_fault_time: Optional[float] = None
     estimator: str = registry.DEFAULT_ESTIMATOR   # the controllers' and observer's input
+    gains_files: dict = field(default_factory=dict)   # {family: path} of core.gainfiles
 
     # ---------------------------------------------------------------- rates
     @property
@@ -212,6 +229,9 @@ class Scenario:
         if ref['kind'] == 'hover':
             p = np.array(ref['position'], float)
             return p, np.zeros(3), np.zeros(3), float(ref['yaw'])
+        if ref['kind'] == 'step':
+            p = np.array(ref['target'] if t >= ref['start'] else ref['position'], float)
+            return p, np.zeros(3), np.zeros(3), float(ref['yaw'])
         c = ref['center']
         r, w, tr = ref['radius'], 2.0 * math.pi / ref['period'], ref['ramp']
         if tr > 0.0 and t < tr:
@@ -253,12 +273,14 @@ class Scenario:
             'noise': self.describe_noise(),
             'model': self.describe_model(),
             'estimator': self.estimator,
+            'gains_files': dict(self.gains_files),
             'reference': copy.deepcopy(self.reference),
             'faults': [f.to_dict() for f in self.faults],
             'wind': [w.to_dict() for w in self.wind],
             'limits': {'omega_min': p.omega_min, 'omega_max': p.omega_max,
                        'tilt_max_deg': self.tilt_max_deg,
-                       'saturation_limit_s': self.saturation_limit_s},
+                       'saturation_limit_s': self.saturation_limit_s,
+                       'reference_shaper': self.reference_shaper},
             'vehicle': {'mass': p.mass, 'omega_min': p.omega_min,
                         'omega_max': p.omega_max, 'hover_speed': p.hover_speed},
         }
@@ -320,7 +342,15 @@ def _parse_reference(ref: Any) -> dict:
                 'altitude': _num(ref, 'altitude', 'reference', positive=True),
                 'yaw': _num(ref, 'yaw', 'reference', 0.0),
                 'ramp': _num(ref, 'ramp', 'reference', 2.0, nonneg=True)}
-    raise ConfigError(f"reference.kind: must be 'hover' or 'circle', got {kind!r}")
+    if kind == 'step':
+        extra = set(ref) - {'kind', 'position', 'target', 'start', 'yaw'}
+        if extra:
+            raise ConfigError(f'reference.{sorted(extra)[0]}: unknown key for a step')
+        return {'kind': 'step', 'position': _vec(ref, 'position', 'reference', 3),
+                'target': _vec(ref, 'target', 'reference', 3),
+                'start': _num(ref, 'start', 'reference', nonneg=True),
+                'yaw': _num(ref, 'yaw', 'reference', 0.0)}
+    raise ConfigError(f"reference.kind: must be 'hover', 'circle' or 'step', got {kind!r}")
 
 
 def fault_specs(v: Any, where: str) -> list:
@@ -357,16 +387,44 @@ def _parse_model(v) -> dict:
     return out
 
 
+def _check_layered(gains: dict, observers: dict, files: dict, preset: str) -> None:
+    """Validate the scenario's sections layered on the gains files (the combination)."""
+    for fam, path in files.items():
+        for loop, values in gains.get(fam, {}).items():
+            gain_array(loop, fam, values, where=f'gains.{fam}.{loop} (on {path})',
+                       preset=preset)
+    for obs, kw in observers.items():
+        kw = dict(kw)
+        kw.pop('equal_bandwidth', None)
+        try:
+            make_observer(obs, kw)
+        except ConfigError as exc:
+            raise ConfigError(f'observers.{obs} (on the gains files): {exc}') from None
+
+
 def scenario_from_dict(data: dict, source: str = 'scenario', preset: Optional[str] = None,
                        seed: Optional[int] = None, duration: Optional[float] = None,
-                       name: Optional[str] = None) -> Scenario:
-    """Validate a scenario mapping (see the module docstring) and load its preset."""
+                       name: Optional[str] = None, shipped_gains: bool = True,
+                       gains_dir=None, estimator: Optional[str] = None) -> Scenario:
+    """Validate a scenario mapping (see the module docstring) and load its preset.
+
+    ``shipped_gains``: layer the tuned gains files of ``gains_dir`` (default
+    ``config/gains``) under the scenario's ``gains:`` and ``observers:``
+    (:func:`aftdo_ros.core.gainfiles.apply`; only files tuned with the run's
+    estimator, ``estimator`` or else the scenario's); False: the built-in defaults.
+    """
     data = _mapping(data, source)
     for key in data:
         if key not in KNOWN_KEYS:
             raise ConfigError(f'{source}: unknown key {key!r} (known: {", ".join(KNOWN_KEYS)})')
     preset_name = str(preset or data.get('preset') or 'realistic')
     params = load_preset(preset_name)
+    vehicle = _mapping(data.get('vehicle'), 'vehicle')
+    if vehicle:
+        try:
+            params = replace(params.with_overrides(vehicle), name=params.name)
+        except ConfigError as exc:
+            raise ConfigError(f'vehicle: {exc}') from None
     if duration is not None:
         dur = float(duration)
     else:
@@ -393,8 +451,12 @@ def scenario_from_dict(data: dict, source: str = 'scenario', preset: Optional[st
                                                         'position': [0.0, 0.0, 5.0]}))
     limits = _mapping(data.get('limits'), 'limits')
     for key in limits:
-        if key not in ('tilt_max_deg', 'saturation_limit_s'):
-            raise ConfigError(f'limits.{key}: unknown key (tilt_max_deg, saturation_limit_s)')
+        if key not in ('tilt_max_deg', 'saturation_limit_s', 'reference_shaper'):
+            raise ConfigError(f'limits.{key}: unknown key (tilt_max_deg, saturation_limit_s, '
+                              'reference_shaper)')
+    shaper = limits.get('reference_shaper', True)
+    if not isinstance(shaper, bool):
+        raise ConfigError(f'limits.reference_shaper: must be true or false, got {shaper!r}')
     tilt = _num(limits, 'tilt_max_deg', 'limits', 35.0, positive=True)
     if tilt >= 80.0:
         raise ConfigError(f'limits.tilt_max_deg: must be < 80, got {tilt!r}')
@@ -423,6 +485,12 @@ def scenario_from_dict(data: dict, source: str = 'scenario', preset: Optional[st
             msg = str(exc)
             raise ConfigError(msg if msg.startswith('observers.') else
                               f'observers.{obs}: {msg}') from None
+    gains_files = {}
+    if shipped_gains:
+        run_est = registry.check_estimator(estimator or data.get('estimator'))
+        gains, observers, gains_files = gainfiles.apply(params.name, gains, observers,
+                                                        gains_dir, estimator=run_est)
+        _check_layered(gains, observers, gains_files, params.name)
     faults = fault_specs(data.get('faults'), 'faults')
     wind = fault_specs(data.get('wind'), 'wind')
     noise = parse_noise(data.get('noise'))
@@ -435,11 +503,12 @@ def scenario_from_dict(data: dict, source: str = 'scenario', preset: Optional[st
         name=str(name or data.get('name') or source), preset=preset_name, duration=dur,
         seed=int(sd), plant_dt=dt, control_hz=chz, position_hz=phz, reference=reference,
         initial={}, wind=wind, faults=faults, tilt_max_deg=tilt, saturation_limit_s=sat_s,
+        reference_shaper=shaper,
         gains=copy.deepcopy(gains), observers=copy.deepcopy(observers),
         command_filter=_num(data, 'command_filter', 'scenario', 40.0, positive=True),
         description=str(data.get('description', '')),
         source=str(source), params=params, noise=noise, model=model,
-        explicit_fault_time=t_f,
+        explicit_fault_time=t_f, gains_files=gains_files,
         estimator=registry.check_estimator(data.get('estimator', registry.DEFAULT_ESTIMATOR)))
     if ref_p is None:
         ref_p = [float(v) for v in scen.reference_at(0.0)[0]]
@@ -454,7 +523,8 @@ def scenario_from_dict(data: dict, source: str = 'scenario', preset: Optional[st
 
 def load_scenario(name_or_path: str, preset: Optional[str] = None, seed: Optional[int] = None,
                   duration: Optional[float] = None, noise_scale: Optional[float] = None,
-                  model: Optional[str] = None, estimator: Optional[str] = None) -> Scenario:
+                  model: Optional[str] = None, estimator: Optional[str] = None,
+                  shipped_gains: bool = True, gains_dir=None) -> Scenario:
     """Load and validate a scenario by name (``config/scenarios/``) or path.
 
     Parameters
@@ -469,6 +539,9 @@ def load_scenario(name_or_path: str, preset: Optional[str] = None, seed: Optiona
         ``'exact'``: the controllers' model is the plant (``'scenario'``: as written).
     estimator : str, optional
         ``'shared'`` or ``'none'`` (overrides the scenario's ``estimator:``).
+    shipped_gains, gains_dir : optional
+        Apply the tuned gains files (default: those of ``config/gains``); see
+        :func:`scenario_from_dict`.
 
     Raises
     ------
@@ -477,5 +550,6 @@ def load_scenario(name_or_path: str, preset: Optional[str] = None, seed: Optiona
     """
     data, path = paths.load_yaml('scenarios', name_or_path)
     scen = scenario_from_dict(data, source=path.stem, preset=preset, seed=seed,
-                              duration=duration, name=None)
+                              duration=duration, name=None, shipped_gains=shipped_gains,
+                              gains_dir=gains_dir, estimator=estimator)
     return scen.with_benchmark(noise_scale=noise_scale, model=model, estimator=estimator)
