@@ -1,8 +1,9 @@
 """The realtime fallbacks of a silent fault injector, node by node (no spinning).
 
-* ``MeasurementInput`` (position and attitude nodes): no ``sensors/odom`` for
+* ``MeasurementInput`` (position and attitude nodes): no measurement (``sensors/odom``,
+  or ``estimator/odom`` with the shared estimator, the default) for
   ``truth_fallback_s`` of wall time -> subscribe to ``sim/odom`` and run the
-  ticks on it; the first ``sensors/odom`` ends it; a tick never runs twice.
+  ticks on it; the first measurement ends it; a tick never runs twice.
 * ``sim_node`` bypass: the faulted command lagging the nominal one by more
   than ``bypass_s`` -> the nominal command is applied, counted in ``bypass_s``.
 * ``sensor_qos`` auto: reliable stream inputs in lockstep, best effort in realtime.
@@ -35,10 +36,16 @@ def _topics(node):
     return sorted(s.topic_name for s in node._subs)
 
 
+MEASURED = {'none': 'sensors/odom', 'shared': 'estimator/odom'}
+
+
+@pytest.mark.parametrize('estimator', sorted(MEASURED))
 @pytest.mark.parametrize('cls', [PositionNode, AttitudeNode], ids=lambda c: c.__name__)
-def test_truth_fallback_switches_on_and_off_and_never_runs_a_tick_twice(ctx, cls):
-    node, _ = make_node(cls, ctx, mode='realtime')
+def test_truth_fallback_switches_on_and_off_and_never_runs_a_tick_twice(ctx, cls, estimator):
+    node, _ = make_node(cls, ctx, mode='realtime', estimator=estimator)
     try:
+        assert node.measurement.topic.name == MEASURED[estimator]
+        assert '/' + MEASURED[estimator] in _topics(node)
         node.epoch_ns = 0
         ticks = []
         node.measurement.on_measurement = lambda t_ns, y: ticks.append(t_ns // TC_NS)
@@ -54,7 +61,7 @@ def test_truth_fallback_switches_on_and_off_and_never_runs_a_tick_twice(ctx, cls
         assert ticks == [1, 2, 3]
         assert node.measurement.truth_ticks == 2 and node.events['truth_fallback'] == 1
         # /diagnostics judges the node by its own inputs, not by the fallback's
-        assert 'sensors/odom' in node.diagnostic_inputs()
+        assert MEASURED[estimator] in node.diagnostic_inputs()
         assert 'sim/odom' not in node.diagnostic_inputs()
         node.measurement.on_sensors(_odom(3))  # back, but tick 3 ran: dropped
         node.measurement.on_truth(_odom(4))                          # fallback over: ignored
@@ -131,20 +138,23 @@ def test_plant_never_bypasses_in_lockstep_or_at_zero(ctx):
             node.destroy_node()
 
 
-def test_sensor_qos_auto_is_reliable_in_lockstep_and_best_effort_in_realtime(ctx):
+@pytest.mark.parametrize('estimator', sorted(MEASURED))
+def test_sensor_qos_auto_is_reliable_in_lockstep_and_best_effort_in_realtime(ctx, estimator):
+    topic = '/' + MEASURED[estimator]
     for mode, want in (('lockstep', ReliabilityPolicy.RELIABLE),
                        ('realtime', ReliabilityPolicy.BEST_EFFORT)):
-        node, _ = make_node(AttitudeNode, ctx, mode=mode)
+        node, _ = make_node(AttitudeNode, ctx, mode=mode, estimator=estimator)
         try:
             rel = {s.topic_name: s.qos_profile.reliability for s in node._subs}
-            assert rel['/sensors/odom'] == want, mode
+            assert rel[topic] == want, mode
             assert rel['/control/attitude_setpoint'] == want, mode
         finally:
             node.destroy_node()
-    node, _ = make_node(AttitudeNode, ctx, mode='realtime', sensor_qos='reliable')
+    node, _ = make_node(AttitudeNode, ctx, mode='realtime', sensor_qos='reliable',
+                        estimator=estimator)
     try:
         rel = {s.topic_name: s.qos_profile.reliability for s in node._subs}
-        assert rel['/sensors/odom'] == ReliabilityPolicy.RELIABLE
+        assert rel[topic] == ReliabilityPolicy.RELIABLE
     finally:
         node.destroy_node()
 

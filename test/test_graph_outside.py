@@ -45,8 +45,13 @@ def test_launcher_leaves_the_nodes_out_and_tells_sim_node(tmp_path):
     cfg = launcher.GraphConfig(scenario='paper_b', out=str(tmp_path / 'r'), without=WITHOUT,
                                domain_id=7)
     graph = launcher.Graph(cfg)
-    assert graph.names == ['sim_node', 'fault_injector_node', 'observer_node',
-                           'recorder_node']
+    # the default shared estimator runs its node; with estimator none it is left out
+    assert graph.names == ['sim_node', 'fault_injector_node', 'estimator_node',
+                           'observer_node', 'recorder_node']
+    assert launcher.Graph(launcher.GraphConfig(
+        scenario='paper_b', out=str(tmp_path / 'n'), without=WITHOUT, domain_id=7,
+        estimator='none')).names == ['sim_node', 'fault_injector_node', 'observer_node',
+                                     'recorder_node']
     sim = ' '.join(graph.node_argv('sim_node'))
     assert 'ready_markers:=3' in sim and 'controller_name:=external' in sim
     assert 'absent_nodes:=position_node,attitude_node' in ' '.join(

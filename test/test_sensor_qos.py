@@ -1,7 +1,8 @@
 """``sensor_qos``: a best-effort odometry source (PX4, MAVROS, Aerostack2 style) feeds the graph.
 
 observer_node runs as a real process (realtime mode, private domain of
-conftest.py); this process publishes ``sensors/odom`` BEST_EFFORT, as the
+conftest.py, ``estimator:=none``: an outside odometry is already an estimate, so the
+node reads ``sensors/odom`` itself); this process publishes ``sensors/odom`` BEST_EFFORT, as the
 flight stacks' odometry topics do, and counts the node's
 ``observer/disturbance`` answers. With ``sensor_qos:=best_effort`` every
 odometry message that arrives is answered; with the default ``reliable`` the
@@ -33,7 +34,8 @@ def _run(sensor_qos: str, tmp_path):
     proc = subprocess.Popen(
         [sys.executable, '-c', 'import sys; from aftdo_ros.nodes.observer_node import main; '
          'sys.exit(main())', '--ros-args', '-p', 'scenario:=paper_b', '-p', 'mode:=realtime',
-         '-p', f'sensor_qos:={sensor_qos}'], stdout=log, stderr=subprocess.STDOUT, env=env)
+         '-p', 'estimator:=none', '-p', f'sensor_qos:={sensor_qos}'],
+        stdout=log, stderr=subprocess.STDOUT, env=env)
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     node = rclpy.create_node(f'px4_like_{sensor_qos}', context=ctx)

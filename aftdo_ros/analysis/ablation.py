@@ -42,10 +42,9 @@ __all__ = ['METRICS', 'EQUAL_PCT', 'NOISE_SCALES', 'ESTIMATORS', 'OBSERVER_ROLES
 
 #: Metrics of every cell: (key, header, decimals). ``steady_error_m`` is
 #: ``|final_error_z_m|`` (the mean altitude error over the last second, docs/metrics.md).
-METRICS = columns(('overshoot_pct', 'fault_response_pct')) + (
-    ('steady_error_m', 'steady error m', 3),) + columns(
-    ('estimation_error_pct', 'estimation_error_transient_pct')) + (
-    ('control_variation_rad_s', 'cmd change rad/s', 1),)
+METRICS = columns(('overshoot_pct', 'fault_response_pct', 'steady_error_m',
+                   'estimation_error_pct', 'estimation_error_transient_pct',
+                   'control_variation_rad_s'))
 #: A change of a median within this many percent of the baseline's median reads "within".
 EQUAL_PCT = 10.0
 #: Noise scales of the ablation (x the scenario's sigmas).

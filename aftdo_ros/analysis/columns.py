@@ -24,6 +24,8 @@ METRIC_COLUMNS = (
     ('saturation_time_s', 'saturation s', 2),
     ('pre_fault_saturation_s', 'pre-fault saturation s', 2),
     ('command_change_mean', 'command change rad/s/tick', 1),
+    ('control_variation_rad_s', 'cmd change rad/s', 1),
+    ('steady_error_m', 'steady error m', 3),
     ('loss_of_control_time_s', 'loss of control [s]', 2),
 )
 

@@ -17,11 +17,10 @@ from pathlib import Path
 import platform
 import subprocess
 
-import numpy as np
 import scipy
 
 from aftdo_ros import __version__
-from aftdo_ros.core import gainfiles, registry
+from aftdo_ros.core import checks, gainfiles, registry
 from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.tuning import objective as obj
 from aftdo_ros.tuning.optimiser import OPTIMISER, POP_PER_PARAM, STEPS, tune
@@ -127,9 +126,7 @@ def arguments(family: str, observer, budget, workers) -> tuple:
 
 
 def _positive(value, name: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise ConfigError(f'tune: --{name}: must be an integer >= 1, got {value!r}')
-    return int(value)
+    return checks.integer(value, f'tune: --{name}', lo=1)
 
 
 def header(content: dict) -> str:
