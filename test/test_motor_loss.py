@@ -243,10 +243,17 @@ def test_metrics_fields():
 
 
 def test_paper_preset_mode_runs_and_reports():
-    """Paper preset (no yaw drag, Iz = 2.5 kg m^2): the mode's Riccati design holds at
-    zero yaw drag; the spin builds up too slowly and the loss of control is reported."""
-    res = simulate(load_scenario('paper_a', preset='paper'), 'aftdo')
-    assert res.mode_events and res.loss_of_control['lost']
+    """Paper preset (no yaw drag, Iz = 2.5 kg m^2), without sensor noise: the mode's
+    Riccati design holds at zero yaw drag (motor 1 isolated after t_f, the mode on);
+    the spin builds up too slowly and the loss of control is reported. With the
+    benchmark noise this heavy vehicle already loses control before the fault, like
+    every family (docs/results.md), so that case cannot show the mode."""
+    sc = load_scenario('paper_a', preset='paper', noise_scale=0.0)
+    res = simulate(sc, 'aftdo')
+    assert [e['motor'] for e in res.isolation_events][:1] == [1]
+    assert res.isolation_events[0]['t_detect'] > sc.fault_time
+    assert res.mode_events and res.mode_events[0]['t'] > sc.fault_time
+    assert res.loss_of_control['lost']
     assert any('ground' in reason for _t, reason in res.loss_of_control['events'])
 
 

@@ -34,6 +34,13 @@ from aftdo_ros.core.rotation import euler_to_quat4, quat_to_euler3
 from .laws import FAM_CODE, channel_law, eso_states_step, gain_array
 
 
+#: Correction rates (1/s, x y z) of the position loop's model-based estimate in the
+#: reduced-attitude mode (``heading_free``): ``p_hat += Tp v_hat + Tp^2 a / 2``, ``v_hat
+#: += Tp a`` with ``a`` the last commanded acceleration plus ``d_hat``, each corrected
+#: by ``MODE_PF Tp`` times its innovation (docs/motor_loss.md).
+MODE_PF = (3.0, 3.0, 15.0)
+
+
 @njit(cache=True, inline='always')
 def position_kernel(fam, dt, y, pr, vr, ar, yaw_ref, dhat, gains, eta_state, integ,
                     mass, g, tan_tilt, fT_max, out, pf, heading_free=False):
@@ -46,6 +53,24 @@ def position_kernel(fam, dt, y, pr, vr, ar, yaw_ref, dhat, gains, eta_state, int
         vm = y[3 + i]
         if fam == 2:  # adrc: feedback on the ESO states z1, z2
             eso_states_step(dt, pm, vm, out[5 + i] + dhat[i], gains[i, 17], pf[i], False)
+            pm = pf[i, 0]
+            vm = pf[i, 1]
+        elif heading_free:
+            # reduced-attitude mode (a lost rotor, the vehicle spinning): the loop runs
+            # on a model-based estimate corrected at MODE_PF (1/s), which keeps the
+            # spin-rate wobble of the measured position and velocity out of the
+            # demanded thrust direction
+            if pf[i, 2] == 0.0:
+                pf[i, 0] = pm
+                pf[i, 1] = vm
+                pf[i, 2] = 1.0
+            else:
+                acc = out[5 + i] + dhat[i]
+                pf[i, 0] += dt * pf[i, 1] + 0.5 * dt * dt * acc
+                pf[i, 1] += dt * acc
+                lk = min(MODE_PF[i] * dt, 1.0)
+                pf[i, 0] += lk * (pm - pf[i, 0])
+                pf[i, 1] += lk * (vm - pf[i, 1])
             pm = pf[i, 0]
             vm = pf[i, 1]
         e[i] = pm - pr[i]
