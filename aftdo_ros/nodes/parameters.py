@@ -181,7 +181,8 @@ def load_scenario_parameter(node):
     noise_scale = float(node.get_parameter('noise_scale').value)
     model = str(node.get_parameter('model').value)
     estimator = str(node.get_parameter('estimator').value) or None
+    # the estimator goes to load_scenario, which picks the gains files tuned for it
     sc = load_scenario(str(resolve('scenarios', path)), seed=None if seed < 0 else seed,
-                       duration=None if duration <= 0 else duration)
+                       duration=None if duration <= 0 else duration, estimator=estimator)
     return sc.with_benchmark(noise_scale=None if noise_scale < 0 else noise_scale,
                              model=model, estimator=estimator)
