@@ -130,12 +130,14 @@ def test_loss_of_control_ends_the_run_like_the_offline_simulator(lost_flight):
     import json
     from aftdo_ros.core.scenario import load_scenario
     from aftdo_ros.core.simulator import simulate
-    off = simulate(load_scenario('paper_a', duration=9.0), 'smc')
+    sc = load_scenario('paper_a', duration=9.0)       # the default estimator, as the run
+    off = simulate(sc, 'smc')
     assert off.loss_of_control['lost'] and off.stopped_early
     res, out = lost_flight
     summary = json.loads(res.stdout)
     assert summary['failed'] == [] and summary['node_errors'] == {}, res.stderr
-    assert set(summary['exit_codes']) == set(registry.graph_nodes('none')) | {launcher.RECORDER}
+    assert set(summary['exit_codes']) == (set(registry.graph_nodes(sc.estimator))
+                                          | {launcher.RECORDER})
     assert set(summary['exit_codes'].values()) == {0}
     stats = json.loads((out / 'stats' / 'sim_node.json').read_text())
     loc = stats['loss_of_control']
