@@ -15,6 +15,8 @@ import time
 
 import pytest
 
+from aftdo_ros.core import registry
+
 import graph_util
 from graph_util import bag_metadata
 
@@ -73,7 +75,8 @@ def test_sigkilled_launcher_leaves_no_process_and_a_closed_bag(tmp_path):
             assert time.monotonic() < deadline, 'the graph did not reach 1 s of sim time'
             time.sleep(0.1)
         nodes = _children(proc.pid)
-        assert len(nodes) == 6, nodes
+        # the graph nodes of the default estimator (shared: estimator_node too) + recorder
+        assert len(nodes) == len(registry.graph_nodes(registry.DEFAULT_ESTIMATOR)) + 1, nodes
         names = {p: _name(p) for p in nodes}
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=10)
