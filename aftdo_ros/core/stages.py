@@ -214,7 +214,7 @@ def observer_stage_step(s, t, y, u_prev, cmd_t):
     else:
         eso_update(s.eso, s.x1, s.x2, s.a, s.d)
     effectiveness_step(s.eff, y, s.d, s.u)
-    return isolation_step(s.iso, t, y, s.x2, s.a, s.u, paired)
+    return isolation_step(s.iso, t, y, s.x2, s.a, s.u, u_prev, paired)
 
 
 class PositionStageState(NamedTuple):

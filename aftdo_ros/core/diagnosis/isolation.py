@@ -73,6 +73,7 @@ from numba import njit
 import numpy as np
 
 from aftdo_ros.core.errors import ConfigError
+from aftdo_ros.core.observers.model import motor_lag_step
 from aftdo_ros.core.plant.rotors import allocation_matrix, allocation_matrix_inv
 from aftdo_ros.core.rotation import euler_torque, euler_xyzw
 
@@ -125,6 +126,10 @@ class IsolationParams:
         docs/motor_loss.md#isolation-under-sensor-faults-and-partial-losses).
     settled : float
         The d_hat estimate counts as settled when it is within this of the fit.
+    lag_fast : float
+        The fastest motor lag the fits allow for, as a fraction of the nominal
+        ``tau_m`` (the lag test, :func:`lag_allowance`; 1: off). The benchmark's
+        nominal ``tau_m`` is 1.5 times the plant's (0.67).
     """
 
     tau_filter: float = 0.008
@@ -139,6 +144,7 @@ class IsolationParams:
     mu_floor: float = -0.5
     complete_loss: float = 0.45
     settled: float = 0.15
+    lag_fast: float = 0.5
 
 
 def isolation_params(cfg: dict | None) -> IsolationParams:
@@ -188,14 +194,44 @@ def effectiveness_kernel(y, d, u, Binv, mass, inertia, k_f, f_floor, a, raw, val
 
 
 @njit(cache=True, inline='always')
-def isolation_fit_kernel(y, x2, a_nom, u, x2_prev, flag, G, hyp, mass, inertia, k_f,
-                         f_floor, dt, fit, fitm, w):
+def lag_allowance(u_fast, u, GB, k_f, out):
+    """The deficit (N, >= 0) per hypothesis that rotors faster than the nominal motor
+    lag would fake in the fits, in place on ``out`` (H,).
+
+    ``u`` (4,) are the step-mean speeds of the nominal motor lag (rad/s), ``u_fast``
+    (4,) those of the same commands through the fastest lag allowed (``lag_fast``).
+    A healthy rotor with a lag between the two gives a thrust error ``dF_k`` between 0
+    and ``e_k = k_f (u_fast,k^2 - u_k^2)`` (N). Hypothesis ``j``'s fit responds to
+    rotor thrust errors by the row ``GB[j] = G[j] B`` (``GB[j, i] = 1`` for its own
+    rotor), so the largest fake deficit is ``A_j = -sum_k min(0, GB[j, k] e_k)``: a
+    rotor spinning down reads as short of thrust, the opposite rotor spinning up as
+    well. A lost rotor is commanded up and its opposite down (the controller fights
+    the torque it leaves), which gives no allowance.
+    """
+    e = np.empty(4)
+    for k in range(4):
+        e[k] = k_f * (u_fast[k] * u_fast[k] - u[k] * u[k])
+    for j in range(out.shape[0]):
+        a = 0.0
+        for k in range(4):
+            a -= min(0.0, GB[j, k] * e[k])
+        out[j] = a
+
+
+@njit(cache=True, inline='always')
+def isolation_fit_kernel(y, x2, a_nom, u, cmd, x2_prev, flag, G, GB, hyp, mass, inertia,
+                         k_f, f_floor, dt, lag, om_fast, fit, fitm, w):
     """One tick of the isolator's fits (module docstring), in place.
 
     ``x2_prev`` (6,) and ``flag`` (1,) int (1 once ``x2_prev`` holds a sample)
     are the residual's memory; ``G`` (H, 4) the weighted single-hypothesis
-    fits; ``hyp`` (H, 2) int the motors (0..3) of each hypothesis, ``-1`` unused;
-    ``fit`` (H,) <- ``mu`` (1.0 where undefined); ``fitm`` (H,) <- the same fit of the
+    fits, ``GB`` (H, 4) their response to each rotor's thrust (``G B``); ``hyp``
+    (H, 2) int the motors (0..3) of each hypothesis, ``-1`` unused; ``cmd`` (4,) the
+    command applied over the step (rad/s); ``lag`` (4,) ``[decay, avg, omega_min,
+    omega_max]`` of the fastest motor lag and ``om_fast`` (4,) its speeds (rad/s;
+    :func:`~aftdo_ros.core.observers.model.motor_lag_step`, started at ``u``);
+    ``fit`` (H,) <- ``mu`` with the deficit a faster motor lag explains removed
+    (:func:`lag_allowance`; 1.0 where undefined); ``fitm`` (H,) <- the fit of the
     measured rate change alone, ``(x2_k - x2_{k-1}) / dt`` without ``a_nom``; ``w`` (4,)
     <- the residual wrench ``w_rho`` (N body z, N m body). Returns False on the first
     call.
@@ -203,6 +239,8 @@ def isolation_fit_kernel(y, x2, a_nom, u, x2_prev, flag, G, hyp, mass, inertia, 
     if flag[0] == 0:
         for i in range(6):
             x2_prev[i] = x2[i]
+        for i in range(4):
+            om_fast[i] = u[i]
         flag[0] = 1
         for j in range(fit.shape[0]):
             fit[j] = 1.0
@@ -217,8 +255,12 @@ def isolation_fit_kernel(y, x2, a_nom, u, x2_prev, flag, G, hyp, mass, inertia, 
     wm = np.empty(4)
     wrench_kernel(y, meas, mass, inertia, wm)
     wrench_kernel(y, rho, mass, inertia, w)
+    u_fast = np.empty(4)
+    motor_lag_step(cmd, om_fast, True, lag[0], lag[1], lag[2], lag[3], u_fast)
+    allow = np.empty(fit.shape[0])
+    lag_allowance(u_fast, u, GB, k_f, allow)
     for j in range(fit.shape[0]):
-        dF = G[j, 0] * w[0] + G[j, 1] * w[1] + G[j, 2] * w[2] + G[j, 3] * w[3]
+        dF = G[j, 0] * w[0] + G[j, 1] * w[1] + G[j, 2] * w[2] + G[j, 3] * w[3] + allow[j]
         dFm = G[j, 0] * wm[0] + G[j, 1] * wm[1] + G[j, 2] * wm[2] + G[j, 3] * wm[3]
         F = 0.0
         n = 0
@@ -268,7 +310,10 @@ class IsoState(NamedTuple):
     fits ``mu``; ``fit`` (4,) the single-rotor ones; ``count`` (H,) int the
     persistence counts; ``free`` (H,) int 1 while no motor of the hypothesis is
     isolated; ``fitm`` (H,) the last fits of the measured rate change alone; ``w``
-    (4,) the last residual wrench.
+    (4,) the last residual wrench; ``GB`` (H, 4) the fits' response to each rotor's
+    thrust, ``lag`` (4,) the fastest motor lag ``[decay, avg, omega_min (rad/s),
+    omega_max (rad/s)]`` and ``om_fast`` (4,) its rotor speeds (rad/s;
+    :func:`lag_allowance`).
     """
 
     c: np.ndarray
@@ -284,6 +329,9 @@ class IsoState(NamedTuple):
     free: np.ndarray
     fitm: np.ndarray
     w: np.ndarray
+    GB: np.ndarray
+    lag: np.ndarray
+    om_fast: np.ndarray
 
 
 @njit(cache=True, inline='always')
@@ -335,8 +383,10 @@ def plausible(j, fits, fitm, floor):
 
 
 @njit(cache=True, inline='always')
-def isolation_step(s, t, y, x2, a_nom, u, paired):
-    """One tick of the isolator's fits, persistence counts and measured test on ``s``.
+def isolation_step(s, t, y, x2, a_nom, u, cmd, paired):
+    """One tick of the isolator's fits, persistence counts and measured test on ``s``
+    (``u`` (4,) the modelled and ``cmd`` (4,) the commanded rotor speeds over the step,
+    rad/s).
 
     Returns the hypothesis (row of ``s.hyp``) whose fit has been the lowest of the
     free ones (a single rotor: of the free single rotors) and below ``threshold``
@@ -352,8 +402,9 @@ def isolation_step(s, t, y, x2, a_nom, u, paired):
         s.flag[0] = 0
         for j in range(count.shape[0]):
             count[j] = 0
-    if not isolation_fit_kernel(y, x2, a_nom, u, s.x2_prev, s.flag, s.G, s.hyp, c[1],
-                                s.inertia, c[2], c[3], c[0], fits, s.fitm, s.w):
+    if not isolation_fit_kernel(y, x2, a_nom, u, cmd, s.x2_prev, s.flag, s.G, s.GB, s.hyp,
+                                c[1], s.inertia, c[2], c[3], c[0], s.lag, s.om_fast, fits,
+                                s.fitm, s.w):
         return -1
     if not math.isnan(c[6]) and t > c[6] + c[5]:
         return -1
@@ -467,12 +518,25 @@ class LossIsolator(_NominalVehicle):
                       self.cfg.mu_floor]),
             np.array([self.n_persist, self.n_pair], dtype=np.int64), self.inertia, G, hyp_idx,
             np.zeros(6), np.zeros(1, dtype=np.int64), np.ones(H), np.ones(4),
-            np.zeros(H, dtype=np.int64), np.ones(H, dtype=np.int64), np.ones(H), np.zeros(4))
+            np.zeros(H, dtype=np.int64), np.ones(H, dtype=np.int64), np.ones(H), np.zeros(4),
+            np.ascontiguousarray(G @ self.B), self._fast_lag(params), np.zeros(4))
         self.G, self.hyp_idx, self.count = G, hyp_idx, self.record.count
+        self.GB = self.record.GB
         self.x2_prev, self.flag = self.record.x2_prev, self.record.flag
         self.fits, self.fit = self.record.fits, self.record.fit
         self.isolated: list = []
         self.decisions: list = []
+
+    def _fast_lag(self, params) -> np.ndarray:
+        """``[decay, avg, omega_min, omega_max]`` of the fastest motor lag
+        (``lag_fast`` x the nominal ``tau_m``; no lag when that is 0)."""
+        tau = self.cfg.lag_fast * float(params.motor_time_constant)
+        decay, avg = 0.0, 0.0
+        if tau > 0.0:
+            r = self.dt / tau
+            decay = math.exp(-r)
+            avg = (1.0 - decay) / r
+        return np.array([decay, avg, float(params.omega_min), float(params.omega_max)])
 
     def consistent(self, hyp, free, lam4) -> bool:
         """Whether a decision for the motors ``hyp`` (0..3) agrees with the d_hat
@@ -506,8 +570,8 @@ class LossIsolator(_NominalVehicle):
         return (low >= self.cfg.complete_loss
                 and abs(low - float(self.fits[j])) <= self.cfg.settled)
 
-    def update(self, t: float, y13, x2, a_nom, u4, lam4=None, paired: bool = True
-               ) -> dict | None:
+    def update(self, t: float, y13, x2, a_nom, u4, lam4=None, paired: bool = True,
+               cmd4=None) -> dict | None:
         """One tick; return a new decision dict, else ``None``.
 
         Parameters
@@ -530,10 +594,15 @@ class LossIsolator(_NominalVehicle):
             such a "one-step" residual spans several periods or pairs a command
             with a measurement it did not produce. Always True offline and in
             lockstep.
+        cmd4 : (4,), optional
+            The rotor speed command applied over the step (rad/s; the lag test,
+            :func:`lag_allowance`); default ``u4`` (no allowance).
         """
+        u4 = np.asarray(u4, dtype=float)
         j = isolation_step(self.record, float(t), np.asarray(y13, dtype=float),
                            np.asarray(x2, dtype=float), np.asarray(a_nom, dtype=float),
-                           np.asarray(u4, dtype=float), bool(paired))
+                           u4, u4 if cmd4 is None else np.asarray(cmd4, dtype=float),
+                           bool(paired))
         return self.decide(j, t, lam4)
 
     def decide(self, j: int, t: float, lam4=None) -> dict | None:
