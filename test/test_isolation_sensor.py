@@ -5,8 +5,13 @@ import math
 import numpy as np
 import pytest
 
-from aftdo_ros.core.diagnosis.isolation import LossIsolator
+from dataclasses import replace
+
+from aftdo_ros.core.diagnosis.isolation import IsolationParams, LossIsolator
 from aftdo_ros.core.faults.specs import Loe, SensorFreeze, SensorSpec
+from aftdo_ros.core.observers.model import measured_channels, MotorModel
+from aftdo_ros.core.plant.lumped import nominal_kernel
+from aftdo_ros.core.plant.quadrotor import hover_state, pack_params
 from aftdo_ros.core.scenario import load_scenario
 from aftdo_ros.core.simulator import simulate
 
@@ -78,6 +83,69 @@ def test_a_settled_partial_loss_keeps_full_attitude_control():
     assert low.cfg.complete_loss > 0.40
     dec = _feed(low, u, x2, a, np.r_[0.40, 1.0, 1.0, 1.0])
     assert dec is not None and dec['motor'] == 1
+
+
+def _bang_bang(iso, lost=None, ticks=15):
+    """Feed ``iso`` the reversal of a bang-bang pitch command on a level vehicle whose
+    rotors follow the commands with a lag 1.5 times faster than the nominal one (the
+    benchmark's mismatch); the nominal model is the isolator's (nominal lag). Healthy
+    (``lost`` None): motors 1 and 3 at 0.6 and 1.3 x hover, commanded to
+    ``omega_max`` and ``omega_min``. ``lost``: from hover, that motor gives no thrust
+    and is commanded to ``omega_max``, its opposite to ``omega_min`` (the controller
+    fighting the loss). Returns the first decision (or None) and the lowest fit of
+    motor 3 seen."""
+    params = load_scenario('paper_a').nominal_params
+    truth = replace(params, motor_time_constant=params.motor_time_constant / 1.5)
+    P = pack_params(params)
+    start = np.full(4, float(params.hover_speed))
+    up, down = (0, 2) if lost is None else (lost - 1, (lost + 1) % 4)
+    if lost is None:
+        start[up], start[down] = 0.6 * start[up], 1.3 * start[down]
+    nom, true = MotorModel(params, DT, start), MotorModel(truth, DT, start)
+    cmd = start.copy()
+    cmd[up], cmd[down] = params.omega_max, params.omega_min
+    x = hover_state(params)
+    x1, x2 = np.empty(6), np.empty(6)
+    measured_channels(x[:13], x1, x2)
+    a_true, a_nom = np.empty(6), np.empty(6)
+    low = 1.0
+    for k in range(ticks):
+        u_nom = nom.step(cmd).copy()
+        u_true = true.step(cmd).copy()
+        if lost is not None:
+            u_true[lost - 1] = 0.0
+        nominal_kernel(x, u_true, P, a_true)
+        nominal_kernel(x, u_nom, P, a_nom)
+        x2 = x2 + DT * a_true
+        dec = iso.update((k + 1) * DT, x[:13], x2, a_nom, u_nom, cmd4=cmd)
+        low = min(low, float(iso.fits[2]))
+        if dec is not None:
+            return dec, low
+    return None, low
+
+
+def test_a_rotor_faster_than_its_model_is_not_a_rotor_loss():
+    """The lag test: a healthy motor 3 spinning down to its minimum faster than the
+    nominal lag reads as short of thrust (without the test, lag_fast 1, it is
+    isolated); with the fastest lag allowed at 0.5 x tau_m its fit stays above the
+    threshold and nothing is isolated."""
+    params = load_scenario('paper_a').nominal_params
+    off = LossIsolator(params, DT, IsolationParams(lag_fast=1.0))
+    dec, _ = _bang_bang(off)
+    assert dec is not None and dec['motor'] == 3
+    dec, low = _bang_bang(LossIsolator(params, DT))
+    assert dec is None and low > LossIsolator(params, DT).cfg.threshold
+
+
+@pytest.mark.parametrize('motor', [1, 2, 3, 4])
+def test_a_lost_rotor_commanded_up_is_still_isolated_at_once(motor):
+    """A lost rotor the controller commands up (its opposite down) gets no lag
+    allowance: isolated after the persistence, as without the test."""
+    params = load_scenario('paper_a').nominal_params
+    iso = LossIsolator(params, DT)
+    dec, _ = _bang_bang(iso, lost=motor)
+    assert dec is not None and dec['motor'] == motor
+    assert dec['t_detect'] <= (iso.n_persist + 1) * DT + 1e-9
 
 
 def _paper_b(seed, fault, duration):
