@@ -24,8 +24,11 @@ import argparse
 import json
 import statistics
 import sys
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))   # bench/, also when loaded by path
+from _tables import run_all, seed_range  # noqa: E402
 
 GYRO, ATT, VEL = ('p', 'q', 'r'), ('roll', 'pitch', 'yaw'), ('vx', 'vy', 'vz')
 BIAS = {**{c: 0.05 for c in GYRO}, **{c: 0.05 for c in ATT}, **{c: 0.2 for c in VEL}}
@@ -114,7 +117,7 @@ def main(argv=None) -> int:
                    help="'all', 'sensor', 'losses', 'partial', or case names")
     p.add_argument('--json', action='store_true')
     a = p.parse_args(argv)
-    s0, s1 = (int(v) for v in a.seeds.split('-'))
+    seeds = seed_range(a.seeds)
     groups = {'sensor': [c[0] for c in sensor_cases()] + ['noise x4'],
               'losses': [f'loss {i}' for i in range(1, 5)], 'partial': ['partial 70%']}
     cases = []
@@ -123,23 +126,23 @@ def main(argv=None) -> int:
             cases += groups['sensor'] + groups['losses'] + groups['partial']
         else:
             cases += groups.get(c, [c])
-    jobs = [(c, s, a.estimator) for c in cases for s in range(s0, s1 + 1)]
-    with ProcessPoolExecutor(a.jobs) as ex:
-        rows = list(ex.map(one, jobs))
+    jobs = [(c, s, a.estimator) for c in cases for s in seeds]
+    rows = run_all(one, jobs, a.jobs)
     tab = summary(rows, cases)
     if a.json:
         json.dump({'rows': rows, 'table': tab}, sys.stdout)
         print()
         return 0
-    n = s1 - s0 + 1
-    print(f'seeds {s0}-{s1}, estimator {a.estimator}, default noise and mismatch, aftdo')
+    n = len(seeds)
+    print(f'seeds {seeds[0]}-{seeds[-1]}, estimator {a.estimator}, default noise and '
+          'mismatch, aftdo')
     print('| case | healthy motor isolated | lost control |')
     print('| --- | --- | --- |')
     for t in tab:
         if t['case'].startswith(('loss ', 'partial')):
             continue
-        seeds = f" (seeds {t['isolated_seeds']})" if t['isolated'] else ''
-        print(f"| {t['case']} | {t['isolated']}/{n}{seeds} | {t['lost_control']}/{n} |")
+        which = f" (seeds {t['isolated_seeds']})" if t['isolated'] else ''
+        print(f"| {t['case']} | {t['isolated']}/{n}{which} | {t['lost_control']}/{n} |")
     print()
     print('| true loss | isolated (right motor) | time to isolate min / median / max (ms)'
           ' | kept control |')
@@ -147,7 +150,8 @@ def main(argv=None) -> int:
     for t in tab:
         if t['case'].startswith('loss '):
             dl = '-' if t['delay_ms'] is None else ' / '.join(f'{v:.0f}' for v in t['delay_ms'])
-            print(f"| motor {t['case'].split()[1]} | {t['right_motor']}/{n} | {dl} | "
+            mot = t['case'].split()[1]
+            print(f"| motor {mot} | {t['right_motor']}/{n} | {dl} | "
                   f"{n - t['lost_control']}/{n} |")
     for t in tab:
         if t['case'].startswith('partial'):

@@ -16,10 +16,12 @@ horizontal distance to the target 3 s after the step's end of the shaped referen
 """
 import argparse
 import json
-import statistics
 import sys
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))   # bench/, also when loaded by path
+from _tables import fmt, med, run_all, seed_range, top  # noqa: E402
 
 CASES = {'hover': 'paper_a', 'circle': 'motor_loss_circle', 'step': 'motor_loss_step'}
 FAMILIES = ('aftdo', 'smc', 'smc_robust', 'adrc', 'pid')
@@ -58,16 +60,6 @@ def one(job):
     return out
 
 
-def _med(xs):
-    xs = [x for x in xs if x is not None]
-    return statistics.median(xs) if xs else None
-
-
-def _max(xs):
-    xs = [x for x in xs if x is not None]
-    return max(xs) if xs else None
-
-
 def _false_isolation(m) -> bool:
     """True when a motor other than the lost one was isolated."""
     got = m.get('fault_detected_motors') or ([m['fault_detected_motor']]
@@ -85,12 +77,12 @@ def loss_table(rows, cases, motors) -> list:
                 'case': case, 'motor': mot, 'runs': len(r),
                 'survived': sum(not m['loss_of_control'] for m in r),
                 'lost_seeds': [m['seed'] for m in r if m['loss_of_control']],
-                'alt_loss_median_m': _med([m['max_altitude_loss_m'] for m in r]),
-                'alt_loss_max_m': _max([m['max_altitude_loss_m'] for m in r]),
-                'hpeak_median_m': _med([m['horizontal_error_peak_m'] for m in r]),
-                'hpeak_max_m': _max([m['horizontal_error_peak_m'] for m in r]),
-                'tilt_median_deg': _med([m['max_tilt_post_fault_deg'] for m in r]),
-                'tilt_max_deg': _max([m['max_tilt_post_fault_deg'] for m in r]),
+                'alt_loss_median_m': med([m['max_altitude_loss_m'] for m in r]),
+                'alt_loss_max_m': top([m['max_altitude_loss_m'] for m in r]),
+                'hpeak_median_m': med([m['horizontal_error_peak_m'] for m in r]),
+                'hpeak_max_m': top([m['horizontal_error_peak_m'] for m in r]),
+                'tilt_median_deg': med([m['max_tilt_post_fault_deg'] for m in r]),
+                'tilt_max_deg': top([m['max_tilt_post_fault_deg'] for m in r]),
                 'false_isolations': sum(_false_isolation(m) for m in r)})
     return out
 
@@ -105,15 +97,11 @@ def family_table(rows) -> list:
         out.append({'controller': fam, 'runs': len(r),
                     'survived': sum(not m['loss_of_control'] for m in r),
                     'lost_seeds': [m['seed'] for m in r if m['loss_of_control']],
-                    'tilt_median_deg': _med([m['max_tilt_deg'] for m in r]),
-                    'tilt_max_deg': _max([m['max_tilt_deg'] for m in r]),
-                    'rms_median_m': _med([m['rms_error_m'] for m in r]),
+                    'tilt_median_deg': med([m['max_tilt_deg'] for m in r]),
+                    'tilt_max_deg': top([m['max_tilt_deg'] for m in r]),
+                    'rms_median_m': med([m['rms_error_m'] for m in r]),
                     'isolations': sum(bool(m['fault_detected_motor']) for m in r)})
     return out
-
-
-def _f(v, d=2):
-    return '-' if v is None else f'{v:.{d}f}'
 
 
 def print_loss(tab) -> None:
@@ -123,9 +111,9 @@ def print_loss(tab) -> None:
     print('| --- | --- | --- | --- | --- | --- | --- |')
     for t in tab:
         print(f"| {t['case']} | {t['motor']} | {t['survived']}/{t['runs']} | "
-              f"{_f(t['alt_loss_median_m'], 3)} / {_f(t['alt_loss_max_m'], 3)} | "
-              f"{_f(t['hpeak_median_m'])} / {_f(t['hpeak_max_m'])} | "
-              f"{_f(t['tilt_median_deg'], 1)} / {_f(t['tilt_max_deg'], 1)} | "
+              f"{fmt(t['alt_loss_median_m'], 3)} / {fmt(t['alt_loss_max_m'], 3)} | "
+              f"{fmt(t['hpeak_median_m'])} / {fmt(t['hpeak_max_m'])} | "
+              f"{fmt(t['tilt_median_deg'], 1)} / {fmt(t['tilt_max_deg'], 1)} | "
               f"{t['false_isolations']} |")
         if t['lost_seeds']:
             print(f"  {t['case']} motor {t['motor']} lost control: seeds {t['lost_seeds']}",
@@ -139,8 +127,8 @@ def print_families(tab) -> None:
     print('| --- | --- | --- | --- | --- |')
     for t in tab:
         print(f"| {t['controller']} | {t['survived']}/{t['runs']} | "
-              f"{_f(t['tilt_median_deg'], 1)} / {_f(t['tilt_max_deg'], 1)} | "
-              f"{_f(t['rms_median_m'], 3)} | {t['isolations']} |")
+              f"{fmt(t['tilt_median_deg'], 1)} / {fmt(t['tilt_max_deg'], 1)} | "
+              f"{fmt(t['rms_median_m'], 3)} | {t['isolations']} |")
 
 
 def main(argv=None) -> int:
@@ -157,16 +145,14 @@ def main(argv=None) -> int:
     p.add_argument('--jobs', type=int, default=2)
     p.add_argument('--json', action='store_true')
     a = p.parse_args(argv)
-    s0, s1 = (int(v) for v in a.seeds.split('-'))
-    seeds = range(s0, s1 + 1)
+    seeds = seed_range(a.seeds)
     if a.step_families:
         jobs = [('step', 'step', fam, None, s, a.omega_max, a.estimator, None)
                 for fam in FAMILIES for s in seeds]
     else:
         jobs = [(case, CASES[case], 'aftdo', mot, s, a.omega_max, a.estimator, a.post_fault)
                 for case in a.cases for mot in a.motors for s in seeds]
-    with ProcessPoolExecutor(a.jobs) as ex:
-        rows = list(ex.map(one, jobs))
+    rows = run_all(one, jobs, a.jobs)
     tab = family_table(rows) if a.step_families else loss_table(rows, a.cases, a.motors)
     if a.json:
         json.dump({'rows': rows, 'table': tab}, sys.stdout, default=str)

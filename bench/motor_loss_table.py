@@ -12,10 +12,12 @@ a rotor (max over runs).
 """
 import argparse
 import json
-import statistics
 import sys
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))   # bench/, also when loaded by path
+from _tables import fmt, med, run_all, seed_range, top  # noqa: E402
 
 
 def scenario(motor: int, seed: int, omega_max=None, scen: str = 'paper_a',
@@ -47,16 +49,6 @@ def one(job):
     return m
 
 
-def _med(xs):
-    xs = [x for x in xs if x is not None]
-    return statistics.median(xs) if xs else None
-
-
-def _max(xs):
-    xs = [x for x in xs if x is not None]
-    return max(xs) if xs else None
-
-
 def table(rows, motors) -> list:
     """One summary dict per motor."""
     out = []
@@ -67,14 +59,14 @@ def table(rows, motors) -> list:
             'motor': mot, 'runs': len(r),
             'survived': sum(not m['loss_of_control'] for m in r),
             'lost_seeds': [m['seed_run'] for m in r if m['loss_of_control']],
-            'alt_loss_median_m': _med([m['max_altitude_loss_m'] for m in r]),
-            'alt_loss_max_m': _max([m['max_altitude_loss_m'] for m in r]),
-            'hpeak_median_m': _med([m.get('horizontal_error_peak_m') for m in r]),
-            'hpeak_max_m': _max([m.get('horizontal_error_peak_m') for m in r]),
-            'tilt_post_median_deg': _med([m.get('max_tilt_post_fault_deg') for m in r]),
-            'tilt_post_max_deg': _max([m.get('max_tilt_post_fault_deg') for m in r]),
-            'reentry_median_s': _med([m.get('reentry_time_0p5_s') for m in r]),
-            'sat_longest_max_s': _max(sat)})
+            'alt_loss_median_m': med([m['max_altitude_loss_m'] for m in r]),
+            'alt_loss_max_m': top([m['max_altitude_loss_m'] for m in r]),
+            'hpeak_median_m': med([m.get('horizontal_error_peak_m') for m in r]),
+            'hpeak_max_m': top([m.get('horizontal_error_peak_m') for m in r]),
+            'tilt_post_median_deg': med([m.get('max_tilt_post_fault_deg') for m in r]),
+            'tilt_post_max_deg': top([m.get('max_tilt_post_fault_deg') for m in r]),
+            'reentry_median_s': med([m.get('reentry_time_0p5_s') for m in r]),
+            'sat_longest_max_s': top(sat)})
     return out
 
 
@@ -90,27 +82,24 @@ def main(argv=None) -> int:
     p.add_argument('--gains', default='{}', help='JSON overrides of the mode gains')
     p.add_argument('--json', action='store_true')
     a = p.parse_args(argv)
-    s0, s1 = (int(v) for v in a.seeds.split('-'))
     jobs = [(mot, s, a.omega_max, a.scenario, a.estimator, a.duration,
-             json.loads(a.gains)) for mot in a.motors for s in range(s0, s1 + 1)]
-    with ProcessPoolExecutor(a.jobs) as ex:
-        rows = list(ex.map(one, jobs))
+             json.loads(a.gains)) for mot in a.motors for s in seed_range(a.seeds)]
+    rows = run_all(one, jobs, a.jobs)
     tab = table(rows, a.motors)
     if a.json:
         json.dump({'rows': rows, 'table': tab}, sys.stdout, default=str)
         print()
         return 0
-    f = (lambda v, d=2: '-' if v is None else f'{v:.{d}f}')
     print('| motor | survived | alt loss median / max (m) | horizontal peak median / max (m)'
           ' | max tilt after t_f median / max (deg) | re-entry 0.5 m median (s)'
           ' | longest saturation (s) |')
     print('| --- | --- | --- | --- | --- | --- | --- |')
     for t in tab:
-        print(f"| {t['motor']} | {t['survived']}/{t['runs']} | {f(t['alt_loss_median_m'], 3)}"
-              f" / {f(t['alt_loss_max_m'], 3)} | {f(t['hpeak_median_m'])} / "
-              f"{f(t['hpeak_max_m'])} | {f(t['tilt_post_median_deg'], 1)} / "
-              f"{f(t['tilt_post_max_deg'], 1)} | {f(t['reentry_median_s'])} | "
-              f"{f(t['sat_longest_max_s'])} |")
+        print(f"| {t['motor']} | {t['survived']}/{t['runs']} | {fmt(t['alt_loss_median_m'], 3)}"
+              f" / {fmt(t['alt_loss_max_m'], 3)} | {fmt(t['hpeak_median_m'])} / "
+              f"{fmt(t['hpeak_max_m'])} | {fmt(t['tilt_post_median_deg'], 1)} / "
+              f"{fmt(t['tilt_post_max_deg'], 1)} | {fmt(t['reentry_median_s'])} | "
+              f"{fmt(t['sat_longest_max_s'])} |")
         if t['lost_seeds']:
             print(f"  motor {t['motor']} lost control: seeds {t['lost_seeds']}",
                   file=sys.stderr)
