@@ -126,15 +126,16 @@ def _bang_bang(iso, lost=None, ticks=15):
 
 def test_a_rotor_faster_than_its_model_is_not_a_rotor_loss():
     """The lag test: a healthy motor 3 spinning down to its minimum faster than the
-    nominal lag reads as short of thrust (without the test, lag_fast 1, it is
-    isolated); with the fastest lag allowed at 0.5 x tau_m its fit stays above the
-    threshold and nothing is isolated."""
+    nominal lag reads as short of thrust, and without the test (lag_fast 1) it is
+    isolated; with the fastest lag allowed at 0.5 x tau_m the same fits go below the
+    threshold, the lag explains their deficit, nothing is isolated."""
     params = load_scenario('paper_a').nominal_params
     off = LossIsolator(params, DT, IsolationParams(lag_fast=1.0))
     dec, _ = _bang_bang(off)
-    assert dec is not None and dec['motor'] == 3
-    dec, low = _bang_bang(LossIsolator(params, DT))
-    assert dec is None and low > LossIsolator(params, DT).cfg.threshold
+    assert dec is not None and dec['motor'] == 3 and dec['lag_allowance'] == 0.0
+    iso = LossIsolator(params, DT)
+    dec, low = _bang_bang(iso)
+    assert dec is None and low < iso.cfg.threshold
 
 
 @pytest.mark.parametrize('motor', [1, 2, 3, 4])
@@ -146,6 +147,7 @@ def test_a_lost_rotor_commanded_up_is_still_isolated_at_once(motor):
     dec, _ = _bang_bang(iso, lost=motor)
     assert dec is not None and dec['motor'] == motor
     assert dec['t_detect'] <= (iso.n_persist + 1) * DT + 1e-9
+    assert dec['lag_allowance'] < iso.cfg.lag_fraction * (1.0 - dec['fit'])
 
 
 def _paper_b(seed, fault, duration):

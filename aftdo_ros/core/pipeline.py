@@ -32,6 +32,7 @@ the stage to its state at construction.
 Frames and units: state vectors as docs/internals.md; ``d_hat`` (6,):
 world m/s^2 and Euler rad/s^2; motor commands rad/s; thrust N (body z).
 """
+from dataclasses import replace
 import math
 
 import numpy as np
@@ -329,7 +330,9 @@ class ObserverStage:
         self.motor_model = self._motor.enabled
         cfg = isolation_params(getattr(scenario, 'isolation', None))
         self._eff = EffectivenessEstimator(nominal, self._dt, cfg)
-        self._iso = LossIsolator(nominal, self._dt, cfg)
+        # without the motor model the nominal model has no lag: no faster one to allow for
+        self._iso = LossIsolator(nominal, self._dt,
+                                 cfg if self.motor_model else replace(cfg, lag_fast=1.0))
         if isinstance(self.observer, ESO):
             self.observer.prepare(self._dt)
         rec = {cls: (self.observer if isinstance(self.observer, cls) else cls()).record

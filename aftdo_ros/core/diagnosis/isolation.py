@@ -53,8 +53,14 @@ stays below ``threshold`` for ``pair_persistence_s`` as the lowest of all
 hypotheses (the pairs' fits have no gyro signal and are noisy, so a pair that
 dips below a single rotor does not restart that rotor's count). A one-tick
 spike (a gyro-bias step gives one ``0.05 / dt`` rad/s^2 sample) does not pass
-the persistence. Two more tests tell a sensor fault and a partial loss from a
-complete loss (docs/motor_loss.md#isolation-under-sensor-faults-and-partial-losses):
+the persistence. Three more tests tell a sensor fault and a partial loss from a
+complete loss (docs/motor_loss.md#isolation-under-sensor-faults-and-partial-losses).
+The lag test (:func:`lag_allowance`, :func:`lag_explains`): the same commands run
+through a second motor lag of ``lag_fast`` x ``tau_m``, and a hypothesis whose deficit
+the difference of the two lags' thrusts could fake for at least ``lag_fraction`` of
+it gives no decision (a healthy rotor spinning down under a bang-bang command reads
+as short of thrust; a lost rotor, which the controller commands up, gets no
+allowance). The measured test:
 the fit ``mu_m`` of the *measured* rate change alone, ``(x2_k - x2_{k-1}) / dt``,
 must carry a fraction of the deficit (``1 - mu_m >= measured_fraction (1 - mu)``:
 a frozen or held gyro shows no change, a lost rotor accelerates the vehicle;
@@ -63,7 +69,8 @@ on its fit at or above ``complete_loss`` (0.45, the hover-trim limit) is a parti
 loss and gives no decision (``LossIsolator.partial``: full attitude control). The decision
 is a dict ``{"motor": i (1..4), "effectiveness": lambda_i (thrust, the
 filtered d_hat estimate), "efficiency": sqrt(lambda_i) (speed), "fit": mu_i,
-"fit_measured": mu_m, "t_detect": s, "motors": [all isolated so far]}``.
+"fit_measured": mu_m, "lag_allowance": the lag test's allowance (thrust fraction),
+"t_detect": s, "motors": [all isolated so far]}``.
 """
 from dataclasses import dataclass
 import math
@@ -127,9 +134,12 @@ class IsolationParams:
     settled : float
         The d_hat estimate counts as settled when it is within this of the fit.
     lag_fast : float
-        The fastest motor lag the fits allow for, as a fraction of the nominal
-        ``tau_m`` (the lag test, :func:`lag_allowance`; 1: off). The benchmark's
-        nominal ``tau_m`` is 1.5 times the plant's (0.67).
+        The fastest real motor lag the lag test allows for, as a fraction of the
+        nominal ``tau_m`` (:func:`lag_allowance`; 1: off). The benchmark's nominal
+        ``tau_m`` is 1.5 times the plant's (0.67).
+    lag_fraction : float
+        A hypothesis is not isolated while a faster motor lag could fake at least this
+        fraction of its deficit (:func:`lag_explains`).
     """
 
     tau_filter: float = 0.008
@@ -145,6 +155,7 @@ class IsolationParams:
     complete_loss: float = 0.45
     settled: float = 0.15
     lag_fast: float = 0.5
+    lag_fraction: float = 0.5
 
 
 def isolation_params(cfg: dict | None) -> IsolationParams:
@@ -220,7 +231,7 @@ def lag_allowance(u_fast, u, GB, k_f, out):
 
 @njit(cache=True, inline='always')
 def isolation_fit_kernel(y, x2, a_nom, u, cmd, x2_prev, flag, G, GB, hyp, mass, inertia,
-                         k_f, f_floor, dt, lag, om_fast, fit, fitm, w):
+                         k_f, f_floor, dt, lag, om_fast, fit, fitm, w, allow):
     """One tick of the isolator's fits (module docstring), in place.
 
     ``x2_prev`` (6,) and ``flag`` (1,) int (1 once ``x2_prev`` holds a sample)
@@ -228,13 +239,15 @@ def isolation_fit_kernel(y, x2, a_nom, u, cmd, x2_prev, flag, G, GB, hyp, mass, 
     fits, ``GB`` (H, 4) their response to each rotor's thrust (``G B``); ``hyp``
     (H, 2) int the motors (0..3) of each hypothesis, ``-1`` unused; ``cmd`` (4,) the
     command applied over the step (rad/s); ``lag`` (4,) ``[decay, avg, omega_min,
-    omega_max]`` of the fastest motor lag and ``om_fast`` (4,) its speeds (rad/s;
+    omega_max]`` of the fastest motor lag (``decay < 0``: the lag test off) and
+    ``om_fast`` (4,) its speeds (rad/s;
     :func:`~aftdo_ros.core.observers.model.motor_lag_step`, started at ``u``);
-    ``fit`` (H,) <- ``mu`` with the deficit a faster motor lag explains removed
-    (:func:`lag_allowance`; 1.0 where undefined); ``fitm`` (H,) <- the fit of the
+    ``fit`` (H,) <- ``mu`` (1.0 where undefined); ``fitm`` (H,) <- the fit of the
     measured rate change alone, ``(x2_k - x2_{k-1}) / dt`` without ``a_nom``; ``w`` (4,)
-    <- the residual wrench ``w_rho`` (N body z, N m body). Returns False on the first
-    call.
+    <- the residual wrench ``w_rho`` (N body z, N m body); ``allow`` (H,) <- the deficit
+    a faster motor lag could fake (:func:`lag_allowance`), as a fraction of the
+    hypothesis' nominal thrust per rotor (0.0 where undefined). Returns False on the
+    first call.
     """
     if flag[0] == 0:
         for i in range(6):
@@ -245,6 +258,7 @@ def isolation_fit_kernel(y, x2, a_nom, u, cmd, x2_prev, flag, G, GB, hyp, mass, 
         for j in range(fit.shape[0]):
             fit[j] = 1.0
             fitm[j] = 1.0
+            allow[j] = 0.0
         return False
     rho = np.empty(6)
     meas = np.empty(6)
@@ -255,12 +269,15 @@ def isolation_fit_kernel(y, x2, a_nom, u, cmd, x2_prev, flag, G, GB, hyp, mass, 
     wm = np.empty(4)
     wrench_kernel(y, meas, mass, inertia, wm)
     wrench_kernel(y, rho, mass, inertia, w)
-    u_fast = np.empty(4)
-    motor_lag_step(cmd, om_fast, True, lag[0], lag[1], lag[2], lag[3], u_fast)
-    allow = np.empty(fit.shape[0])
-    lag_allowance(u_fast, u, GB, k_f, allow)
+    if lag[0] < 0.0:
+        for j in range(allow.shape[0]):
+            allow[j] = 0.0
+    else:
+        u_fast = np.empty(4)
+        motor_lag_step(cmd, om_fast, True, lag[0], lag[1], lag[2], lag[3], u_fast)
+        lag_allowance(u_fast, u, GB, k_f, allow)
     for j in range(fit.shape[0]):
-        dF = G[j, 0] * w[0] + G[j, 1] * w[1] + G[j, 2] * w[2] + G[j, 3] * w[3] + allow[j]
+        dF = G[j, 0] * w[0] + G[j, 1] * w[1] + G[j, 2] * w[2] + G[j, 3] * w[3]
         dFm = G[j, 0] * wm[0] + G[j, 1] * wm[1] + G[j, 2] * wm[2] + G[j, 3] * wm[3]
         F = 0.0
         n = 0
@@ -275,6 +292,7 @@ def isolation_fit_kernel(y, x2, a_nom, u, cmd, x2_prev, flag, G, GB, hyp, mass, 
                 n += 1
         fit[j] = 1.0 + dF / (F / n) if ok else 1.0
         fitm[j] = 1.0 + dFm / (F / n) if ok else 1.0
+        allow[j] = allow[j] / (F / n) if ok else 0.0
     return True
 
 
@@ -301,9 +319,9 @@ def effectiveness_step(s, y, d, u):
 class IsoState(NamedTuple):
     """The loss isolator's record.
 
-    ``c`` (9,) ``[dt (s), mass (kg), k_f (N s^2), f_floor (N), threshold, window_s (s),
+    ``c`` (10,) ``[dt (s), mass (kg), k_f (N s^2), f_floor (N), threshold, window_s (s),
     t_first (s, time of the first decision; nan before), measured_fraction,
-    mu_floor]``; ``n``
+    mu_floor, lag_fraction]``; ``n``
     (2,) int the persistence counts of a single rotor and of a pair (ticks);
     ``inertia`` (3,); ``G`` (H, 4) and ``hyp`` (H, 2) the hypotheses' fits and motors;
     ``x2_prev`` (6,) and ``flag`` (1,) the residual's memory; ``fits`` (H,) the last
@@ -312,8 +330,8 @@ class IsoState(NamedTuple):
     isolated; ``fitm`` (H,) the last fits of the measured rate change alone; ``w``
     (4,) the last residual wrench; ``GB`` (H, 4) the fits' response to each rotor's
     thrust, ``lag`` (4,) the fastest motor lag ``[decay, avg, omega_min (rad/s),
-    omega_max (rad/s)]`` and ``om_fast`` (4,) its rotor speeds (rad/s;
-    :func:`lag_allowance`).
+    omega_max (rad/s)]``, ``om_fast`` (4,) its rotor speeds (rad/s) and ``allow`` (H,)
+    the last lag allowances (thrust fraction; :func:`lag_allowance`).
     """
 
     c: np.ndarray
@@ -332,6 +350,7 @@ class IsoState(NamedTuple):
     GB: np.ndarray
     lag: np.ndarray
     om_fast: np.ndarray
+    allow: np.ndarray
 
 
 @njit(cache=True, inline='always')
@@ -376,6 +395,14 @@ def measured_agrees(j, fits, fitm, fraction):
 
 
 @njit(cache=True, inline='always')
+def lag_explains(j, fits, allow, fraction):
+    """The lag test of hypothesis ``j`` (module docstring): a motor lag faster than the
+    nominal one could fake at least ``fraction`` of the deficit of its fit,
+    ``allow[j] >= fraction (1 - fits[j])``."""
+    return allow[j] >= fraction * (1.0 - fits[j])
+
+
+@njit(cache=True, inline='always')
 def plausible(j, fits, fitm, floor):
     """Whether both fits of hypothesis ``j`` are at least ``floor``: a larger deficit
     than ``1 - floor`` rotors' thrust is no rotor loss (a sensor jump)."""
@@ -391,7 +418,8 @@ def isolation_step(s, t, y, x2, a_nom, u, cmd, paired):
     Returns the hypothesis (row of ``s.hyp``) whose fit has been the lowest of the
     free ones (a single rotor: of the free single rotors) and below ``threshold``
     for its persistence (:func:`count_step`) and whose measured rate change agrees
-    (:func:`measured_agrees`; one that does not keeps its count and is tested again
+    (:func:`measured_agrees`) and that a faster motor lag does not explain
+    (:func:`lag_explains`; one that fails either keeps its count and is tested again
     at the next tick), else -1. A counting hypothesis with an implausible fit
     (:func:`plausible`) restarts its count. A tick that is not ``paired``
     (``LossIsolator.update``) resets the residual pair and the counts; after
@@ -404,7 +432,7 @@ def isolation_step(s, t, y, x2, a_nom, u, cmd, paired):
             count[j] = 0
     if not isolation_fit_kernel(y, x2, a_nom, u, cmd, s.x2_prev, s.flag, s.G, s.GB, s.hyp,
                                 c[1], s.inertia, c[2], c[3], c[0], s.lag, s.om_fast, fits,
-                                s.fitm, s.w):
+                                s.fitm, s.w, s.allow):
         return -1
     if not math.isnan(c[6]) and t > c[6] + c[5]:
         return -1
@@ -417,7 +445,8 @@ def isolation_step(s, t, y, x2, a_nom, u, cmd, paired):
             count[h] = 0
             if h == j:
                 j = -1
-    if j >= 0 and not measured_agrees(j, fits, s.fitm, c[7]):
+    if j >= 0 and (not measured_agrees(j, fits, s.fitm, c[7])
+                   or lag_explains(j, fits, s.allow, c[9])):
         return -1
     return j
 
@@ -515,11 +544,12 @@ class LossIsolator(_NominalVehicle):
         self.record = IsoState(
             np.array([self.dt, self.mass, self.k_f, self.f_floor, self.cfg.threshold,
                       self.cfg.window_s, math.nan, self.cfg.measured_fraction,
-                      self.cfg.mu_floor]),
+                      self.cfg.mu_floor, self.cfg.lag_fraction]),
             np.array([self.n_persist, self.n_pair], dtype=np.int64), self.inertia, G, hyp_idx,
             np.zeros(6), np.zeros(1, dtype=np.int64), np.ones(H), np.ones(4),
             np.zeros(H, dtype=np.int64), np.ones(H, dtype=np.int64), np.ones(H), np.zeros(4),
-            np.ascontiguousarray(G @ self.B), self._fast_lag(params), np.zeros(4))
+            np.ascontiguousarray(G @ self.B), self._fast_lag(params), np.zeros(4),
+            np.zeros(H))
         self.G, self.hyp_idx, self.count = G, hyp_idx, self.record.count
         self.GB = self.record.GB
         self.x2_prev, self.flag = self.record.x2_prev, self.record.flag
@@ -529,10 +559,13 @@ class LossIsolator(_NominalVehicle):
 
     def _fast_lag(self, params) -> np.ndarray:
         """``[decay, avg, omega_min, omega_max]`` of the fastest motor lag
-        (``lag_fast`` x the nominal ``tau_m``; no lag when that is 0)."""
+        (``lag_fast`` x the nominal ``tau_m``; no lag when that is 0; ``decay = -1``,
+        the lag test off, for ``lag_fast >= 1``)."""
         tau = self.cfg.lag_fast * float(params.motor_time_constant)
         decay, avg = 0.0, 0.0
-        if tau > 0.0:
+        if self.cfg.lag_fast >= 1.0:
+            decay = -1.0
+        elif tau > 0.0:
             r = self.dt / tau
             decay = math.exp(-r)
             avg = (1.0 - decay) / r
@@ -624,6 +657,7 @@ class LossIsolator(_NominalVehicle):
         dec = {'motor': motors[0], 'effectiveness': lam_i,
                'efficiency': math.sqrt(max(0.0, lam_i)), 'fit': float(fit[j]),
                'fit_measured': float(self.record.fitm[j]),
+               'lag_allowance': float(self.record.allow[j]),
                't_detect': float(t), 'motors': list(self.isolated)}
         if not self.decisions:
             self.record.c[6] = float(t)
