@@ -22,9 +22,12 @@ every run ``control_variation_rad_s <= U_MAX`` (the tuner's 40 rad/s per tick,
 ``tuning.objective.WEIGHTS``), ``command_change_mean < 50`` (the fairness
 limit), ``pre_fault_saturation_s <= 0.2`` s and no loss of control. A variant
 *beats* the shipped gains when it is admissible and its median overshoot is
-below 0.9 times theirs. ``--variants N`` keeps the first N variants of each
-family (the shipped gains first; tests). Exit 1 when a variant beats the
-shipped gains.
+below 0.9 times theirs. ``beats_fairness_only`` (the last column) applies
+the fairness limits alone (no loss of control, ``command_change_mean <
+50``, ``pre_fault_saturation_s <= 0.2``) without the tuner's ``U_MAX``, which
+counts the four rotors together and so is about 10 rad/s per rotor.
+``--variants N`` keeps the first N variants of each family (the shipped gains
+first; tests). Exit 1 when a variant beats the shipped gains.
 """
 import argparse
 import json
@@ -145,19 +148,20 @@ def summary(rows: list, order: list) -> list:
              'command_change_max': _max(m['command_change_mean'] for m in r),
              'variation_max': _max(m['control_variation_rad_s'] for m in r),
              'pre_fault_saturation_max': _max(m['pre_fault_saturation_s'] for m in r)}
-        s['admissible'] = bool(
-            s['runs'] and s['lost'] == 0
-            and all(m['control_variation_rad_s'] is not None
-                    and m['control_variation_rad_s'] <= u_max
-                    and m['command_change_mean'] < CHANGE_LIMIT
-                    and (m['pre_fault_saturation_s'] or 0.0) <= SAT_LIMIT_S for m in r))
+        fair = bool(s['runs'] and s['lost'] == 0
+                    and all(m['command_change_mean'] is not None
+                            and m['command_change_mean'] < CHANGE_LIMIT
+                            and (m['pre_fault_saturation_s'] or 0.0) <= SAT_LIMIT_S
+                            for m in r))
+        s['admissible'] = bool(fair and all(m['control_variation_rad_s'] <= u_max for m in r))
         if name == 'shipped':
             base[fam] = s['overshoot_median']
         b = base.get(fam)
         s['overshoot_ratio'] = (None if not b or s['overshoot_median'] is None
                                 else s['overshoot_median'] / b)
-        s['beats'] = bool(s['admissible'] and s['overshoot_ratio'] is not None
-                          and s['overshoot_ratio'] < BEAT_RATIO)
+        better = s['overshoot_ratio'] is not None and s['overshoot_ratio'] < BEAT_RATIO
+        s['beats'] = bool(s['admissible'] and better)
+        s['beats_fairness_only'] = bool(fair and better)
         out.append(s)
     return out
 
@@ -170,8 +174,8 @@ def fmt(v, spec='.3f'):
 def markdown(table: list) -> str:
     """The table as markdown rows (docs/tuning.md#simple-retunes)."""
     lines = ['| family | variant | overshoot % median | ratio | cmd change median / max '
-             '| var max | pre-fault sat max s | lost | admissible |',
-             '| --- | --- | --- | --- | --- | --- | --- | --- | --- |']
+             '| var max | pre-fault sat max s | lost | admissible | beats, fairness limits only |',
+             '| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |']
     for s in table:
         adm = 'yes' if s['admissible'] else 'no'
         if s['beats']:
@@ -180,7 +184,8 @@ def markdown(table: list) -> str:
                      f'| {fmt(s["overshoot_ratio"])} | {fmt(s["command_change_median"], ".2f")}'
                      f' / {fmt(s["command_change_max"], ".2f")} '
                      f'| {fmt(s["variation_max"], ".1f")} '
-                     f'| {fmt(s["pre_fault_saturation_max"], ".2f")} | {s["lost"]} | {adm} |')
+                     f'| {fmt(s["pre_fault_saturation_max"], ".2f")} | {s["lost"]} | {adm} '
+                     f'| {"yes" if s["beats_fairness_only"] else "no"} |')
     return '\n'.join(lines)
 
 
@@ -220,9 +225,10 @@ def main(argv=None) -> int:
         print(f'{a.scenario}, seeds {a.seeds}, estimator {a.estimator}: median / max over '
               'seeds; var = command change summed over the rotors (the tuner\'s)')
         print(f'{"family":<11} {"variant":<28} {"ovs %":>7} {"ratio":>6} {"cmd chg med/max":>15}'
-              f' {"var max":>7} {"sat max":>7} {"lost":>4}  admissible')
+              f' {"var max":>7} {"sat max":>7} {"lost":>4}  admissible (fair)')
         for s in table:
-            adm = ('yes' if s['admissible'] else 'no') + (' BEATS' if s['beats'] else '')
+            adm = (('yes' if s['admissible'] else 'no') + (' BEATS' if s['beats'] else '')
+                   + (' (beats)' if s['beats_fairness_only'] else ''))
             cc = f'{fmt(s["command_change_median"], ".2f")}/{fmt(s["command_change_max"], ".2f")}'
             print(f'{s["family"]:<11} {s["variant"]:<28} {fmt(s["overshoot_median"]):>7} '
                   f'{fmt(s["overshoot_ratio"]):>6} {cc:>15} {fmt(s["variation_max"], ".1f"):>7}'

@@ -82,9 +82,11 @@ def _row(variant, ovs, var=30.0, sat=0.0, lost=False):
 def test_admissible_is_the_tuners_constraints_and_beats_needs_ten_percent():
     mod = _table()
     rows = [_row('shipped', 1.0), _row('a', 0.85), _row('b', 0.95), _row('c', 0.5, var=40.5),
-            _row('d', 0.5, sat=0.25), _row('e', 0.5, lost=True), _row('f', 0.5, var=40.0)]
+            _row('d', 0.5, sat=0.25), _row('e', 0.5, lost=True), _row('f', 0.5, var=40.0),
+            _row('g', 0.5, var=200.0), _row('h', 0.5, var=199.0)]
     order = [('pid', r['variant']) for r in rows]
     got = {s['variant']: s for s in mod.summary(rows, order)}
     assert [k for k, s in got.items() if s['admissible']] == ['shipped', 'a', 'b', 'f']
     assert [k for k, s in got.items() if s['beats']] == ['a', 'f']
+    assert [k for k, s in got.items() if s['beats_fairness_only']] == ['a', 'c', 'f', 'h']
     assert got['e']['lost'] == 1 and got['a']['overshoot_ratio'] == 0.85
