@@ -1,4 +1,4 @@
-"""Simple retunes of the shipped gains on the benchmark (issue 20, docs/tuning.md#simple-retunes).
+"""Simple retunes of the shipped gains on the benchmark (issue 20, docs/controllers.md).
 
 ``python bench/retune_table.py [--scenario paper_b] [--seeds 1-10]
 [--families aftdo smc smc_robust adrc pid] [--estimator shared] [--jobs 2]
@@ -172,9 +172,10 @@ def fmt(v, spec='.3f'):
 
 
 def markdown(table: list) -> str:
-    """The table as markdown rows (docs/tuning.md#simple-retunes)."""
-    lines = ['| family | variant | overshoot % median | ratio | cmd change median / max '
-             '| var max | pre-fault sat max s | lost | admissible | beats, fairness limits only |',
+    """The table as markdown rows (docs/controllers.md#simple-retunes-measured)."""
+    lines = ['| family | variant | overshoot % median | ratio to shipped '
+             '| command change per rotor median / max | var (4 rotors) max '
+             '| pre-fault saturation max s | lost | admissible | beats, fairness limits only |',
              '| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |']
     for s in table:
         adm = 'yes' if s['admissible'] else 'no'
