@@ -2,7 +2,7 @@
 
 ``python bench/retune_table.py [--scenario paper_b] [--seeds 1-10]
 [--families aftdo smc smc_robust adrc pid] [--estimator shared] [--jobs 2]
-[--variants N] [--json]``: offline runs (default noise and model mismatch, the
+[--variants N] [--json | --markdown]``: offline runs (default noise and model mismatch, the
 compiled loop) of every family over the seeds with its shipped gains file
 (``config/gains/<family>.yaml``) and with each *simple retune* of it: each
 parameter the tuner tunes (``tuning.space``: the family's own gains per loop
