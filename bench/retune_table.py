@@ -153,6 +153,7 @@ def summary(rows: list, order: list) -> list:
                             and m['command_change_mean'] < CHANGE_LIMIT
                             and (m['pre_fault_saturation_s'] or 0.0) <= SAT_LIMIT_S
                             for m in r))
+        s['fair'] = fair
         s['admissible'] = bool(fair and all(m['control_variation_rad_s'] <= u_max for m in r))
         if name == 'shipped':
             base[fam] = s['overshoot_median']

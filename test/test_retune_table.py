@@ -89,4 +89,5 @@ def test_admissible_is_the_tuners_constraints_and_beats_needs_ten_percent():
     assert [k for k, s in got.items() if s['admissible']] == ['shipped', 'a', 'b', 'f']
     assert [k for k, s in got.items() if s['beats']] == ['a', 'f']
     assert [k for k, s in got.items() if s['beats_fairness_only']] == ['a', 'c', 'f', 'h']
+    assert [k for k, s in got.items() if not s['fair']] == ['d', 'e', 'g']
     assert got['e']['lost'] == 1 and got['a']['overshoot_ratio'] == 0.85
