@@ -40,7 +40,8 @@ from aftdo_ros.core.controllers.attitude import AttitudeController
 from aftdo_ros.core.controllers.laws import FAMILY_KEYS, G, gain_array
 from aftdo_ros.core.controllers.position import PositionController
 from aftdo_ros.core.controllers.reduced_attitude import ReducedAttitudeController, recoverable
-from aftdo_ros.core.controllers.shaper import average_ticks, new_shaper, shaper_limits
+from aftdo_ros.core.controllers.shaper import (average_ticks, new_shaper, shaper_limits,
+                                               yaw_limits)
 from aftdo_ros.core.estimation import StateEstimator
 from aftdo_ros.core.faults.injector import FaultInjector
 from aftdo_ros.core.diagnosis.isolation import (EffectivenessEstimator, LossIsolator,
@@ -389,7 +390,7 @@ def _shaper(scenario):
     if not getattr(scenario, 'reference_shaper', True):
         return new_shaper(np.full(4, np.inf))
     return new_shaper(shaper_limits(scenario.nominal_params, scenario.tilt_max_deg),
-                      average_ticks(scenario.position_dt))
+                      average_ticks(scenario.position_dt), yaw_limits(scenario.nominal_params))
 
 
 class PositionStage:
@@ -398,7 +399,7 @@ class PositionStage:
     ``update(t, y13, d_hat6 | None) -> (q_d (4) xyzw, thrust N)``; the raw
     reference ``scenario.reference_at(t)`` (``reference(t)``) goes through the
     reference shaper (``controllers.shaper``, limits from the nominal vehicle and
-    the tilt limit, ``shaper_limits``; none with the scenario's ``limits:
+    the tilt limit, ``shaper_limits`` and ``yaw_limits``; none with the scenario's ``limits:
     {reference_shaper: false}``) before the law; ``last_reference`` is the
     shaped ``(p (3) m, yaw rad)`` of the last tick, ``shaped`` the whole shaped
     reference (10,).

@@ -38,6 +38,22 @@ left to the loop for disturbances and tracking errors:
 - speeds ``V_xy = m A_xy / D_xy``, ``V_z = m A_z / D_z`` (``D`` the air drag,
   ``drag_wind``): the speed whose drag in still air asks as much as the acceleration
   limit (none without drag).
+
+Yaw (:func:`yaw_limits`, ``yaw_step``): the yaw reference is shaped the same
+way on its own, a time-optimal profile of yaw rate ``W`` and yaw acceleration
+``B`` toward the raw yaw along the shorter way round (the error wrapped to
+``[-pi, pi)``). Locked while the raw yaw moves within the limits (a constant
+yaw passes bit for bit); a jump (a goal's new heading) unlocks it. An unshaped
+step of the heading asks for the largest yaw torque the rotors have at once,
+and the clip allocation then takes the roll and pitch torque with it: with a
+position step at the same time (a goal 1 m away with a 20 deg turn) the
+attitude loop lost control. The limits come from the yaw torque the rotors
+have at the hover thrust, ``tau_z = 4 c min(F_max - F_h, F_h - F_min)`` (``c =
+k_m / k_f``, ``F_h = m g / 4``):
+
+- ``B = SHARE tau_z / I_z``;
+- ``W = I_z B / K_r,z`` (``drag_rotational``): the rate whose rotational drag asks
+  as much torque as the acceleration limit (none without drag).
 """
 import math
 from typing import NamedTuple
@@ -58,16 +74,19 @@ TOL_LOCK = 1e-6
 
 
 class ShaperState(NamedTuple):
-    """The shaper's record: ``lim`` (4,) ``[V_xy (m/s), V_z (m/s), A_xy (m/s^2),
-    A_z (m/s^2)]`` (inf or <= 0: no limit on that axis group); ``x`` (9,) the
-    time-optimal ``[p (3) m, v (3) m/s, a (3) m/s^2]``; ``buf`` (N, 9) its last N
-    ticks (the moving average); ``flag`` (3,) int ``[started, locked, next row of
-    buf]``."""
+    """The shaper's record: ``lim`` (6,) ``[V_xy (m/s), V_z (m/s), A_xy (m/s^2),
+    A_z (m/s^2), W (rad/s), B (rad/s^2)]`` (inf or <= 0: no limit on that axis
+    group); ``x`` (9,) the time-optimal ``[p (3) m, v (3) m/s, a (3) m/s^2]``;
+    ``buf`` (N, 9) its last N ticks (the moving average); ``flag`` (3,) int
+    ``[started, locked, next row of buf]``; ``yaw`` (5,) the yaw profile ``[yaw
+    (rad), rate (rad/s), acceleration (rad/s^2), the last raw yaw (rad), locked
+    (0/1)]``."""
 
     lim: np.ndarray
     x: np.ndarray
     buf: np.ndarray
     flag: np.ndarray
+    yaw: np.ndarray
 
 
 def shaper_limits(params, tilt_max_deg: float, share: float = SHARE) -> np.ndarray:
@@ -94,16 +113,39 @@ def shaper_limits(params, tilt_max_deg: float, share: float = SHARE) -> np.ndarr
     return np.array([v_xy, v_z, a_xy, a_z])
 
 
+def yaw_limits(params, share: float = SHARE) -> np.ndarray:
+    """The yaw limits ``[W (rad/s), B (rad/s^2)]`` of the vehicle ``params``.
+
+    Parameters
+    ----------
+    params : VehicleParams
+        The controllers' (nominal) vehicle: mass (kg), gravity (m/s^2), ``f_min``
+        and ``f_max`` (N per rotor), ``c = k_m / k_f`` (m), inertia (kg m^2, body),
+        ``drag_rotational`` (N m s, body).
+    share : float
+        Share of the yaw torque at the hover thrust given to the reference.
+    """
+    f_h = 0.25 * float(params.mass) * float(params.gravity)
+    margin = max(min(float(params.f_max) - f_h, f_h - float(params.f_min)), 0.0)
+    i_z = float(params.inertia[2])
+    b = share * 4.0 * float(params.c) * margin / i_z
+    k_rz = float(params.drag_rotational[2])
+    w = i_z * b / k_rz if k_rz > 0.0 else math.inf
+    return np.array([w, b])
+
+
 def average_ticks(position_dt: float, smooth_s: float = SMOOTH_S) -> int:
     """Ticks of the moving average: ``smooth_s / position_dt``, at least 1."""
     return max(1, int(round(float(smooth_s) / float(position_dt))))
 
 
-def new_shaper(limits, n_avg: int = 1) -> ShaperState:
-    """A shaper record with ``limits`` ``[V_xy, V_z, A_xy, A_z]`` and a moving average
-    over ``n_avg`` ticks, not started."""
-    return ShaperState(np.asarray(limits, dtype=float).copy(), np.zeros(9),
-                       np.zeros((max(1, int(n_avg)), 9)), np.zeros(3, dtype=np.int64))
+def new_shaper(limits, n_avg: int = 1, yaw=(math.inf, math.inf)) -> ShaperState:
+    """A shaper record with ``limits`` ``[V_xy, V_z, A_xy, A_z]``, the yaw limits
+    ``yaw`` ``[W, B]`` (default: none, the raw yaw) and a moving average over
+    ``n_avg`` ticks, not started."""
+    lim = np.concatenate([np.asarray(limits, dtype=float)[:4], np.asarray(yaw, dtype=float)])
+    return ShaperState(lim, np.zeros(9), np.zeros((max(1, int(n_avg)), 9)),
+                       np.zeros(3, dtype=np.int64), np.zeros(5))
 
 
 @njit(cache=True, inline='always')
@@ -179,14 +221,57 @@ def _hold(s, raw, out):
 
 
 @njit(cache=True, inline='always')
+def _wrap(a):
+    """An angle (rad) wrapped to [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@njit(cache=True, inline='always')
+def yaw_step(s, T, raw_yaw):
+    """One tick of period ``T`` (s) of the yaw profile ``s.yaw`` toward ``raw_yaw``
+    (rad); returns the shaped yaw (rad): the raw one while locked (module docstring)."""
+    y = s.yaw
+    W, B = s.lim[4], s.lim[5]
+    if not (B > 0.0 and B < math.inf):
+        return raw_yaw
+    if s.flag[0] == 0:
+        y[0], y[1], y[2], y[3], y[4] = raw_yaw, 0.0, 0.0, raw_yaw, 1.0
+        return raw_yaw
+    # the raw yaw's rate over the tick and the change of that rate
+    r_raw = _wrap(raw_yaw - y[3]) / T
+    y[3] = raw_yaw
+    if y[4] != 0.0:
+        if abs(r_raw) <= W * (1.0 + 1e-9) and abs(r_raw - y[1]) <= B * T * (1.0 + 1e-9):
+            y[0], y[1], y[2] = raw_yaw, r_raw, 0.0
+            return raw_yaw
+        y[4] = 0.0
+    # the profile predicted to this tick, then the braking-curve step toward the raw yaw
+    yaw = y[0] + T * y[1] + 0.5 * T * T * y[2]
+    rate = y[1] + T * y[2]
+    tmp = np.zeros(9)
+    ref = np.zeros(9)
+    tmp[0], tmp[3] = 0.0, rate
+    ref[0], ref[3] = _wrap(raw_yaw - yaw), r_raw
+    _group(tmp, ref, 0, 1, W, B, T)
+    y[0], y[1], y[2] = _wrap(yaw), rate, tmp[6]
+    if abs(ref[0]) <= TOL_LOCK and abs(rate - r_raw) <= TOL_LOCK:
+        y[0], y[1], y[2], y[4] = raw_yaw, r_raw, 0.0, 1.0
+        return raw_yaw
+    return y[0]
+
+
+@njit(cache=True, inline='always')
 def shape_step(s, T, raw, out):
     """One tick of period ``T`` (s): ``raw`` (>= 9,) ``[p, v, a]`` world (m, m/s,
     m/s^2) into the shaped ``out`` (>= 9,) (module docstring); ``s`` a
-    :class:`ShaperState`, updated. Entries past 9 of ``raw`` (the yaw) are copied."""
+    :class:`ShaperState`, updated. Entry 9 of ``raw`` (the yaw, rad) goes through
+    :func:`yaw_step` when both have it; entries past it are copied."""
     x, buf = s.x, s.buf
     n = buf.shape[0]
     for i in range(9, min(raw.shape[0], out.shape[0])):
         out[i] = raw[i]
+    if raw.shape[0] > 9 and out.shape[0] > 9:
+        out[9] = yaw_step(s, T, raw[9])
     if s.flag[0] == 0:
         s.flag[0] = 1
         s.flag[1] = 1
