@@ -3,7 +3,9 @@
 * ``MeasurementInput`` (position and attitude nodes): no measurement (``sensors/odom``,
   or ``estimator/odom`` with the shared estimator, the default) for
   ``truth_fallback_s`` of wall time -> subscribe to ``sim/odom`` and run the
-  ticks on it; the first measurement ends it; a tick never runs twice.
+  ticks on it; the first measurement ends it; a tick never runs twice. The
+  estimator node does the same on ``sensors/odom``, so its estimate goes on
+  while the injector is silent.
 * ``sim_node`` bypass: the faulted command lagging the nominal one by more
   than ``bypass_s`` -> the nominal command is applied, counted in ``bypass_s``.
 * ``sensor_qos`` auto: reliable stream inputs in lockstep, best effort in realtime.
@@ -17,6 +19,7 @@ from rclpy.qos import ReliabilityPolicy
 
 from aftdo_ros import messages as m
 from aftdo_ros.nodes.attitude_node import AttitudeNode
+from aftdo_ros.nodes.estimator_node import EstimatorNode
 from aftdo_ros.nodes.position_node import PositionNode
 from aftdo_ros.nodes.sim_node import SimNode
 from node_util import make_node
@@ -75,6 +78,31 @@ def test_truth_fallback_switches_on_and_off_and_never_runs_a_tick_twice(ctx, cls
         node.poll()
         node.measurement.on_truth(_odom(5))
         assert ticks[-1] == 5 and node.events['truth_fallback'] == 2
+    finally:
+        node.destroy_node()
+
+
+def test_the_estimator_runs_on_sim_odom_while_sensors_odom_is_silent(ctx):
+    node, _ = make_node(EstimatorNode, ctx, mode='realtime')
+    try:
+        assert node.measurement.topic.name == 'sensors/odom'
+        assert '/sensors/odom' in _topics(node) and '/sim/odom' not in _topics(node)
+        node.epoch_ns = 0
+        sent = []
+        node.publish = lambda topic, msg, t_ns=None: sent.append((topic.name, t_ns // TC_NS))
+        node.measurement.on_sensors(_odom(1))
+        node.measurement.meas_wall -= 0.5                 # the injector silent for 0.5 s
+        node.poll()
+        assert '/sim/odom' in _topics(node)
+        node.measurement.on_truth(_odom(2))
+        node.measurement.on_truth(_odom(3))
+        node.measurement.on_sensors(_odom(3))             # back, tick 3 ran: dropped
+        node.measurement.on_sensors(_odom(4))
+        # the estimate went on through the silence, one per tick
+        assert [k for name, k in sent if name == 'estimator/odom'] == [1, 2, 3, 4]
+        assert node.stats()['truth_ticks'] == 2 and node.events['truth_fallback'] == 1
+        node.poll()
+        assert '/sim/odom' not in _topics(node)
     finally:
         node.destroy_node()
 

@@ -11,6 +11,14 @@ applied over ``[t_{k-1}, t_k]``, the one stamped ``t_{k-1}``
 lockstep waits for it (at most ``input_timeout_s`` wall, then keeps the last
 one taken), realtime uses the newest.
 
+Realtime, ``sensors/odom`` silent for ``truth_fallback_s`` (a dead or stalled
+fault injector): the ticks run on ``sim/odom``, the true state, until it is back
+(:class:`~aftdo_ros.nodes.inputs.measurement.MeasurementInput`, as the
+controllers' own fallback). The estimate goes on from where it was, so the
+controllers and the observer keep reading ``estimator/odom`` and the
+disturbance estimate stays fresh; without the fallback the estimate would stop
+with the injector and resume from its state at the injector's death.
+
 The node runs in a run with the shared estimator (``registry.graph_nodes``;
 the launch file starts it in every run): the observer and the position and
 attitude nodes of every family then subscribe to ``estimator/odom`` instead
@@ -23,6 +31,7 @@ from aftdo_ros import messages as m
 from aftdo_ros import topics as tp
 from aftdo_ros.core.pipeline import EstimatorStage
 from aftdo_ros.nodes.inputs.command import CommandInput
+from aftdo_ros.nodes.inputs.measurement import MeasurementInput
 from aftdo_ros.nodes.process import run
 from aftdo_ros.nodes.tick_node import TickNode
 
@@ -36,15 +45,19 @@ class EstimatorNode(TickNode):
         hover = np.full(4, float(self.scenario.params.hover_speed))
         self.warm_up(lambda x0: EstimatorStage(self.scenario, 'shared').update(
             0.0, x0[:13], hover))
-        self.subscribe(tp.SENSORS_ODOM, self._on_y)
+        self.measurement = MeasurementInput(self, self.trigger, topic=tp.SENSORS_ODOM)
         self.command = CommandInput(self)
         self.publisher(tp.ESTIMATOR_ODOM)
         self.publisher(tp.ESTIMATOR_GYRO_BIAS)
 
-    def _on_y(self, msg) -> None:
-        y = m.state_from_odometry(msg)
-        if self.finite_or_reject(tp.SENSORS_ODOM, y):
-            self.trigger(m.from_time(msg.header.stamp), y)
+    def poll(self) -> None:
+        """Lockstep timeouts (:class:`TickNode`), then the realtime truth fallback."""
+        super().poll()
+        self.measurement.poll()
+
+    def stats(self) -> dict:
+        """Add ``truth_ticks`` (ticks run on ``sim/odom``) to the stats."""
+        return dict(super().stats(), **self.measurement.stats())
 
     def missing(self, t_ns: int) -> list:
         """The previous tick's command is required (none at tick 0)."""

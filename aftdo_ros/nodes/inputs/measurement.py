@@ -1,8 +1,9 @@
-"""The measurement of a controller node, with the realtime truth fallback on ``sim/odom``.
+"""The measurement of a tick node, with the realtime truth fallback on ``sim/odom``.
 
-The measurement is ``sensors/odom``, or ``estimator/odom`` (the shared estimate) in a
-run with ``estimator: shared`` (:func:`aftdo_ros.topics.measurement_topic`); "sensors/odom"
-below stands for either.
+The measurement of a controller node is ``sensors/odom``, or ``estimator/odom`` (the
+shared estimate) in a run with ``estimator: shared``
+(:func:`aftdo_ros.topics.measurement_topic`); estimator_node's is ``sensors/odom``.
+"sensors/odom" below stands for the node's measurement topic.
 """
 import time
 from typing import Callable, Optional
@@ -32,13 +33,25 @@ class MeasurementInput:
 
     The node calls :meth:`poll` from its own ``poll`` and adds :meth:`stats`
     to its stats.
+
+    Parameters
+    ----------
+    node : TickNode
+        The owner.
+    on_measurement : callable
+        ``on_measurement(t_ns, y)``: the tick's stamp (ns) and measurement (13,).
+    topic : Topic, optional
+        The measurement topic (default: the controllers',
+        :func:`aftdo_ros.topics.measurement_topic` of the run's estimator).
     """
 
-    def __init__(self, node, on_measurement: Callable[[int, np.ndarray], None]) -> None:
+    def __init__(self, node, on_measurement: Callable[[int, np.ndarray], None],
+                 topic: Optional[topics.Topic] = None) -> None:
         self.node = node
         node.declare_parameter('truth_fallback_s', 0.1, desc(
-            'realtime: wall seconds without sensors/odom after which the node runs on '
-            'sim/odom (the true state) until sensors/odom arrives again; 0 = never',
+            'realtime: wall seconds without the measurement (sensors/odom, or estimator/odom '
+            'in a controller with the shared estimator) after which the node runs on '
+            'sim/odom (the true state) until the measurement arrives again; 0 = never',
             read_only=True, fmin=0.0, fmax=60.0))
         self.truth_fallback_s = float(node.get_parameter('truth_fallback_s').value)
         self.on_measurement = on_measurement
@@ -50,8 +63,8 @@ class MeasurementInput:
         self._last_y_ns: Optional[int] = None
         #: ticks run on sim/odom
         self.truth_ticks = 0
-        #: the measurement topic of the run (``topics.measurement_topic``)
-        self.topic = topics.measurement_topic(node.scenario.estimator)
+        #: the measurement topic (the run's ``topics.measurement_topic`` unless given)
+        self.topic = topic or topics.measurement_topic(node.scenario.estimator)
         node.subscribe(self.topic, self.on_sensors)
 
     def on_sensors(self, msg) -> None:
@@ -63,7 +76,7 @@ class MeasurementInput:
         if self._truth_on:
             self._truth_on = False
             if self._truth_used:
-                self.node.get_logger().info(f'sensors/odom back: truth fallback over '
+                self.node.get_logger().info(f'{self.topic.name} back: truth fallback over '
                                             f'({self.truth_ticks} ticks on sim/odom so far)')
         self._measurement(messages.from_time(msg.header.stamp), y, False)
 
@@ -76,7 +89,7 @@ class MeasurementInput:
             return
         if not self._truth_used:
             self._truth_used = True
-            self.node.event('truth_fallback', f'no sensors/odom for more than '
+            self.node.event('truth_fallback', f'no {self.topic.name} for more than '
                             f'{self.truth_fallback_s:.2f} s: running on sim/odom (true state, '
                             'no sensor faults or noise)')
         self._measurement(messages.from_time(msg.header.stamp), y, True)
