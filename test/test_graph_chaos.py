@@ -1,16 +1,20 @@
 """Chaos: every node except the plant SIGKILLed once mid-flight in realtime, with --respawn.
 
-Kill order (s of sim time): observer 3, position 6, recorder 9, injector 12,
-attitude 15, in a 20 s calm hover at 5 m. The launcher must report every
+Kill order (s of sim time): observer 3, position 6, recorder 9, estimator 12,
+injector 15, attitude 18, in a 23 s calm hover at 5 m. The launcher must report every
 death and go on (respawning the graph nodes; the recorder is not respawned).
 The vehicle must stay within 0.2 m of the hover point, or the run must
 report why not: the plant's motor cut after the death of attitude_node, the
 one node the command path cannot do without (the plant holds its last
 command for hold_s, then cuts the motors until the respawned node commands
 again; the vehicle falls, and crashes unless the respawn comes in time).
-The fault injector's death must be flown through: the controllers run on
-sim/odom and the plant applies their nominal commands until the respawned
-injector is back (MeasurementInput, sim_node's bypass), and the run says so.
+The estimator's death must be flown through: the controllers run on sim/odom
+until the respawned estimator publishes again (MeasurementInput). The fault
+injector's death too, once the respawned estimator is back (the injector is
+killed only then): the estimator runs on sim/odom, so the controllers and the
+observer keep their estimate, and the plant applies the nominal commands
+until the respawned injector is back (MeasurementInput in estimator_node,
+sim_node's bypass), and the run says so.
 """
 import signal
 import threading
@@ -27,16 +31,19 @@ from graph_util import hover_scenario
 pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.timeout(900)]
 
 KILLS = [(3.0, 'observer_node'), (6.0, 'position_node'), (9.0, launcher.RECORDER),
-         (12.0, 'fault_injector_node'), (15.0, 'attitude_node')]
+         (12.0, 'estimator_node'), (15.0, 'fault_injector_node'), (18.0, 'attitude_node')]
+DURATION_S = 23.0
 COMMAND_PATH = ('attitude_node',)
 
 
-def _reached(probe, t_s: float, waiter: threading.Thread, timeout: float) -> bool:
-    """Wait until ``probe`` saw sim time ``t_s``; False once the run ended (``waiter``
-    returned: the graph's wait loop, e.g. after a loss of control) or after ``timeout``."""
+def _reached(probe, t_s: float, waiter: threading.Thread, timeout: float,
+             topic: str = 'sim/odom') -> bool:
+    """Wait until ``probe`` saw sim time ``t_s`` on ``topic``; False once the run ended
+    (``waiter`` returned: the graph's wait loop, e.g. after a loss of control) or after
+    ``timeout``."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        s = probe.latest_stamp('sim/odom')
+        s = probe.latest_stamp(topic)
         if s is not None and s >= t_s * 1e9:
             return True
         if not waiter.is_alive():
@@ -63,11 +70,11 @@ def _why(graph, t, err) -> dict:
 
 
 def test_every_node_killed_once_in_realtime(tmp_path):
-    sc = hover_scenario(tmp_path / 'hover.yaml', 'calm_hover', 20.0)
+    sc = hover_scenario(tmp_path / 'hover.yaml', 'calm_hover', DURATION_S)
     cfg = launcher.GraphConfig(scenario=str(sc), controller='aftdo', mode='realtime',
                                out=str(tmp_path / 'run'), respawn=True,
                                domain_id=graph_util.fresh_domain())
-    probe = Probe(['sim/odom'])
+    probe = Probe(['sim/odom', 'estimator/odom'])
     cfg.extra_subscribers = probe.names
     graph = launcher.Graph(cfg)
     graph.start()
@@ -79,6 +86,12 @@ def test_every_node_killed_once_in_realtime(tmp_path):
         for t_kill, name in KILLS:
             if not _reached(probe, t_kill, waiter, 300.0):
                 break                   # the flight ended (loss of control) before
+            if name == 'fault_injector_node' and 'estimator_node' in killed_at:
+                # the respawned estimator publishes again before the injector dies
+                if not _reached(probe, killed_at['estimator_node'] + 0.1, waiter, 300.0,
+                                'estimator/odom'):
+                    assert not waiter.is_alive(), 'the respawned estimator_node never published'
+                    break               # the flight ended before
             killed_at[name] = probe.latest_stamp('sim/odom') * 1e-9
             graph.kill(name, signal.SIGKILL)
         waiter.join(timeout=600.0)
@@ -94,7 +107,7 @@ def test_every_node_killed_once_in_realtime(tmp_path):
     print(f'deaths {[(d["node"], d["sim_time_s"]) for d in graph.deaths]}, respawns '
           f'{graph.respawns}, real-time factor {sim.get("real_time_factor")}, '
           f'loss of control {loss}')
-    for (t_kill, name), nxt in zip(KILLS, KILLS[1:] + [(20.0, None)]):
+    for (t_kill, name), nxt in zip(KILLS, KILLS[1:] + [(DURATION_S, None)]):
         if name not in killed_at:
             continue
         seg = (t >= killed_at[name]) & (t < nxt[0])
@@ -104,8 +117,19 @@ def test_every_node_killed_once_in_realtime(tmp_path):
     # every kill was seen and reported by the launcher
     assert [d['node'] for d in graph.deaths] == list(killed_at)
     assert all(graph.respawns.get(n) == 1 for n in killed_at if n != launcher.RECORDER)
+    stats = graph.stats()
+    if 'estimator_node' in killed_at:
+        # flown through on sim/odom, and reported (by the position node respawned at 6 s:
+        # the attitude node killed later writes no stats of its first instance)
+        st = stats['position_node.respawn1']
+        assert st['truth_ticks'] > 0, st
+        assert st['events'].get('truth_fallback', 0) >= 1, st['events']
     if 'fault_injector_node' in killed_at:
-        # flown through on the fallbacks, and reported
+        # flown through on the fallbacks, and reported: the respawned estimator ran on
+        # sim/odom while the injector was dead, the plant applied the nominal commands
+        est = stats['estimator_node.respawn1']
+        assert est['truth_ticks'] > 0, est
+        assert est['events'].get('truth_fallback', 0) >= 1, est['events']
         assert sim['events'].get('injector_bypass', 0) >= 1, sim['events']
         assert sim['bypass_s'] > 0.0, sim
     off = err >= 0.2

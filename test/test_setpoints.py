@@ -161,6 +161,7 @@ def test_path_all_or_nothing_and_in_order(position):
 @pytest.mark.timeout(600)
 def test_aftdo_goto_moves_the_vehicle_in_a_realtime_run(tmp_path):
     from aftdo_ros import launcher
+    from aftdo_ros import messages as m
     import graph_util
     from graph_util import iter_mcap
     duration = 20.0   # room for two goto processes (each a CLI start and DDS discovery)
@@ -216,8 +217,21 @@ def test_aftdo_goto_moves_the_vehicle_in_a_realtime_run(tmp_path):
     after = [r for r in refs if t_of(r) >= t_apply + 1e-6]
     before = [r for r in refs if t_of(r) < t_apply - 1e-6]
     assert after and before
-    assert all(r.pose.position.x == 1.0 for r in after)
     assert all(r.pose.position.x == 0.0 for r in before)
+    # control/reference is the shaped reference the law flew (core/controllers/shaper.py):
+    # from the goal's stamp on it goes from 0 to the goal's 1 m east and 20 deg without
+    # overshoot (``tol``: m and rad, the discrete profile's last ticks), and it is the goal
+    # itself (locked) over the last 2 s
+    tol = 1e-5
+    x_ref = np.array([r.pose.position.x for r in after])
+    yaw_ref = np.array([m.reference_from_pose(r)[1] for r in after])
+    t_ref = np.array([t_of(r) for r in after])
+    assert np.diff(x_ref).min() >= -tol and 0.0 <= x_ref.min() and x_ref.max() <= 1.0 + tol
+    assert np.diff(yaw_ref).min() >= -tol and yaw_ref.max() <= math.radians(20.0) + tol
+    assert x_ref[0] < 0.1 and yaw_ref[0] < math.radians(2.0)     # shaped, not the jump
+    end = t_ref >= t_ref[-1] - 2.0
+    assert np.all(x_ref[end] == 1.0), x_ref[end].min()
+    assert np.allclose(yaw_ref[end], math.radians(20.0), rtol=0.0, atol=1e-9), yaw_ref[end]
     # the vehicle went there: before the goal it held the scenario's x = 0 (median), over
     # the last 2 s it hovers about x = 1 m
     x = np.array([o.pose.pose.position.x for o in odom])
