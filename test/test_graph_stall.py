@@ -4,8 +4,11 @@ The fault injector sits twice on the command path (sim/odom -> sensors/odom,
 control/motor_cmd -> sim/motor_cmd). A chaos run once saw its output stop for
 1.00 s, longer than the plant's hold_s (0.5 s), and the motors were cut. Here
 the stall is made on purpose: the injector is SIGSTOPped for 1.5 s of wall
-time in a calm realtime hover, then SIGCONTed. The controllers must fly on
-the true state (sim/odom) while sensors/odom is silent, the plant must apply
+time in a calm realtime hover, then SIGCONTed. The readers of sensors/odom
+must run on the true state (sim/odom) while it is silent: estimator_node with
+the shared estimator (the default; the controllers read its estimate, which
+goes on), the controllers with ``--estimator none`` (the second run of the
+fallback test), and the plant must apply
 the nominal commands (control/motor_cmd) while sim/motor_cmd is silent, both
 must be counted and reported, and the vehicle must stay within 0.2 m. With
 the fallbacks off (the parameters at 0) the same stall loses the vehicle,
@@ -28,13 +31,14 @@ STALL_AT_S = 3.0      # sim time of the SIGSTOP
 STALL_S = 1.5         # wall seconds the injector stays stopped
 
 
-def _stalled_flight(tmp_path, name: str, fallback: bool):
+def _stalled_flight(tmp_path, name: str, fallback: bool, estimator: str = 'shared'):
     sc = hover_scenario(tmp_path / f'{name}.yaml', 'calm_hover', 7.0)
     cfg = launcher.GraphConfig(scenario=str(sc), controller='aftdo', mode='realtime',
-                               out=str(tmp_path / name), record=False,
+                               out=str(tmp_path / name), record=False, estimator=estimator,
                                domain_id=graph_util.fresh_domain())
     if not fallback:
         cfg.params = {'sim_node': {'bypass_s': 0.0},
+                      'estimator_node': {'truth_fallback_s': 0.0},
                       'position_node': {'truth_fallback_s': 0.0},
                       'attitude_node': {'truth_fallback_s': 0.0}}
     probe = Probe(['sim/odom'])
@@ -62,26 +66,32 @@ def _stalled_flight(tmp_path, name: str, fallback: bool):
     return graph.stats(), err
 
 
-def test_injector_stall_is_flown_through_on_the_fallbacks(tmp_path):
-    stats, err = _stalled_flight(tmp_path, 'on', fallback=True)
+#: the nodes that read sensors/odom, which fall back on sim/odom while it is silent
+READERS = {'shared': ('estimator_node',), 'none': ('position_node', 'attitude_node')}
+
+
+@pytest.mark.parametrize('estimator', ['shared', 'none'])
+def test_injector_stall_is_flown_through_on_the_fallbacks(tmp_path, estimator):
+    stats, err = _stalled_flight(tmp_path, 'on', fallback=True, estimator=estimator)
     sim = stats['sim_node']
-    print(f'fallbacks on: max error {err.max() * 1e3:.1f} mm, sim events {sim["events"]}, '
-          f'bypass {sim.get("bypass_s")} s, truth ticks '
-          f'{[stats[n].get("truth_ticks") for n in ("position_node", "attitude_node")]}')
+    print(f'fallbacks on ({estimator}): max error {err.max() * 1e3:.1f} mm, sim events '
+          f'{sim["events"]}, bypass {sim.get("bypass_s")} s, truth ticks '
+          f'{[(n, st.get("truth_ticks")) for n, st in sorted(stats.items())]}')
     assert sim['loss_of_control'] is None, sim['loss_of_control']
     assert err.max() < 0.2, err.max()
     # the plant applied nominal commands for part of the stall, and said so
     assert sim['bypass_s'] > 0.3, sim
     assert sim['events'].get('injector_bypass', 0) >= 1, sim['events']
     assert 'motor_cut' not in sim['events'], sim['events']
-    for node in ('position_node', 'attitude_node'):
+    for node in READERS[estimator]:
         st = stats[node]
         assert st['truth_ticks'] > 0, (node, st)
         assert st['events'].get('truth_fallback', 0) >= 1, (node, st['events'])
     # the injector came back: its output was used again after the stall
     assert sim['received']['sim/motor_cmd'] > 0.7 * sim['ticks'], sim['received']
     # at 250 Hz, 1.5 s of stall are ~375 ticks: most of the flight ran on the injector
-    assert stats['attitude_node']['truth_ticks'] < 0.5 * sim['ticks'], stats['attitude_node']
+    last = READERS[estimator][-1]
+    assert stats[last]['truth_ticks'] < 0.5 * sim['ticks'], stats[last]
 
 
 def test_without_the_fallbacks_the_same_stall_cuts_the_motors(tmp_path):
