@@ -4,14 +4,18 @@ A step from rest is the time-optimal trapezoid (or triangle) of the limits, one
 tick late, and the moving average of it; a reference within the limits passes bit
 for bit; the position stage
 shapes the step the same way in the compiled loop and the stage loop; the no-fault
-step flies for every family (short runs of the ``step`` scenario).
+step flies for every family (short runs of the ``step`` scenario). The yaw
+reference is shaped on its own: a heading step is the time-optimal triangle of
+the yaw limits, the shorter way round, a constant yaw passes bit for bit, and a
+goal with a position step and a turn at once flies.
 """
 import math
 
 import numpy as np
 import pytest
 
-from aftdo_ros.core.controllers.shaper import SHARE, new_shaper, shape_step, shaper_limits
+from aftdo_ros.core.controllers.shaper import (SHARE, new_shaper, shape_step, shaper_limits,
+                                               yaw_limits)
 from aftdo_ros.core.scenario import load_scenario
 from aftdo_ros.core.simulator import simulate
 
@@ -128,7 +132,7 @@ def test_vertical_step_uses_the_vertical_limits():
 def test_reference_within_the_limits_passes_bit_for_bit():
     sc = load_scenario('circle_gusts')
     lim = shaper_limits(sc.nominal_params, sc.tilt_max_deg)
-    s = new_shaper(lim)
+    s = new_shaper(lim, yaw=yaw_limits(sc.nominal_params))
     out = np.zeros(10)
     for k in range(0, 1200, 5):        # position ticks over 24 s
         p, v, a, yaw = sc.reference_at(k * 0.004)
@@ -194,3 +198,78 @@ def test_no_fault_step_without_the_shaper_loses_control():
                                            estimator='shared'), reference_shaper=False)
     m = simulate(sc, 'pid').metrics()
     assert m['loss_of_control']
+
+
+def _yaw_run(yaw0: float, yaw1: float, n: int, W: float = 4.5, B: float = 1.4):
+    """Shaped yaws (n,) of a heading step from ``yaw0`` to ``yaw1`` (rad) at tick 1 and
+    the lock flags (n,)."""
+    s = new_shaper([np.inf] * 4, yaw=(W, B))
+    raw = np.zeros(10)
+    raw[0:3], raw[9] = [0.0, 0.0, 5.0], yaw0
+    out = np.zeros((n, 10))
+    locked = np.zeros(n, dtype=bool)
+    for k in range(n):
+        if k == 1:
+            raw[9] = yaw1
+        shape_step(s, T, raw, out[k])
+        locked[k] = bool(s.yaw[4])
+    return out[:, 9], locked
+
+
+def test_yaw_step_is_the_time_optimal_triangle():
+    B, D = 1.4, math.radians(20.0)
+    yaw, locked = _yaw_run(0.0, D, 100, B=B)
+    assert yaw[0] == 0.0 and locked[0] and not locked[1]
+    rate = np.diff(yaw) / T
+    assert rate.max() <= 4.5
+    assert np.abs(np.diff(rate[:-1]) / T).max() <= B * (1 + 1e-9)
+    # no overshoot but the braking curve's last tick (0.0005 deg), ended by the lock
+    assert yaw.max() <= D + 1e-5 and np.diff(yaw).min() >= -1e-5
+    k_lock = int(np.argmax(locked[1:])) + 1
+    assert abs((k_lock - 1) * T - 2.0 * math.sqrt(D / B)) <= 2 * T
+    assert np.all(yaw[k_lock:] == D) and locked[k_lock:].all()
+
+
+def test_yaw_step_turns_the_shorter_way_round():
+    a, b = math.radians(170.0), math.radians(-170.0)
+    yaw, locked = _yaw_run(a, b, 100)
+    turned = np.unwrap(yaw)
+    assert np.diff(turned).min() >= -1e-5               # through 180 deg, not back through 0
+    assert turned.max() <= math.radians(190.0) + 1e-5
+    assert locked[-1] and yaw[-1] == b
+
+
+def test_yaw_rate_limit_binds_a_long_turn_and_no_limit_is_the_raw_yaw():
+    W, B = 0.5, 2.0
+    yaw, _locked = _yaw_run(0.0, 3.0, 400, W=W, B=B)
+    assert (np.diff(yaw) / T).max() == pytest.approx(W)
+    assert yaw[-1] == 3.0
+    raw, _locked = _yaw_run(0.0, 1.0, 5, W=np.inf, B=np.inf)
+    assert np.array_equal(raw[1:], np.ones(4))
+
+
+def test_yaw_limits_follow_from_the_yaw_torque_at_hover():
+    p = load_scenario('step').nominal_params
+    w, b = yaw_limits(p)
+    f_h = p.mass * p.gravity / 4.0
+    tau = 4.0 * p.c * min(p.f_max - f_h, f_h - p.f_min)
+    assert b == pytest.approx(SHARE * tau / p.inertia[2])
+    assert w == pytest.approx(p.inertia[2] * b / p.drag_rotational[2])
+
+
+def test_goal_with_a_step_and_a_turn_flies(tmp_path):
+    """A goal 1 m east with a 20 deg turn in a 1 m/s wind (the realtime goto test's, in the
+    stage loop): with the heading step unshaped, aftdo's tuned attitude gains lost control
+    (tilt > 90 deg 1.06 s after the goal, docs/controllers.md#reference-shaper)."""
+    from aftdo_ros import setpoints as sp
+    import graph_util
+    sc = load_scenario(str(graph_util.hover_scenario(tmp_path / 'hover.yaml', 'goto_hover',
+                                                     5.0, wind=[1.0, 0.0, 0.0])))
+    sched = sp.Schedule()
+    sched.add(1.0, [1.0, 0.0, 5.0], math.radians(20.0))
+    run = simulate(sp.GoalReference(sc, sched), 'aftdo', compiled=False)
+    m = run.metrics()
+    assert not m['loss_of_control'], m['loss_of_control_reason']
+    assert m['max_tilt_deg'] < 20.0
+    assert np.linalg.norm(run.pos_true[-1] - [1.0, 0.0, 5.0]) < 0.05
+    assert run.yaw_ref[-1] == pytest.approx(math.radians(20.0), abs=1e-12)
