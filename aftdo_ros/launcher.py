@@ -453,7 +453,7 @@ class Graph:
         info = {'domain_id': self.domain_id, 'namespace': self.namespace,
                 'mode': self.cfg.mode, 'scenario': self.scenario_path,
                 'controller': self.cfg.controller, 'observer': self.cfg.observer,
-                'without': list(self.cfg.without)}
+                'without': list(self.cfg.without), 'record': bool(self.cfg.record)}
         info.update(extra)
         tmp = self.out / 'launch.json.tmp'
         tmp.write_text(json.dumps(info, indent=1))

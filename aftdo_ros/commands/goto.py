@@ -60,31 +60,44 @@ def run_target(folder: 'str | Path'):
 #: longest wait for the recorder's subscription to the goal topic, wall s (the recorder
 #: subscribes to the user topics at its start: nodes/recorder_node.py)
 RECORDER_WAIT_S = 3.0
+#: the node name of a discovered endpoint whose node is not known yet (rmw's graph cache:
+#: the endpoints are discovered before the participant's node names arrive)
+UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
 
 
 def goal_matched(node, pub, recorder: bool = False) -> bool:
     """True once position_node's subscription of ``control/goal`` is matched (and, with
     ``recorder``, the recorder's, which it makes once it discovered this publisher:
-    a goal sent before would be missing from the bag)."""
+    a goal sent before would be missing from the bag). Every subscription discovered
+    must be matched; the recorder's may not be named yet (:data:`UNKNOWN_NODE`)."""
     infos = node.get_subscriptions_info_by_topic(
         node.resolve_topic_name(topics.CONTROL_GOAL.name))
-    names = {i.node_name for i in infos}
-    want = {'position_node'} | ({'recorder_node'} if recorder else set())
-    return want <= names and pub.get_subscription_count() >= len(infos)
+    names = [i.node_name for i in infos]
+    if 'position_node' not in names or pub.get_subscription_count() < len(infos):
+        return False
+    return not recorder or 'recorder_node' in names or UNKNOWN_NODE in names
 
 
 def recorder_running(node) -> bool:
-    """True when the graph in the node's namespace has a recorder_node."""
+    """True when the graph in the node's namespace has a recorder_node (or a subscription
+    of ``control/goal`` whose node is not named yet: the names come last)."""
     ns = node.get_namespace()
-    return any(name == 'recorder_node' and space == ns
-               for name, space in node.get_node_names_and_namespaces())
+    if any(name == 'recorder_node' and space == ns
+           for name, space in node.get_node_names_and_namespaces()):
+        return True
+    infos = node.get_subscriptions_info_by_topic(
+        node.resolve_topic_name(topics.CONTROL_GOAL.name))
+    return any(i.node_name == UNKNOWN_NODE for i in infos)
 
 
-def send(position, yaw_rad: float, at_s, namespace: str, timeout: float):
+def send(position, yaw_rad: float, at_s, namespace: str, timeout: float,
+         recorder: 'bool | None' = None):
     """Publish the goal; return position_node's reply (dict) or None after ``timeout``.
 
     ``at_s`` (sim s) or None (at once: stamp 0). With a time, the stamp is
     ``run/info``'s ``stamp_epoch_ns`` + ``at_s`` (the epoch is 0 in lockstep).
+    ``recorder``: the run records (its ``launch.json``), so the goal waits for the
+    recorder's subscription; None: when the graph shows one (:func:`recorder_running`).
     """
     import rclpy   # rclpy and the messages: only a goal that is sent pays them
     from rclpy import duration, executors, node as rclpy_node   # as above
@@ -142,7 +155,8 @@ def send(position, yaw_rad: float, at_s, namespace: str, timeout: float):
         if not goal_matched(node, pub):
             return None
         # the run records: wait (at most RECORDER_WAIT_S more) for the recorder to match
-        if recorder_running(node):
+        # (the graph's node names lag behind its endpoints: a run folder says it for sure)
+        if recorder if recorder is not None else recorder_running(node):
             rec_deadline = min(deadline, time.monotonic() + RECORDER_WAIT_S)
             while not goal_matched(node, pub, recorder=True) and \
                     time.monotonic() < rec_deadline:
@@ -179,8 +193,9 @@ def run(args) -> int:
         domain, namespace = resolve_target(args)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     os.environ['ROS_DOMAIN_ID'] = str(domain)
+    records = read_run_info(args.run).get('record') if args.run is not None else None
     reply = send((args.x, args.y, args.z), math.radians(args.yaw), args.at, namespace,
-                 args.timeout)
+                 args.timeout, recorder=None if records is None else bool(records))
     if reply is None:
         print(f'aftdo goto: no position_node answered on control/goal_status within '
               f'{args.timeout:g} s (domain {os.environ.get("ROS_DOMAIN_ID", "0")}, '
