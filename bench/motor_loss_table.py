@@ -1,11 +1,14 @@
 """Per-rotor survival table of a complete motor loss (docs/motor_loss.md#results-measured).
 
 ``python bench/motor_loss_table.py [--omega-max W] [--estimator shared|none]
-[--motors 1 2 3 4] [--seeds 1-10] [--duration S] [--gains JSON] [--jobs 2] [--json]``: scenario
+[--motors 1 2 3 4] [--seeds 1-10] [--duration S] [--gains JSON] [--isolation JSON]
+[--jobs 2] [--json]``: scenario
 ``paper_a`` (default noise and model mismatch, offline) with the lost motor
 replaced by each of ``--motors``, the preset's ``omega_max`` by ``W`` (rad/s) and
 the state estimator by ``--estimator`` (default: the scenario's), ``--gains`` a
-JSON dict of overrides of the mode's ``DEFAULT_GAINS`` (experiments); per rotor:
+JSON dict of overrides of the mode's ``DEFAULT_GAINS`` and ``--isolation`` of the
+isolator's ``IsolationParams`` (experiments: how much the isolation delay decides,
+docs/motor_loss.md#the-position-loop-in-the-mode); per rotor:
 runs that keep control, altitude loss median and max, horizontal peak from t_f
 (median, max), max tilt after the fault (median, max), the longest saturation of
 a rotor (max over runs).
@@ -36,11 +39,16 @@ def scenario(motor: int, seed: int, omega_max=None, scen: str = 'paper_a',
 
 
 def one(job):
-    """Metrics of one run (motor, seed, omega_max, scenario, estimator, duration, gains)."""
-    motor, seed, omega_max, scen, estimator, duration, gains = job
+    """Metrics of one run (motor, seed, omega_max, scenario, estimator, duration, gains,
+    isolation)."""
+    motor, seed, omega_max, scen, estimator, duration, gains, iso = job
+    from aftdo_ros.core import pipeline
     from aftdo_ros.core.controllers import reduced_attitude
     from aftdo_ros.core.simulator import simulate
     reduced_attitude.DEFAULT_GAINS.update(gains)
+    if iso:
+        base = pipeline.isolation_params
+        pipeline.isolation_params = lambda cfg: base({**(cfg or {}), **iso})
     m = simulate(scenario(motor, seed, omega_max, scen, estimator, duration),
                  'aftdo').metrics()
     m['motor'], m['seed_run'] = motor, seed
@@ -88,11 +96,14 @@ def main(argv=None) -> int:
     p.add_argument('--estimator', choices=['shared', 'none'], default=None)
     p.add_argument('--duration', type=float, default=None, help='s (default: the scenario)')
     p.add_argument('--gains', default='{}', help='JSON overrides of the mode gains')
+    p.add_argument('--isolation', default='{}',
+                   help='JSON overrides of the isolator (IsolationParams)')
     p.add_argument('--json', action='store_true')
     a = p.parse_args(argv)
     s0, s1 = (int(v) for v in a.seeds.split('-'))
     jobs = [(mot, s, a.omega_max, a.scenario, a.estimator, a.duration,
-             json.loads(a.gains)) for mot in a.motors for s in range(s0, s1 + 1)]
+             json.loads(a.gains), json.loads(a.isolation))
+            for mot in a.motors for s in range(s0, s1 + 1)]
     with ProcessPoolExecutor(a.jobs) as ex:
         rows = list(ex.map(one, jobs))
     tab = table(rows, a.motors)
