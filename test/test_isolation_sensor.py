@@ -183,3 +183,77 @@ def test_complete_loss_is_still_isolated_fast():
     assert 0.0 < delay <= 0.024 + 1e-9
     assert r.mode_events and r.mode_events[0]['mode'] == 'reduced_attitude'
     assert math.isfinite(r.isolation_events[0]['fit_measured'])
+
+
+def test_onset_rule_takes_a_fit_that_falls_from_healthy():
+    """The onset rule alone (closed form): a fit whose mean was at least 0.95 that falls
+    below 0.8 and then below the threshold over two or three ticks is returned at its
+    first tick below the threshold; a one-tick drop (a held sample), a fall of four
+    ticks, a fall from a fit wandering at 0.85 (a frozen gyro through the rate
+    tracker), a rotor already isolated and a second tick below are not."""
+    import math as m
+    from aftdo_ros.core.diagnosis.isolation import onset_step, onset_track
+    a = 1.0 - m.exp(-0.004 / 0.04)
+
+    def run(seq1, count1=1, free1=1):
+        st = np.array([np.ones(4), np.zeros(4), np.zeros(4)])
+        for f in seq1:
+            onset_track(np.array([1.0, f, 1.0, 1.0]), st[0], st[1], st[2], 0.8, a)
+        count = np.array([0, count1, 0, 0, 0, 0], dtype=np.int64)
+        free = np.array([1, free1, 1, 1, 1, 1], dtype=np.int64)
+        return onset_step(count, free, st[1], st[2], 0.95, 3)
+
+    healthy = [1.0] * 30
+    assert run(healthy + [0.67, 0.52, 0.36]) == 1
+    assert run(healthy + [0.67, 0.36]) == 1
+    assert run(healthy + [0.77, 0.9, 0.67, 0.52, 0.36]) == 1     # a dip before
+    assert run(healthy + [0.3]) == -1                             # one tick
+    assert run(healthy + [0.75, 0.7, 0.6, 0.45]) == -1            # four ticks
+    assert run([0.85] * 60 + [0.67, 0.52, 0.36]) == -1            # not healthy
+    assert run(healthy + [0.67, 0.52, 0.36], free1=0) == -1
+    assert run(healthy + [0.67, 0.52, 0.36], count1=2) == -1
+    assert run([0.85, 1.0] * 40 + [0.67, 0.36]) == -1            # mean 0.93
+    assert run([0.95, 1.0] * 40 + [0.67, 0.36]) == 1             # mean 0.97
+
+
+def _deficit_ramp(fractions):
+    """Measured pitch rates of a motor 1 deficit growing by ``fractions`` of its hover
+    thrust per tick (no plant, no truth)."""
+    params, u, acc = _hover()
+    x2 = [np.zeros(6)]
+    for f in fractions:
+        x2.append(x2[-1] + np.r_[0.0, 0.0, 0.0, f * acc] * DT)
+    return params, u, x2
+
+
+def test_a_deficit_growing_over_the_motor_lag_is_isolated_a_tick_earlier():
+    """A lost rotor's thrust decays over the motor lag: after 12 healthy ticks, a
+    deficit that reaches 0.3 of the hover thrust one tick before it passes 0.5 is
+    isolated at its first tick below the threshold with the onset rule, one
+    persistence tick later without it (``onset`` 0); the same deficit at once (a
+    one-tick drop, as a held sample gives) waits for the persistence with either."""
+    params, u, x2 = _deficit_ramp([0.0] * 12 + [0.3, 0.7, 1.0, 1.0, 1.0])
+    z = [np.zeros(6)] * len(x2)
+    fast = _feed(LossIsolator(params, DT), u, x2, z)
+    slow = _feed(LossIsolator(params, DT, IsolationParams(onset=0.0)), u, x2, z)
+    assert fast is not None and slow is not None and fast['motor'] == slow['motor'] == 1
+    assert math.isclose(slow['t_detect'] - fast['t_detect'], DT)
+    params, u, x2 = _deficit_ramp([0.0] * 12 + [1.0, 1.0, 1.0, 1.0])
+    a = _feed(LossIsolator(params, DT), u, x2, z)
+    b = _feed(LossIsolator(params, DT, IsolationParams(onset=0.0)), u, x2, z)
+    assert a is not None and b is not None and a['t_detect'] == b['t_detect']
+
+
+def test_onset_rule_isolates_paper_a_motor_1_at_16_ms(monkeypatch):
+    """paper_a seed 1 (noise, mismatch, shared estimator): motor 1 isolated 16 ms after
+    the loss with the onset rule, 20 ms without it (the tick that decides the
+    transient: docs/motor_loss.md)."""
+    from aftdo_ros.core import pipeline
+    sc = load_scenario('paper_a', seed=1, estimator='shared', duration=8.7)
+    r = simulate(sc, 'aftdo')
+    assert [e['motor'] for e in r.isolation_events] == [1]
+    assert math.isclose(r.isolation_events[0]['t_detect'] - 8.5, 0.016, abs_tol=1e-9)
+    monkeypatch.setattr(pipeline, 'isolation_params', lambda cfg: IsolationParams(onset=0.0))
+    r = simulate(sc, 'aftdo')
+    assert [e['motor'] for e in r.isolation_events] == [1]
+    assert math.isclose(r.isolation_events[0]['t_detect'] - 8.5, 0.020, abs_tol=1e-9)

@@ -140,6 +140,12 @@ class IsolationParams:
     lag_fraction : float
         A hypothesis is not isolated while a faster motor lag could fake at least this
         fraction of its deficit (:func:`lag_explains`).
+    onset, onset_healthy, onset_window_s, onset_fall_s : float
+        The onset rule (:func:`onset_step`; ``onset`` 0: off): a single rotor whose fit
+        fell below ``onset`` and then below ``threshold`` within two to
+        ``onset_fall_s`` (s) of ticks, from an exponential mean (time constant
+        ``onset_window_s``, s) of at least ``onset_healthy``, is isolated at its first
+        tick below the threshold instead of after ``persistence_s``.
     """
 
     tau_filter: float = 0.008
@@ -156,6 +162,10 @@ class IsolationParams:
     settled: float = 0.15
     lag_fast: float = 0.5
     lag_fraction: float = 0.5
+    onset: float = 0.8
+    onset_healthy: float = 0.95
+    onset_window_s: float = 0.04
+    onset_fall_s: float = 0.012
 
 
 def isolation_params(cfg: dict | None) -> IsolationParams:
@@ -319,10 +329,11 @@ def effectiveness_step(s, y, d, u):
 class IsoState(NamedTuple):
     """The loss isolator's record.
 
-    ``c`` (10,) ``[dt (s), mass (kg), k_f (N s^2), f_floor (N), threshold, window_s (s),
+    ``c`` (13,) ``[dt (s), mass (kg), k_f (N s^2), f_floor (N), threshold, window_s (s),
     t_first (s, time of the first decision; nan before), measured_fraction,
-    mu_floor, lag_fraction]``; ``n``
-    (2,) int the persistence counts of a single rotor and of a pair (ticks);
+    mu_floor, lag_fraction, onset, onset_healthy, onset mean gain]``; ``n``
+    (3,) int the persistence counts of a single rotor and of a pair, and the onset
+    rule's longest fall (ticks);
     ``inertia`` (3,); ``G`` (H, 4) and ``hyp`` (H, 2) the hypotheses' fits and motors;
     ``x2_prev`` (6,) and ``flag`` (1,) the residual's memory; ``fits`` (H,) the last
     fits ``mu``; ``fit`` (4,) the single-rotor ones; ``count`` (H,) int the
@@ -331,7 +342,8 @@ class IsoState(NamedTuple):
     (4,) the last residual wrench; ``GB`` (H, 4) the fits' response to each rotor's
     thrust, ``lag`` (4,) the fastest motor lag ``[decay, avg, omega_min (rad/s),
     omega_max (rad/s)]``, ``om_fast`` (4,) its rotor speeds (rad/s) and ``allow`` (H,)
-    the last lag allowances (thrust fraction; :func:`lag_allowance`).
+    the last lag allowances (thrust fraction; :func:`lag_allowance`); ``onset`` (3, 4)
+    the onset rule's memory (mean, ticks below, mean before; :func:`onset_track`).
     """
 
     c: np.ndarray
@@ -351,6 +363,7 @@ class IsoState(NamedTuple):
     lag: np.ndarray
     om_fast: np.ndarray
     allow: np.ndarray
+    onset: np.ndarray
 
 
 @njit(cache=True, inline='always')
@@ -384,6 +397,40 @@ def count_step(fits, free, count, n_single, n_pair, threshold):
         else:
             count[j] = 0
     return new
+
+
+@njit(cache=True, inline='always')
+def onset_track(fits, mean, low, before, onset, a):
+    """Advance the onset rule's memory of the single rotors after one tick of ``fits``:
+    ``mean`` (4,) the fits' exponential mean (gain ``a`` per tick), ``low`` (4,) the
+    ticks on end below ``onset``, ``before`` (4,) the mean at the tick before the
+    current run below ``onset`` began."""
+    for i in range(4):
+        if fits[i] >= onset:
+            low[i] = 0.0
+        else:
+            if low[i] == 0.0:
+                before[i] = mean[i]
+            low[i] += 1.0
+        mean[i] += a * (fits[i] - mean[i])
+
+
+@njit(cache=True, inline='always')
+def onset_step(count, free, low, before, healthy, n_fall):
+    """The onset rule (module docstring): the single rotor counting its first tick below
+    ``threshold`` (``count`` 1, still ``free``) whose fit fell from a healthy level (its
+    mean above ``onset`` at least ``healthy``) over two to ``n_fall`` ticks (``low``;
+    :func:`onset_track`) is returned after that one tick, else -1. A lost rotor's thrust
+    decays over the motor lag: its fit falls from about 1 over two or three ticks
+    (paper_a seed 1: 0.89, 0.67, 0.52, 0.36); a held sample drops a fit in one tick,
+    and a frozen gyro read through the estimator's rate tracker lets the fits wander
+    at a lower level (means 0.84-0.92 before their falls): both wait for the full
+    persistence."""
+    for j in range(4):
+        if (count[j] == 1 and free[j] != 0 and 2.0 <= low[j] <= n_fall
+                and before[j] >= healthy):
+            return j
+    return -1
 
 
 @njit(cache=True, inline='always')
@@ -430,6 +477,8 @@ def isolation_step(s, t, y, x2, a_nom, u, cmd, paired):
         s.flag[0] = 0
         for j in range(count.shape[0]):
             count[j] = 0
+        s.onset[1, :] = 0.0
+        s.onset[2, :] = 0.0
     if not isolation_fit_kernel(y, x2, a_nom, u, cmd, s.x2_prev, s.flag, s.G, s.GB, s.hyp,
                                 c[1], s.inertia, c[2], c[3], c[0], s.lag, s.om_fast, fits,
                                 s.fitm, s.w, s.allow):
@@ -440,6 +489,9 @@ def isolation_step(s, t, y, x2, a_nom, u, cmd, paired):
     for i in range(4):
         fit[i] = fits[i]
     j = count_step(fits, free, count, s.n[0], s.n[1], c[4])
+    onset_track(fits, s.onset[0], s.onset[1], s.onset[2], c[10], c[12])
+    if j < 0 and c[10] > 0.0:
+        j = onset_step(count, free, s.onset[1], s.onset[2], c[11], s.n[2])
     for h in range(count.shape[0]):
         if count[h] > 0 and not plausible(h, fits, s.fitm, c[8]):
             count[h] = 0
@@ -544,12 +596,16 @@ class LossIsolator(_NominalVehicle):
         self.record = IsoState(
             np.array([self.dt, self.mass, self.k_f, self.f_floor, self.cfg.threshold,
                       self.cfg.window_s, math.nan, self.cfg.measured_fraction,
-                      self.cfg.mu_floor, self.cfg.lag_fraction]),
-            np.array([self.n_persist, self.n_pair], dtype=np.int64), self.inertia, G, hyp_idx,
+                      self.cfg.mu_floor, self.cfg.lag_fraction, self.cfg.onset,
+                      self.cfg.onset_healthy,
+                      1.0 - math.exp(-self.dt / self.cfg.onset_window_s)]),
+            np.array([self.n_persist, self.n_pair,
+                      max(2, int(round(self.cfg.onset_fall_s / self.dt)))], dtype=np.int64),
+            self.inertia, G, hyp_idx,
             np.zeros(6), np.zeros(1, dtype=np.int64), np.ones(H), np.ones(4),
             np.zeros(H, dtype=np.int64), np.ones(H, dtype=np.int64), np.ones(H), np.zeros(4),
             np.ascontiguousarray(G @ self.B), self._fast_lag(params), np.zeros(4),
-            np.zeros(H))
+            np.zeros(H), np.array([np.ones(4), np.zeros(4), np.zeros(4)]))
         self.G, self.hyp_idx, self.count = G, hyp_idx, self.record.count
         self.GB = self.record.GB
         self.x2_prev, self.flag = self.record.x2_prev, self.record.flag
