@@ -38,3 +38,20 @@ def run_all(fn, jobs: list, workers: int) -> list:
 def fmt(v, digits: int = 2) -> str:
     """``v`` with ``digits`` decimals, ``'-'`` for None."""
     return '-' if v is None else f'{v:.{digits}f}'
+
+
+def seeds_of(text: str) -> list:
+    """``'1-10'`` or ``'1,3,5'`` -> list of ints."""
+    out = []
+    for part in text.split(','):
+        a, _, b = part.partition('-')
+        out.extend(range(int(a), int(b or a) + 1))
+    return out
+
+
+def merge(base: dict, extra: dict) -> dict:
+    """Nested dict merge (``extra`` wins)."""
+    out = dict(base or {})
+    for k, v in (extra or {}).items():
+        out[k] = merge(out.get(k), v) if isinstance(v, dict) else v
+    return out

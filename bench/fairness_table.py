@@ -17,29 +17,16 @@ import json
 import statistics
 import sys
 from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))   # bench/, also when loaded by path
+from _tables import merge, seeds_of  # noqa: E402
 
 #: The fairness limits (issue 20, "Must show").
 SAT_LIMIT_S = 0.2
 CHANGE_LIMIT = 50.0
 KEYS = ('pre_fault_saturation_s', 'command_change_mean', 'overshoot_pct',
         'fault_response_pct')
-
-
-def seeds_of(text: str) -> list:
-    """``'1-10'`` or ``'1,3,5'`` -> list of ints."""
-    out = []
-    for part in text.split(','):
-        a, _, b = part.partition('-')
-        out.extend(range(int(a), int(b or a) + 1))
-    return out
-
-
-def merge(base: dict, extra: dict) -> dict:
-    """Nested dict merge (``extra`` wins)."""
-    out = dict(base or {})
-    for k, v in (extra or {}).items():
-        out[k] = merge(out.get(k), v) if isinstance(v, dict) else v
-    return out
 
 
 def one(job):

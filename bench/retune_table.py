@@ -35,6 +35,10 @@ import multiprocessing as mp
 import statistics
 import sys
 from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))   # bench/, also when loaded by path
+from _tables import merge, seeds_of  # noqa: E402
 
 #: The fairness limits (issue 20, "Must show") and the beating margin on overshoot.
 SAT_LIMIT_S = 0.2
@@ -43,23 +47,6 @@ BEAT_RATIO = 0.9
 #: Metrics kept per run.
 KEYS = ('overshoot_pct', 'fault_response_pct', 'command_change_mean',
         'control_variation_rad_s', 'pre_fault_saturation_s')
-
-
-def seeds_of(text: str) -> list:
-    """``'1-10'`` or ``'1,3,5'`` -> list of ints."""
-    out = []
-    for part in text.split(','):
-        a, _, b = part.partition('-')
-        out.extend(range(int(a), int(b or a) + 1))
-    return out
-
-
-def merge(base: dict, extra: dict) -> dict:
-    """Nested dict merge (``extra`` wins)."""
-    out = dict(base or {})
-    for k, v in (extra or {}).items():
-        out[k] = merge(out.get(k), v) if isinstance(v, dict) else v
-    return out
 
 
 def variants(family: str, scenario: str = 'paper_b', estimator: str = 'shared') -> list:
