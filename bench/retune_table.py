@@ -32,13 +32,12 @@ first; tests). Exit 1 when a variant beats the shipped gains.
 import argparse
 import json
 import multiprocessing as mp
-import statistics
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))   # bench/, also when loaded by path
-from _tables import merge, seeds_of  # noqa: E402
+from _tables import med, merge, seeds_of, top  # noqa: E402
 
 #: The fairness limits (issue 20, "Must show") and the beating margin on overshoot.
 SAT_LIMIT_S = 0.2
@@ -109,16 +108,6 @@ def one(job):
             **{k: m.get(k) for k in KEYS}, 'loss_of_control': bool(m['loss_of_control'])}
 
 
-def _med(xs):
-    xs = [x for x in xs if x is not None]
-    return statistics.median(xs) if xs else None
-
-
-def _max(xs):
-    xs = [x for x in xs if x is not None]
-    return max(xs) if xs else None
-
-
 def summary(rows: list, order: list) -> list:
     """Per (family, variant) of ``order``: the statistics of the module docstring."""
     from aftdo_ros.tuning.objective import WEIGHTS
@@ -129,12 +118,12 @@ def summary(rows: list, order: list) -> list:
         r = [m for m in rows if m['family'] == fam and m['variant'] == name]
         s = {'family': fam, 'variant': name, 'runs': len(r),
              'lost': sum(m['loss_of_control'] for m in r),
-             'overshoot_median': _med(m['overshoot_pct'] for m in r),
-             'fault_response_median': _med(m['fault_response_pct'] for m in r),
-             'command_change_median': _med(m['command_change_mean'] for m in r),
-             'command_change_max': _max(m['command_change_mean'] for m in r),
-             'variation_max': _max(m['control_variation_rad_s'] for m in r),
-             'pre_fault_saturation_max': _max(m['pre_fault_saturation_s'] for m in r)}
+             'overshoot_median': med(m['overshoot_pct'] for m in r),
+             'fault_response_median': med(m['fault_response_pct'] for m in r),
+             'command_change_median': med(m['command_change_mean'] for m in r),
+             'command_change_max': top(m['command_change_mean'] for m in r),
+             'variation_max': top(m['control_variation_rad_s'] for m in r),
+             'pre_fault_saturation_max': top(m['pre_fault_saturation_s'] for m in r)}
         fair = bool(s['runs'] and s['lost'] == 0
                     and all(m['command_change_mean'] is not None
                             and m['command_change_mean'] < CHANGE_LIMIT
