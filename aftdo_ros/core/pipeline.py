@@ -155,7 +155,8 @@ class PlantStage:
         self.record = st.PlantState(
             x0, np.zeros(1), np.array([float(scenario.plant_dt)]),
             np.array([scenario.substeps], dtype=np.int64), pack_params(self.params),
-            pack_params(scenario.nominal_params), st.motor_state(motor), np.zeros(6))
+            pack_params(scenario.nominal_params), st.motor_state(motor), np.zeros(6),
+            np.zeros((6, 17)))
         self.d_true = self.record.d_true
         lumped_disturbance_kernel(x0, motor.omega, np.zeros(3), self.record.P,
                                   self.record.P_nom, self.d_true)

@@ -190,17 +190,24 @@ class Scenario:
 
     @property
     def nominal_params(self):
-        """The controllers' and observers' VehicleParams: the truth scaled by ``model``."""
+        """The controllers' and observers' VehicleParams: the truth scaled by ``model``
+        (built once per ``params`` object and ``model`` content: every stage asks)."""
         if self.model_exact:
             return self.params
         p = self.params
+        key = tuple(self.model.items())
+        hit = self.__dict__.get('_nominal')
+        if hit is not None and hit[0] is p and hit[1] == key:
+            return hit[2]
         ch = {}
-        for key, f in self.model.items():
-            if key == 'inertia':
+        for name, f in key:
+            if name == 'inertia':
                 ch['inertia'] = [float(v) * f for v in p.inertia]
             else:
-                ch[key] = float(getattr(p, key)) * f
-        return replace(p.with_overrides(ch), name=p.name)
+                ch[name] = float(getattr(p, name)) * f
+        nominal = replace(p.with_overrides(ch), name=p.name)
+        self.__dict__['_nominal'] = (p, key, nominal)
+        return nominal
 
     def with_benchmark(self, noise_scale: Optional[float] = None,
                        model: Optional[str] = None,

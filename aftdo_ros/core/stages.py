@@ -49,8 +49,8 @@ from aftdo_ros.core.observers.aftdo import AftdoState, aftdo_update
 from aftdo_ros.core.observers.eso import EsoState, eso_update
 from aftdo_ros.core.observers.model import motor_lag_step, observer_inputs
 from aftdo_ros.core.observers.ndo import NdoState, ndo_update
-from aftdo_ros.core.plant._kernel import rk4_n
-from aftdo_ros.core.plant.lumped import lumped_disturbance_kernel
+from aftdo_ros.core.plant._kernel import rk4_n_into
+from aftdo_ros.core.plant.lumped import lumped_disturbance_into
 from aftdo_ros.core.rotation import to_body_xyz, to_world_xyz
 
 OBS_NONE, OBS_AFTDO, OBS_NDO, OBS_ESO = 0, 1, 2, 3
@@ -267,7 +267,8 @@ def attitude_stage_step(s, t, y, qd, thrust, dhat):
 class PlantState(NamedTuple):
     """The plant stage's record: ``x`` (17,) true state; ``t`` (1,) s; ``dt`` (1,) RK4
     step (s); ``n`` (1,) int steps per tick; ``P``, ``P_nom`` packed true and nominal
-    parameters; ``motor`` the nominal motor model of ``d_true``; ``d_true`` (6,)."""
+    parameters; ``motor`` the nominal motor model of ``d_true``; ``d_true`` (6,); ``work``
+    (6, 17) scratch of the step (RK4 stages, the true derivative)."""
 
     x: np.ndarray
     t: np.ndarray
@@ -277,6 +278,7 @@ class PlantState(NamedTuple):
     P_nom: np.ndarray
     motor: MotorState
     d_true: np.ndarray
+    work: np.ndarray
 
 
 @njit(cache=True, inline='always')
@@ -285,9 +287,9 @@ def plant_step(s, app, cmd, wind):
     and ``wind`` (3,) world m/s, the nominal motor model driven by the commands
     ``cmd`` (4,), then ``d_true`` at the new state (``pipeline.PlantStage``)."""
     m = s.motor
-    rk4_n(s.x, app, wind, s.P, s.dt[0], s.n[0])
+    rk4_n_into(s.x, app, wind, s.P, s.dt[0], s.n[0], s.work)
     motor_lag_step(cmd, m.omega, m.c[0] != 0.0, m.c[1], m.c[2], m.c[3], m.c[4], m.u_eff)
-    lumped_disturbance_kernel(s.x, m.omega, wind, s.P, s.P_nom, s.d_true)
+    lumped_disturbance_into(s.x, m.omega, wind, s.P, s.P_nom, s.d_true, s.work[5])
     s.t[0] += s.n[0] * s.dt[0]
 
 

@@ -30,25 +30,23 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from aftdo_ros.core.rotation import euler_rates, quat_to_euler3, wrap
+from aftdo_ros.core.rotation import euler_rates_xyz, euler_xyzw, quat_to_euler3, wrap
 from aftdo_ros.core.plant.rotors import Allocator
 from .laws import FAM_CODE, channel_law, eso_states_step, gain_array
 
 
 @njit(cache=True, inline='always')
 def attitude_kernel(fam, dt, y, qd, thrust, dhat, gains, eta_state, integ, filt, pre, w_f,
-                    inertia, Binv, f_min, f_max, k_f, out):
+                    inertia, Binv, f_min, f_max, k_f, out, work):
     """One attitude step; ``filt`` (3, 2) command-filter state; ``pre`` (3, 4) ADRC's ESO
     states ``[z1 (rad), z2 (rad/s), initialised, u_prev (rad/s^2)]`` per Euler channel
-    (``u_prev`` the law's last output, every family); ``out`` (4,) rotor speeds."""
-    eta = np.empty(3)
-    quat_to_euler3(y[6:10], eta)
+    (``u_prev`` the law's last output, every family); ``out`` (4,) rotor speeds; ``work``
+    (6, 3) scratch."""
+    eta = euler_xyzw(y[6], y[7], y[8], y[9])
     w = y[10:13]
-    etad = np.empty(3)
-    euler_rates(eta, w, etad)
+    etad = euler_rates_xyz(eta[0], eta[1], w[0], w[1], w[2])
     # the law's Euler angles and rates: the loop's input, or (ADRC) its ESO states
-    eta_l = np.empty(3)
-    etad_l = np.empty(3)
+    eta_l, etad_l, rdd, e, ed, u = work[0], work[1], work[2], work[3], work[4], work[5]
     for i in range(3):
         eta_l[i] = eta[i]
         etad_l[i] = etad[i]
@@ -57,13 +55,11 @@ def attitude_kernel(fam, dt, y, qd, thrust, dhat, gains, eta_state, integ, filt,
                             True)
             eta_l[i] = pre[i, 0]
             etad_l[i] = pre[i, 1]
-    tgt = np.empty(3)
-    quat_to_euler3(qd, tgt)
+    tgt = euler_xyzw(qd[0], qd[1], qd[2], qd[3])
     nsub = int(math.ceil(dt / 0.001 - 1e-9))
     if nsub < 1:
         nsub = 1
     h = dt / nsub
-    rdd = np.empty(3)
     for i in range(3):
         t_i = filt[i, 0] + wrap(tgt[i] - filt[i, 0])
         for _ in range(nsub):
@@ -71,12 +67,9 @@ def attitude_kernel(fam, dt, y, qd, thrust, dhat, gains, eta_state, integ, filt,
             filt[i, 1] += h * xdd
             filt[i, 0] += h * filt[i, 1]
         rdd[i] = w_f * w_f * (t_i - filt[i, 0]) - 2.0 * w_f * filt[i, 1]
-    e = np.empty(3)
-    ed = np.empty(3)
     for i in range(3):
         e[i] = wrap(eta_l[i] - filt[i, 0])
         ed[i] = etad_l[i] - filt[i, 1]
-    u = np.empty(3)
     channel_law(fam, dt, e, ed, rdd, dhat, gains, eta_state, integ, u)
     for i in range(3):
         pre[i, 3] = u[i]
@@ -111,7 +104,7 @@ class AttitudeState(NamedTuple):
     ``[w_f (rad/s), f_min (N), f_max (N), k_f (N s^2)]``; ``init`` (1,) int (1 once the
     command filter started); ``gains`` (3, G); ``eta_state``, ``integ`` (3,) law state;
     ``filt`` (3, 2) command filter; ``pre`` (3, 4) ADRC's ESO states; ``inertia`` (3,) kg m^2;
-    ``Binv`` (4, 4); ``out`` (4,) rotor speeds (rad/s)."""
+    ``Binv`` (4, 4); ``out`` (4,) rotor speeds (rad/s); ``work`` (6, 3) scratch of the step."""
 
     fam: np.ndarray
     c: np.ndarray
@@ -124,6 +117,7 @@ class AttitudeState(NamedTuple):
     inertia: np.ndarray
     Binv: np.ndarray
     out: np.ndarray
+    work: np.ndarray
 
 
 @njit(cache=True, inline='always')
@@ -140,7 +134,7 @@ def attitude_step(s, dt, y, qd, thrust, dhat):
             filt[i, 1] = 0.0
         s.init[0] = 1
     attitude_kernel(s.fam[0], dt, y, qd, thrust, dhat, s.gains, s.eta_state, s.integ, s.filt,
-                    s.pre, s.c[0], s.inertia, s.Binv, s.c[1], s.c[2], s.c[3], s.out)
+                    s.pre, s.c[0], s.inertia, s.Binv, s.c[1], s.c[2], s.c[3], s.out, s.work)
 
 
 class AttitudeController:
@@ -179,7 +173,7 @@ class AttitudeController:
             np.array([self.fam], dtype=np.int64),
             np.array([self.w_f, self.f_min, self.f_max, self.k_f]),
             np.zeros(1, dtype=np.int64), self.gains, self.eta_state, self.integ, self.filt,
-            self.pre, self.inertia, self.Binv, self.out)
+            self.pre, self.inertia, self.Binv, self.out, np.zeros((6, 3)))
         self.reset()
 
     def reset(self) -> None:

@@ -30,7 +30,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from aftdo_ros.core.rotation import euler_to_quat4, quat_to_euler3
+from aftdo_ros.core.rotation import euler_to_quat4, euler_xyzw
 from .laws import FAM_CODE, channel_law, eso_states_step, gain_array
 
 
@@ -43,11 +43,11 @@ MODE_PF = (3.0, 3.0, 15.0)
 
 @njit(cache=True, inline='always')
 def position_kernel(fam, dt, y, pr, vr, ar, yaw_ref, dhat, gains, eta_state, integ,
-                    mass, g, tan_tilt, fT_max, out, pf, heading_free=False):
+                    mass, g, tan_tilt, fT_max, out, pf, work, heading_free=False):
     """One position-loop step. ``out`` (8,) <- ``[q_d(4), f_T, v(3)]``; ``pf`` (3, 3)
-    ADRC's ESO states ``[z1 (m), z2 (m/s), initialised]`` per axis (others: unused)."""
-    e = np.empty(3)
-    ed = np.empty(3)
+    ADRC's ESO states ``[z1 (m), z2 (m/s), initialised]`` per axis (others: unused);
+    ``work`` (3, 3) scratch."""
+    e, ed, v = work[0], work[1], work[2]
     for i in range(3):
         pm = y[i]
         vm = y[3 + i]
@@ -75,7 +75,6 @@ def position_kernel(fam, dt, y, pr, vr, ar, yaw_ref, dhat, gains, eta_state, int
             vm = pf[i, 1]
         e[i] = pm - pr[i]
         ed[i] = vm - vr[i]
-    v = np.empty(3)
     channel_law(fam, dt, e, ed, ar, dhat, gains, eta_state, integ, v)
     az = v[2] + g
     if az < 0.2 * g:
@@ -87,8 +86,7 @@ def position_kernel(fam, dt, y, pr, vr, ar, yaw_ref, dhat, gains, eta_state, int
         v[1] *= hmax / hxy
     v[2] = az - g
     fT = mass * math.sqrt(v[0] * v[0] + v[1] * v[1] + az * az)
-    eta = np.empty(3)
-    quat_to_euler3(y[6:10], eta)
+    eta = euler_xyzw(y[6], y[7], y[8], y[9])
     psi = yaw_ref if heading_free else eta[2]
     cp, sp = math.cos(psi), math.sin(psi)
     arg = mass * (v[0] * sp - v[1] * cp) / fT
@@ -98,10 +96,7 @@ def position_kernel(fam, dt, y, pr, vr, ar, yaw_ref, dhat, gains, eta_state, int
         arg = -1.0
     phi_d = math.asin(arg)
     theta_d = math.atan2(v[0] * cp + v[1] * sp, az)
-    q = np.empty(4)
-    euler_to_quat4(phi_d, theta_d, yaw_ref, q)
-    for i in range(4):
-        out[i] = q[i]
+    euler_to_quat4(phi_d, theta_d, yaw_ref, out)
     out[4] = min(fT, fT_max)
     out[5] = v[0]
     out[6] = v[1]
@@ -112,7 +107,8 @@ class PositionState(NamedTuple):
     """The position controller's record: ``fam`` (1,) int family code; ``c`` (4,)
     ``[mass (kg), g (m/s^2), tan_tilt, fT_max (N)]``; ``hf`` (1,) int heading-free flag;
     ``gains`` (3, G); ``eta_state``, ``integ`` (3,) law state; ``out`` (8,) ``[q_d (4)
-    xyzw, f_T (N), v (3) m/s^2]``; ``pf`` (3, 3) ADRC's ESO states."""
+    xyzw, f_T (N), v (3) m/s^2]``; ``pf`` (3, 3) ADRC's ESO states; ``work`` (3, 3) scratch
+    of the step."""
 
     fam: np.ndarray
     c: np.ndarray
@@ -122,6 +118,7 @@ class PositionState(NamedTuple):
     integ: np.ndarray
     out: np.ndarray
     pf: np.ndarray
+    work: np.ndarray
 
 
 @njit(cache=True, inline='always')
@@ -130,7 +127,7 @@ def position_step(s, dt, y, ref, dhat):
     a (3) m/s^2, yaw rad]`` world, ``dhat`` (>= 3,) world m/s^2 in 0:3."""
     position_kernel(s.fam[0], dt, y, ref[0:3], ref[3:6], ref[6:9], ref[9], dhat, s.gains,
                     s.eta_state, s.integ, s.c[0], s.c[1], s.c[2], s.c[3], s.out, s.pf,
-                    s.hf[0] != 0)
+                    s.work, s.hf[0] != 0)
 
 
 class PositionController:
@@ -167,7 +164,7 @@ class PositionController:
             np.array([self.fam], dtype=np.int64),
             np.array([self.mass, self.g, self.tan_tilt, self.fT_max]),
             np.zeros(1, dtype=np.int64), self.gains, self.eta_state, self.integ, self.out,
-            self.pf)
+            self.pf, np.zeros((3, 3)))
         self.reset()
 
     @property

@@ -24,7 +24,6 @@ The onset rule (:func:`onset_track`, :func:`onset_step`): a fit that falls from 
 healthy mean over the motor lag is decided at its first tick below the threshold.
 """
 from numba import njit
-import numpy as np
 
 
 @njit(cache=True, inline='always')
@@ -42,9 +41,10 @@ def lag_allowance(u_fast, u, GB, k_f, out):
     well. A lost rotor is commanded up and its opposite down (the controller fights
     the torque it leaves), which gives no allowance.
     """
-    e = np.empty(4)
-    for k in range(4):
-        e[k] = k_f * (u_fast[k] * u_fast[k] - u[k] * u[k])
+    e = (k_f * (u_fast[0] * u_fast[0] - u[0] * u[0]),
+         k_f * (u_fast[1] * u_fast[1] - u[1] * u[1]),
+         k_f * (u_fast[2] * u_fast[2] - u[2] * u[2]),
+         k_f * (u_fast[3] * u_fast[3] - u[3] * u[3]))
     for j in range(out.shape[0]):
         a = 0.0
         for k in range(4):

@@ -173,8 +173,8 @@ def isolation_params(cfg: dict | None) -> IsolationParams:
 
 
 @njit(cache=True, inline='always')
-def wrench_kernel(y, d, mass, inertia, out):
-    """Body wrench ``out = [f (N, body z), tau (3,) N m body]`` of a lumped disturbance.
+def wrench(y, d, mass, inertia):
+    """Body wrench ``(f (N, body z), tau (3) N m body)`` of a lumped disturbance ``d`` (6,).
 
     ``f = m (R e3) . d_p`` and ``tau = I W d_eta`` (module docstring); ``y``
     gives the attitude (quaternion body->world xyzw at 6:10).
@@ -183,10 +183,9 @@ def wrench_kernel(y, d, mass, inertia, out):
     b0 = 2.0 * (qx * qz + qy * qw)
     b1 = 2.0 * (qy * qz - qx * qw)
     b2 = 1.0 - 2.0 * (qx * qx + qy * qy)
-    out[0] = mass * (b0 * d[0] + b1 * d[1] + b2 * d[2])
     phi, th, _ = euler_xyzw(qx, qy, qz, qw)
-    out[1], out[2], out[3] = euler_torque(phi, th, inertia[0], inertia[1], inertia[2], d[3],
-                                          d[4], d[5])
+    t0, t1, t2 = euler_torque(phi, th, inertia[0], inertia[1], inertia[2], d[3], d[4], d[5])
+    return mass * (b0 * d[0] + b1 * d[1] + b2 * d[2]), t0, t1, t2
 
 
 @njit(cache=True, inline='always')
@@ -194,8 +193,7 @@ def effectiveness_kernel(y, d, u, Binv, mass, inertia, k_f, f_floor, a, raw, val
     """One tick of :class:`EffectivenessEstimator`, in place on ``raw``, ``value``
     (filtered, against the nominal model) and ``norm`` (``value`` over its largest
     entry when that is above 0.5, else ``value``)."""
-    w = np.empty(4)
-    wrench_kernel(y, d, mass, inertia, w)
+    w = wrench(y, d, mass, inertia)
     for i in range(4):
         dF = Binv[i, 0] * w[0] + Binv[i, 1] * w[1] + Binv[i, 2] * w[2] + Binv[i, 3] * w[3]
         F = k_f * (u[i] * u[i])
@@ -209,7 +207,7 @@ def effectiveness_kernel(y, d, u, Binv, mass, inertia, k_f, f_floor, a, raw, val
 
 @njit(cache=True, inline='always')
 def isolation_fit_kernel(y, x2, a_nom, u, cmd, x2_prev, flag, G, GB, hyp, mass, inertia,
-                         k_f, f_floor, dt, lag, om_fast, fit, fitm, w, allow):
+                         k_f, f_floor, dt, lag, om_fast, fit, fitm, w, allow, work):
     """One tick of the isolator's fits (module docstring), in place.
 
     ``x2_prev`` (6,) and ``flag`` (1,) int (1 once ``x2_prev`` holds a sample)
@@ -224,8 +222,8 @@ def isolation_fit_kernel(y, x2, a_nom, u, cmd, x2_prev, flag, G, GB, hyp, mass, 
     measured rate change alone, ``(x2_k - x2_{k-1}) / dt`` without ``a_nom``; ``w`` (4,)
     <- the residual wrench ``w_rho`` (N body z, N m body); ``allow`` (H,) <- the deficit
     a faster motor lag could fake (:func:`lag_allowance`), as a fraction of the
-    hypothesis' nominal thrust per rotor (0.0 where undefined). Returns False on the
-    first call.
+    hypothesis' nominal thrust per rotor (0.0 where undefined); ``work`` (3, >= 6) scratch.
+    Returns False on the first call.
     """
     if flag[0] == 0:
         for i in range(6):
@@ -238,20 +236,17 @@ def isolation_fit_kernel(y, x2, a_nom, u, cmd, x2_prev, flag, G, GB, hyp, mass, 
             fitm[j] = 1.0
             allow[j] = 0.0
         return False
-    rho = np.empty(6)
-    meas = np.empty(6)
+    meas, rho, u_fast = work[0], work[1], work[2]
     for i in range(6):
         meas[i] = (x2[i] - x2_prev[i]) / dt
         rho[i] = meas[i] - a_nom[i]
         x2_prev[i] = x2[i]
-    wm = np.empty(4)
-    wrench_kernel(y, meas, mass, inertia, wm)
-    wrench_kernel(y, rho, mass, inertia, w)
+    wm = wrench(y, meas, mass, inertia)
+    w[0], w[1], w[2], w[3] = wrench(y, rho, mass, inertia)
     if lag[0] < 0.0:
         for j in range(allow.shape[0]):
             allow[j] = 0.0
     else:
-        u_fast = np.empty(4)
         motor_lag_step(cmd, om_fast, True, lag[0], lag[1], lag[2], lag[3], u_fast)
         lag_allowance(u_fast, u, GB, k_f, allow)
     for j in range(fit.shape[0]):
@@ -311,7 +306,8 @@ class IsoState(NamedTuple):
     thrust, ``lag`` (4,) the fastest motor lag ``[decay, avg, omega_min (rad/s),
     omega_max (rad/s)]``, ``om_fast`` (4,) its rotor speeds (rad/s) and ``allow`` (H,)
     the last lag allowances (thrust fraction; :func:`lag_allowance`); ``onset`` (3, 4)
-    the onset rule's memory (mean, ticks below, mean before; :func:`onset_track`).
+    the onset rule's memory (mean, ticks below, mean before; :func:`onset_track`); ``work``
+    (3, 6) scratch of the fits.
     """
 
     c: np.ndarray
@@ -332,6 +328,7 @@ class IsoState(NamedTuple):
     om_fast: np.ndarray
     allow: np.ndarray
     onset: np.ndarray
+    work: np.ndarray
 
 
 @njit(cache=True, inline='always')
@@ -359,7 +356,7 @@ def isolation_step(s, t, y, x2, a_nom, u, cmd, paired):
         s.onset[2, :] = 0.0
     if not isolation_fit_kernel(y, x2, a_nom, u, cmd, s.x2_prev, s.flag, s.G, s.GB, s.hyp,
                                 c[1], s.inertia, c[2], c[3], c[0], s.lag, s.om_fast, fits,
-                                s.fitm, s.w, s.allow):
+                                s.fitm, s.w, s.allow, s.work):
         return -1
     if not math.isnan(c[6]) and t > c[6] + c[5]:
         return -1
@@ -483,7 +480,7 @@ class LossIsolator(_NominalVehicle):
             np.zeros(6), np.zeros(1, dtype=np.int64), np.ones(H), np.ones(4),
             np.zeros(H, dtype=np.int64), np.ones(H, dtype=np.int64), np.ones(H), np.zeros(4),
             np.ascontiguousarray(G @ self.B), self._fast_lag(params), np.zeros(4),
-            np.zeros(H), np.array([np.ones(4), np.zeros(4), np.zeros(4)]))
+            np.zeros(H), np.array([np.ones(4), np.zeros(4), np.zeros(4)]), np.zeros((3, 6)))
         self.G, self.hyp_idx, self.count = G, hyp_idx, self.record.count
         self.GB = self.record.GB
         self.x2_prev, self.flag = self.record.x2_prev, self.record.flag

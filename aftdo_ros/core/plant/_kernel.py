@@ -7,7 +7,8 @@ the packed parameter vector is built by ``quadrotor.pack_params``.
 
 Stable API (used by ``core/plant/lumped.py``): the ``P_*`` indices,
 ``_deriv(x, cmd, wind, P, out)`` (state derivative into ``out``) and
-``rk4_n(x, cmd, wind, P, dt, n)`` (in place).
+``rk4_n(x, cmd, wind, P, dt, n)`` (in place) and ``rk4_n_into`` (the same with a
+scratch array given: no allocation per call).
 """
 import math
 
@@ -72,11 +73,17 @@ def _deriv(x, cmd, wind, P, out):
 @numba.njit(cache=True, fastmath=False)
 def rk4_n(x, cmd, wind, P, dt, n):
     """Advance ``x`` (17,) in place by ``n`` RK4 steps of ``dt`` seconds."""
-    k1 = np.empty(17)
-    k2 = np.empty(17)
-    k3 = np.empty(17)
-    k4 = np.empty(17)
-    xt = np.empty(17)
+    rk4_n_into(x, cmd, wind, P, dt, n, np.empty((5, 17)))
+
+
+@numba.njit(cache=True, fastmath=False)
+def rk4_n_into(x, cmd, wind, P, dt, n, work):
+    """:func:`rk4_n` with a scratch ``work`` (>= 5, 17) given (overwritten)."""
+    k1 = work[0]
+    k2 = work[1]
+    k3 = work[2]
+    k4 = work[3]
+    xt = work[4]
     if P[P_TAU] <= 0.0:
         for i in range(4):
             x[13 + i] = min(max(cmd[i], P[P_WMIN]), P[P_WMAX])

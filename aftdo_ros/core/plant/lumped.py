@@ -14,7 +14,8 @@ a control tick stays cheap. The observers use the same nominal model
 - ``disturbance_kernel(x, u, wind, P, out)``: ``true_accel(x) - nominal(x, u)``.
 - ``lumped_disturbance_kernel(x, u, wind, P_true, P_nom, out)``: the same with the
   plant's parameters for the truth and the controllers' nominal ones for the model
-  (the benchmark's true lumped disturbance, see ``observers.model.MotorModel``).
+  (the benchmark's true lumped disturbance, see ``observers.model.MotorModel``);
+  ``lumped_disturbance_into`` the same with a scratch array given (no allocation).
 """
 import math
 
@@ -26,9 +27,11 @@ from aftdo_ros.core.plant._kernel import (P_G, P_IX, P_IY, P_IZ, P_KF, P_KM, P_M
 from aftdo_ros.core.rotation import euler_xyzw
 
 
-@njit(cache=True)
-def _euler_accel(q, w, wdot, out, off):
-    """``eta'' = d(W^-1)/dt w + W^-1 w'`` from quaternion q, body rates w and w'."""
+@njit(cache=True, inline='always')
+def _euler_terms(q, w):
+    """The terms of ``eta'' = d(W^-1)/dt w + W^-1 w'`` that depend only on the quaternion
+    ``q`` and the body rates ``w`` (rad/s): ``(d(W^-1)/dt w (3,) rad/s^2, sf tt, cf tt,
+    cf, sf, ct)`` (``f``, ``t`` roll and pitch, ``tt = tan t``), for :func:`_euler_accel`."""
     f, t, _ = euler_xyzw(q[0], q[1], q[2], q[3])
     cf, sf, ct, st = math.cos(f), math.sin(f), math.cos(t), math.sin(t)
     tt = st / ct
@@ -42,14 +45,22 @@ def _euler_accel(q, w, wdot, out, off):
     m12 = -cf * fd
     m21 = (cf * fd * ct + sf * st * td) * sec2
     m22 = (-sf * fd * ct + cf * st * td) * sec2
-    out[off + 0] = m01 * w[1] + m02 * w[2] + wdot[0] + sf * tt * wdot[1] + cf * tt * wdot[2]
-    out[off + 1] = m11 * w[1] + m12 * w[2] + cf * wdot[1] - sf * wdot[2]
-    out[off + 2] = m21 * w[1] + m22 * w[2] + (sf * wdot[1] + cf * wdot[2]) / ct
+    return (m01 * w[1] + m02 * w[2], m11 * w[1] + m12 * w[2], m21 * w[1] + m22 * w[2],
+            sf * tt, cf * tt, cf, sf, ct)
 
 
-@njit(cache=True)
-def nominal_kernel(y, u, P, out):
-    """Nominal accelerations (6,) into ``out`` for state ``y`` and command ``u``."""
+@njit(cache=True, inline='always')
+def _euler_accel(e, wd0, wd1, wd2):
+    """``eta''`` (3 floats, rad/s^2) from the terms ``e`` of :func:`_euler_terms` and the
+    body angular acceleration ``w' = (wd0, wd1, wd2)`` (rad/s^2)."""
+    return (e[0] + wd0 + e[3] * wd1 + e[4] * wd2, e[1] + e[5] * wd1 - e[6] * wd2,
+            e[2] + (e[6] * wd1 + e[5] * wd2) / e[7])
+
+
+@njit(cache=True, inline='always')
+def _nominal_parts(y, u, P):
+    """The nominal world acceleration (3 floats, m/s^2, gravity included) and body
+    angular acceleration ``w'`` (3 floats, rad/s^2) of state ``y`` and speeds ``u``."""
     kf = P[P_KF]
     fT = 0.0
     tx = 0.0
@@ -63,16 +74,19 @@ def nominal_kernel(y, u, P, out):
         tz -= P[P_S + i] * P[P_KM] * u[i] * u[i]
     qx, qy, qz, qw = y[6], y[7], y[8], y[9]
     m = P[P_M]
-    out[0] = 2.0 * (qx * qz + qy * qw) * fT / m
-    out[1] = 2.0 * (qy * qz - qx * qw) * fT / m
-    out[2] = (1.0 - 2.0 * (qx * qx + qy * qy)) * fT / m - P[P_G]
     p, q, r = y[10], y[11], y[12]
     ix, iy, iz = P[P_IX], P[P_IY], P[P_IZ]
-    wdot = np.empty(3)
-    wdot[0] = (tx - (q * iz * r - r * iy * q)) / ix
-    wdot[1] = (ty - (r * ix * p - p * iz * r)) / iy
-    wdot[2] = (tz - (p * iy * q - q * ix * p)) / iz
-    _euler_accel(y[6:10], y[10:13], wdot, out, 3)
+    return (2.0 * (qx * qz + qy * qw) * fT / m, 2.0 * (qy * qz - qx * qw) * fT / m,
+            (1.0 - 2.0 * (qx * qx + qy * qy)) * fT / m - P[P_G],
+            (tx - (q * iz * r - r * iy * q)) / ix, (ty - (r * ix * p - p * iz * r)) / iy,
+            (tz - (p * iy * q - q * ix * p)) / iz)
+
+
+@njit(cache=True)
+def nominal_kernel(y, u, P, out):
+    """Nominal accelerations (6,) into ``out`` for state ``y`` and command ``u``."""
+    out[0], out[1], out[2], wd0, wd1, wd2 = _nominal_parts(y, u, P)
+    out[3], out[4], out[5] = _euler_accel(_euler_terms(y[6:10], y[10:13]), wd0, wd1, wd2)
 
 
 @njit(cache=True, inline='always')
@@ -80,16 +94,24 @@ def lumped_disturbance_kernel(x, u, wind, P_true, P_nom, out):
     """True lumped disturbance (6,) into ``out``: the true acceleration of ``x``
     (plant ``P_true``, actual rotor speeds ``x[13:17]``, ``wind``) minus the nominal
     model (``P_nom``) on the true state with rotor speeds ``u``."""
-    xd = np.empty(17)
+    lumped_disturbance_into(x, u, wind, P_true, P_nom, out, np.empty(17))
+
+
+@njit(cache=True, inline='always')
+def lumped_disturbance_into(x, u, wind, P_true, P_nom, out, xd):
+    """:func:`lumped_disturbance_kernel` with a scratch ``xd`` (17,) given (overwritten
+    with the true state derivative)."""
     _deriv(x, x[13:17], wind, P_true, xd)
-    nom = np.empty(6)
-    nominal_kernel(x, u, P_nom, nom)
-    out[0] = xd[3] - nom[0]
-    out[1] = xd[4] - nom[1]
-    out[2] = xd[5] - nom[2]
-    _euler_accel(x[6:10], x[10:13], xd[10:13], out, 3)
-    for i in range(3):
-        out[3 + i] -= nom[3 + i]
+    n0, n1, n2, wd0, wd1, wd2 = _nominal_parts(x, u, P_nom)
+    e = _euler_terms(x[6:10], x[10:13])
+    t0, t1, t2 = _euler_accel(e, xd[10], xd[11], xd[12])
+    m0, m1, m2 = _euler_accel(e, wd0, wd1, wd2)
+    out[0] = xd[3] - n0
+    out[1] = xd[4] - n1
+    out[2] = xd[5] - n2
+    out[3] = t0 - m0
+    out[4] = t1 - m1
+    out[5] = t2 - m2
 
 
 @njit(cache=True)
