@@ -173,17 +173,17 @@ def isolation_params(cfg: dict | None) -> IsolationParams:
 
 
 @njit(cache=True, inline='always')
-def wrench(y, d, mass, inertia):
+def wrench(y, d, mass, inertia, phi, th):
     """Body wrench ``(f (N, body z), tau (3) N m body)`` of a lumped disturbance ``d`` (6,).
 
     ``f = m (R e3) . d_p`` and ``tau = I W d_eta`` (module docstring); ``y``
-    gives the attitude (quaternion body->world xyzw at 6:10).
+    gives the attitude (quaternion body->world xyzw at 6:10), ``phi``, ``th`` its roll
+    and pitch (rad, ``rotation.euler_xyzw``).
     """
     qx, qy, qz, qw = y[6], y[7], y[8], y[9]
     b0 = 2.0 * (qx * qz + qy * qw)
     b1 = 2.0 * (qy * qz - qx * qw)
     b2 = 1.0 - 2.0 * (qx * qx + qy * qy)
-    phi, th, _ = euler_xyzw(qx, qy, qz, qw)
     t0, t1, t2 = euler_torque(phi, th, inertia[0], inertia[1], inertia[2], d[3], d[4], d[5])
     return mass * (b0 * d[0] + b1 * d[1] + b2 * d[2]), t0, t1, t2
 
@@ -193,7 +193,8 @@ def effectiveness_kernel(y, d, u, Binv, mass, inertia, k_f, f_floor, a, raw, val
     """One tick of :class:`EffectivenessEstimator`, in place on ``raw``, ``value``
     (filtered, against the nominal model) and ``norm`` (``value`` over its largest
     entry when that is above 0.5, else ``value``)."""
-    w = wrench(y, d, mass, inertia)
+    phi, th, _ = euler_xyzw(y[6], y[7], y[8], y[9])
+    w = wrench(y, d, mass, inertia, phi, th)
     for i in range(4):
         dF = Binv[i, 0] * w[0] + Binv[i, 1] * w[1] + Binv[i, 2] * w[2] + Binv[i, 3] * w[3]
         F = k_f * (u[i] * u[i])
@@ -241,8 +242,9 @@ def isolation_fit_kernel(y, x2, a_nom, u, cmd, x2_prev, flag, G, GB, hyp, mass, 
         meas[i] = (x2[i] - x2_prev[i]) / dt
         rho[i] = meas[i] - a_nom[i]
         x2_prev[i] = x2[i]
-    wm = wrench(y, meas, mass, inertia)
-    w[0], w[1], w[2], w[3] = wrench(y, rho, mass, inertia)
+    phi, th, _ = euler_xyzw(y[6], y[7], y[8], y[9])
+    wm = wrench(y, meas, mass, inertia, phi, th)
+    w[0], w[1], w[2], w[3] = wrench(y, rho, mass, inertia, phi, th)
     if lag[0] < 0.0:
         for j in range(allow.shape[0]):
             allow[j] = 0.0

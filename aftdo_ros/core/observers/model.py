@@ -15,7 +15,7 @@ import math
 from numba import njit
 import numpy as np
 
-from aftdo_ros.core.plant.lumped import nominal_kernel
+from aftdo_ros.core.plant.lumped import nominal_at
 from aftdo_ros.core.rotation import euler_rates_xyz, euler_xyzw
 
 
@@ -103,4 +103,4 @@ def observer_inputs(y, u, omega_m, use_model, decay, avg, w_lo, w_hi, P, u_eff, 
     """
     motor_lag_step(u, omega_m, use_model, decay, avg, w_lo, w_hi, u_eff)
     measured_channels(y, x1, x2)
-    nominal_kernel(y, u_eff, P, a)
+    nominal_at(y, u_eff, P, x1[3], x1[4], a)

@@ -8,7 +8,8 @@ a control tick stays cheap. The observers use the same nominal model
 (``observers.model``), so ``d_hat`` estimates exactly this ``d``:
 
 - ``nominal_kernel(y, u, P, out)``: ``[p''_nom (world m/s^2), eta''_nom (rad/s^2)]``
-  with commanded rotor speeds ``u`` (post-saturation, pre-fault):
+  with commanded rotor speeds ``u`` (post-saturation, pre-fault; ``nominal_at`` the
+  same with the Euler angles of ``y`` given):
   ``p''_nom = R e3 k_f sum(u^2)/m - g e3``,
   ``eta''_nom = d(W^-1)/dt w + W^-1 I^-1 (tau(u) - w x I w)``.
 - ``disturbance_kernel(x, u, wind, P, out)``: ``true_accel(x) - nominal(x, u)``.
@@ -28,11 +29,10 @@ from aftdo_ros.core.rotation import euler_xyzw
 
 
 @njit(cache=True, inline='always')
-def _euler_terms(q, w):
-    """The terms of ``eta'' = d(W^-1)/dt w + W^-1 w'`` that depend only on the quaternion
-    ``q`` and the body rates ``w`` (rad/s): ``(d(W^-1)/dt w (3,) rad/s^2, sf tt, cf tt,
-    cf, sf, ct)`` (``f``, ``t`` roll and pitch, ``tt = tan t``), for :func:`_euler_accel`."""
-    f, t, _ = euler_xyzw(q[0], q[1], q[2], q[3])
+def _euler_terms(f, t, w):
+    """The terms of ``eta'' = d(W^-1)/dt w + W^-1 w'`` that depend only on the roll ``f``
+    and pitch ``t`` (rad) and the body rates ``w`` (rad/s): ``(d(W^-1)/dt w (3,) rad/s^2,
+    sf tt, cf tt, cf, sf, ct)`` (``tt = tan t``), for :func:`_euler_accel`."""
     cf, sf, ct, st = math.cos(f), math.sin(f), math.cos(t), math.sin(t)
     tt = st / ct
     # Euler rates
@@ -85,8 +85,16 @@ def _nominal_parts(y, u, P):
 @njit(cache=True)
 def nominal_kernel(y, u, P, out):
     """Nominal accelerations (6,) into ``out`` for state ``y`` and command ``u``."""
+    f, t, _ = euler_xyzw(y[6], y[7], y[8], y[9])
+    nominal_at(y, u, P, f, t, out)
+
+
+@njit(cache=True, inline='always')
+def nominal_at(y, u, P, f, t, out):
+    """:func:`nominal_kernel` with the roll ``f`` and pitch ``t`` (rad) of ``y``'s
+    quaternion given (``rotation.euler_xyzw``)."""
     out[0], out[1], out[2], wd0, wd1, wd2 = _nominal_parts(y, u, P)
-    out[3], out[4], out[5] = _euler_accel(_euler_terms(y[6:10], y[10:13]), wd0, wd1, wd2)
+    out[3], out[4], out[5] = _euler_accel(_euler_terms(f, t, y[10:13]), wd0, wd1, wd2)
 
 
 @njit(cache=True, inline='always')
@@ -103,7 +111,8 @@ def lumped_disturbance_into(x, u, wind, P_true, P_nom, out, xd):
     with the true state derivative)."""
     _deriv(x, x[13:17], wind, P_true, xd)
     n0, n1, n2, wd0, wd1, wd2 = _nominal_parts(x, u, P_nom)
-    e = _euler_terms(x[6:10], x[10:13])
+    f, t, _ = euler_xyzw(x[6], x[7], x[8], x[9])
+    e = _euler_terms(f, t, x[10:13])
     t0, t1, t2 = _euler_accel(e, xd[10], xd[11], xd[12])
     m0, m1, m2 = _euler_accel(e, wd0, wd1, wd2)
     out[0] = xd[3] - n0
