@@ -166,7 +166,7 @@ def gain_array(loop: str, family: str, overrides: dict | None = None,
             raise ConfigError(f'{where}.{key}: must be > 0')
     if family == 'smc_robust':
         g['eta'] = g['eta_robust']
-    scalar = {k: float(np.mean(v)) for k, v in g.items()}
+    scalar = {k: float(v) if np.ndim(v) == 0 else float(np.mean(v)) for k, v in g.items()}
     wc = loop_bandwidth(scalar)
     g.setdefault('w_c', wc)
     w = np.asarray(g['w_c'], dtype=float)

@@ -80,13 +80,14 @@ class ShaperState(NamedTuple):
     ``buf`` (N, 9) its last N ticks (the moving average); ``flag`` (3,) int
     ``[started, locked, next row of buf]``; ``yaw`` (5,) the yaw profile ``[yaw
     (rad), rate (rad/s), acceleration (rad/s^2), the last raw yaw (rad), locked
-    (0/1)]``."""
+    (0/1)]``; ``work`` (4, 9) scratch of a tick."""
 
     lim: np.ndarray
     x: np.ndarray
     buf: np.ndarray
     flag: np.ndarray
     yaw: np.ndarray
+    work: np.ndarray
 
 
 def shaper_limits(params, tilt_max_deg: float, share: float = SHARE) -> np.ndarray:
@@ -145,16 +146,17 @@ def new_shaper(limits, n_avg: int = 1, yaw=(math.inf, math.inf)) -> ShaperState:
     ``n_avg`` ticks, not started."""
     lim = np.concatenate([np.asarray(limits, dtype=float)[:4], np.asarray(yaw, dtype=float)])
     return ShaperState(lim, np.zeros(9), np.zeros((max(1, int(n_avg)), 9)),
-                       np.zeros(3, dtype=np.int64), np.zeros(5))
+                       np.zeros(3, dtype=np.int64), np.zeros(5), np.zeros((4, 9)))
 
 
 @njit(cache=True, inline='always')
-def _group(x, raw, i0, n, V, A, T):
+def _group(x, raw, i0, n, V, A, T, work):
     """Shape the axes ``i0 .. i0 + n - 1`` (the horizontal pair or z) of one tick.
 
     ``x`` (9,) the shaped state predicted to this tick (``[p, v]`` in 0:6), ``raw``
     (9,) ``[p, v, a]``; writes the shaped acceleration into ``x[6 + i0 + j]``; an
-    axis group without a limit (``A`` not finite or <= 0) takes the raw reference."""
+    axis group without a limit (``A`` not finite or <= 0) takes the raw reference;
+    ``work`` (2, >= 3) scratch."""
     if not (A > 0.0 and A < math.inf):
         for j in range(n):
             for m in (0, 3, 6):
@@ -167,7 +169,9 @@ def _group(x, raw, i0, n, V, A, T):
     d = math.sqrt(d)
     # unit vector toward the target, speed toward it u, velocity across it
     u = 0.0
-    dirn = np.zeros(3)
+    dirn, acc = work[0], work[1]
+    for j in range(n):
+        dirn[j] = 0.0
     if d > 0.0:
         for j in range(n):
             dirn[j] = (raw[i0 + j] - x[i0 + j]) / d
@@ -186,7 +190,6 @@ def _group(x, raw, i0, n, V, A, T):
             w = -A * T / 2.0 - math.sqrt(-arg)
     if V > 0.0 and w > V:
         w = V
-    acc = np.zeros(3)
     norm = 0.0
     for j in range(n):
         ev = x[3 + i0 + j] - raw[3 + i0 + j]
@@ -248,11 +251,13 @@ def yaw_step(s, T, raw_yaw):
     # the profile predicted to this tick, then the braking-curve step toward the raw yaw
     yaw = y[0] + T * y[1] + 0.5 * T * T * y[2]
     rate = y[1] + T * y[2]
-    tmp = np.zeros(9)
-    ref = np.zeros(9)
+    tmp, ref = s.work[2], s.work[3]
+    for i in range(9):
+        tmp[i] = 0.0
+        ref[i] = 0.0
     tmp[0], tmp[3] = 0.0, rate
     ref[0], ref[3] = _wrap(raw_yaw - yaw), r_raw
-    _group(tmp, ref, 0, 1, W, B, T)
+    _group(tmp, ref, 0, 1, W, B, T, s.work)
     y[0], y[1], y[2] = _wrap(yaw), rate, tmp[6]
     if abs(ref[0]) <= TOL_LOCK and abs(rate - r_raw) <= TOL_LOCK:
         y[0], y[1], y[2], y[4] = raw_yaw, r_raw, 0.0, 1.0
@@ -292,8 +297,8 @@ def shape_step(s, T, raw, out):
             _hold(s, raw, out)
             return
         s.flag[1] = 0
-    _group(x, raw, 0, 2, s.lim[0], s.lim[2], T)
-    _group(x, raw, 2, 1, s.lim[1], s.lim[3], T)
+    _group(x, raw, 0, 2, s.lim[0], s.lim[2], T, s.work)
+    _group(x, raw, 2, 1, s.lim[1], s.lim[3], T, s.work)
     # the moving average of the last n ticks
     j = s.flag[2]
     for i in range(9):
