@@ -73,7 +73,7 @@ def saturation_tol(w_hi: float) -> float:
     return SATURATION_TOL * max(abs(w_hi), 1.0)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def crash_code(x, ground_z):
     """Crash test of the true state ``x`` (17,): 3 non-finite, 1 tilt > 90 deg, 2 below
     ``ground_z`` (m), 0 none."""

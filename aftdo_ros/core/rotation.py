@@ -78,17 +78,17 @@ def _to_world_xyz(x, y, z, w, a, b, c):
 
 
 #: numba forms of the scalar kernels (same source).
-euler_xyzw = njit(cache=True)(_euler_xyzw)
-euler_rates_xyz = njit(cache=True)(_euler_rates_xyz)
-euler_torque = njit(cache=True)(_euler_torque)
+euler_xyzw = njit(cache=True, inline='always')(_euler_xyzw)
+euler_rates_xyz = njit(cache=True, inline='always')(_euler_rates_xyz)
+euler_torque = njit(cache=True, inline='always')(_euler_torque)
 #: The scalar kernels as plain Python (numpy-side callers; no compile).
 euler_xyzw_py = _euler_xyzw
 euler_torque_py = _euler_torque
 #: The world <-> body rotation of a vector: numba forms and plain Python (the
 #: odometry messages, ``messages.py``); the same bits (IEEE products and sums in
 #: the same order, no fused multiply-add).
-to_body_xyz = njit(cache=True)(_to_body_xyz)
-to_world_xyz = njit(cache=True)(_to_world_xyz)
+to_body_xyz = njit(cache=True, inline='always')(_to_body_xyz)
+to_world_xyz = njit(cache=True, inline='always')(_to_world_xyz)
 to_body_xyz_py = _to_body_xyz
 to_world_xyz_py = _to_world_xyz
 
@@ -99,7 +99,7 @@ def quat_to_euler3(q, out):
     out[0], out[1], out[2] = euler_xyzw(q[0], q[1], q[2], q[3])
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def euler_to_quat4(f, t, p, out):
     """Quaternion [x, y, z, w] (with ``w >= 0``) of ZYX Euler angles (rad) into ``out`` (4,)."""
     cf, sf = math.cos(0.5 * f), math.sin(0.5 * f)
@@ -120,7 +120,7 @@ def euler_rates(eta, w, out):
     out[0], out[1], out[2] = euler_rates_xyz(eta[0], eta[1], w[0], w[1], w[2])
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def wrap(a):
     """Wrap an angle (rad) to [-pi, pi)."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi

@@ -20,10 +20,14 @@ stage (pipeline.py)     record                   step
 ``PlantStage``          :class:`PlantState`      :func:`plant_step`
 ======================  =======================  ===================================
 
-The steps, and the kernels they call once per tick, are inlined into their
-compiled callers (``inline='always'``): as separate compiled calls taking
-records (all their arrays) the compiled loop ran about 1.4x slower than one
-taking the arrays (``aftdo bench sim``; the cost is a longer first compile).
+The steps, and the kernels they call every tick (the RK4 derivative, the
+control laws, the scalar rotation kernels), are inlined into their compiled
+callers (``inline='always'``): a separate compiled call passes every array
+as its pointer, shape and strides, and as separate calls taking records the
+compiled loop ran about 1.4x slower (``aftdo bench sim``); the RK4 derivative
+alone as a call cost about 15 % (``bench/sim_speed_ab.py``). The steps
+allocate nothing per tick: scratch arrays live in the records (``work``) and
+small vectors are scalar tuples. The cost is a longer first compile.
 
 The stage objects of :mod:`aftdo_ros.core.pipeline` (what the nodes and the
 stage loop of ``simulator.simulate`` call) and the compiled loop

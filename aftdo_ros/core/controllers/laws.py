@@ -180,7 +180,7 @@ def gain_array(loop: str, family: str, overrides: dict | None = None,
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def channel_law(fam, dt, e, ed, rdd, dhat, gains, eta_state, integ, out):
     """Commanded accelerations ``out`` (3,) of one loop; updates the adaptive
     switching gain ``eta_state`` (3,) and the PID integrator ``integ`` (3,)."""
@@ -223,7 +223,7 @@ def channel_law(fam, dt, e, ed, rdd, dhat, gains, eta_state, integ, out):
                   - k * s - et * sat(s / phi))
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def eso_states_step(dt, y1, y2, acc, w_o, p, angle):
     """One step of ADRC's ESO states ``z1, z2`` of one channel, in place on ``p`` (>= 3,)
     ``[z1, z2, initialised]``: predict with the acceleration ``acc`` = the law's last

@@ -20,7 +20,7 @@ In the linear region (``|e| < eps`` and ``|s| < phi``) the closed loop is
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def sat(x):
     """Saturation ``clip(x, -1, 1)``."""
     if x > 1.0:
@@ -30,7 +30,7 @@ def sat(x):
     return x
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def beta(e, a, eps):
     """Singularity-free power term ``beta(e)`` (units of ``e``^a)."""
     ae = abs(e)
@@ -42,7 +42,7 @@ def beta(e, a, eps):
     return r1 * e + r2 * sg * e * e
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def dbeta(e, a, eps):
     """Derivative ``d beta / d e`` (bounded; continuous at ``|e| = eps``)."""
     ae = abs(e)

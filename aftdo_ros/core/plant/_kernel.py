@@ -21,7 +21,7 @@ P_KT, P_KR, P_KW, P_RX, P_RY, P_S = 11, 14, 17, 20, 24, 28
 P_LEN = 32
 
 
-@numba.njit(cache=True, fastmath=False)
+@numba.njit(cache=True, fastmath=False, inline='always')
 def _deriv(x, cmd, wind, P, out):
     m = P[P_M]
     vx, vy, vz = x[3], x[4], x[5]
@@ -76,7 +76,7 @@ def rk4_n(x, cmd, wind, P, dt, n):
     rk4_n_into(x, cmd, wind, P, dt, n, np.empty((5, 17)))
 
 
-@numba.njit(cache=True, fastmath=False)
+@numba.njit(cache=True, fastmath=False, inline='always')
 def rk4_n_into(x, cmd, wind, P, dt, n, work):
     """:func:`rk4_n` with a scratch ``work`` (>= 5, 17) given (overwritten)."""
     k1 = work[0]
