@@ -93,18 +93,23 @@ def drain_probe(probe, res, probed: Sequence[str], timeout: float = 30.0) -> Non
         time.sleep(0.05)
 
 
-def iter_mcap(folder: Path) -> Iterator[Tuple[str, str, int, object]]:
+def iter_mcap(folder: Path, topics: Optional[Sequence[str]] = None
+              ) -> Iterator[Tuple[str, str, int, object]]:
     """Yield ``(topic, schema name, log_time_ns, decoded message)`` of every message.
 
     Reader: ``mcap`` + ``mcap_ros2.decoder.DecoderFactory``, each file of
-    ``metadata.yaml``'s ``relative_file_paths`` in log-time order.
+    ``metadata.yaml``'s ``relative_file_paths`` in log-time order. ``topics``
+    (fully qualified names): only the messages of these topics, the others are
+    neither read nor decoded (a pass over a few topics of a long bag).
     """
     folder = Path(folder)
     meta = bag_metadata(folder)
+    wanted = None if topics is None else list(topics)
     for rel in meta['relative_file_paths']:
         with open(folder / rel, 'rb') as fh:
             reader = make_reader(fh, decoder_factories=[DecoderFactory()])
-            for schema, ch, msg, dec in reader.iter_decoded_messages(log_time_order=True):
+            for schema, ch, msg, dec in reader.iter_decoded_messages(topics=wanted,
+                                                                     log_time_order=True):
                 yield ch.topic, schema.name, msg.log_time, dec
 
 
@@ -114,8 +119,10 @@ def bag_metadata(folder: Path) -> dict:
     return yaml.safe_load(text)['rosbag2_bagfile_information']
 
 
-def bag_messages(folder: Path) -> Tuple[dict, Dict[str, list]]:
-    """Decode every message of a bag folder with mcap + mcap_ros2.
+def bag_messages(folder: Path, topics: Optional[Sequence[str]] = None
+                 ) -> Tuple[dict, Dict[str, list]]:
+    """Decode every message of a bag folder with mcap + mcap_ros2 (``topics``: only
+    theirs, :func:`iter_mcap`).
 
     Returns
     -------
@@ -125,7 +132,7 @@ def bag_messages(folder: Path) -> Tuple[dict, Dict[str, list]]:
         ``{topic: [(log_time_ns, decoded message), ...]}`` in log-time order.
     """
     out = {}
-    for topic, _schema, log_ns, dec in iter_mcap(folder):
+    for topic, _schema, log_ns, dec in iter_mcap(folder, topics):
         out.setdefault(topic, []).append((log_ns, dec))
     return bag_metadata(folder), out
 

@@ -157,7 +157,8 @@ def test_fault_from_a_second_shell_finds_the_run(tmp_path):
     summary = json.loads(stdout)
     assert summary['domain_id'] == domain and summary['namespace'] == '/uav7'
     assert summary['exit_code'] in (0, 3), stderr      # half a rotor may cost the hover
-    _meta, msgs = graph_util.bag_messages(out / 'bag')
+    _meta, msgs = graph_util.bag_messages(out / 'bag', [
+        f'/uav7/{t}' for t in ('fault/active', 'sim/odom', 'control/motor_cmd', 'sim/motor_cmd')])
     active = [json.loads(m.data) for _t, m in msgs['/uav7/fault/active']]
     applied = [a for a in active if any(f.get('id') == 'half' for f in a['faults'])]
     assert applied, active

@@ -144,7 +144,7 @@ def test_loss_of_control_ends_the_run_like_the_offline_simulator(lost_flight):
     assert loc['reason'] == off.loss_of_control['reason']
     assert loc['time_s'] == pytest.approx(off.loss_of_control['time_s'], abs=1e-9)
     odom = sorted((m.header.stamp.sec * 10**9 + m.header.stamp.nanosec, m.pose.pose.position.z)
-                  for topic, _s, _t, m in graph_util.iter_mcap(out / 'bag')
+                  for topic, _s, _t, m in graph_util.iter_mcap(out / 'bag', ['/sim/odom'])
                   if topic == '/sim/odom')
     np.testing.assert_array_equal([t for t, _z in odom], np.arange(len(odom)) * 4_000_000)
     z = np.array([z for _t, z in odom])

@@ -125,7 +125,8 @@ def test_running_graph_publishes_frames_and_the_bag_holds_them(tmp_path):
     # recorded as published, not derived from the odometry by the recorder
     assert 'aftdo.tf_written' not in meta.get('custom_data', {})
     true_tf, measured, static, joint_states, speeds = [], [], [], [], []
-    for name, _schema, _log, msg in iter_mcap(bag):
+    for name, _schema, _log, msg in iter_mcap(bag, ['/tf', '/tf_static', '/joint_states',
+                                                    '/sim/rotor_speed', '/robot_description']):
         if name == '/tf':
             children = [t.child_frame_id for t in msg.transforms]
             if children[0] == 'base_link':

@@ -342,7 +342,7 @@ def _check_shared(run, off, sc, composed: bool) -> None:
     # the run names its estimator (run/info in the bag), the bag holds every estimate
     # and the mode switches of the offline run
     bag = {'/run/info': [], '/estimator/odom': [], '/control/mode': []}
-    for topic, _schema, _t, msg in graph_util.iter_mcap(res.bag):
+    for topic, _schema, _t, msg in graph_util.iter_mcap(res.bag, list(bag)):
         if topic in bag:
             bag[topic].append(msg)
     assert json.loads(bag['/run/info'][0].data)['estimator'] == 'shared'

@@ -121,7 +121,8 @@ def _check_flight(graph, duration: float):
         assert 'sim_node' in argv
     assert 'position_node' not in graph.stats() and 'attitude_node' not in graph.stats()
     bag = graph.out / 'bag'
-    info = json.loads(next(m.data for n, _s, _l, m in iter_mcap(bag) if n == '/run/info'))
+    info = json.loads(next(m.data for n, _s, _l, m in iter_mcap(bag, ['/run/info'])
+                           if n == '/run/info'))
     assert info['controller'] == 'external'
     run = load_run(bag)
     m = compute_metrics(run)

@@ -106,16 +106,14 @@ def check_diagnostics(res, readers) -> dict:
 
 def odom_stamps_and_log_times(bag):
     """Yield ``(header stamp ns, log time ns)`` of every recorded ``/sim/odom``."""
-    for name, _schema, log, msg in iter_mcap(bag):
-        if name == '/sim/odom':
-            yield msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec, log
+    for _name, _schema, log, msg in iter_mcap(bag, ['/sim/odom']):
+        yield msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec, log
 
 
 def iter_decoded(bag, topic):
-    """Yield the decoded messages of ``topic`` (mcap + mcap_ros2)."""
-    for name, _schema, _log, msg in iter_mcap(bag):
-        if name == topic:
-            yield msg
+    """Yield the decoded messages of ``topic`` (mcap + mcap_ros2; only ``topic`` is read)."""
+    for _name, _schema, _log, msg in iter_mcap(bag, [topic]):
+        yield msg
 
 
 def read_both(bag, keep: bool):

@@ -198,7 +198,9 @@ def test_aftdo_goto_moves_the_vehicle_in_a_realtime_run(tmp_path):
     bag = graph.out / 'bag'
     goals, status, refs, odom = [], [], [], []
     epoch = None
-    for name, _s, _log, msg in iter_mcap(bag):
+    for name, _s, _log, msg in iter_mcap(bag, ['/run/info', '/control/goal',
+                                               '/control/goal_status', '/control/reference',
+                                               '/sim/odom']):
         if name == '/run/info':
             epoch = json.loads(msg.data)['stamp_epoch_ns']
         elif name == '/control/goal':
