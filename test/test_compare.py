@@ -137,11 +137,14 @@ def test_compare_preset_override(tmp_path, capsys):
 @pytest.mark.ros
 @pytest.mark.slow
 def test_analyze_run_bag_equals_sim_bag(tmp_path, capsys):
-    """`aftdo analyze` on the bags of `aftdo run` and of `aftdo sim --out`: same within 1 %."""
+    """`aftdo analyze` on the bags of `aftdo run` and of `aftdo sim --out`: same within 1 %.
+
+    The run is composed (``--compose``: the same messages bit for bit as separate
+    processes, test_graph_lockstep.py)."""
     scen = early_fault_scenario(tmp_path, t_f=2.0)
     run_dir = tmp_path / 'run'
     rc = cli.main(['run', str(scen), '--controller', 'adrc', '--duration', '4.0',
-                   '--out', str(run_dir), '--timeout', '120'])
+                   '--out', str(run_dir), '--timeout', '120', '--compose'])
     assert rc == 0, capsys.readouterr().err
     sim_bag = tmp_path / 'simbag'
     assert cli.main(['sim', str(scen), '--controller', 'adrc', '--duration', '4.0',

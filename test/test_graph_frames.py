@@ -3,7 +3,10 @@
 A short lockstep run of paper_b: while it flies, an rclpy node of this test
 lists the graph's topics (``ros2 topic list``) and takes the latched URDF;
 after it, the bag holds the live /tf (not derived by the recorder), the
-static joints and the rotor angles integrated from ``sim/rotor_speed``.
+static joints and the rotor angles integrated from ``sim/rotor_speed``. The
+graph is the composed one (``compose=True``: the same node names, topics and
+publishers seen from outside, test_graph_lockstep.py); the recorder is a
+process of its own.
 """
 import math
 import time
@@ -99,7 +102,8 @@ def _wait_topics_and_urdf(graph, want, timeout=120.0):
 def test_running_graph_publishes_frames_and_the_bag_holds_them(tmp_path):
     cfg = launcher.GraphConfig(scenario='paper_b', controller='aftdo', mode='lockstep',
                                out=str(tmp_path / 'run'), duration=DURATION,
-                               domain_id=graph_util.fresh_domain(), record=True)
+                               domain_id=graph_util.fresh_domain(), record=True,
+                               compose=True)
     graph = launcher.Graph(cfg)
     want = {'/tf', '/tf_static', '/robot_description', '/joint_states'}
     try:

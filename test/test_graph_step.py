@@ -3,7 +3,9 @@
 The ``step`` scenario shortened to 6.2 s (the 3.6 m step at 5 s, 1.2 s of the
 shaped move): the published ``control/reference`` is the shaped reference of
 ``aftdo sim`` bit for bit, and the rotor commands and state equal it to the
-odometry round trip (as test_graph_lockstep.py).
+odometry round trip (as test_graph_lockstep.py). The graph is the composed one
+(``compose=True``, the same messages bit for bit as separate processes,
+test_graph_lockstep.py).
 """
 import numpy as np
 import pytest
@@ -24,7 +26,8 @@ def graph(tmp_path_factory):
     out = tmp_path_factory.mktemp('step') / 'run'
     cfg = launcher.GraphConfig(scenario='step', controller='pid', mode='lockstep',
                                out=str(out), duration=DURATION,
-                               domain_id=graph_util.fresh_domain(), record=False)
+                               domain_id=graph_util.fresh_domain(), record=False,
+                               compose=True)
     return graph_util.run_probed(cfg, PROBED, timeout=200.0)
 
 
