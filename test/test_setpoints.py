@@ -167,11 +167,14 @@ def test_aftdo_goto_moves_the_vehicle_in_a_realtime_run(tmp_path):
     duration = 20.0   # room for two goto processes (each a CLI start and DDS discovery)
     # a hover in a 1 m/s wind without faults: the test is about the goal, and a loaded
     # machine's realtime run (real-time factor 0.6, stale estimates) is no place to judge
-    # the fault tolerance of paper_b
+    # the fault tolerance of paper_b. Composed (the five nodes in one process): the same
+    # nodes and topics for the outside `aftdo goto`, a fraction of the CPU of five
+    # processes, so the realtime run keeps its pace on a loaded machine
     sc = graph_util.hover_scenario(tmp_path / 'hover.yaml', 'goto_hover', duration,
                                    wind=[1.0, 0.0, 0.0])
     cfg = launcher.GraphConfig(scenario=str(sc), controller='aftdo', mode='realtime',
-                               out=str(tmp_path / 'rt'), domain_id=graph_util.fresh_domain())
+                               out=str(tmp_path / 'rt'), domain_id=graph_util.fresh_domain(),
+                               compose=True)
     graph = launcher.Graph(cfg)
     cli = [sys.executable, '-m', 'aftdo_ros.cli', 'goto', '--run', str(tmp_path / 'rt')]
     try:
