@@ -27,8 +27,11 @@ QoS classes
     ``/clock``: RELIABLE, KEEP_LAST depth 1000, VOLATILE offered; rclpy's own
     time source subscribes best effort, which a reliable offer satisfies.
 ``status``
-    ``/tf``: RELIABLE, KEEP_LAST depth 100, VOLATILE, the profile of
-    tf2_ros' dynamic broadcaster.
+    ``/tf``: RELIABLE, KEEP_LAST depth 1000, VOLATILE: tf2_ros' dynamic
+    broadcaster's profile but ten times deeper, so a recorder that falls 0.2 s
+    (100 messages of two publishers at 250 Hz) behind a lockstep graph loses
+    no transform (a loaded run lost 2 of 4500 at depth 100); tf2 listeners'
+    depth-100 requests match it.
 
 Global topics: ``/clock``, ``/tf``, ``/tf_static`` and ``/diagnostics`` are
 absolute (one per graph, as every ROS 2 tool expects them); under a namespace
@@ -284,7 +287,7 @@ QOS_TABLE: Dict[str, Tuple[str, int, str]] = {
     QOS_LATCHED: ('reliable', 100, 'transient_local'),
     QOS_COMMAND: ('reliable', 1000, 'volatile'),
     QOS_CLOCK: ('reliable', 1000, 'volatile'),
-    QOS_STATUS: ('reliable', 100, 'volatile'),
+    QOS_STATUS: ('reliable', 1000, 'volatile'),
 }
 
 
