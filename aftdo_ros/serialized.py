@@ -174,6 +174,43 @@ def odometry_cdr(state: Sequence[float], t_ns: int, frame_id: str = topics.FRAME
     return tpl.encode(t_ns, _odometry_fields(s))
 
 
+def _estimate_template(frame_id: str, child_frame_id: str) -> CdrTemplate:
+    msg = Odometry()
+    msg.header.frame_id = frame_id
+    msg.child_frame_id = child_frame_id
+    # message order: pose (position, orientation, covariance), twist (linear, angular,
+    # covariance): two runs of doubles, each packed by one struct call
+    fields = ([f'pose.pose.position.{a}' for a in _XYZ]
+              + [f'pose.pose.orientation.{a}' for a in _XYZ + ('w',)]
+              + [f'pose.covariance[{i}]' for i in range(36)]
+              + [f'twist.twist.linear.{a}' for a in _XYZ]
+              + [f'twist.twist.angular.{a}' for a in _XYZ]
+              + [f'twist.covariance[{i}]' for i in range(36)])
+    return CdrTemplate(msg, fields)
+
+
+def odometry_estimate_cdr(state: Sequence[float], t_ns: int,
+                          frame_id: str = topics.FRAME_WORLD,
+                          child_frame_id: str = topics.FRAME_BODY, covariance=None) -> bytes:
+    """:func:`aftdo_ros.messages.odometry` with a covariance that changes per message (a
+    filter's estimate), serialized: the 2 x 36 covariance doubles are fields of the
+    template, not constants (``covariance``: (pose, twist), 36 values each, row-major;
+    None: zeros). :func:`odometry_cdr` keeps one template per constant covariance."""
+    s = np.asarray(state, dtype=np.float64).reshape(-1)
+    f = _odometry_fields(s)
+    if covariance is None:
+        pose = twist = [0.0] * 36
+    else:
+        pose = np.asarray(covariance[0], dtype=np.float64).reshape(-1).tolist()
+        twist = np.asarray(covariance[1], dtype=np.float64).reshape(-1).tolist()
+        if len(pose) != 36 or len(twist) != 36:
+            raise ValueError(f'covariance: expected 36 + 36 values, got {len(pose)} + '
+                             f'{len(twist)}')
+    tpl = _template(('estimate', frame_id, child_frame_id),
+                    lambda: _estimate_template(frame_id, child_frame_id))
+    return tpl.encode(t_ns, f[:7] + pose + f[7:] + twist)
+
+
 def _joint_template(frame_id: str, position: bool) -> CdrTemplate:
     msg = JointState()
     msg.header.frame_id = frame_id

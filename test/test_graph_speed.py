@@ -153,6 +153,12 @@ def test_serialized_builders_give_the_messages_of_the_message_builders(seed):
             cov = m.odometry_covariance({'scale': 1.5, 'sigma': {
                 'position': 0.01, 'velocity': 0.02, 'attitude': 0.003, 'body_rate': 0.004}})
             _same(sz.odometry_cdr(x, t_ns, covariance=cov), m.odometry(x, t_ns, covariance=cov))
+            # the estimate's covariance changes per message: every double a template field
+            var = (rng.standard_normal(36), rng.standard_normal(36))
+            _same(sz.odometry_estimate_cdr(x, t_ns, covariance=var),
+                  m.odometry(x, t_ns, covariance=var))
+            _same(sz.odometry_estimate_cdr(x, t_ns, 'map', 'uav1/base_link'),
+                  m.odometry(x, t_ns, 'map', 'uav1/base_link'))
         for v in list(_inputs(rng, 6)):
             _same(sz.accel_cdr(v, t_ns), m.accel(v, t_ns))
         for v in list(_inputs(rng, 4)):
@@ -166,6 +172,8 @@ def test_serialized_builders_give_the_messages_of_the_message_builders(seed):
             _same(sz.thrust_cdr(v[2], t_ns), m.thrust(v[2], t_ns))
     with pytest.raises(ValueError, match='at least 13'):
         sz.odometry_cdr(np.zeros(12), 0)
+    with pytest.raises(ValueError, match='36 \\+ 36'):
+        sz.odometry_estimate_cdr(np.zeros(13), 0, covariance=(np.zeros(36), np.zeros(35)))
     with pytest.raises(ValueError, match='expected 4'):
         sz.joint_state_cdr(np.zeros(3), 0)
 
@@ -350,6 +358,8 @@ def test_serialized_messages_are_exactly_as_long_as_the_message():
     cases = [(sz.joint_state_cdr(w, 5), 'sensor_msgs/msg/JointState', 128),
              (sz.effectiveness_state_cdr(w, 5), 'sensor_msgs/msg/JointState', 160),
              (sz.odometry_cdr(x, 5), 'nav_msgs/msg/Odometry', 724),
+             (sz.odometry_estimate_cdr(x, 5, covariance=(np.eye(6), 2 * np.eye(6))),
+              'nav_msgs/msg/Odometry', 724),
              (sz.accel_cdr(x[:6], 5), 'geometry_msgs/msg/AccelStamped', 76),
              (sz.wind_cdr(w[:3], 5), 'geometry_msgs/msg/Vector3Stamped', 52),
              (sz.thrust_cdr(2.0, 5), 'geometry_msgs/msg/Vector3Stamped', 52),

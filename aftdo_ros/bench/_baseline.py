@@ -149,7 +149,8 @@ def vector3(v: Sequence[float], t_ns: int, frame_id: str) -> Vector3Stamped:
 
 
 #: serialized builder -> the message builder it stands for (same bytes once published)
-SERIALIZED = {'odometry_cdr': 'odometry', 'joint_state_cdr': 'joint_state',
+SERIALIZED = {'odometry_cdr': 'odometry', 'odometry_estimate_cdr': 'odometry',
+              'joint_state_cdr': 'joint_state',
               'effectiveness_state_cdr': 'effectiveness_state', 'accel_cdr': 'accel',
               'vector3_cdr': 'vector3', 'thrust_cdr': 'thrust', 'wind_cdr': 'wind',
               'quaternion_cdr': 'quaternion', 'clock_cdr': 'clock'}

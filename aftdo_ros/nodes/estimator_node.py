@@ -27,7 +27,7 @@ of ``sensors/odom`` (:func:`aftdo_ros.topics.measurement_topic`). With
 """
 import numpy as np
 
-from aftdo_ros import messages as m
+from aftdo_ros import serialized as sz
 from aftdo_ros import topics as tp
 from aftdo_ros.core.pipeline import EstimatorStage
 from aftdo_ros.nodes.inputs.command import CommandInput
@@ -67,10 +67,10 @@ class EstimatorNode(TickNode):
         """Run the estimator for tick ``t_ns`` and publish the estimate and the gyro bias."""
         self.stage.update(self.t_of(t_ns), y, self.command.for_tick(t_ns))
         pose, twist = self.stage.odometry_covariance()
-        self.publish(tp.ESTIMATOR_ODOM, m.odometry(self.stage.estimate, t_ns, covariance=(
-            pose.reshape(-1), twist.reshape(-1))), t_ns)
+        self.publish(tp.ESTIMATOR_ODOM, sz.odometry_estimate_cdr(
+            self.stage.estimate, t_ns, covariance=(pose.reshape(-1), twist.reshape(-1))), t_ns)
         self.publish(tp.ESTIMATOR_GYRO_BIAS,
-                     m.vector3(self.stage.gyro_bias, t_ns, tp.FRAME_BODY), t_ns)
+                     sz.vector3_cdr(self.stage.gyro_bias, t_ns, tp.FRAME_BODY), t_ns)
 
 
 def main(args=None) -> int:
