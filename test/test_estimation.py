@@ -161,6 +161,32 @@ def test_nees_inside_its_95_percent_band_on_a_no_fault_flight(controller):
         assert 0.5 * dof <= np.mean(nees) <= 1.2 * dof, (dof, np.mean(nees))
 
 
+def test_odometry_covariance_is_the_rotated_blocks_of_the_covariance():
+    """The compiled Odometry covariances equal the blocks of ``covariance()`` rotated by
+    the attitude's R (pose attitude ``R C_a R'``, twist velocity ``R' C_v R``) for
+    random covariances and attitudes."""
+    from aftdo_ros.core.rotation import quat_to_rot
+    est = StateEstimator(load_preset('realistic'), T)
+    rng = np.random.default_rng(5)
+    p, v = COV_INDEX['position'], COV_INDEX['velocity']
+    a, w = COV_INDEX['attitude'], COV_INDEX['body_rate']
+    for _ in range(20):
+        A = rng.standard_normal((3, 3, 3))
+        est.state.Ps[:] = A @ A.transpose(0, 2, 1)
+        B = rng.standard_normal((6, 6))
+        est.state.Pa[:] = B @ B.T
+        q = rng.standard_normal(4)
+        est.state.q[:] = q / np.linalg.norm(q)
+        C, R = est.covariance(), quat_to_rot(est.state.q)
+        pose, twist = est.odometry_covariance()
+        np.testing.assert_allclose(pose[:3, :3], C[p, p], rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(pose[3:, 3:], R @ C[a, a] @ R.T, rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(twist[:3, :3], R.T @ C[v, v] @ R, rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(twist[3:, 3:], C[w, w], rtol=1e-12, atol=1e-14)
+        assert np.all(pose[:3, 3:] == 0.0) and np.all(pose[3:, :3] == 0.0)
+        assert np.all(twist[:3, 3:] == 0.0) and np.all(twist[3:, :3] == 0.0)
+
+
 def test_odometry_covariance_frames():
     """Odometry covariances: position and attitude blocks as the filter's (level vehicle);
     with a 90 deg yaw the body-frame velocity variances are the world y and x ones."""

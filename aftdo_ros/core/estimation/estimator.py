@@ -47,7 +47,6 @@ from aftdo_ros.core.estimation.translation import axis_model, kf_axis_step
 from aftdo_ros.core.observers.model import motor_lag_step
 from aftdo_ros.core.plant._kernel import P_IX, P_IY, P_IZ, P_KF, P_KM, P_RX, P_RY, P_S
 from aftdo_ros.core.plant.quadrotor import pack_params
-from aftdo_ros.core.rotation import quat_to_rot
 
 __all__ = ['EstimatorState', 'estimator_step', 'StateEstimator', 'DEFAULTS', 'OUTPUT_SIZE',
            'COV_INDEX']
@@ -452,16 +451,10 @@ class StateEstimator:
             rad^2/s^2; ``v_body = R' v``). Position and attitude come from separate
             filters: their cross terms are zero.
         """
-        C = self.covariance()
-        R = quat_to_rot(self.state.q)
-        p, v = COV_INDEX['position'], COV_INDEX['velocity']
-        a, w = COV_INDEX['attitude'], COV_INDEX['body_rate']
-        pose = np.zeros((6, 6))
-        pose[:3, :3] = C[p, p]
-        pose[3:, 3:] = R @ C[a, a] @ R.T
-        twist = np.zeros((6, 6))
-        twist[:3, :3] = R.T @ C[v, v] @ R
-        twist[3:, 3:] = C[w, w]
+        pose, twist = np.zeros((6, 6)), np.zeros((6, 6))
+        st = self.state
+        odometry_covariance_into(st.Ps, st.Pa, st.q, self.params['sigma_body_rate'] ** 2,
+                                 pose, twist)
         return pose, twist
 
     @property
@@ -469,3 +462,44 @@ class StateEstimator:
         """Last squared innovation norms ``(translation, sum of the 3 axes with 2 dof
         each; attitude, 3 dof)``."""
         return float(self.state.nis[0]), float(self.state.nis[1])
+
+
+@njit(cache=True)
+def odometry_covariance_into(Ps, Pa, q, var_w, pose, twist) -> None:
+    """Write the blocks of :meth:`StateEstimator.odometry_covariance` into ``pose`` and
+    ``twist`` (6, 6), zero elsewhere (one compiled call: the estimator node runs it
+    every tick).
+
+    ``Ps`` (3, 3, 3) per-axis ``[p, v, b_a]`` covariances (world); ``Pa`` (6, 6)
+    ``[dtheta, b_g]`` (body); ``q`` (4,) xyzw body -> world; ``var_w`` the body-rate
+    measurement variance (rad^2/s^2). ``pose = diag(P_p), R P_dtheta R'``;
+    ``twist = R' diag(P_v) R, P_bg + var_w I``.
+    """
+    x, y, z, w = q[0], q[1], q[2], q[3]
+    R = np.empty((3, 3))
+    R[0, 0] = 1.0 - 2.0 * (y * y + z * z)
+    R[0, 1] = 2.0 * (x * y - z * w)
+    R[0, 2] = 2.0 * (x * z + y * w)
+    R[1, 0] = 2.0 * (x * y + z * w)
+    R[1, 1] = 1.0 - 2.0 * (x * x + z * z)
+    R[1, 2] = 2.0 * (y * z - x * w)
+    R[2, 0] = 2.0 * (x * z - y * w)
+    R[2, 1] = 2.0 * (y * z + x * w)
+    R[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+    pose[:, :] = 0.0
+    twist[:, :] = 0.0
+    for i in range(3):
+        pose[i, i] = Ps[i, 0, 0]
+        twist[3 + i, 3 + i] = var_w
+        for j in range(3):
+            twist[3 + i, 3 + j] += Pa[3 + i, 3 + j]
+            a = 0.0     # (R P_dtheta R')_ij
+            b = 0.0     # (R' diag(P_v) R)_ij
+            for k in range(3):
+                b += R[k, i] * Ps[k, 1, 1] * R[k, j]
+                r = 0.0
+                for m in range(3):
+                    r += Pa[k, m] * R[j, m]
+                a += R[i, k] * r
+            pose[3 + i, 3 + j] = a
+            twist[i, j] = b
