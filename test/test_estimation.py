@@ -1,5 +1,10 @@
 """The shared state estimator (core.estimation) against closed-form answers and its
 consistency (NEES) on a recorded no-fault paper_b flight."""
+from pathlib import Path
+import re
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 import yaml
@@ -333,3 +338,15 @@ def test_a_frozen_gyro_keeps_control_with_the_shared_estimator(channel):
     run = simulate(sc, 'aftdo')
     assert not run.loss_of_control.get('lost')
     assert np.max(np.abs(run.state[:, 2] - 5.0)) < 0.5
+
+
+def test_covariance_benchmark_prints_both_figures_and_their_ratio():
+    """bench/covariance_ab.py times both formulas in one run and prints the ratio."""
+    script = Path(__file__).resolve().parents[1] / 'bench' / 'covariance_ab.py'
+    out = subprocess.run([sys.executable, str(script), '--rounds', '1', '--calls', '20'],
+                         capture_output=True, text=True, timeout=300, check=True).stdout
+    m = re.search(r'numpy ([\d.]+), compiled ([\d.]+), ratio ([\d.]+)', out)
+    assert m, out
+    numpy_us, compiled_us, ratio = map(float, m.groups())
+    assert numpy_us > 0 and compiled_us > 0
+    assert ratio == pytest.approx(numpy_us / compiled_us, rel=0.05)
