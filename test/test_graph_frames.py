@@ -3,7 +3,10 @@
 A short lockstep run of paper_b: while it flies, an rclpy node of this test
 lists the graph's topics (``ros2 topic list``) and takes the latched URDF;
 after it, the bag holds the live /tf (not derived by the recorder), the
-static joints and the rotor angles integrated from ``sim/rotor_speed``.
+static joints and the rotor angles integrated from ``sim/rotor_speed``. The
+graph is the composed one (``compose=True``: the same node names, topics and
+publishers seen from outside, test_graph_lockstep.py); the recorder is a
+process of its own.
 """
 import math
 import time
@@ -99,7 +102,8 @@ def _wait_topics_and_urdf(graph, want, timeout=120.0):
 def test_running_graph_publishes_frames_and_the_bag_holds_them(tmp_path):
     cfg = launcher.GraphConfig(scenario='paper_b', controller='aftdo', mode='lockstep',
                                out=str(tmp_path / 'run'), duration=DURATION,
-                               domain_id=graph_util.fresh_domain(), record=True)
+                               domain_id=graph_util.fresh_domain(), record=True,
+                               compose=True)
     graph = launcher.Graph(cfg)
     want = {'/tf', '/tf_static', '/robot_description', '/joint_states'}
     try:
@@ -125,7 +129,8 @@ def test_running_graph_publishes_frames_and_the_bag_holds_them(tmp_path):
     # recorded as published, not derived from the odometry by the recorder
     assert 'aftdo.tf_written' not in meta.get('custom_data', {})
     true_tf, measured, static, joint_states, speeds = [], [], [], [], []
-    for name, _schema, _log, msg in iter_mcap(bag):
+    for name, _schema, _log, msg in iter_mcap(bag, ['/tf', '/tf_static', '/joint_states',
+                                                    '/sim/rotor_speed', '/robot_description']):
         if name == '/tf':
             children = [t.child_frame_id for t in msg.transforms]
             if children[0] == 'base_link':
