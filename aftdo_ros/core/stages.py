@@ -217,8 +217,9 @@ def observer_stage_step(s, t, y, u_prev, cmd_t):
         ndo_update(s.ndo, dt, s.x2, s.a, s.d)
     else:
         eso_update(s.eso, s.x1, s.x2, s.a, s.d)
-    effectiveness_step(s.eff, y, s.d, s.u)
-    return isolation_step(s.iso, t, y, s.x2, s.a, s.u, u_prev, paired)
+    # the roll and pitch of y: observer_inputs' measured channels (x1 = [p, eta])
+    effectiveness_step(s.eff, y, s.d, s.u, s.x1[3], s.x1[4])
+    return isolation_step(s.iso, t, y, s.x2, s.a, s.u, u_prev, paired, s.x1[3], s.x1[4])
 
 
 class PositionStageState(NamedTuple):

@@ -176,10 +176,8 @@ def isolation_params(cfg: dict | None) -> IsolationParams:
 def wrench(y, d, mass, inertia, phi, th):
     """Body wrench ``(f (N, body z), tau (3) N m body)`` of a lumped disturbance ``d`` (6,).
 
-    ``f = m (R e3) . d_p`` and ``tau = I W d_eta`` (module docstring); ``y``
-    gives the attitude (quaternion body->world xyzw at 6:10), ``phi``, ``th`` its roll
-    and pitch (rad, ``rotation.euler_xyzw``).
-    """
+    ``f = m (R e3) . d_p``, ``tau = I W d_eta`` (module docstring) at the attitude of ``y``
+    (quaternion xyzw at 6:10), roll ``phi`` and pitch ``th`` (rad, ``rotation.euler_xyzw``)."""
     qx, qy, qz, qw = y[6], y[7], y[8], y[9]
     b0 = 2.0 * (qx * qz + qy * qw)
     b1 = 2.0 * (qy * qz - qx * qw)
@@ -189,11 +187,11 @@ def wrench(y, d, mass, inertia, phi, th):
 
 
 @njit(cache=True, inline='always')
-def effectiveness_kernel(y, d, u, Binv, mass, inertia, k_f, f_floor, a, raw, value, norm):
+def effectiveness_kernel(y, d, u, Binv, mass, inertia, k_f, f_floor, a, raw, value, norm,
+                         phi, th):
     """One tick of :class:`EffectivenessEstimator`, in place on ``raw``, ``value``
     (filtered, against the nominal model) and ``norm`` (``value`` over its largest
-    entry when that is above 0.5, else ``value``)."""
-    phi, th, _ = euler_xyzw(y[6], y[7], y[8], y[9])
+    entry when that is above 0.5, else ``value``); ``phi``, ``th`` as :func:`wrench`'s."""
     w = wrench(y, d, mass, inertia, phi, th)
     for i in range(4):
         dF = Binv[i, 0] * w[0] + Binv[i, 1] * w[1] + Binv[i, 2] * w[2] + Binv[i, 3] * w[3]
@@ -208,7 +206,7 @@ def effectiveness_kernel(y, d, u, Binv, mass, inertia, k_f, f_floor, a, raw, val
 
 @njit(cache=True, inline='always')
 def isolation_fit_kernel(y, x2, a_nom, u, cmd, x2_prev, flag, G, GB, hyp, mass, inertia,
-                         k_f, f_floor, dt, lag, om_fast, fit, fitm, w, allow, work):
+                         k_f, f_floor, dt, lag, om_fast, fit, fitm, w, allow, work, phi, th):
     """One tick of the isolator's fits (module docstring), in place.
 
     ``x2_prev`` (6,) and ``flag`` (1,) int (1 once ``x2_prev`` holds a sample)
@@ -223,7 +221,8 @@ def isolation_fit_kernel(y, x2, a_nom, u, cmd, x2_prev, flag, G, GB, hyp, mass, 
     measured rate change alone, ``(x2_k - x2_{k-1}) / dt`` without ``a_nom``; ``w`` (4,)
     <- the residual wrench ``w_rho`` (N body z, N m body); ``allow`` (H,) <- the deficit
     a faster motor lag could fake (:func:`lag_allowance`), as a fraction of the
-    hypothesis' nominal thrust per rotor (0.0 where undefined); ``work`` (3, >= 6) scratch.
+    hypothesis' nominal thrust per rotor (0.0 where undefined); ``work`` (3, >= 6) scratch;
+    ``phi``, ``th`` the roll and pitch of ``y`` (rad, as :func:`wrench`'s).
     Returns False on the first call.
     """
     if flag[0] == 0:
@@ -242,7 +241,6 @@ def isolation_fit_kernel(y, x2, a_nom, u, cmd, x2_prev, flag, G, GB, hyp, mass, 
         meas[i] = (x2[i] - x2_prev[i]) / dt
         rho[i] = meas[i] - a_nom[i]
         x2_prev[i] = x2[i]
-    phi, th, _ = euler_xyzw(y[6], y[7], y[8], y[9])
     wm = wrench(y, meas, mass, inertia, phi, th)
     w[0], w[1], w[2], w[3] = wrench(y, rho, mass, inertia, phi, th)
     if lag[0] < 0.0:
@@ -285,10 +283,11 @@ class EffState(NamedTuple):
 
 
 @njit(cache=True, inline='always')
-def effectiveness_step(s, y, d, u):
-    """One tick of :class:`EffectivenessEstimator` on its record ``s``."""
+def effectiveness_step(s, y, d, u, phi, th):
+    """One tick of :class:`EffectivenessEstimator` on its record ``s`` (``phi``, ``th``
+    the roll and pitch of ``y``, rad, ``rotation.euler_xyzw``)."""
     effectiveness_kernel(y, d, u, s.Binv, s.c[0], s.inertia, s.c[1], s.c[2], s.c[3], s.raw,
-                         s.value, s.norm)
+                         s.value, s.norm, phi, th)
 
 
 class IsoState(NamedTuple):
@@ -334,10 +333,10 @@ class IsoState(NamedTuple):
 
 
 @njit(cache=True, inline='always')
-def isolation_step(s, t, y, x2, a_nom, u, cmd, paired):
+def isolation_step(s, t, y, x2, a_nom, u, cmd, paired, phi, th):
     """One tick of the isolator's fits, persistence counts and measured test on ``s``
     (``u`` (4,) the modelled and ``cmd`` (4,) the commanded rotor speeds over the step,
-    rad/s).
+    rad/s; ``phi``, ``th`` the roll and pitch of ``y``, rad, ``rotation.euler_xyzw``).
 
     Returns the hypothesis (row of ``s.hyp``) whose fit has been the lowest of the
     free ones (a single rotor: of the free single rotors) and below ``threshold``
@@ -358,7 +357,7 @@ def isolation_step(s, t, y, x2, a_nom, u, cmd, paired):
         s.onset[2, :] = 0.0
     if not isolation_fit_kernel(y, x2, a_nom, u, cmd, s.x2_prev, s.flag, s.G, s.GB, s.hyp,
                                 c[1], s.inertia, c[2], c[3], c[0], s.lag, s.om_fast, fits,
-                                s.fitm, s.w, s.allow, s.work):
+                                s.fitm, s.w, s.allow, s.work, phi, th):
         return -1
     if not math.isnan(c[6]) and t > c[6] + c[5]:
         return -1
@@ -443,8 +442,10 @@ class EffectivenessEstimator(_NominalVehicle):
         d_hat6 : (6,) observer estimate (world m/s^2, Euler rad/s^2).
         u4 : (4,) rotor speeds (rad/s) of the observer's nominal model.
         """
-        effectiveness_step(self.record, np.asarray(y13, dtype=float),
-                           np.asarray(d_hat6, dtype=float), np.asarray(u4, dtype=float))
+        y = np.asarray(y13, dtype=float)
+        phi, th, _ = euler_xyzw(y[6], y[7], y[8], y[9])
+        effectiveness_step(self.record, y, np.asarray(d_hat6, dtype=float),
+                           np.asarray(u4, dtype=float), phi, th)
         return self.norm.copy()
 
 
@@ -564,11 +565,12 @@ class LossIsolator(_NominalVehicle):
             The rotor speed command applied over the step (rad/s; the lag test,
             :func:`lag_allowance`); default ``u4`` (no allowance).
         """
-        u4 = np.asarray(u4, dtype=float)
-        j = isolation_step(self.record, float(t), np.asarray(y13, dtype=float),
-                           np.asarray(x2, dtype=float), np.asarray(a_nom, dtype=float),
-                           u4, u4 if cmd4 is None else np.asarray(cmd4, dtype=float),
-                           bool(paired))
+        u4, y = np.asarray(u4, dtype=float), np.asarray(y13, dtype=float)
+        phi, th, _ = euler_xyzw(y[6], y[7], y[8], y[9])
+        j = isolation_step(self.record, float(t), y, np.asarray(x2, dtype=float),
+                           np.asarray(a_nom, dtype=float), u4,
+                           u4 if cmd4 is None else np.asarray(cmd4, dtype=float), bool(paired),
+                           phi, th)
         return self.decide(j, t, lam4)
 
     def decide(self, j: int, t: float, lam4=None) -> dict | None:
