@@ -139,6 +139,13 @@ class IsolationParams:
         ``onset_fall_s`` (s) of ticks, from an exponential mean (time constant
         ``onset_window_s``, s) of at least ``onset_healthy``, is isolated at its first
         tick below the threshold instead of after ``persistence_s``.
+    consistent_margin : float
+        The first decision waits while another free motor's d_hat effectiveness is
+        lower than the hypothesis' by more than this (thrust fraction;
+        ``LossIsolator.consistent``): d_hat lags a loss by its slew bound, and a roll
+        or pitch gyro bias step at the fault moves a healthy rotor's estimate by a few
+        hundredths (paper_a seed 9: motor 4 at 0.96-0.97 while motor 2 or 3, lost,
+        still read 0.97-1.00), which a plain comparison waited for 8-12 ms.
     """
 
     tau_filter: float = 0.008
@@ -159,6 +166,7 @@ class IsolationParams:
     onset_healthy: float = 0.95
     onset_window_s: float = 0.04
     onset_fall_s: float = 0.012
+    consistent_margin: float = 0.05
 
 
 def isolation_params(cfg: dict | None) -> IsolationParams:
@@ -507,8 +515,8 @@ class LossIsolator(_NominalVehicle):
 
     def consistent(self, hyp, free, lam4) -> bool:
         """Whether a decision for the motors ``hyp`` (0..3) agrees with the d_hat
-        effectiveness ``lam4``: no other free motor has a lower estimate than the
-        lowest of ``hyp``. True when the estimate is not sound: ``lam4`` None or not
+        effectiveness ``lam4``: no other free motor has an estimate lower than the
+        lowest of ``hyp`` by more than ``consistent_margin``. True when the estimate is not sound: ``lam4`` None or not
         finite, or a motor already isolated (the vehicle then spins in the
         reduced-attitude mode, whose yaw drag and gyroscopic torques the nominal
         model lacks and ``lam4`` absorbs: a second rotor of an adjacent pair would
@@ -519,7 +527,8 @@ class LossIsolator(_NominalVehicle):
         if lam.shape != (4,) or not np.all(np.isfinite(lam)):
             return True
         others = {i for j in free for i in self.hyp[j]} - set(hyp)
-        return not others or min(lam[i] for i in hyp) <= min(lam[i] for i in others)
+        return not others or (min(lam[i] for i in hyp)
+                              <= min(lam[i] for i in others) + self.cfg.consistent_margin)
 
     def partial(self, j: int, lam4) -> bool:
         """Whether hypothesis ``j`` is a partial loss (graded response): the d_hat
