@@ -257,3 +257,49 @@ def test_onset_rule_isolates_paper_a_motor_1_at_16_ms(monkeypatch):
     r = simulate(sc, 'aftdo')
     assert [e['motor'] for e in r.isolation_events] == [1]
     assert math.isclose(r.isolation_events[0]['t_detect'] - 8.5, 0.020, abs_tol=1e-9)
+
+
+def test_the_d_hat_check_after_the_persistence_waits_only_for_a_clearly_lower_motor():
+    """``LossIsolator.decide``: after the full persistence a single rotor's decision waits
+    while another free motor's d_hat effectiveness is lower by more than
+    ``consistent_margin`` (0.05), not for the few hundredths a healthy rotor's estimate
+    moves (a roll-gyro bias step at the fault); an onset decision (one tick below the
+    threshold) waits for any lower estimate."""
+    params, _, _ = _hover()
+    iso = LossIsolator(params, DT)
+    free = list(range(6))
+    assert iso.cfg.consistent_margin == 0.05
+    # paper_a seed 9, motor 2 lost: motor 4's estimate 0.97 while motor 2's reads 1.00
+    lam = [0.99, 1.0, 1.0, 0.97]
+    assert iso.consistent((1,), free, lam, 0.05)
+    assert not iso.consistent((1,), free, lam)
+    assert not iso.consistent((1,), free, [0.99, 1.0, 1.0, 0.94], 0.05)
+    iso.fits[:] = [1.0, 0.3, 1.0, 1.2, 1.0, 1.0]
+    iso.record.count[1] = 1                    # the onset tick: plain ordering
+    assert iso.decide(1, 8.516, lam) is None
+    iso.record.count[1] = iso.n_persist        # the persistence reached: the margin
+    dec = iso.decide(1, 8.52, lam)
+    assert dec is not None and dec['motors'] == [2]
+
+
+@pytest.mark.parametrize('motor', [2, 3])
+def test_paper_a_seed_9_is_isolated_at_16_ms(monkeypatch, motor):
+    """paper_a seed 9 (noise, mismatch, shared estimator; the roll-gyro bias step at the
+    fault moves motor 4's d_hat estimate to 0.96-0.97): motor 2 or 3 isolated 16 ms
+    after the loss, at the onset tick; 28 and 24 ms when the decision waits for any
+    lower d_hat estimate (``consistent_margin`` 0), which lost both runs
+    (docs/motor_loss.md)."""
+    from aftdo_ros.core import pipeline
+    base = load_scenario('paper_a', seed=9, estimator='shared', duration=8.7)
+    faults = [replace(f, motor=motor) if f.kind == 'motor_failure' else f
+              for f in base.faults]
+    sc = base.with_overrides(faults=faults)
+    r = simulate(sc, 'aftdo')
+    assert [e['motor'] for e in r.isolation_events] == [motor]
+    assert math.isclose(r.isolation_events[0]['t_detect'] - 8.5, 0.016, abs_tol=1e-9)
+    monkeypatch.setattr(pipeline, 'isolation_params',
+                        lambda cfg: IsolationParams(consistent_margin=0.0))
+    r = simulate(sc, 'aftdo')
+    assert [e['motor'] for e in r.isolation_events] == [motor]
+    assert math.isclose(r.isolation_events[0]['t_detect'] - 8.5, {2: 0.028, 3: 0.024}[motor],
+                        abs_tol=1e-9)

@@ -140,12 +140,16 @@ class IsolationParams:
         ``onset_window_s``, s) of at least ``onset_healthy``, is isolated at its first
         tick below the threshold instead of after ``persistence_s``.
     consistent_margin : float
-        The first decision waits while another free motor's d_hat effectiveness is
-        lower than the hypothesis' by more than this (thrust fraction;
-        ``LossIsolator.consistent``): d_hat lags a loss by its slew bound, and a roll
-        or pitch gyro bias step at the fault moves a healthy rotor's estimate by a few
-        hundredths (paper_a seed 9: motor 4 at 0.96-0.97 while motor 2 or 3, lost,
-        still read 0.97-1.00), which a plain comparison waited for 8-12 ms.
+        After the full persistence (``persistence_s``), a single rotor's first decision
+        waits only while another free motor's d_hat effectiveness is lower than the
+        hypothesis' by more than this (thrust fraction; ``LossIsolator.consistent``):
+        d_hat lags a loss by its slew bound, and a roll-gyro bias step at the fault
+        moves a healthy rotor's estimate by a few hundredths (paper_a seed 9: motor 4
+        at 0.96-0.97 while motor 2 or 3, lost, still read 0.97-1.00). A decision of
+        the onset rule (one tick below the threshold) needs the plain ordering: held
+        gyro samples fake such falls, and there the ordering decides (paper_b, gyro
+        dropouts: with the margin at the onset tick 3 of 30 runs isolated a healthy
+        motor, docs/motor_loss.md).
     """
 
     tau_filter: float = 0.008
@@ -513,10 +517,10 @@ class LossIsolator(_NominalVehicle):
             avg = (1.0 - decay) / r
         return np.array([decay, avg, float(params.omega_min), float(params.omega_max)])
 
-    def consistent(self, hyp, free, lam4) -> bool:
+    def consistent(self, hyp, free, lam4, margin: float = 0.0) -> bool:
         """Whether a decision for the motors ``hyp`` (0..3) agrees with the d_hat
         effectiveness ``lam4``: no other free motor has an estimate lower than the
-        lowest of ``hyp`` by more than ``consistent_margin``. True when the estimate is not sound: ``lam4`` None or not
+        lowest of ``hyp`` by more than ``margin`` (thrust fraction). True when the estimate is not sound: ``lam4`` None or not
         finite, or a motor already isolated (the vehicle then spins in the
         reduced-attitude mode, whose yaw drag and gyroscopic torques the nominal
         model lacks and ``lam4`` absorbs: a second rotor of an adjacent pair would
@@ -528,7 +532,7 @@ class LossIsolator(_NominalVehicle):
             return True
         others = {i for j in free for i in self.hyp[j]} - set(hyp)
         return not others or (min(lam[i] for i in hyp)
-                              <= min(lam[i] for i in others) + self.cfg.consistent_margin)
+                              <= min(lam[i] for i in others) + margin)
 
     def partial(self, j: int, lam4) -> bool:
         """Whether hypothesis ``j`` is a partial loss (graded response): the d_hat
@@ -587,7 +591,9 @@ class LossIsolator(_NominalVehicle):
         if j < 0:
             return None
         free = [h for h in range(len(self.hyp)) if self.record.free[h]]
-        if not self.consistent(self.hyp[j], free, lam4) or self.partial(j, lam4):
+        persisted = j < 4 and self.record.count[j] >= self.n_persist
+        margin = self.cfg.consistent_margin if persisted else 0.0
+        if not self.consistent(self.hyp[j], free, lam4, margin) or self.partial(j, lam4):
             return None
         fit = self.fits
         motors = [i + 1 for i in self.hyp[j]]
