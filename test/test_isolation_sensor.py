@@ -283,12 +283,11 @@ def test_the_d_hat_check_after_the_persistence_waits_only_for_a_clearly_lower_mo
 
 
 @pytest.mark.parametrize('motor', [2, 3])
-def test_paper_a_seed_9_is_isolated_at_16_ms(monkeypatch, motor):
+def test_paper_a_seed_9_is_isolated_at_the_persistence(monkeypatch, motor):
     """paper_a seed 9 (noise, mismatch, shared estimator; the roll-gyro bias step at the
-    fault moves motor 4's d_hat estimate to 0.96-0.97): motor 2 or 3 isolated 16 ms
-    after the loss, at the onset tick; 28 and 24 ms when the decision waits for any
-    lower d_hat estimate (``consistent_margin`` 0), which lost both runs
-    (docs/motor_loss.md)."""
+    fault moves motor 4's d_hat estimate to 0.96-0.97): motor 2 or 3 isolated 20 ms
+    after the loss, when the persistence is reached; 28 and 24 ms when the decision
+    waits for any lower d_hat estimate (``consistent_margin`` 0; docs/motor_loss.md)."""
     from aftdo_ros.core import pipeline
     base = load_scenario('paper_a', seed=9, estimator='shared', duration=8.7)
     faults = [replace(f, motor=motor) if f.kind == 'motor_failure' else f
@@ -296,7 +295,7 @@ def test_paper_a_seed_9_is_isolated_at_16_ms(monkeypatch, motor):
     sc = base.with_overrides(faults=faults)
     r = simulate(sc, 'aftdo')
     assert [e['motor'] for e in r.isolation_events] == [motor]
-    assert math.isclose(r.isolation_events[0]['t_detect'] - 8.5, 0.016, abs_tol=1e-9)
+    assert math.isclose(r.isolation_events[0]['t_detect'] - 8.5, 0.020, abs_tol=1e-9)
     monkeypatch.setattr(pipeline, 'isolation_params',
                         lambda cfg: IsolationParams(consistent_margin=0.0))
     r = simulate(sc, 'aftdo')

@@ -140,16 +140,10 @@ class IsolationParams:
         ``onset_window_s``, s) of at least ``onset_healthy``, is isolated at its first
         tick below the threshold instead of after ``persistence_s``.
     consistent_margin : float
-        After the full persistence (``persistence_s``), a single rotor's first decision
-        waits only while another free motor's d_hat effectiveness is lower than the
-        hypothesis' by more than this (thrust fraction; ``LossIsolator.consistent``):
-        d_hat lags a loss by its slew bound, and a roll-gyro bias step at the fault
-        moves a healthy rotor's estimate by a few hundredths (paper_a seed 9: motor 4
-        at 0.96-0.97 while motor 2 or 3, lost, still read 0.97-1.00). A decision of
-        the onset rule (one tick below the threshold) needs the plain ordering: held
-        gyro samples fake such falls, and there the ordering decides (paper_b, gyro
-        dropouts: with the margin at the onset tick 3 of 30 runs isolated a healthy
-        motor, docs/motor_loss.md).
+        After ``persistence_s``, a single rotor's first decision waits only while another
+        free motor's d_hat effectiveness is lower by more than this (thrust fraction;
+        ``LossIsolator.consistent``; an onset decision needs the plain ordering, which
+        tells held gyro samples apart; docs/motor_loss.md#isolation-of-a-complete-loss).
     """
 
     tau_filter: float = 0.008
@@ -520,11 +514,11 @@ class LossIsolator(_NominalVehicle):
     def consistent(self, hyp, free, lam4, margin: float = 0.0) -> bool:
         """Whether a decision for the motors ``hyp`` (0..3) agrees with the d_hat
         effectiveness ``lam4``: no other free motor has an estimate lower than the
-        lowest of ``hyp`` by more than ``margin`` (thrust fraction). True when the estimate is not sound: ``lam4`` None or not
-        finite, or a motor already isolated (the vehicle then spins in the
-        reduced-attitude mode, whose yaw drag and gyroscopic torques the nominal
-        model lacks and ``lam4`` absorbs: a second rotor of an adjacent pair would
-        wait for ticks, motor_loss_adjacent)."""
+        lowest of ``hyp`` by more than ``margin`` (thrust fraction). True when the
+        estimate is not sound: ``lam4`` None or not finite, or a motor already
+        isolated (the vehicle then spins in the reduced-attitude mode, whose yaw drag
+        and gyroscopic torques the nominal model lacks and ``lam4`` absorbs: a second
+        rotor of an adjacent pair would wait for ticks, motor_loss_adjacent)."""
         if lam4 is None or self.isolated:
             return True
         lam = np.asarray(lam4, dtype=float)
