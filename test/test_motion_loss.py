@@ -42,6 +42,27 @@ def test_motor_lost_in_motion_keeps_control(case, motor, seed, t_end):
     assert m['horizontal_error_peak_m'] < 3.0
 
 
+def test_step_with_motor_2_lost_is_held_by_the_d_hat_margin(monkeypatch):
+    """motor_loss_step seed 2, motor 2 lost 0.8 s into the move: isolated after 16 ms
+    and held with the isolator's d_hat margin after the persistence; 24 ms and lost
+    (the 2 s saturation rule) when the decision waits for any lower d_hat estimate
+    (``consistent_margin`` 0; docs/motor_loss.md#per-rotor-survival-hover-circle-step)."""
+    from aftdo_ros.core import pipeline
+    from aftdo_ros.core.diagnosis.isolation import IsolationParams
+    table = _bench('motion_loss_table')
+    sc = table.scenario('motor_loss_step', 2, motor=2)
+    sc = sc.with_overrides(duration=sc.fault_time + 2.3)
+    m = simulate(sc, 'aftdo').metrics()
+    assert not m['loss_of_control'], m['loss_of_control_reason']
+    assert m['fault_detected_motors'] == [2]
+    assert m['fault_detection_delay_s'] == pytest.approx(0.016, abs=1e-9)
+    monkeypatch.setattr(pipeline, 'isolation_params',
+                        lambda cfg: IsolationParams(consistent_margin=0.0))
+    m = simulate(sc, 'aftdo').metrics()
+    assert m['fault_detection_delay_s'] == pytest.approx(0.024, abs=1e-9)
+    assert m['loss_of_control']
+
+
 def test_margin_campaign_sweeps_omega_max_motor_and_wind():
     camp = load_campaign('motor_loss_margin')
     assert camp.n_runs == 5 * 4 * 2
