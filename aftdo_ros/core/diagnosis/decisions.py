@@ -140,3 +140,26 @@ def plausible(j, fits, fitm, floor):
     """Whether both fits of hypothesis ``j`` are at least ``floor``: a larger deficit
     than ``1 - floor`` rotors' thrust is no rotor loss (a sensor jump)."""
     return fits[j] >= floor and fitm[j] >= floor
+
+
+def sound_effectiveness(lam4):
+    """The d_hat effectiveness (4,) as an array when it can be judged by, else None
+    (None given, another shape, or a value not finite)."""
+    if lam4 is None:
+        return None
+    lam = np.asarray(lam4, dtype=float)
+    return lam if lam.shape == (4,) and np.all(np.isfinite(lam)) else None
+
+
+def d_hat_agrees(lam, hyp, others, margin):
+    """Whether a decision for the motors ``hyp`` agrees with the d_hat effectiveness
+    ``lam`` (4,): none of the motors ``others`` reads lower than the lowest of ``hyp``
+    by more than ``margin`` (thrust fraction)."""
+    return not others or min(lam[i] for i in hyp) <= min(lam[i] for i in others) + margin
+
+
+def d_hat_partial(lam, hyp, fit, complete_loss, settled):
+    """Whether the d_hat effectiveness ``lam`` (4,) of the motors ``hyp`` has settled on
+    their fit (within ``settled``) at or above ``complete_loss``: a partial loss."""
+    low = min(lam[i] for i in hyp)
+    return low >= complete_loss and abs(low - float(fit)) <= settled

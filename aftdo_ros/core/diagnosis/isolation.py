@@ -69,6 +69,7 @@ from typing import NamedTuple
 from numba import njit
 import numpy as np
 
+from aftdo_ros.core.diagnosis import decisions
 from aftdo_ros.core.diagnosis.decisions import (count_step, lag_allowance,  # noqa: F401
                                                 lag_explains, measured_agrees, onset_step,
                                                 onset_track, plausible)
@@ -519,30 +520,21 @@ class LossIsolator(_NominalVehicle):
         isolated (the vehicle then spins in the reduced-attitude mode, whose yaw drag
         and gyroscopic torques the nominal model lacks and ``lam4`` absorbs: a second
         rotor of an adjacent pair would wait for ticks, motor_loss_adjacent)."""
-        if lam4 is None or self.isolated:
-            return True
-        lam = np.asarray(lam4, dtype=float)
-        if lam.shape != (4,) or not np.all(np.isfinite(lam)):
+        lam = None if self.isolated else decisions.sound_effectiveness(lam4)
+        if lam is None:
             return True
         others = {i for j in free for i in self.hyp[j]} - set(hyp)
-        return not others or (min(lam[i] for i in hyp)
-                              <= min(lam[i] for i in others) + margin)
+        return decisions.d_hat_agrees(lam, hyp, others, margin)
 
     def partial(self, j: int, lam4) -> bool:
         """Whether hypothesis ``j`` is a partial loss (graded response): the d_hat
         effectiveness ``lam4`` of its motors has settled on the fit (within
-        ``settled``) at or above ``complete_loss``. A complete loss is decided before
-        d_hat has followed it (d_hat's slew bound: 0.93 at 20 ms for a lost rotor) or
-        once it reads below the threshold. False without a sound estimate (as
-        :meth:`consistent`)."""
-        if lam4 is None or self.isolated:
-            return False
-        lam = np.asarray(lam4, dtype=float)
-        if lam.shape != (4,) or not np.all(np.isfinite(lam)):
-            return False
-        low = min(lam[i] for i in self.hyp[j])
-        return (low >= self.cfg.complete_loss
-                and abs(low - float(self.fits[j])) <= self.cfg.settled)
+        ``settled``) at or above ``complete_loss``. A complete loss is decided before d_hat
+        has followed it (d_hat's slew bound: 0.93 at 20 ms for a lost rotor) or once it
+        reads below the threshold. False without a sound estimate (as :meth:`consistent`)."""
+        lam = None if self.isolated else decisions.sound_effectiveness(lam4)
+        return lam is not None and decisions.d_hat_partial(
+            lam, self.hyp[j], self.fits[j], self.cfg.complete_loss, self.cfg.settled)
 
     def update(self, t: float, y13, x2, a_nom, u4, lam4=None, paired: bool = True,
                cmd4=None) -> dict | None:
