@@ -69,6 +69,7 @@ from typing import NamedTuple
 from numba import njit
 import numpy as np
 
+from aftdo_ros.core.diagnosis import decisions
 from aftdo_ros.core.diagnosis.decisions import (count_step, lag_allowance,  # noqa: F401
                                                 lag_explains, measured_agrees, onset_step,
                                                 onset_track, plausible)
@@ -139,6 +140,11 @@ class IsolationParams:
         ``onset_fall_s`` (s) of ticks, from an exponential mean (time constant
         ``onset_window_s``, s) of at least ``onset_healthy``, is isolated at its first
         tick below the threshold instead of after ``persistence_s``.
+    consistent_margin : float
+        After ``persistence_s``, a single rotor's first decision waits only while another
+        free motor's d_hat effectiveness is lower by more than this (thrust fraction;
+        ``LossIsolator.consistent``; an onset decision needs the plain ordering, which
+        tells held gyro samples apart; docs/motor_loss.md#isolation-of-a-complete-loss).
     """
 
     tau_filter: float = 0.008
@@ -159,6 +165,7 @@ class IsolationParams:
     onset_healthy: float = 0.95
     onset_window_s: float = 0.04
     onset_fall_s: float = 0.012
+    consistent_margin: float = 0.05
 
 
 def isolation_params(cfg: dict | None) -> IsolationParams:
@@ -505,37 +512,29 @@ class LossIsolator(_NominalVehicle):
             avg = (1.0 - decay) / r
         return np.array([decay, avg, float(params.omega_min), float(params.omega_max)])
 
-    def consistent(self, hyp, free, lam4) -> bool:
+    def consistent(self, hyp, free, lam4, margin: float = 0.0) -> bool:
         """Whether a decision for the motors ``hyp`` (0..3) agrees with the d_hat
-        effectiveness ``lam4``: no other free motor has a lower estimate than the
-        lowest of ``hyp``. True when the estimate is not sound: ``lam4`` None or not
-        finite, or a motor already isolated (the vehicle then spins in the
-        reduced-attitude mode, whose yaw drag and gyroscopic torques the nominal
-        model lacks and ``lam4`` absorbs: a second rotor of an adjacent pair would
-        wait for ticks, motor_loss_adjacent)."""
-        if lam4 is None or self.isolated:
-            return True
-        lam = np.asarray(lam4, dtype=float)
-        if lam.shape != (4,) or not np.all(np.isfinite(lam)):
+        effectiveness ``lam4``: no other free motor has an estimate lower than the
+        lowest of ``hyp`` by more than ``margin`` (thrust fraction). True when the
+        estimate is not sound: ``lam4`` None or not finite, or a motor already
+        isolated (the vehicle then spins in the reduced-attitude mode, whose yaw drag
+        and gyroscopic torques the nominal model lacks and ``lam4`` absorbs: a second
+        rotor of an adjacent pair would wait for ticks, motor_loss_adjacent)."""
+        lam = None if self.isolated else decisions.sound_effectiveness(lam4)
+        if lam is None:
             return True
         others = {i for j in free for i in self.hyp[j]} - set(hyp)
-        return not others or min(lam[i] for i in hyp) <= min(lam[i] for i in others)
+        return decisions.d_hat_agrees(lam, hyp, others, margin)
 
     def partial(self, j: int, lam4) -> bool:
         """Whether hypothesis ``j`` is a partial loss (graded response): the d_hat
         effectiveness ``lam4`` of its motors has settled on the fit (within
-        ``settled``) at or above ``complete_loss``. A complete loss is decided before
-        d_hat has followed it (d_hat's slew bound: 0.93 at 20 ms for a lost rotor) or
-        once it reads below the threshold. False without a sound estimate (as
-        :meth:`consistent`)."""
-        if lam4 is None or self.isolated:
-            return False
-        lam = np.asarray(lam4, dtype=float)
-        if lam.shape != (4,) or not np.all(np.isfinite(lam)):
-            return False
-        low = min(lam[i] for i in self.hyp[j])
-        return (low >= self.cfg.complete_loss
-                and abs(low - float(self.fits[j])) <= self.cfg.settled)
+        ``settled``) at or above ``complete_loss``. A complete loss is decided before d_hat
+        has followed it (d_hat's slew bound: 0.93 at 20 ms for a lost rotor) or once it
+        reads below the threshold. False without a sound estimate (as :meth:`consistent`)."""
+        lam = None if self.isolated else decisions.sound_effectiveness(lam4)
+        return lam is not None and decisions.d_hat_partial(
+            lam, self.hyp[j], self.fits[j], self.cfg.complete_loss, self.cfg.settled)
 
     def update(self, t: float, y13, x2, a_nom, u4, lam4=None, paired: bool = True,
                cmd4=None) -> dict | None:
@@ -579,7 +578,9 @@ class LossIsolator(_NominalVehicle):
         if j < 0:
             return None
         free = [h for h in range(len(self.hyp)) if self.record.free[h]]
-        if not self.consistent(self.hyp[j], free, lam4) or self.partial(j, lam4):
+        persisted = j < 4 and self.record.count[j] >= self.n_persist
+        margin = self.cfg.consistent_margin if persisted else 0.0
+        if not self.consistent(self.hyp[j], free, lam4, margin) or self.partial(j, lam4):
             return None
         fit = self.fits
         motors = [i + 1 for i in self.hyp[j]]
