@@ -24,6 +24,7 @@ The onset rule (:func:`onset_track`, :func:`onset_step`): a fit that falls from 
 healthy mean over the motor lag is decided at its first tick below the threshold.
 """
 from numba import njit
+import numpy as np
 
 
 @njit(cache=True, inline='always')

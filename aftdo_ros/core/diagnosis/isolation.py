@@ -186,8 +186,7 @@ def wrench(y, d, mass, inertia, phi, th):
     ``f = m (R e3) . d_p``, ``tau = I W d_eta`` (module docstring) at the attitude of ``y``
     (quaternion xyzw at 6:10), roll ``phi`` and pitch ``th`` (rad, ``rotation.euler_xyzw``)."""
     qx, qy, qz, qw = y[6], y[7], y[8], y[9]
-    b0 = 2.0 * (qx * qz + qy * qw)
-    b1 = 2.0 * (qy * qz - qx * qw)
+    b0, b1 = 2.0 * (qx * qz + qy * qw), 2.0 * (qy * qz - qx * qw)
     b2 = 1.0 - 2.0 * (qx * qx + qy * qy)
     t0, t1, t2 = euler_torque(phi, th, inertia[0], inertia[1], inertia[2], d[3], d[4], d[5])
     return mass * (b0 * d[0] + b1 * d[1] + b2 * d[2]), t0, t1, t2
