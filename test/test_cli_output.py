@@ -127,3 +127,27 @@ def test_compare_json_one_line_table_on_stderr(tmp_path):
     assert Path(doc['report']).is_file() and doc['failed'] == []
     assert doc['metrics'][0]['controller'] == 'aftdo'
     assert 'AFTDO' in res.stderr or 'aftdo' in res.stderr
+
+
+@pytest.mark.parametrize('args, message', [
+    (['--peer-steps', '-1'], '--peer-steps must be >= 0'),
+    (['--repeats', '0'], '--repeats must be >= 1'),
+    (['--duration', '0'], '--duration must be > 0'),
+    (['--mc-runs', '-5'], '--mc-runs must be >= 0'),
+])
+def test_bench_sim_refuses_bad_counts(args, message, capsys):
+    from aftdo_ros.bench import sim
+    with pytest.raises(SystemExit) as exc:
+        sim.main(args)
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_bench_sim_without_the_peer_prints_no_ratio():
+    """``--peer-steps 0`` skips RotorPy (it divided by zero before): our figures, no ratio."""
+    out = subprocess.run([AFTDO, 'bench', 'sim', '--duration', '0.2', '--repeats', '1',
+                          '--peer-steps', '0', '--mc-runs', '0', '--json'],
+                         capture_output=True, text=True, timeout=300, check=True).stdout
+    doc = json.loads(out)
+    assert doc['ours']['steps_per_s'] > 0
+    assert 'steps_per_s_ratio' not in doc and 'skipped' in doc['rotorpy']['error']

@@ -127,16 +127,26 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog='aftdo bench sim', description=summary(__doc__))
     p.add_argument('--duration', type=float, default=20.0, help='scenario B length, s')
     p.add_argument('--repeats', type=int, default=3, help='repeats (median reported)')
-    p.add_argument('--peer-steps', type=int, default=2000, help='RotorPy steps per repeat')
+    p.add_argument('--peer-steps', type=int, default=2000,
+                   help='RotorPy steps per repeat (0: skip RotorPy)')
     p.add_argument('--mc-runs', type=int, default=200, help='Monte Carlo runs (0: skip)')
     p.add_argument('--mc-workers', type=int, default=2, help='Monte Carlo (Dask) worker processes')
     p.add_argument('--seed', type=int, default=0, help='Monte Carlo campaign seed')
     p.add_argument('--json', action='store_true', help='print one JSON object')
     args = p.parse_args(argv)
+    if args.duration <= 0.0:
+        p.error(f'--duration must be > 0 s, got {args.duration}')
+    for name in ('repeats', 'mc_workers'):
+        if getattr(args, name) < 1:
+            p.error(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
+    for name in ('peer_steps', 'mc_runs'):
+        if getattr(args, name) < 0:
+            p.error(f"--{name.replace('_', '-')} must be >= 0, got {getattr(args, name)}")
     out = {'machine': {'cpus': os.cpu_count(), 'python': platform.python_version(),
                        'load_avg_1min': os.getloadavg()[0]}}
     out['ours'] = ours = bench_ours(args.duration, args.repeats)
-    out['rotorpy'] = peer = bench_rotorpy(args.peer_steps, args.repeats)
+    out['rotorpy'] = peer = (bench_rotorpy(args.peer_steps, args.repeats) if args.peer_steps
+                             else {'error': 'skipped (--peer-steps 0)'})
     if 'steps_per_s' in peer:
         out['steps_per_s_ratio'] = ours['steps_per_s'] / peer['steps_per_s']
     if args.mc_runs > 0:
