@@ -115,10 +115,10 @@ def test_fault_from_a_second_shell_finds_the_run(tmp_path):
     """``aftdo run`` (realtime) prints its domain and namespace first; ``aftdo fault --run
     DIR motor --index 1 --efficiency 0.5`` from a process without ROS_DOMAIN_ID is applied:
     the injector accepts it and the bag shows motor 1 commanded at half speed after it."""
-    # 25 s: the fault is sent from 2 s of sim time on and lands within a few seconds (4.4 s
-    # of sim time at a real-time factor of 0.77, load 10 on 2 cores); the run's length only
-    # has to leave room for the second process's start and DDS discovery
-    scenario = graph_util.hover_scenario(tmp_path / 'hover.yaml', 'hover', 25.0)
+    # 45 s: the fault is sent from 2 s of sim time on; the run must outlast the second
+    # process's start and DDS discovery (a 25 s run ended first in a fresh-clone suite:
+    # "no fault_injector_node answered on fault/status within 60 s")
+    scenario = graph_util.hover_scenario(tmp_path / 'hover.yaml', 'hover', 45.0)
     out = tmp_path / 'run'
     domain = graph_util.fresh_domain()
     env = dict(os.environ, PYTHONUNBUFFERED='1')
