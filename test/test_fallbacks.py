@@ -54,7 +54,12 @@ def test_truth_fallback_switches_on_and_off_and_never_runs_a_tick_twice(ctx, cls
         node.measurement.on_measurement = lambda t_ns, y: ticks.append(t_ns // TC_NS)
         node.measurement.on_sensors(_odom(1))
         node.poll()
-        assert '/sim/odom' not in _topics(node)           # sensors/odom is fresh
+        # subscribed ahead of need (matched before a fallback), its messages dropped while
+        # sensors/odom is fresh
+        assert '/sim/odom' in _topics(node)
+        node.measurement.on_truth(_odom(2))
+        assert ticks == [1] and node.measurement.truth_ticks == 0
+        assert 'truth_fallback' not in node.events
         node.measurement.meas_wall -= 0.5                            # 0.5 s without sensors/odom
         node.poll()
         assert '/sim/odom' in _topics(node)
@@ -71,7 +76,8 @@ def test_truth_fallback_switches_on_and_off_and_never_runs_a_tick_twice(ctx, cls
         node.measurement.on_sensors(_odom(4))
         assert ticks == [1, 2, 3, 4]
         node.poll()
-        assert '/sim/odom' not in _topics(node)           # subscription destroyed
+        node.measurement.on_truth(_odom(5))                          # fallback over: ignored
+        assert ticks == [1, 2, 3, 4]
         assert node.stats()['truth_ticks'] == 2
         # silent again: a new fallback, a new event
         node.measurement.meas_wall -= 0.5
@@ -87,6 +93,8 @@ def test_the_estimator_runs_on_sim_odom_while_sensors_odom_is_silent(ctx):
     try:
         assert node.measurement.topic.name == 'sensors/odom'
         assert '/sensors/odom' in _topics(node) and '/sim/odom' not in _topics(node)
+        node.poll()
+        assert '/sim/odom' in _topics(node)               # at the first poll, ahead of need
         node.epoch_ns = 0
         sent = []
         node.publish = lambda topic, msg, t_ns=None: sent.append((topic.name, t_ns // TC_NS))
@@ -102,7 +110,8 @@ def test_the_estimator_runs_on_sim_odom_while_sensors_odom_is_silent(ctx):
         assert [k for name, k in sent if name == 'estimator/odom'] == [1, 2, 3, 4]
         assert node.stats()['truth_ticks'] == 2 and node.events['truth_fallback'] == 1
         node.poll()
-        assert '/sim/odom' not in _topics(node)
+        node.measurement.on_truth(_odom(5))               # fallback over: ignored
+        assert [k for name, k in sent if name == 'estimator/odom'] == [1, 2, 3, 4]
     finally:
         node.destroy_node()
 

@@ -22,12 +22,13 @@ class MeasurementInput:
     stalled or dead injector would leave the controllers without a
     measurement and the plant would cut the motors after ``hold_s``. When no
     ``sensors/odom`` came for ``truth_fallback_s`` of wall time (parameter
-    declared here, default 0.1 s; 0 = never; lockstep never), :meth:`poll`
-    subscribes to ``sim/odom`` and the ticks run on it, the true state
-    without sensor faults or noise (event ``truth_fallback``,
-    :attr:`truth_ticks`, ``truth_ticks`` in the stats, reported by ``aftdo
-    run``). The first ``sensors/odom`` that arrives again ends it (the
-    ``sim/odom`` subscription is destroyed at the next poll). Either way a
+    declared here, default 0.1 s; 0 = never; lockstep never), the ticks run on
+    ``sim/odom``, the true state without sensor faults or noise (event
+    ``truth_fallback``, :attr:`truth_ticks`, ``truth_ticks`` in the stats,
+    reported by ``aftdo run``). :meth:`poll` subscribes to ``sim/odom`` at its
+    first call in a realtime run, so the subscription is matched before it is
+    needed; its messages are dropped while ``sensors/odom`` arrives. The first
+    ``sensors/odom`` that arrives again ends the fallback. Either way a
     measurement stamped at or before the newest one processed is dropped, so
     no tick runs twice.
 
@@ -108,13 +109,14 @@ class MeasurementInput:
         node = self.node
         if node.lockstep or self.truth_fallback_s <= 0.0:
             return
-        if self._truth_sub is not None and not self._truth_on:
-            node.unsubscribe(self._truth_sub)
-            self._truth_sub = None
-        elif (self._truth_sub is None and self.meas_wall is not None and not node.done
-              and time.monotonic() - self.meas_wall > self.truth_fallback_s):
-            self._truth_on, self._truth_used = True, False
+        if self._truth_sub is None:
+            # subscribed at the first poll, ahead of need: a subscription created when the
+            # measurement stops is matched only after DDS discovery, which on a loaded
+            # machine took longer than the plant's hold_s (a chaos run: motors cut)
             self._truth_sub = node.subscribe(topics.SIM_ODOM, self.on_truth, ready_check=False)
+        if (not self._truth_on and self.meas_wall is not None and not node.done
+                and time.monotonic() - self.meas_wall > self.truth_fallback_s):
+            self._truth_on, self._truth_used = True, False
 
     def stats(self) -> dict:
         """Return ``{'truth_ticks': ticks run on sim/odom}`` for the node's stats."""
