@@ -146,6 +146,11 @@ def _template(key: tuple, make) -> CdrTemplate:
 
 
 _XYZ = ('x', 'y', 'z')
+#: the doubles of an Odometry's pose and twist, in message order
+_POSE_FIELDS = ([f'pose.pose.position.{a}' for a in _XYZ]
+                + [f'pose.pose.orientation.{a}' for a in _XYZ + ('w',)])
+_TWIST_FIELDS = ([f'twist.twist.linear.{a}' for a in _XYZ]
+                 + [f'twist.twist.angular.{a}' for a in _XYZ])
 
 
 def _odometry_template(frame_id: str, child_frame_id: str, covariance) -> CdrTemplate:
@@ -155,11 +160,7 @@ def _odometry_template(frame_id: str, child_frame_id: str, covariance) -> CdrTem
     if covariance is not None:      # constant per publisher: part of the template
         msg.pose.covariance = [float(c) for c in covariance[0]]
         msg.twist.covariance = [float(c) for c in covariance[1]]
-    fields = ([f'pose.pose.position.{a}' for a in _XYZ]
-              + [f'pose.pose.orientation.{a}' for a in _XYZ + ('w',)]
-              + [f'twist.twist.linear.{a}' for a in _XYZ]
-              + [f'twist.twist.angular.{a}' for a in _XYZ])
-    return CdrTemplate(msg, fields)
+    return CdrTemplate(msg, _POSE_FIELDS + _TWIST_FIELDS)
 
 
 def odometry_cdr(state: Sequence[float], t_ns: int, frame_id: str = topics.FRAME_WORLD,
@@ -180,13 +181,8 @@ def _estimate_template(frame_id: str, child_frame_id: str) -> CdrTemplate:
     msg.child_frame_id = child_frame_id
     # message order: pose (position, orientation, covariance), twist (linear, angular,
     # covariance): two runs of doubles, each packed by one struct call
-    fields = ([f'pose.pose.position.{a}' for a in _XYZ]
-              + [f'pose.pose.orientation.{a}' for a in _XYZ + ('w',)]
-              + [f'pose.covariance[{i}]' for i in range(36)]
-              + [f'twist.twist.linear.{a}' for a in _XYZ]
-              + [f'twist.twist.angular.{a}' for a in _XYZ]
-              + [f'twist.covariance[{i}]' for i in range(36)])
-    return CdrTemplate(msg, fields)
+    return CdrTemplate(msg, _POSE_FIELDS + [f'pose.covariance[{i}]' for i in range(36)]
+                       + _TWIST_FIELDS + [f'twist.covariance[{i}]' for i in range(36)])
 
 
 def odometry_estimate_cdr(state: Sequence[float], t_ns: int,

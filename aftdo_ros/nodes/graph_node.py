@@ -225,13 +225,6 @@ class GraphNode(RunHooks, WholeNumberDoubles, Node):
             self._input_subs.append((topic, sub))
         return sub
 
-    def unsubscribe(self, sub) -> None:
-        """Destroy a subscription made by :meth:`subscribe` (not from inside a callback)."""
-        if sub in self._subs:
-            self._subs.remove(sub)
-        self._input_subs = [(t, s) for t, s in self._input_subs if s is not sub]
-        self.destroy_subscription(sub)
-
     # ------------------------------------------------------------ readiness
 
     def expected_subscribers(self) -> Dict[str, int]:
