@@ -200,6 +200,10 @@ class Probe:
         """Stop spinning and shut the probe's context down."""
         self._stop = True
         self._thread.join(timeout=5.0)
+        # the executor holds the node's subscriptions: without its shutdown, destroy_node
+        # left them (and the DDS participant) alive, matched to every later run's writers
+        self._ex.remove_node(self.node)
+        self._ex.shutdown()
         self.node.destroy_node()
         self._rclpy.shutdown(context=self._ctx)
 

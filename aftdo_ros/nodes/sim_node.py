@@ -222,6 +222,11 @@ class SimNode(GraphNode):
     def check_ready(self) -> None:
         """sim_node is the one that waits for the markers; it creates none itself."""
 
+    def run_start(self) -> None:
+        """``wait_for_graph_s`` counts from here: in a composed graph the nodes built
+        after this one (their JIT warm-up) are in the process by now."""
+        self._t_graph = time.monotonic()
+
     def _start(self) -> None:
         self.started = True
         if not self.lockstep:
