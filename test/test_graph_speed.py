@@ -395,3 +395,45 @@ def test_tf_template_gives_the_tf_message_of_the_transforms():
         assert _de(data, want) == _ser(want)
         back = deserialize_message(data, fr.TFMessage)
         assert [m.from_time(t.header.stamp) for t in back.transforms] == [t_ns] * len(frames)
+
+
+def test_a_closed_probe_leaves_the_graph(monkeypatch):
+    """``Probe.close`` takes the probe's node and subscriptions out of the DDS graph.
+
+    A probe left matched (its executor alive) is one more reliable reader of
+    every later run's ``sim/odom`` and ``control/motor_cmd`` in the domain:
+    ``aftdo bench graph --modes`` runs a dozen graphs in one domain, and its
+    realtime figures fell with every earlier run (500 Hz at a real-time
+    factor of 0.1).
+    """
+    import time
+
+    import rclpy
+    from rclpy.node import Node
+
+    from aftdo_ros.bench._probe import Probe
+    from aftdo_ros.utils import fresh_domain_id
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(fresh_domain_id()))
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    scan = Node('probe_scan', context=ctx)
+
+    def readers(n, timeout=10.0):
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            have = len(scan.get_subscriptions_info_by_topic('/sim/odom'))
+            if have == n:
+                return have
+            time.sleep(0.05)
+        return have
+    try:
+        for _ in range(2):
+            probe = Probe(['sim/odom', 'control/motor_cmd'])
+            assert readers(1) == 1
+            probe.close()
+            assert readers(0) == 0
+            assert 'aftdo_probe' not in scan.get_node_names()
+    finally:
+        scan.destroy_node()
+        rclpy.shutdown(context=ctx)
