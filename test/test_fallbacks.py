@@ -88,6 +88,33 @@ def test_truth_fallback_switches_on_and_off_and_never_runs_a_tick_twice(ctx, cls
         node.destroy_node()
 
 
+def test_the_fallback_reads_sim_odom_only_while_it_is_on(ctx):
+    """The ``sim/odom`` subscription is taken raw and read only during a fallback: bytes
+    that are no odometry pass unread while ``sensors/odom`` is fresh, and are an error
+    (counted, the node goes on) once the ticks run on them."""
+    from rclpy.serialization import serialize_message
+    node, _ = make_node(AttitudeNode, ctx, mode='realtime', estimator='none')
+    try:
+        node.epoch_ns = 0
+        ticks = []
+        node.measurement.on_measurement = lambda t_ns, y: ticks.append(t_ns // TC_NS)
+        node.measurement.on_sensors(_odom(1))
+        node.poll()
+        take = node.measurement._truth_sub.callback    # what the executor calls, raw bytes
+        take(b'not an odometry')
+        take(serialize_message(_odom(2)))
+        assert ticks == [1] and 'callback_error' not in node.events
+        node.measurement.meas_wall -= 0.5
+        node.poll()
+        take(serialize_message(_odom(2)))
+        assert ticks == [1, 2] and node.measurement.truth_ticks == 1
+        take(b'not an odometry')
+        assert node.events['callback_error'] == 1 and node.rejected['sim/odom'] == 1
+        assert ticks == [1, 2]
+    finally:
+        node.destroy_node()
+
+
 def test_the_estimator_runs_on_sim_odom_while_sensors_odom_is_silent(ctx):
     node, _ = make_node(EstimatorNode, ctx, mode='realtime')
     try:

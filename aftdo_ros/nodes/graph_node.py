@@ -42,6 +42,33 @@ from aftdo_ros.nodes.process import launcher_died, RunHooks
 MAX_HELD_INPUTS = 1000        # realtime: inputs held until the stamp epoch is known
 
 
+class LazyMessage:
+    """A message taken raw and not read yet: :meth:`read` gives the message (or view).
+
+    Parameters
+    ----------
+    data : bytes
+        The serialized message.
+    reader : callable
+        ``reader(data)``: its reader of :mod:`aftdo_ros.serialized`.
+    """
+
+    __slots__ = ('data', '_reader')
+
+    def __init__(self, data: bytes, reader: Callable) -> None:
+        self.data = data
+        self._reader = reader
+
+    def read(self):
+        """Return the message read from the bytes (raises on malformed bytes)."""
+        return self._reader(self.data)
+
+
+def read_lazy(msg):
+    """Return ``msg`` read when it is a :class:`LazyMessage`, else ``msg`` itself."""
+    return msg.read() if isinstance(msg, LazyMessage) else msg
+
+
 class GraphNode(RunHooks, WholeNumberDoubles, Node):
     """Base class of the graph nodes.
 
@@ -177,12 +204,16 @@ class GraphNode(RunHooks, WholeNumberDoubles, Node):
             self._first_wall.setdefault(topic.name, now)
             self._last_wall[topic.name] = now
 
-    def subscribe(self, topic: topics.Topic, callback: Callable, ready_check: bool = True):
+    def subscribe(self, topic: topics.Topic, callback: Callable, ready_check: bool = True,
+                  lazy: bool = False):
         """Subscribe to ``topic`` (table QoS) with a one-argument callback, counting receptions.
 
         ``ready_check``: the readiness handshake waits until the subscription has
         a matched publisher (stream inputs); False for one made mid-flight (a
-        fallback). Returns the subscription.
+        fallback). ``lazy``: a topic taken raw (``serialized.FAST_READERS``) is
+        given to the callback unread, as a :class:`LazyMessage` (a subscription
+        whose messages are mostly dropped: the truth fallback's). Returns the
+        subscription.
         """
         self.sub_counts.setdefault(topic.name, 0)
         stream = topic.qos == topics.QOS_STREAM
@@ -202,11 +233,14 @@ class GraphNode(RunHooks, WholeNumberDoubles, Node):
         def _cb(msg, _name=topic.name):
             self.sub_counts[_name] += 1
             if reader is not None and isinstance(msg, bytes):   # (a message: given as is)
-                try:
-                    msg = reader(msg)
-                except Exception as exc:  # noqa: BLE001 - no message may kill the node
-                    self.callback_failed(topic, exc)
-                    return
+                if lazy:
+                    msg = LazyMessage(msg, reader)
+                else:
+                    try:
+                        msg = reader(msg)
+                    except Exception as exc:  # noqa: BLE001 - no message may kill the node
+                        self.callback_failed(topic, exc)
+                        return
             if held and self.epoch_ns is None:
                 if len(self._held_inputs) < MAX_HELD_INPUTS:
                     self._held_inputs.append((_guarded, msg))

@@ -11,6 +11,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from aftdo_ros import messages, topics
+from aftdo_ros.nodes.graph_node import read_lazy
 from aftdo_ros.nodes.parameters import desc
 
 
@@ -82,9 +83,10 @@ class MeasurementInput:
         self._measurement(messages.from_time(msg.header.stamp), y, False)
 
     def on_truth(self, msg) -> None:
-        """A ``sim/odom`` message: runs its tick while the fallback is on."""
+        """A ``sim/odom`` message: runs its tick while the fallback is on (read only then)."""
         if not self._truth_on:
             return
+        msg = read_lazy(msg)
         y = messages.state_from_odometry(msg)
         if not self.node.finite_or_reject(topics.SIM_ODOM, y):
             return
@@ -113,7 +115,9 @@ class MeasurementInput:
             # subscribed at the first poll, ahead of need: a subscription created when the
             # measurement stops is matched only after DDS discovery, which on a loaded
             # machine took longer than the plant's hold_s (a chaos run: motors cut)
-            self._truth_sub = node.subscribe(topics.SIM_ODOM, self.on_truth, ready_check=False)
+            # lazy: its messages are read only while the fallback is on
+            self._truth_sub = node.subscribe(topics.SIM_ODOM, self.on_truth, ready_check=False,
+                                             lazy=True)
         if (not self._truth_on and self.meas_wall is not None and not node.done
                 and time.monotonic() - self.meas_wall > self.truth_fallback_s):
             self._truth_on, self._truth_used = True, False
