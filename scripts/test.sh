@@ -1,6 +1,9 @@
 #!/usr/bin/env bash
 # Run the whole test suite in .venv with DDS kept on loopback and a private domain.
 # Extra arguments go to pytest. pytest's exit 5 (no tests collected) is a failure here.
+# Workers: AFTDO_TEST_WORKERS (default 2) pytest-xdist processes, each test file on one
+# worker (its module fixtures run once), realtime-marked tests alone (test/conftest.py);
+# AFTDO_TEST_WORKERS=1 runs in this process (for -s, --pdb).
 set -uo pipefail
 cd "$(dirname "$0")/.."
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
@@ -9,7 +12,12 @@ export MPLBACKEND=Agg
 if [ -d test/js/node_modules/@mcap/core ]; then
   export AFTDO_FOXGLOVE_NODE_MODULES="${AFTDO_FOXGLOVE_NODE_MODULES:-$PWD/test/js/node_modules}"
 fi
-.venv/bin/python -m pytest "$@"
+workers="${AFTDO_TEST_WORKERS:-2}"
+xdist=()
+if [ "$workers" -gt 1 ]; then
+  xdist=(-n "$workers" --dist loadfile)
+fi
+.venv/bin/python -m pytest "${xdist[@]}" "$@"
 rc=$?
 if [ "$rc" -eq 5 ]; then
   echo "test.sh: pytest collected no tests (exit 5): treating as failure" >&2

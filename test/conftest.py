@@ -1,13 +1,45 @@
-"""Test session set-up: DDS on loopback and a private ROS domain for this run."""
+"""Test session set-up: DDS on loopback, private ROS domains, realtime tests run alone.
+
+Domains: the session's ``ROS_DOMAIN_ID`` (random when unset) is the base. Under
+pytest-xdist (``scripts/test.sh`` runs two workers) each worker keeps to its own
+share of the domains 5..95, those with ``(domain - 5) % workers == worker``
+(``graph_util.worker_domains``), for its in-process nodes and for every graph run
+(``graph_util.fresh_domain``), so two workers' nodes never see each other.
+
+Realtime tests (marker ``realtime``: the test judges a realtime run's timing, and
+its graph needs most of the two cores) run with no other test at the same time:
+each test holds a lock shared with the other workers' tests, and a realtime test
+holds it alone; a realtime test that waits for the lock stops the other workers
+from starting new tests (:func:`_exclusive_if_realtime`).
+"""
+import contextlib
+import fcntl
 import os
 import random
+import tempfile
+from pathlib import Path
 
 import pytest
 
+from graph_util import DOMAINS, worker_domains
+
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-if 'ROS_DOMAIN_ID' not in os.environ:
-    os.environ['ROS_DOMAIN_ID'] = str(random.Random(os.getpid()).randint(5, 95))
 os.environ.setdefault('MPLBACKEND', 'Agg')
+
+
+def _session_domain() -> int:
+    """This process's first domain: the session's base, or the worker's nearest to it."""
+    mine = worker_domains()
+    if 'AFTDO_TEST_DOMAIN_BASE' not in os.environ:
+        base = os.environ.get('ROS_DOMAIN_ID')
+        if base is None:
+            base = str(random.Random(os.getpid()).randint(DOMAINS[0], DOMAINS[-1]))
+        os.environ['AFTDO_TEST_DOMAIN_BASE'] = base
+    base = int(os.environ['AFTDO_TEST_DOMAIN_BASE'])
+    return min(mine, key=lambda d: (abs(d - base), d))
+
+
+os.environ['ROS_DOMAIN_ID'] = str(_session_domain())
 
 
 @pytest.fixture(scope='module')
@@ -18,3 +50,50 @@ def ctx():
     rclpy.init(context=context)
     yield context
     rclpy.shutdown(context=context)
+
+
+def _lock_dir(config) -> Path:
+    """A folder the workers of one xdist run share (None without xdist)."""
+    winput = getattr(config, 'workerinput', None)
+    if winput is None:
+        return None
+    folder = Path(tempfile.gettempdir()) / f'aftdo-test-{winput["testrunuid"]}'
+    folder.mkdir(exist_ok=True)
+    return folder
+
+
+@contextlib.contextmanager
+def _flock(path: Path, mode: int):
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o600)
+    try:
+        fcntl.flock(fd, mode)
+        yield
+    finally:
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        os.close(fd)
+
+
+@pytest.hookimpl(hookwrapper=True, tryfirst=True)
+def pytest_runtest_protocol(item, nextitem):
+    """Under xdist: a ``realtime`` test runs (set-up to teardown) with no other test.
+
+    Two locks in the run's shared folder: ``run`` (shared by ordinary tests,
+    exclusive for a realtime one) and ``gate``, a turnstile every test passes
+    before it takes ``run``; a realtime test holds the gate while it waits for
+    ``run``, so the other workers finish their current test and then wait. Outermost
+    wrapper (``tryfirst``): the wait is not counted in the test's timeout.
+    """
+    folder = _lock_dir(item.config)
+    if folder is None:
+        yield
+        return
+    realtime = item.get_closest_marker('realtime') is not None
+    gate, run = folder / 'gate', folder / 'run'
+    if realtime:
+        with _flock(gate, fcntl.LOCK_EX), _flock(run, fcntl.LOCK_EX):
+            yield
+        return
+    with _flock(gate, fcntl.LOCK_EX):
+        pass
+    with _flock(run, fcntl.LOCK_SH):
+        yield

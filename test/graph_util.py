@@ -11,7 +11,7 @@ deserializing every message:
 Scenario: :func:`hover_scenario` writes the calm/windy hover scenario the
 graph tests fly. A probed run: :func:`run_probed`. Waiting on a running
 graph: :func:`wait_sim_time`, :func:`wait_sim_done`. Domains:
-:func:`fresh_domain` gives every graph run of a test session a ROS domain of
+:func:`fresh_domain` gives every graph run of a test process a ROS domain of
 its own.
 """
 import dataclasses
@@ -26,23 +26,39 @@ import numpy as np
 import yaml
 
 
-_DOMAIN_BASE = int(os.environ.get('ROS_DOMAIN_ID', '5'))
-_domain_runs = [0]
+DOMAINS = range(5, 96)
+_domains = {'runs': 0, 'start': 0}
+
+
+def worker_domains() -> List[int]:
+    """The ROS domains of this test process: all of 5..95, or an xdist worker's share.
+
+    Worker ``w`` of ``n`` (``PYTEST_XDIST_WORKER`` gw<w>, ``PYTEST_XDIST_WORKER_COUNT``)
+    has the domains ``d`` with ``(d - 5) % n == w``.
+    """
+    n = int(os.environ.get('PYTEST_XDIST_WORKER_COUNT', '1'))
+    w = int(os.environ.get('PYTEST_XDIST_WORKER', 'gw0')[2:] or 0)
+    return [d for d in DOMAINS if (d - DOMAINS[0]) % n == w % n]
 
 
 def fresh_domain() -> int:
-    """A ROS domain no earlier graph run of this test session used; also set in the env.
+    """A ROS domain no earlier graph run of this test process used; also set in the env.
 
     Two graph runs in one domain, one after the other, can see each other: a
     participant that left without its DDS clean-up stays in discovery until its
     lease ends, and the next run's readiness handshake may count its endpoints
-    as matched subscribers that never take a message. Each call steps through
-    the domains 5..95 (91 of them, stride 17, so no repeat for 91 calls) from
-    the session's ``ROS_DOMAIN_ID`` (conftest.py), and sets ``ROS_DOMAIN_ID``
-    so that probes and rclpy contexts made afterwards join the same domain.
+    as matched subscribers that never take a message. Each call steps to the
+    next of the process's domains (:func:`worker_domains`: no repeat for 45
+    calls or more) from the process's first ``ROS_DOMAIN_ID`` (conftest.py), and
+    sets ``ROS_DOMAIN_ID`` so that probes and rclpy contexts made afterwards join
+    the same domain.
     """
-    _domain_runs[0] += 1
-    dom = 5 + (_DOMAIN_BASE - 5 + 17 * _domain_runs[0]) % 91
+    mine = worker_domains()
+    if not _domains['runs']:
+        start = int(os.environ.get('ROS_DOMAIN_ID', mine[0]))
+        _domains['start'] = mine.index(start) if start in mine else 0
+    _domains['runs'] += 1
+    dom = mine[(_domains['start'] + _domains['runs']) % len(mine)]
     os.environ['ROS_DOMAIN_ID'] = str(dom)
     return dom
 

@@ -111,6 +111,7 @@ def test_bad_targets_exit_2_with_one_line(tmp_path, capsys, argv, needle):
 @pytest.mark.slow
 @pytest.mark.ros
 @pytest.mark.timeout(240)
+@pytest.mark.realtime
 def test_fault_from_a_second_shell_finds_the_run(tmp_path):
     """``aftdo run`` (realtime) prints its domain and namespace first; ``aftdo fault --run
     DIR motor --index 1 --efficiency 0.5`` from a process without ROS_DOMAIN_ID is applied:

@@ -28,7 +28,7 @@ from aftdo_ros.bench.graph import Probe
 import graph_util
 from graph_util import hover_scenario
 
-pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.timeout(900)]
+pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.realtime, pytest.mark.timeout(900)]
 
 KILLS = [(3.0, 'observer_node'), (6.0, 'position_node'), (9.0, launcher.RECORDER),
          (12.0, 'estimator_node'), (15.0, 'fault_injector_node'), (18.0, 'attitude_node')]

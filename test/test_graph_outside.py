@@ -150,6 +150,7 @@ def test_example_controller_flies_paper_b_lockstep_and_is_reported(tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.timeout(600)
+@pytest.mark.realtime
 def test_example_controller_flies_paper_b_realtime(tmp_path):
     graph = _fly(tmp_path, 'realtime', 6.0, timeout=400.0)
     _check_flight(graph, 6.0)

@@ -4,27 +4,25 @@ Realtime degrades gracefully instead of skipping (docs/nodes.md "realtime"):
 when the machine cannot keep up, sim time slows (real-time factor < 1) and
 the plant never advances with stale commands, so every flight ends without
 loss of control, each reporting the factor it ran at. Each graph runs on its
-own private domain (``ROS_DOMAIN_ID`` + 0..3, no recorder).
+own private domain (``graph_util.fresh_domain``, no recorder).
 """
-import os
-
 import pytest
 
 from aftdo_ros import launcher
+import graph_util
 
-pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.timeout(900)]
+pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.realtime, pytest.mark.timeout(900)]
 
 N_GRAPHS = 4
 DURATION = 10.0   # s of sim time: past paper_b's faults at 8.5 s
 
 
 def test_four_realtime_graphs_at_once_keep_control(tmp_path):
-    base = int(os.environ['ROS_DOMAIN_ID'])
     graphs = []
     for i in range(N_GRAPHS):
         cfg = launcher.GraphConfig(scenario='paper_b', controller='aftdo', mode='realtime',
                                    out=str(tmp_path / f'g{i}'), duration=DURATION,
-                                   domain_id=(base + i) % 102, record=False)
+                                   domain_id=graph_util.fresh_domain(), record=False)
         graphs.append(launcher.Graph(cfg))
     try:
         for g in graphs:

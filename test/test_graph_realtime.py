@@ -180,6 +180,7 @@ def test_faults_bad_inputs_and_sigterm(tmp_path):
         assert 'Traceback' not in log, log
 
 
+@pytest.mark.realtime
 @pytest.mark.parametrize('compose', [False, True], ids=['separate', 'composed'])
 def test_realtime_rates_and_clean_stop(tmp_path, compose):
     # a 2.2 m/s constant wind, so the closed loop has something to reject

@@ -308,6 +308,7 @@ def test_lockstep_bag_zstd_chunks_and_measured_covariance(lockstep):
 # ---------------------------------------------------------------- realtime
 
 
+@pytest.mark.realtime
 def test_realtime_60s_zero_loss_rates_and_complete_bag(tmp_path):
     sc = hover_scenario(tmp_path / 'windy_hover.yaml', 'windy_hover', RT_DURATION,
                         wind=[2.0, 1.0, 0.0])

@@ -25,7 +25,7 @@ from aftdo_ros.bench.graph import Probe
 import graph_util
 from graph_util import hover_scenario
 
-pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.timeout(600)]
+pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.realtime, pytest.mark.timeout(600)]
 
 STALL_AT_S = 3.0      # sim time of the SIGSTOP (at most)
 STALL_S = 1.5         # sim seconds the plant flies while the injector is stopped

@@ -159,6 +159,7 @@ def test_path_all_or_nothing_and_in_order(position):
 @pytest.mark.ros
 @pytest.mark.slow
 @pytest.mark.timeout(600)
+@pytest.mark.realtime
 def test_aftdo_goto_moves_the_vehicle_in_a_realtime_run(tmp_path):
     from aftdo_ros import launcher
     from aftdo_ros import messages as m
