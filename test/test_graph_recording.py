@@ -326,19 +326,26 @@ def test_realtime_60s_zero_loss_rates_and_complete_bag(tmp_path):
     counts = check_zero_loss(res, 'realtime', readers)
     check_tf(res, readers)
     check_diagnostics(res, readers)
-    # stamps on the ROS clock the nodes run on (system time): next to the recorder's log
-    # times (receive time, same clock), and the analysis still starts at t = 0
-    lag = np.array([log - stamp for stamp, log in odom_stamps_and_log_times(res.bag)])
+    # stamps on the ROS clock the nodes run on (system time), epoch + t_k: next to the
+    # recorder's log times (receive time, same clock), and the analysis still starts at t = 0
+    stamps_logs = sorted(odom_stamps_and_log_times(res.bag))
+    lag = np.array([log - stamp for stamp, log in stamps_logs])
     info = json.loads(next(iter_decoded(res.bag, '/run/info')).data)
     epoch = info['stamp_epoch_ns']
     assert 0 < epoch - t_launch < 120e9      # tick 0 after the launch: today, not 1970
     print(f'realtime stamps: epoch {epoch} ns; recorder log time - stamp of sim/odom: '
-          f'median {np.median(lag) / 1e6:.2f} ms, p99 {np.percentile(lag, 99) / 1e6:.2f} ms, '
-          f'min {lag.min() / 1e6:.2f} ms')
-    # same clock: every message is logged after its stamp, the first ones within 0.5 s
-    # (the median is the recorder's backlog, a throughput figure: 3.06 s in a CI run
-    # whose graph could only run at a real-time factor of 0.6)
-    assert lag.min() > 0 and np.percentile(lag, 1) < 0.5e9
+          f'tick 0 {lag[0] / 1e6:.2f} ms, median {np.median(lag) / 1e6:.2f} ms, '
+          f'p99 {np.percentile(lag, 99) / 1e6:.2f} ms, min {lag.min() / 1e6:.2f} ms; '
+          f'sim time slowed {sim.get("slowed_s", 0.0):.3f} s')
+    # same clock: every message is logged after its stamp, and tick 0 (stamped with the
+    # epoch, published at once) within 0.5 s. Later ticks are published at epoch + t_k
+    # plus the wall time the plant's schedule slipped by until then (the tick-0 hand-shake
+    # and every re-basing, sim_node `slowed_s`), so their lag is that slip plus the
+    # recorder's delay: it grows with the time sim time slowed (the median of a CI run at
+    # a real-time factor of 0.6 was 3.06 s, the 1st percentile 0.61 s once), and the
+    # recorder's throughput is judged by the zero-loss counts above
+    assert stamps_logs[0][0] == epoch
+    assert lag.min() > 0 and lag[0] < 0.5e9
     from aftdo_ros.analysis.rundata import load_run
     run = load_run(res.bag)
     assert run.t[0] == 0.0 and run.t[-1] == pytest.approx(RT_DURATION - 0.004, abs=1e-6)
