@@ -15,7 +15,7 @@ fi
 workers="${AFTDO_TEST_WORKERS:-2}"
 xdist=()
 if [ "$workers" -gt 1 ]; then
-  xdist=(-n "$workers" --dist loadfile)
+  xdist=(-n "$workers" --dist loadfile --no-loadscope-reorder)
 fi
 .venv/bin/python -m pytest "${xdist[@]}" "$@"
 rc=$?

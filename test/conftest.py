@@ -12,6 +12,7 @@ each test holds a lock shared with the other workers' tests, and a realtime test
 holds it alone; a realtime test that waits for the lock stops the other workers
 from starting new tests (:func:`_exclusive_if_realtime`).
 """
+from collections import Counter
 import contextlib
 import fcntl
 import os
@@ -97,3 +98,15 @@ def pytest_runtest_protocol(item, nextitem):
         pass
     with _flock(run, fcntl.LOCK_SH):
         yield
+
+
+def pytest_collection_modifyitems(config, items):
+    """Under xdist: the files with the most ``slow`` tests first, the others after.
+
+    Each file goes to one worker (``--dist loadfile``, ``--no-loadscope-reorder``),
+    so a long file handed out last would leave the other worker idle at the end.
+    """
+    if getattr(config, 'workerinput', None) is None:
+        return
+    slow = Counter(str(item.path) for item in items if item.get_closest_marker('slow'))
+    items.sort(key=lambda item: -slow[str(item.path)])

@@ -163,6 +163,7 @@ def test_change_rule():
     assert ab.change(0.0, 1.0)['verdict'] == 'raises'
 
 
+@pytest.mark.slow
 def test_compare_ablation_end_to_end(tmp_path, capsys):
     """Real runs: ablation.json, the report section, observers.json referenced, and a cell's
     per-seed metrics equal to ``aftdo sim --json`` of that configuration."""
