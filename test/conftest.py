@@ -17,6 +17,7 @@ import contextlib
 import fcntl
 import os
 import random
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -53,14 +54,29 @@ def ctx():
     rclpy.shutdown(context=context)
 
 
+_locks = {}
+
+
+def pytest_configure(config):
+    """Under xdist, in the controller: the folder of the workers' locks (env, inherited)."""
+    controller = getattr(config, 'workerinput', None) is None
+    if controller and config.getoption('numprocesses', None):
+        _locks['folder'] = tempfile.mkdtemp(prefix='aftdo-test-locks-')
+        os.environ['AFTDO_TEST_LOCKS'] = _locks['folder']
+
+
+def pytest_unconfigure(config):
+    """The controller removes the lock folder once the workers are gone."""
+    folder = _locks.pop('folder', None)
+    if folder:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
 def _lock_dir(config) -> Path:
-    """A folder the workers of one xdist run share (None without xdist)."""
-    winput = getattr(config, 'workerinput', None)
-    if winput is None:
+    """The folder of the locks the workers of one xdist run share (None without xdist)."""
+    if getattr(config, 'workerinput', None) is None or 'AFTDO_TEST_LOCKS' not in os.environ:
         return None
-    folder = Path(tempfile.gettempdir()) / f'aftdo-test-{winput["testrunuid"]}'
-    folder.mkdir(exist_ok=True)
-    return folder
+    return Path(os.environ['AFTDO_TEST_LOCKS'])
 
 
 @contextlib.contextmanager
