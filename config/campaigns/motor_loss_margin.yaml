@@ -14,7 +14,7 @@ seed: 0
 seeds: 1
 controllers: [aftdo]
 axes:
-  omega_max: [900, 920, 948, 980, 1020]
+  omega_max: [900, 920, 930, 940, 948, 980, 1020]
   motor: [1, 2, 3, 4]
   wind_speed: [0.0, 2.236]
   post_fault: 5.0

@@ -88,7 +88,7 @@ DEFAULT_GAINS = {'q_w': 30.0, 'q_s': 100.0, 'q_s_spun': 1000.0, 'r_u': 10.0,
                  'tau_d_filter_s': 0.0, 'vertical_priority': True, 'tilt_min_deg': 5.0,
                  'thrust_avail_frac': 1.0, 'climb_frac': 0.02, 'tilt_climb_frac': 0.0,
                  'tilt_sink': False, 'tilt_rate_deg_s': 40.0, 'climb_reserve': True,
-                 'sink_gain_s_m': 0.5}
+                 'sink_gain_s_m': 0.5, 'margin_trim': False, 'thrust_priority': False}
 
 #: Overrides of ``DEFAULT_GAINS`` when two rotors remain (two opposing lost): one torque
 #: axis only, so a stiffer pointing loop and cheaper torque; the pair runs at 95 % of
@@ -158,19 +158,44 @@ def relaxed_trim(params, r: float, tau_xy, h_rotor: float) -> np.ndarray:
     return np.linalg.solve(M, -np.asarray(tau_xy, dtype=float))
 
 
+def margin_thrust(f_full: float, a: float) -> tuple:
+    """Opposite-rotor thrust (N) that maximises the thrust along the primary axis.
+
+    With the other remaining rotors at their limit (``f_full``, N, along body
+    z) and the opposite rotor at ``F``, the trim tilts the primary axis by
+    ``eps`` with ``tan eps = a F`` (``a``, 1/N: :func:`relaxed_trim`'s rates per
+    newton over the spin), so the thrust along it is
+    ``T(F) = (f_full + F) / sqrt(1 + a^2 F^2)``. ``dT/dF = 0`` gives the closed form::
+
+        F* = 1 / (f_full a^2),   tan eps* = 1 / (f_full a),   T* = sqrt(f_full^2 + 1 / a^2)
+
+    (``T`` rises up to ``F*`` and falls beyond it). Returns ``(F*, T*)``; ``a`` = 0
+    (no tilt per newton): ``(inf, inf)``.
+    """
+    if a <= 0.0 or f_full <= 0.0:
+        return math.inf, math.inf
+    return 1.0 / (f_full * a * a), math.sqrt(f_full * f_full + 1.0 / (a * a))
+
+
 def opposite_thrust(params, r: float, opp: int, h_rotor: float, eps_max: float,
-                    f_cap: float) -> tuple:
+                    f_cap: float, f_full: float = 0.0) -> tuple:
     """Trim thrust (N) of the opposite rotor and the primary axis ``n_B`` at spin ``r``.
 
     The largest thrust up to ``f_cap`` whose torque, balanced by the spin
     (:func:`relaxed_trim`), tilts the rotation axis by at most ``eps_max``
-    (rad) from body z. Returns ``(F_opp, n_B (3,) unit, body)``.
+    (rad) from body z, and, with ``f_full`` > 0 (N: the other remaining rotors
+    at ``F_max``), at most the thrust :func:`margin_thrust` beyond which the
+    tilt costs more thrust along the axis than the rotor adds (at low spin the
+    gyroscopic stiffness is small and ``eps_max`` alone would tilt the axis for
+    almost no thrust). Returns ``(F_opp, n_B (3,) unit, body)``.
     """
     if abs(r) < 1e-3:
         return 0.0, np.array([0.0, 0.0, 1.0])
     v = relaxed_trim(params, r, allocation_matrix(params)[1:3, opp - 1], h_rotor)
     nv = math.sqrt(float(v @ v))
     f_opp = f_cap if nv < 1e-9 else min(f_cap, eps_max * abs(r) / nv)
+    if f_full > 0.0 and nv >= 1e-9:
+        f_opp = min(f_opp, margin_thrust(f_full, nv / abs(r))[0])
     n = np.array([v[0] * f_opp, v[1] * f_opp, r])
     n /= math.sqrt(float(n @ n))
     return f_opp, (n if n[2] > 0.0 else -n)
@@ -321,9 +346,11 @@ class ReducedAttitudeController:
         if self.opp is None:
             return np.array([0.0, 0.0, 1.0])
         h_rot = self.Ir * float(self.spin @ self.omega_prev)
+        n_full = len(self.keep) - 1
+        f_full = n_full * self.f_max if self.gains['margin_trim'] else 0.0
         self.f_opp, n_B = opposite_thrust(self.params, r, self.opp, h_rot,
                                           self.gains['eps_max'],
-                                          self.gains['opp_max_frac'] * self.W)
+                                          self.gains['opp_max_frac'] * self.W, f_full)
         return n_B
 
     def _spun(self, r: float) -> float:
@@ -506,16 +533,38 @@ class ReducedAttitudeController:
         self.last = {'n_B': n_B.copy(), 'h': h, 'spin': r, 'f': f}
         return omega
 
-    def _allocate(self, f: float, tx: float, ty: float) -> np.ndarray:
-        """Thrusts (N) of the remaining rotors; torque before thrust, then clipped."""
-        a = self.P[:, 1] * tx + self.P[:, 2] * ty
-        b = self.P[:, 0]
+    def _interval(self, a: np.ndarray, b: np.ndarray) -> tuple:
+        """Collective interval ``(lo, hi)`` (N) in which every ``a + b f`` is in ``[0, F_max]``."""
         lo, hi = -math.inf, math.inf
         for ai, bi in zip(a, b):
             if abs(bi) < 1e-9:
                 continue
             f1, f2 = (0.0 - ai) / bi, (self.f_max - ai) / bi
             lo, hi = max(lo, min(f1, f2)), min(hi, max(f1, f2))
+        return lo, hi
+
+    def _allocate(self, f: float, tx: float, ty: float) -> np.ndarray:
+        """Thrusts (N) of the remaining rotors; torque before thrust, then clipped.
+
+        With ``thrust_priority`` a collective above the interval the full torque
+        allows keeps its value and the torque is scaled down instead (by the
+        largest factor in ``[0, 1]`` that fits, bisection), down to the collective
+        the rotors can give with no torque at all.
+        """
+        a = self.P[:, 1] * tx + self.P[:, 2] * ty
+        b = self.P[:, 0]
+        lo, hi = self._interval(a, b)
+        if self.gains['thrust_priority'] and lo <= hi and f > hi:
+            f = min(f, self._interval(0.0 * a, b)[1])
+            s_lo, s_hi = 0.0, 1.0
+            for _ in range(20):
+                s = 0.5 * (s_lo + s_hi)
+                if f <= self._interval(s * a, b)[1]:
+                    s_lo = s
+                else:
+                    s_hi = s
+            a = s_lo * a
+            lo, hi = self._interval(a, b)
         if lo <= hi:
             f = min(max(f, lo), hi)
         else:

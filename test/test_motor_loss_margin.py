@@ -1,0 +1,108 @@
+"""The thrust margin of the reduced-attitude mode in closed form (docs/motor_loss.md#margin).
+
+The relaxed-hover trim at a reduced ``omega_max`` (it exists at 920 rad/s with the
+pair well below the limit: the margin is a spin-up matter), the opposite rotor's
+thrust that maximises the thrust along the primary axis while the pair is at its
+limit (:func:`margin_thrust`), and the allocation's thrust priority at saturation.
+"""
+from dataclasses import replace
+import math
+
+import numpy as np
+import pytest
+
+from aftdo_ros.core.controllers.reduced_attitude import (margin_thrust, opposite_thrust,
+                                                         ReducedAttitudeController,
+                                                         relaxed_hover, relaxed_trim)
+from aftdo_ros.core.plant.rotors import allocation_matrix
+from aftdo_ros.core.scenario import load_scenario
+
+
+@pytest.fixture(scope='module')
+def params():
+    return load_scenario('paper_a').params
+
+
+@pytest.mark.parametrize('omega_max', [900.0, 920.0, 948.0])
+def test_relaxed_hover_trim_exists_below_the_preset_speed(params, omega_max):
+    """The steady trim does not depend on ``omega_max`` (the policy caps the opposite
+    rotor by tilt, not by the limit) and needs 828.5 rad/s of the pair: 90 % of
+    920 rad/s, 92 % of 900. So a trim exists at 920 rad/s; what the margin decides is
+    the spin-up, where the pair alone (``2 F_max``) carries the weight."""
+    p = replace(params, omega_max=omega_max)
+    h = relaxed_hover(p, (1,))
+    assert h['spin'] == pytest.approx(14.54, abs=0.01)
+    assert h['f_opp'] == pytest.approx(3.75, abs=0.01)
+    assert h['speeds'][1] == pytest.approx(828.5, abs=0.2)
+    assert max(h['speeds']) < 0.93 * omega_max
+    # along the primary axis the trim carries the weight exactly
+    assert float(h['thrusts'].sum()) * h['n_B'][2] == pytest.approx(p.weight, rel=1e-9)
+    # the spin-up: the pair at F_max with the opposite rotor off gives 2 k_f w^2
+    two_fmax = 2.0 * p.k_f * omega_max ** 2
+    assert (two_fmax > p.weight) == (omega_max > 905.0)
+    if omega_max == 920.0:
+        assert two_fmax / p.weight == pytest.approx(1.035, abs=1e-3)
+
+
+def _axis_thrust(f_full, a, F):
+    return (f_full + F) / math.sqrt(1.0 + (a * F) ** 2)
+
+
+@pytest.mark.parametrize('f_full, a', [(20.31, 0.78), (20.31, 0.195), (21.57, 0.0638),
+                                       (5.0, 2.0)])
+def test_margin_thrust_is_the_maximum_of_the_axis_thrust(f_full, a):
+    """Closed form against a grid: ``T(F) = (f_full + F) / sqrt(1 + a^2 F^2)`` is largest
+    at ``F* = 1 / (f_full a^2)`` with ``T* = sqrt(f_full^2 + 1 / a^2)``."""
+    F_s, T_s = margin_thrust(f_full, a)
+    assert F_s == pytest.approx(1.0 / (f_full * a * a), rel=1e-12)
+    assert T_s == pytest.approx(_axis_thrust(f_full, a, F_s), rel=1e-12)
+    grid = np.linspace(0.0, 4.0 * F_s, 40001)
+    T = np.array([_axis_thrust(f_full, a, F) for F in grid])
+    assert grid[int(np.argmax(T))] == pytest.approx(F_s, rel=1e-3)
+    assert T.max() == pytest.approx(T_s, rel=1e-9)
+    assert margin_thrust(f_full, 0.0) == (math.inf, math.inf)
+
+
+def test_tilt_policy_costs_thrust_at_low_spin(params):
+    """At low spin the tilt policy (``eps_max`` 0.25 rad) tilts the primary axis for
+    almost no opposite thrust (``tan eps = 0.25``): at 920 rad/s and 2-4 rad/s it puts
+    ``(2 F_max + F_opp) cos(eps)`` below ``2 F_max`` (1.4-3 %), and the margin
+    cap (``f_full``) keeps the thrust that maximises the axis thrust instead. At the
+    steady spin the cap is not active (the trim is the policy's)."""
+    p = replace(params, omega_max=920.0)
+    f_full = 2.0 * p.k_f * 920.0 ** 2
+    h_r = p.rotor_inertia * float(p.spin_array @ np.array([0.0, 920.0, 0.0, 920.0]))
+    B = allocation_matrix(p)
+    for r in (2.0, 4.0):
+        f_pol, n_pol = opposite_thrust(p, r, 3, h_r, 0.25, 0.25 * p.weight)
+        f_cap, n_cap = opposite_thrust(p, r, 3, h_r, 0.25, 0.25 * p.weight, f_full)
+        assert math.tan(math.acos(n_pol[2])) == pytest.approx(0.25, rel=1e-6)   # tan eps
+        v = relaxed_trim(p, r, B[1:3, 2], h_r)
+        a = float(np.hypot(*v)) / r
+        assert f_cap == pytest.approx(margin_thrust(f_full, a)[0], rel=1e-9) and f_cap < f_pol
+        assert math.tan(math.acos(n_cap[2])) == pytest.approx(a * f_cap, rel=1e-6)
+        t_pol, t_cap = (f_full + f_pol) * n_pol[2], (f_full + f_cap) * n_cap[2]
+        assert t_pol < f_full < t_cap
+    assert (f_full + f_pol) * n_pol[2] < 0.99 * f_full    # r = 4: 1.4 % lost
+    f_pol, _ = opposite_thrust(p, 14.5, 3, h_r, 0.25, 0.25 * p.weight)
+    f_cap, _ = opposite_thrust(p, 14.5, 3, h_r, 0.25, 0.25 * p.weight, f_full)
+    assert f_cap == f_pol
+
+
+def test_thrust_priority_keeps_the_collective_and_scales_the_torque(params):
+    """Allocation at saturation: torque first (default) puts the collective at the top
+    of the interval the full torque allows; with ``thrust_priority`` the collective
+    is kept and the torque scaled down until it fits."""
+    p = replace(params, omega_max=920.0)
+    fm = p.k_f * 920.0 ** 2
+    tq = ReducedAttitudeController(p, (1,))
+    th = ReducedAttitudeController(p, (1,), {'thrust_priority': True})
+    B = allocation_matrix(p)[0:3, [1, 2, 3]]
+    f, tx = 2.0 * fm, 0.5                          # both can not be had
+    F_tq, F_th = tq._allocate(f, tx, 0.0), th._allocate(f, tx, 0.0)
+    w_tq, w_th = B @ F_tq, B @ F_th
+    assert w_tq[1] == pytest.approx(tx, abs=1e-9) and w_tq[0] < f - 0.5
+    assert w_th[0] == pytest.approx(f, abs=1e-3) and abs(w_th[1]) < 0.1 * tx
+    assert np.all(F_th <= fm + 1e-12) and np.all(F_th >= 0.0)
+    # a feasible demand is allocated the same way by both
+    np.testing.assert_allclose(tq._allocate(15.0, 0.2, 0.05), th._allocate(15.0, 0.2, 0.05))
