@@ -106,3 +106,23 @@ def test_thrust_priority_keeps_the_collective_and_scales_the_torque(params):
     assert np.all(F_th <= fm + 1e-12) and np.all(F_th >= 0.0)
     # a feasible demand is allocated the same way by both
     np.testing.assert_allclose(tq._allocate(15.0, 0.2, 0.05), th._allocate(15.0, 0.2, 0.05))
+
+
+def test_sink_arrest_bound_crosses_the_loss_rule_at_920_rad_s(params):
+    """The optimistic spin-up bound (best axis thrust, fastest spin, no torque): a sink
+    of 0.65 m/s at t_f + 0.9 s (the swing's, measured) is stopped after 1.50 s at
+    948 rad/s but only after 2.03 s at 920 rad/s, past the 2 s rule; at 920 rad/s
+    even 0.5 m/s takes 1.86 s. The bound rises with the sink and falls with
+    ``omega_max``."""
+    from aftdo_ros.core.controllers.reduced_attitude import sink_arrest_time
+    t948 = sink_arrest_time(replace(params, omega_max=948.0), 1, 0.65, 0.9)
+    t920 = sink_arrest_time(replace(params, omega_max=920.0), 1, 0.65, 0.9)
+    assert t948 == pytest.approx(1.50, abs=0.02) and t920 == pytest.approx(2.03, abs=0.02)
+    assert sink_arrest_time(replace(params, omega_max=920.0), 1, 0.5, 0.9) < 2.0 < t920
+    assert sink_arrest_time(replace(params, omega_max=920.0), 1, 0.85, 0.9) > t920
+    # every rotor the same (the layout is symmetric)
+    for m in (2, 3, 4):
+        assert sink_arrest_time(replace(params, omega_max=920.0), m, 0.65, 0.9) == \
+            pytest.approx(t920, abs=0.01)
+    # at 900 rad/s the pair can not hold the weight while the spin is low: later still
+    assert sink_arrest_time(replace(params, omega_max=900.0), 1, 0.65, 0.9) > 2.2

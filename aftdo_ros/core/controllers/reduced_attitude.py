@@ -177,6 +177,45 @@ def margin_thrust(f_full: float, a: float) -> tuple:
     return 1.0 / (f_full * a * a), math.sqrt(f_full * f_full + 1.0 / (a * a))
 
 
+def sink_arrest_time(params, failed: int, v_sink: float, t_start: float,
+                     dt: float = 1e-3, t_end: float = 10.0) -> float:
+    """Earliest time (s after the loss) a sink can be stopped with the pair at its limit.
+
+    An optimistic bound of the spin-up after motor ``failed`` (1..4) is lost: the
+    vehicle sinks at ``v_sink`` (m/s, > 0 down) at ``t_start`` (s after the loss,
+    the end of the swing the mode cannot stop); from then on the thrust along the
+    primary axis is the best one the trim allows, :func:`margin_thrust`'s
+    ``T* = sqrt((2 F_max)^2 + 1 / a(r)^2)`` with the pair at ``F_max`` and the spin
+    at its fastest rise (the opposite rotor off, ``Iz r' = +-2 c F_max - K_r,z r``
+    from the loss), pointing perfect and no torque demanded. Integrates
+    ``m v' = -(T*(r) - m g)`` (explicit Euler, ``dt`` s) until ``v`` = 0. Until
+    then the pair is at its limit: a value above the loss rule's 2 s means no
+    controller that stops the sink at full thrust avoids the rule. Returns
+    ``inf`` when the sink is not stopped by ``t_end``.
+    """
+    fm = float(params.k_f) * float(params.omega_max) ** 2
+    f_full, w_hi = 2.0 * fm, float(params.omega_max)
+    opp = opposite(failed)
+    pair = [i for i in range(4) if i + 1 not in (failed, opp)]
+    h_r = float(params.rotor_inertia) * float(np.asarray(params.spin_array)[pair].sum()) * w_hi
+    B = allocation_matrix(params)
+    b = B[1:3, opp - 1]
+    Iz, kz = float(params.inertia[2]), float(params.drag_rotational[2])
+    r_inf = float(B[3, pair].sum()) * fm / kz       # signed: the pair's yaw torque
+    t, v = 0.0, float(v_sink)
+    while t < t_end:
+        if t >= t_start:
+            r = r_inf * (1.0 - math.exp(-kz * t / Iz))
+            pq = relaxed_trim(params, r, b, h_r) if abs(r) > 1e-3 else np.zeros(2)
+            nv = math.sqrt(float(pq @ pq))
+            T = margin_thrust(f_full, nv / abs(r))[1] if nv > 1e-12 else f_full
+            v -= (min(T, 4.0 * fm) - float(params.weight)) / float(params.mass) * dt
+            if v <= 0.0:
+                return t
+        t += dt
+    return math.inf
+
+
 def opposite_thrust(params, r: float, opp: int, h_rotor: float, eps_max: float,
                     f_cap: float, f_full: float = 0.0) -> tuple:
     """Trim thrust (N) of the opposite rotor and the primary axis ``n_B`` at spin ``r``.
