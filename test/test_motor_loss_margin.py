@@ -126,3 +126,36 @@ def test_sink_arrest_bound_crosses_the_loss_rule_at_920_rad_s(params):
             pytest.approx(t920, abs=0.01)
     # at 900 rad/s the pair can not hold the weight while the spin is low: later still
     assert sink_arrest_time(replace(params, omega_max=900.0), 1, 0.65, 0.9) > 2.2
+
+
+def _paper_a(motor, seed, omega_max=None, gains=None, duration=13.0):
+    from aftdo_ros.core.controllers import reduced_attitude
+    from aftdo_ros.core.simulator import simulate
+    sc = load_scenario('paper_a', seed=seed, duration=duration, estimator='shared')
+    sc = sc.with_overrides(faults=[replace(f, motor=motor) if f.kind == 'motor_failure'
+                                   else f for f in sc.faults])
+    if omega_max is not None:
+        sc = sc.with_overrides(params=replace(sc.params, omega_max=float(omega_max)))
+    saved = dict(reduced_attitude.DEFAULT_GAINS)
+    try:
+        reduced_attitude.DEFAULT_GAINS.update(gains or {})
+        return simulate(sc, 'aftdo').metrics()
+    finally:
+        reduced_attitude.DEFAULT_GAINS.clear()
+        reduced_attitude.DEFAULT_GAINS.update(saved)
+
+
+@pytest.mark.parametrize('motor, seed, omega_max', [(2, 9, None), (1, 4, 920.0)])
+def test_sink_counted_in_the_tilt_limit_keeps_control(motor, seed, omega_max):
+    """The tilt limit's vertical demand includes the sink reserve (``tilt_sink``, the
+    default): while the vehicle sinks with the pair at its limit the position loop
+    may not tilt the thrust away from the vertical. paper_a seed 9 of motor 2 at the
+    preset's 948 rad/s and seed 4 of motor 1 at 920 rad/s keep control with it and
+    trip the 2 s saturation rule without it (docs/motor_loss.md#margin)."""
+    m = _paper_a(motor, seed, omega_max)
+    assert m['fault_detected_motors'] == [motor]
+    assert m['loss_of_control'] is False, m['loss_of_control_events']
+    assert m['max_altitude_loss_m'] < 0.8
+    off = _paper_a(motor, seed, omega_max, {'tilt_sink': False})
+    assert off['loss_of_control'] is True
+    assert 'saturation' in off['loss_of_control_reason']

@@ -44,8 +44,10 @@ estimate in the place of Sun et al.'s (T-RO 2020) INDI increment.
   tilt at which the thrust the rotors can give (:meth:`thrust_available`: the
   rotors other than the opposite one at ``F_max`` plus the opposite rotor's trim
   thrust, along ``n_B``) still holds the vertical demand, capped at the hover
-  demand ``f_hover`` (the position loop's vertical demand at the switch), and at
-  least ``tilt_min_deg``; the limit moves by at most ``tilt_rate_deg_s``. While the
+  demand ``f_hover`` (the position loop's vertical demand at the switch) raised by
+  the sink reserve of the climb-back cap below while the vehicle sinks
+  (``tilt_sink``: a sink is stopped before the position loop may tilt the thrust
+  away from the vertical), and at least ``tilt_min_deg``; the limit moves by at most ``tilt_rate_deg_s``. While the
   pair is thrust-limited (spin-up) the horizontal part of the demand is dropped
   first. Climb-back reserve (``climb_reserve``): the vertical demand is at most
   ``(1 + climb_frac + sink_gain_s_m max(0, -v_z)) f_hover``: a sink is stopped
@@ -87,7 +89,7 @@ DEFAULT_GAINS = {'q_w': 30.0, 'q_s': 100.0, 'q_s_spun': 1000.0, 'r_u': 10.0,
                  'tilt_max_spun_deg': 25.0, 'n_filter_s': 0.0, 'use_dhat': True,
                  'tau_d_filter_s': 0.0, 'vertical_priority': True, 'tilt_min_deg': 5.0,
                  'thrust_avail_frac': 1.0, 'climb_frac': 0.02, 'tilt_climb_frac': 0.0,
-                 'tilt_sink': False, 'tilt_rate_deg_s': 40.0, 'climb_reserve': True,
+                 'tilt_sink': True, 'tilt_rate_deg_s': 40.0, 'climb_reserve': True,
                  'sink_gain_s_m': 0.5, 'margin_trim': False, 'thrust_priority': False}
 
 #: Overrides of ``DEFAULT_GAINS`` when two rotors remain (two opposing lost): one torque
