@@ -65,10 +65,11 @@ def test_step_with_motor_2_lost_is_held_by_the_d_hat_margin(monkeypatch):
 
 def test_margin_campaign_sweeps_omega_max_motor_and_wind():
     camp = load_campaign('motor_loss_margin')
-    assert camp.n_runs == 5 * 4 * 2
+    assert camp.n_runs == 7 * 4 * 2
     runs = camp.runs()
     values = [r['values'] for r in runs]
-    assert sorted({v['omega_max'] for v in values}) == [900.0, 920.0, 948.0, 980.0, 1020.0]
+    assert sorted({v['omega_max'] for v in values}) == [
+        900.0, 920.0, 930.0, 940.0, 948.0, 980.0, 1020.0]
     assert sorted({v['motor'] for v in values}) == [1, 2, 3, 4]
     s = [x for x in camp_samples(camp) if x.values['omega_max'] == 920.0
          and x.values['motor'] == 3][0]

@@ -47,11 +47,12 @@ estimate in the place of Sun et al.'s (T-RO 2020) INDI increment.
   demand ``f_hover`` (the position loop's vertical demand at the switch) raised by
   the sink reserve of the climb-back cap below while the vehicle sinks
   (``tilt_sink``: a sink is stopped before the position loop may tilt the thrust
-  away from the vertical), and at least ``tilt_min_deg``; the limit moves by at most ``tilt_rate_deg_s``. While the
-  pair is thrust-limited (spin-up) the horizontal part of the demand is dropped
-  first. Climb-back reserve (``climb_reserve``): the vertical demand is at most
-  ``(1 + climb_frac + sink_gain_s_m max(0, -v_z)) f_hover``: a sink is stopped
-  at full thrust, the altitude is then regained at ``climb_frac g`` with the pair
+  away from the vertical), and at least ``tilt_min_deg``; the limit moves by at
+  most ``tilt_rate_deg_s``. While the pair is thrust-limited (spin-up) the
+  horizontal part of the demand is dropped first. Climb-back reserve
+  (``climb_reserve``): the vertical demand is at most
+  ``(1 + climb_frac + sink_gain_s_m max(0, -v_z)) f_hover``: a sink is stopped at
+  full thrust, the altitude is then regained at ``climb_frac g`` with the pair
   below its limit (docs/motor_loss.md#every-rotor-issue-21).
 - Allocation: ``F_S = A^+ [f; tau_x; tau_y]`` over the remaining rotors ``S``
   (``A`` = rows 0..2 of ``B``, pseudo-inverse for two rotors, whose LQR is
