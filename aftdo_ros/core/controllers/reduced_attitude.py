@@ -46,10 +46,11 @@ estimate in the place of Sun et al.'s (T-RO 2020) INDI increment.
   thrust, along ``n_B``) still holds the vertical demand, capped at the hover
   demand ``f_hover`` (the position loop's vertical demand at the switch) raised by
   the sink reserve of the climb-back cap below while the vehicle sinks
-  (``tilt_sink``: a sink is stopped before the position loop may tilt the thrust
-  away from the vertical), and at least ``tilt_min_deg``; the limit moves by at
-  most ``tilt_rate_deg_s``. While the pair is thrust-limited (spin-up) the
-  horizontal part of the demand is dropped first. Climb-back reserve
+  (``tilt_sink``: a sink faster than ``tilt_sink_deadband_m_s`` is stopped before
+  the position loop may tilt the thrust away from the vertical), and at least
+  ``tilt_min_deg``; the limit moves by at most ``tilt_rate_deg_s``. While the pair
+  is thrust-limited (spin-up) the horizontal part of the demand is dropped first.
+  Climb-back reserve
   (``climb_reserve``): the vertical demand is at most
   ``(1 + climb_frac + sink_gain_s_m max(0, -v_z)) f_hover``: a sink is stopped at
   full thrust, the altitude is then regained at ``climb_frac g`` with the pair
@@ -91,7 +92,8 @@ DEFAULT_GAINS = {'q_w': 30.0, 'q_s': 100.0, 'q_s_spun': 1000.0, 'r_u': 10.0,
                  'tau_d_filter_s': 0.0, 'vertical_priority': True, 'tilt_min_deg': 5.0,
                  'thrust_avail_frac': 1.0, 'climb_frac': 0.02, 'tilt_climb_frac': 0.0,
                  'tilt_sink': True, 'tilt_rate_deg_s': 40.0, 'climb_reserve': True,
-                 'sink_gain_s_m': 0.5, 'margin_trim': False, 'thrust_priority': False}
+                 'sink_gain_s_m': 0.5, 'margin_trim': False, 'thrust_priority': False,
+                 'tilt_sink_deadband_m_s': 0.2}
 
 #: Overrides of ``DEFAULT_GAINS`` when two rotors remain (two opposing lost): one torque
 #: axis only, so a stiffer pointing loop and cheaper torque; the pair runs at 95 % of
@@ -339,7 +341,8 @@ class ReducedAttitudeController:
         ``vertical_priority`` (bool), ``tilt_min_deg`` (deg), ``thrust_avail_frac``
         (fraction of :meth:`thrust_available`), ``tilt_climb_frac`` (fraction of
         ``f_hover`` above it reserved by the tilt limit), ``tilt_sink`` (bool: the
-        reserve raised while sinking, as the climb cap), ``tilt_rate_deg_s``
+        reserve raised while sinking, as the climb cap), ``tilt_sink_deadband_m_s``
+        (m/s of sink the tilt limit does not count), ``tilt_rate_deg_s``
         (deg/s, 0 off); climb-back reserve: ``climb_reserve`` (bool),
         ``climb_frac`` (fraction of ``f_hover``), ``sink_gain_s_m`` (fraction of
         ``f_hover`` per m/s of sink).
@@ -532,7 +535,8 @@ class ReducedAttitudeController:
         vz = float(y[5])
         n_cmd = self._shape_direction(dt, np.asarray(n_des, dtype=float), r, float(f_des),
                                       self.thrust_available(n_B),
-                                      vz if self.gains['tilt_sink'] else 0.0)
+                                      min(0.0, vz + self.gains['tilt_sink_deadband_m_s'])
+                                      if self.gains['tilt_sink'] else 0.0)
         h = R.T @ n_cmd
         h_rot = self.Ir * float(self.spin @ self.omega_prev)
         if d_hat is not None and self.gains['use_dhat']:
