@@ -10,8 +10,9 @@ import math
 import numpy as np
 import pytest
 
-from aftdo_ros.core.controllers.reduced_attitude import (opposite, recoverable,
-                                                         relaxed_hover, steady_spin_rate)
+from aftdo_ros.core.controllers.reduced_attitude import (recoverable, relaxed_hover,
+                                                         steady_spin_rate)
+from aftdo_ros.core.controllers.spin_trim import opposite
 from aftdo_ros.core.diagnosis.isolation import EffectivenessEstimator, LossIsolator
 from aftdo_ros.core.diagnosis.loss_metrics import motor_loss_metrics
 from aftdo_ros.core.observers.model import measured_channels

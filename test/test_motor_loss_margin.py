@@ -11,9 +11,9 @@ import math
 import numpy as np
 import pytest
 
-from aftdo_ros.core.controllers.reduced_attitude import (margin_thrust, opposite_thrust,
-                                                         ReducedAttitudeController,
-                                                         relaxed_hover, relaxed_trim)
+from aftdo_ros.core.controllers.reduced_attitude import ReducedAttitudeController, relaxed_hover
+from aftdo_ros.core.controllers.spin_trim import (margin_thrust, opposite_thrust, relaxed_trim,
+                                                  sink_arrest_time)
 from aftdo_ros.core.plant.rotors import allocation_matrix
 from aftdo_ros.core.scenario import load_scenario
 
@@ -114,7 +114,6 @@ def test_sink_arrest_bound_crosses_the_loss_rule_at_920_rad_s(params):
     948 rad/s but only after 2.03 s at 920 rad/s, past the 2 s rule; at 920 rad/s
     even 0.5 m/s takes 1.86 s. The bound rises with the sink and falls with
     ``omega_max``."""
-    from aftdo_ros.core.controllers.reduced_attitude import sink_arrest_time
     t948 = sink_arrest_time(replace(params, omega_max=948.0), 1, 0.65, 0.9)
     t920 = sink_arrest_time(replace(params, omega_max=920.0), 1, 0.65, 0.9)
     assert t948 == pytest.approx(1.50, abs=0.02) and t920 == pytest.approx(2.03, abs=0.02)
