@@ -94,7 +94,7 @@ DEFAULT_GAINS = {'q_w': 30.0, 'q_s': 100.0, 'q_s_spun': 1000.0, 'r_u': 10.0,
                  'thrust_avail_frac': 1.0, 'climb_frac': 0.02, 'tilt_climb_frac': 0.0,
                  'tilt_sink': True, 'tilt_rate_deg_s': 40.0, 'climb_reserve': True,
                  'sink_gain_s_m': 0.5, 'margin_trim': False, 'thrust_priority': False,
-                 'tilt_sink_deadband_m_s': 0.2}
+                 'tilt_sink_deadband_m_s': 0.2, 'tilt_sink_sat_s': 0.75}
 
 #: Overrides of ``DEFAULT_GAINS`` when two rotors remain (two opposing lost): one torque
 #: axis only, so a stiffer pointing loop and cheaper torque; the pair runs at 95 % of
@@ -280,6 +280,7 @@ class ReducedAttitudeController:
         self.tau_d_f = None
         self.f_hover = None
         self.tilt_lim = None
+        self.t_sat = 0.0
 
     def _primary_axis(self, r: float) -> np.ndarray:
         """Primary axis ``n_B`` (body, unit) at spin ``r`` (:func:`opposite_thrust`)."""
@@ -315,6 +316,14 @@ class ReducedAttitudeController:
         while ``tilt_sink`` for the tilt limit)."""
         g = self.gains
         return (1.0 + frac + g['sink_gain_s_m'] * max(0.0, -vz)) * self.f_hover
+
+    def sink_deadband(self) -> float:
+        """Sink (m/s) the tilt limit does not count: ``tilt_sink_deadband_m_s``, 0 once
+        some rotor has been commanded to ``F_max`` for ``tilt_sink_sat_s`` (s) in a row
+        (``t_sat``: then the pair is at its limit and the 2 s loss rule leaves no time
+        for the position loop's tilt; the whole sink is stopped first)."""
+        g = self.gains
+        return 0.0 if self.t_sat >= g['tilt_sink_sat_s'] else g['tilt_sink_deadband_m_s']
 
     def _shape_direction(self, dt: float, n_des: np.ndarray, r: float,
                          f_des: float = 0.0, f_avail: float = 0.0,
@@ -431,7 +440,7 @@ class ReducedAttitudeController:
         vz = float(y[5])
         n_cmd = self._shape_direction(dt, np.asarray(n_des, dtype=float), r, float(f_des),
                                       self.thrust_available(n_B),
-                                      min(0.0, vz + self.gains['tilt_sink_deadband_m_s'])
+                                      min(0.0, vz + self.sink_deadband())
                                       if self.gains['tilt_sink'] else 0.0)
         h = R.T @ n_cmd
         h_rot = self.Ir * float(self.spin @ self.omega_prev)
@@ -467,6 +476,7 @@ class ReducedAttitudeController:
             f_cmd = min(f_cmd, self._vertical_cap(vz, g['climb_frac']) / float(n_cmd[2]))
         f = f_cmd / max(float(h @ n_B) * float(n_B[2]), self.gains['thrust_dir_min'])
         F = self._allocate(f, u[0], u[1])
+        self.t_sat = self.t_sat + dt if float(F.max()) >= self.f_max * (1.0 - 1e-9) else 0.0
         tau_real = (self.B[1:3, self.keep] @ F)
         self.tau_a += (1.0 - math.exp(-dt / max(self.tau_m, 1e-3))) * (tau_real - self.tau_a)
         omega = np.zeros(4)
