@@ -158,3 +158,41 @@ def test_sink_counted_in_the_tilt_limit_keeps_control(motor, seed, omega_max):
     off = _paper_a(motor, seed, omega_max, {'tilt_sink': False})
     assert off['loss_of_control'] is True
     assert 'saturation' in off['loss_of_control_reason']
+
+
+def test_sink_deadband_closes_once_the_pair_is_at_its_limit(params):
+    """The tilt limit's dead band (``tilt_sink_deadband_m_s``, 0.2 m/s) holds while no
+    rotor has been at ``F_max`` for ``tilt_sink_sat_s`` (1 s, half the loss rule) in a
+    row and is 0 from then on; the count restarts when every rotor leaves the limit
+    (driven by the mode's own allocation in :meth:`update`)."""
+    ctrl = ReducedAttitudeController(replace(params, omega_max=920.0), (1,))
+    assert ctrl.gains['tilt_sink_sat_s'] == 1.0
+    assert ctrl.sink_deadband() == 0.2
+    ctrl.t_sat = 0.99
+    assert ctrl.sink_deadband() == 0.2
+    ctrl.t_sat = 1.0
+    assert ctrl.sink_deadband() == 0.0
+    # the count from the allocation: a collective above what the rotors give saturates
+    y = np.zeros(13)
+    y[9] = 1.0
+    ctrl = ReducedAttitudeController(replace(params, omega_max=920.0), (1,))
+    for _ in range(250):
+        ctrl.update(0.004, y, None, np.array([0.0, 0.0, 1.0]), 2.0 * params.weight)
+    assert ctrl.t_sat == pytest.approx(1.0, abs=0.005) and ctrl.sink_deadband() == 0.0
+    ctrl.update(0.004, y, None, np.array([0.0, 0.0, 1.0]), 0.5 * params.weight)
+    assert ctrl.t_sat == 0.0 and ctrl.sink_deadband() == 0.2
+
+
+def test_whole_sink_counted_at_the_limit_keeps_control_at_920_rad_s():
+    """paper_a seed 3 of motor 2 at 920 rad/s: with the dead band held while the pair
+    stays at its limit (``tilt_sink_sat_s`` off) the tilt limit lets the position loop
+    tilt at a sink of 0.13 m/s, 1.7 s after the switch, the pair stays at its limit
+    and the 2 s rule fires; counting the whole sink once the pair has been at its
+    limit for 1 s keeps control (docs/motor_loss.md#how-soon-a-sink-can-be-stopped)."""
+    m = _paper_a(2, 3, 920.0)
+    assert m['fault_detected_motors'] == [2]
+    assert m['loss_of_control'] is False, m['loss_of_control_events']
+    assert m['max_altitude_loss_m'] < 0.8
+    off = _paper_a(2, 3, 920.0, {'tilt_sink_sat_s': math.inf})
+    assert off['loss_of_control'] is True
+    assert 'saturation' in off['loss_of_control_reason']

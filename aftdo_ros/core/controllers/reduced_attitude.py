@@ -47,7 +47,8 @@ estimate in the place of Sun et al.'s (T-RO 2020) INDI increment.
   demand ``f_hover`` (the position loop's vertical demand at the switch) raised by
   the sink reserve of the climb-back cap below while the vehicle sinks
   (``tilt_sink``: a sink faster than ``tilt_sink_deadband_m_s`` is stopped before
-  the position loop may tilt the thrust away from the vertical), and at least
+  the position loop may tilt the thrust away from the vertical, and any sink once
+  some rotor has been at ``F_max`` for ``tilt_sink_sat_s`` in a row), and at least
   ``tilt_min_deg``; the limit moves by at most ``tilt_rate_deg_s``. While the pair
   is thrust-limited (spin-up) the horizontal part of the demand is dropped first.
   Climb-back reserve
@@ -238,7 +239,8 @@ class ReducedAttitudeController:
         (fraction of :meth:`thrust_available`), ``tilt_climb_frac`` (fraction of
         ``f_hover`` above it reserved by the tilt limit), ``tilt_sink`` (bool: the
         reserve raised while sinking, as the climb cap), ``tilt_sink_deadband_m_s``
-        (m/s of sink the tilt limit does not count), ``tilt_rate_deg_s``
+        (m/s of sink the tilt limit does not count), ``tilt_sink_sat_s`` (s at
+        ``F_max`` after which it counts the whole sink), ``tilt_rate_deg_s``
         (deg/s, 0 off); climb-back reserve: ``climb_reserve`` (bool),
         ``climb_frac`` (fraction of ``f_hover``), ``sink_gain_s_m`` (fraction of
         ``f_hover`` per m/s of sink).
