@@ -1,7 +1,7 @@
 """Test session set-up: DDS on loopback, private ROS domains, realtime tests run alone.
 
 Domains: the session's ``ROS_DOMAIN_ID`` (random when unset) is the base. Under
-pytest-xdist (``scripts/test.sh`` runs two workers) each worker keeps to its own
+pytest-xdist (``AFTDO_TEST_WORKERS=2 scripts/test.sh``) each worker keeps to its own
 share of the domains 5..95, those with ``(domain - 5) % workers == worker``
 (``graph_util.worker_domains``), for its in-process nodes and for every graph run
 (``graph_util.fresh_domain``), so two workers' nodes never see each other.
