@@ -4,9 +4,11 @@
 reads ``DIR/runs.jsonl`` of ``aftdo campaign motor_loss_margin --out DIR``
 (config/campaigns/motor_loss_margin.yaml), draws one panel per wind speed with the
 thrust margin ``4 F_max / (m g)`` (``F_max = k_f omega_max^2``, the true preset) on x
-and the lost motor on y, a run kept (loss_of_control false) or lost, and prints per
-motor and wind the smallest margin from which every larger one in the sweep survives
-(the boundary; ``-`` when the largest does not).
+and the lost motor on y, each grid point kept in every one of its samples (o), in some
+(the fraction written next to it) or in none (x) (kept: loss_of_control false), and
+prints per motor and wind the fraction kept at each ``omega_max`` and the smallest
+``omega_max`` from which every larger one of the sweep kept every sample (the
+boundary; ``-`` when the largest does not).
 """
 import argparse
 import json
@@ -33,14 +35,22 @@ def margin(omega_max: float, preset: str = 'realistic') -> float:
     return 4.0 * p.k_f * omega_max ** 2 / (p.mass * p.gravity)
 
 
+def kept(rows, motor: int, wind: float) -> dict:
+    """``{omega_max: (kept, runs)}`` of the samples of ``motor`` and ``wind``."""
+    out = {}
+    for r in rows:
+        if int(r['motor']) == motor and abs(float(r['wind_speed']) - wind) < 1e-9:
+            k, n = out.get(float(r['omega_max']), (0, 0))
+            out[float(r['omega_max'])] = (k + (not r['loss_of_control']), n + 1)
+    return out
+
+
 def boundary(rows, motor: int, wind: float):
-    """Smallest ``omega_max`` of the sweep from which every larger one kept control
-    (None: the largest lost control)."""
-    pts = sorted((float(r['omega_max']), not r['loss_of_control']) for r in rows
-                 if int(r['motor']) == motor and abs(float(r['wind_speed']) - wind) < 1e-9)
+    """Smallest ``omega_max`` of the sweep from which every larger one kept control in
+    every sample (None: the largest lost control in some)."""
     best = None
-    for w, ok in reversed(pts):
-        if not ok:
+    for w, (k, n) in sorted(kept(rows, motor, wind).items(), reverse=True):
+        if k < n:
             break
         best = w
     return best
@@ -58,29 +68,35 @@ def main(argv=None) -> int:
     plt = pyplot()
     fig, axes = plt.subplots(1, len(winds), figsize=(4.2 * len(winds), 3.2), sharey=True,
                              squeeze=False)
-    print('| wind (m/s) | motor | smallest omega_max kept (rad/s) | thrust margin |')
-    print('| --- | --- | --- | --- |')
+    oms = sorted({float(r['omega_max']) for r in rows})
+    print('| wind (m/s) | motor | ' + ' | '.join(f'{w:g}' for w in oms)
+          + ' | boundary (rad/s, margin) |')
+    print('| --- | --- | ' + ' | '.join('---' for _ in oms) + ' | --- |')
     for ax, wind in zip(axes[0], winds):
         for mot in motors:
-            pts = [r for r in rows if int(r['motor']) == mot
-                   and abs(float(r['wind_speed']) - wind) < 1e-9]
-            for r in pts:
-                ok = not r['loss_of_control']
-                ax.plot(margin(float(r['omega_max'])), mot, 'o' if ok else 'x',
-                        color='tab:green' if ok else 'tab:red', ms=8)
+            pts = kept(rows, mot, wind)
+            for w, (k, n) in sorted(pts.items()):
+                x = margin(w)
+                mk, col = (('o', 'tab:green') if k == n else ('x', 'tab:red') if k == 0
+                           else ('s', 'tab:orange'))
+                ax.plot(x, mot, mk, color=col, ms=8, fillstyle='none' if mk == 's' else 'full')
+                if 0 < k < n:
+                    ax.annotate(f'{k}/{n}', (x, mot), xytext=(0, 7),
+                                textcoords='offset points', ha='center', fontsize=7)
             b = boundary(rows, mot, wind)
             if b is not None:
                 ax.plot([margin(b)] * 2, [mot - 0.35, mot + 0.35], color='k', lw=1.5)
-            print(f'| {wind:g} | {mot} | {"-" if b is None else f"{b:g}"} | '
-                  f'{"-" if b is None else f"{margin(b):.2f}"} |')
+            cells = ' | '.join(f'{pts[w][0]}/{pts[w][1]}' if w in pts else '' for w in oms)
+            print(f'| {wind:g} | {mot} | {cells} | '
+                  f'{"-" if b is None else f"{b:g}, {margin(b):.2f}"} |')
         ax.axvline(margin(948.0), color='0.6', ls='--', lw=1)
         ax.set_title(f'constant wind {wind:g} m/s')
         ax.set_xlabel('thrust margin 4 F_max / (m g)')
         ax.set_yticks(motors)
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel('lost motor')
-    fig.suptitle('Complete motor loss, AFTDO-FTC: kept (o) / lost (x); '
-                 'bar = boundary, dashed = preset', fontsize=9)
+    fig.suptitle('Complete motor loss, AFTDO-FTC: every sample kept (o), some (square, '
+                 'k/n), none (x); bar = boundary, dashed = preset', fontsize=9)
     fig.tight_layout()
     Path(a.out).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(a.out, dpi=110)

@@ -102,6 +102,7 @@ def test_tiny_margin_campaign_runs_and_gives_a_boundary(tmp_path):
     data['axes'] = {'omega_max': [700.0, 1020.0], 'motor': [2], 'wind_speed': [0.0],
                     'fault_time': 2.0, 'post_fault': 3.0}
     data['report'] = {}
+    data['seeds'] = 1
     camp = campaign_from_dict(data, source='tiny',
                               folder=ROOT / 'config' / 'campaigns')
     res = run_campaign(camp, tmp_path, workers=1, progress=False, dashboard=False,

@@ -196,3 +196,43 @@ def test_whole_sink_counted_at_the_limit_keeps_control_at_920_rad_s():
     off = _paper_a(2, 3, 920.0, {'tilt_sink_sat_s': math.inf})
     assert off['loss_of_control'] is True
     assert 'saturation' in off['loss_of_control_reason']
+
+
+def test_margin_figure_boundary_needs_every_sample_kept():
+    """The campaign flies several samples per grid point: the boundary is the smallest
+    ``omega_max`` from which every larger one kept control in *every* sample, so a
+    point with one sample lost is not on it (bench/motor_loss_margin_figure.py)."""
+    import importlib.util
+    from pathlib import Path
+    path = Path(__file__).resolve().parents[1] / 'bench' / 'motor_loss_margin_figure.py'
+    spec = importlib.util.spec_from_file_location('motor_loss_margin_figure', path)
+    fig = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(fig)
+
+    def row(w, lost):
+        return {'omega_max': w, 'motor': 1, 'wind_speed': 0.0, 'loss_of_control': lost}
+    rows = [row(920.0, True), row(920.0, False), row(948.0, False), row(948.0, False),
+            row(948.0, True), row(980.0, False), row(980.0, False), row(980.0, False)]
+    assert fig.kept(rows, 1, 0.0) == {920.0: (1, 2), 948.0: (2, 3), 980.0: (3, 3)}
+    assert fig.boundary(rows, 1, 0.0) == 980.0
+    rows[4]['loss_of_control'] = False
+    assert fig.boundary(rows, 1, 0.0) == 948.0
+    assert fig.boundary(rows, 2, 0.0) is None
+
+
+def test_opposite_torque_weight_brakes_the_swing_through_the_pair(params):
+    """``opp_torque_weight`` (off by default: 1) weighs the opposite rotor's torque axis
+    in the spin-up LQR design: motor 1 lost, at spin 0 the default design answers the
+    swing rate ``q`` (about the lost arm's axis) with a pitch torque the opposite rotor
+    cannot give that way and almost no roll torque; with the weight 1000 it answers it
+    with the pair's roll torque (the rotor momentum couples ``p`` into ``q``) and
+    little pitch torque. Once spun (``r_spun``) both designs are the same."""
+    hr = params.rotor_inertia * -2.0 * 930.0
+    n_B = np.array([0.0, 0.0, 1.0])
+    off = ReducedAttitudeController(params, (1,))._gain(0.004, 0.0, n_B, hr)
+    on = ReducedAttitudeController(params, (1,), {'opp_torque_weight': 1000.0})
+    K = on._gain(0.004, 0.0, n_B, hr)
+    assert abs(off[0, 1]) < 0.1 and off[1, 1] > 1.0
+    assert K[0, 1] < -0.3 and abs(K[1, 1]) < 0.3
+    spun = ReducedAttitudeController(params, (1,))._gain(0.004, 9.0, n_B, hr)
+    assert np.allclose(on._gain(0.004, 9.0, n_B, hr), spun)

@@ -95,7 +95,8 @@ DEFAULT_GAINS = {'q_w': 30.0, 'q_s': 100.0, 'q_s_spun': 1000.0, 'r_u': 10.0,
                  'thrust_avail_frac': 1.0, 'climb_frac': 0.02, 'tilt_climb_frac': 0.0,
                  'tilt_sink': True, 'tilt_rate_deg_s': 40.0, 'climb_reserve': True,
                  'sink_gain_s_m': 0.5, 'margin_trim': False, 'thrust_priority': False,
-                 'tilt_sink_deadband_m_s': 0.2, 'tilt_sink_sat_s': 1.0}
+                 'tilt_sink_deadband_m_s': 0.2, 'tilt_sink_sat_s': 1.0,
+                 'opp_torque_weight': 1.0}
 
 #: Overrides of ``DEFAULT_GAINS`` when two rotors remain (two opposing lost): one torque
 #: axis only, so a stiffer pointing loop and cheaper torque; the pair runs at 95 % of
@@ -405,6 +406,13 @@ class ReducedAttitudeController:
         q_s = g['q_s'] + (g['q_s_spun'] - g['q_s']) * self._spun(rq)
         Q = np.diag([g['q_w'], g['q_w'], 1e-4, q_s, q_s, 0.0, 0.0])
         Rm = np.eye(2) * g['r_u']
+        if self.opp is not None and g['opp_torque_weight'] != 1.0:
+            # the opposite rotor's torque axis (one-sided, almost none while spinning up):
+            # a heavier weight there makes the design brake the swing about it through
+            # the pair's torque and the gyroscopic coupling instead
+            b = self.B[1:3, self.opp - 1] / math.hypot(*self.B[1:3, self.opp - 1])
+            k = 1.0 + (g['opp_torque_weight'] - 1.0) * (1.0 - self._spun(rq))
+            Rm = Rm + g['r_u'] * (k - 1.0) * np.outer(b, b)
         try:
             P = solve_discrete_are(Ad, Bd, Q, Rm)
         except (np.linalg.LinAlgError, ValueError):
