@@ -244,7 +244,9 @@ class ReducedAttitudeController:
         ``F_max`` after which it counts the whole sink), ``tilt_rate_deg_s``
         (deg/s, 0 off); climb-back reserve: ``climb_reserve`` (bool),
         ``climb_frac`` (fraction of ``f_hover``), ``sink_gain_s_m`` (fraction of
-        ``f_hover`` per m/s of sink).
+        ``f_hover`` per m/s of sink); ``opp_torque_weight`` (factor on ``r_u`` along
+        the opposite rotor's torque axis while spinning up, 1 off;
+        docs/motor_loss.md#which-runs-920-rads-loses-and-what-decides-them).
     """
 
     def __init__(self, params, failed, gains: dict | None = None) -> None:
