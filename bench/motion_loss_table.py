@@ -1,9 +1,10 @@
 """Per-rotor survival of a complete motor loss in hover, circling and a step (docs/motor_loss.md).
 
 ``python bench/motion_loss_table.py [--cases hover circle step] [--motors 1 2 3 4]
-[--seeds 1-10] [--omega-max W] [--estimator shared] [--post-fault S] [--jobs 2]
-[--json]``: AFTDO-FTC offline (``core.simulator.simulate``, the scenario's noise and
-model mismatch), the scenario's lost motor replaced by each of ``--motors`` (``faults[0].motor``).
+[--seeds 1-10] [--omega-max W] [--estimator shared] [--post-fault S] [--gains JSON]
+[--jobs 2] [--json]``: AFTDO-FTC offline (``core.simulator.simulate``, the scenario's noise and
+model mismatch), the scenario's lost motor replaced by each of ``--motors`` (``faults[0].motor``),
+``--gains`` a JSON dict of overrides of the reduced-attitude mode's ``DEFAULT_GAINS``.
 Cases: ``hover`` = ``paper_a`` (motor lost at 8.5 s with the roll-gyro bias),
 ``circle`` = ``motor_loss_circle`` (circle_gusts with the mismatch, lost at 10 s),
 ``step`` = ``motor_loss_step`` (lost 0.8 s into a 2 m step). Per case and rotor: runs
@@ -46,9 +47,11 @@ def scenario(name: str, seed: int, motor=None, omega_max=None, estimator='shared
 
 def one(job):
     """Metrics of one run: ``(case, scenario, controller, motor, seed, omega_max,
-    estimator, post_fault)``."""
-    case, name, controller, motor, seed, omega_max, estimator, post_fault = job
+    estimator, post_fault[, gains])``."""
+    case, name, controller, motor, seed, omega_max, estimator, post_fault = job[:8]
+    from aftdo_ros.core.controllers import reduced_attitude
     from aftdo_ros.core.simulator import simulate
+    reduced_attitude.DEFAULT_GAINS.update(job[8] if len(job) > 8 else {})
     m = simulate(scenario(name, seed, motor, omega_max, estimator, post_fault),
                  controller).metrics()
     keep = ('loss_of_control', 'loss_of_control_reason', 'loss_of_control_time_s',
@@ -143,15 +146,17 @@ def main(argv=None) -> int:
     p.add_argument('--step-families', action='store_true',
                    help='the no-fault 3.6 m step for every family instead')
     p.add_argument('--jobs', type=int, default=2)
+    p.add_argument('--gains', default='{}', help='JSON overrides of the mode gains')
     p.add_argument('--json', action='store_true')
     a = p.parse_args(argv)
+    gains = json.loads(a.gains)
     seeds = seed_range(a.seeds)
     if a.step_families:
         jobs = [('step', 'step', fam, None, s, a.omega_max, a.estimator, None)
                 for fam in FAMILIES for s in seeds]
     else:
-        jobs = [(case, CASES[case], 'aftdo', mot, s, a.omega_max, a.estimator, a.post_fault)
-                for case in a.cases for mot in a.motors for s in seeds]
+        jobs = [(case, CASES[case], 'aftdo', mot, s, a.omega_max, a.estimator, a.post_fault,
+                 gains) for case in a.cases for mot in a.motors for s in seeds]
     rows = run_all(one, jobs, a.jobs)
     tab = family_table(rows) if a.step_families else loss_table(rows, a.cases, a.motors)
     if a.json:
