@@ -247,7 +247,5 @@ def test_opposite_torque_weight_shrinks_the_swing():
     assert on['fault_detected_motors'] == [2] and on['loss_of_control'] is False
     off = _paper_a(2, 9)
     assert off['loss_of_control'] is False
-    print(on['horizontal_error_peak_m'], on['max_altitude_loss_m'],
-          off['horizontal_error_peak_m'], off['max_altitude_loss_m'])
     assert on['horizontal_error_peak_m'] < 4.8 < off['horizontal_error_peak_m']
     assert on['max_altitude_loss_m'] < 0.4 < off['max_altitude_loss_m']
