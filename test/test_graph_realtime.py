@@ -52,9 +52,11 @@ def _aftdo(*argv, timeout=30):
                           env=dict(os.environ))
 
 
-def _ratio(probe, motor, since_ns):
-    """Mean actual/nominal rotor speed of ``motor`` (0-based) over ticks stamped >= since_ns."""
-    cmd = {s: v for _r, s, v in probe.snapshot('control/motor_cmd') if s >= since_ns}
+def _ratio(probe, motor, since_ns, until_ns=None):
+    """Mean actual/nominal rotor speed of ``motor`` (0-based) over ticks stamped in
+    [since_ns, until_ns) (no upper bound when ``until_ns`` is None)."""
+    end = math.inf if until_ns is None else until_ns
+    cmd = {s: v for _r, s, v in probe.snapshot('control/motor_cmd') if since_ns <= s < end}
     act = [(v[motor], cmd[s][motor]) for _r, s, v in probe.snapshot('sim/rotor_speed')
            if s in cmd]
     assert len(act) > 50
@@ -152,7 +154,9 @@ def test_faults_bad_inputs_and_sigterm(tmp_path):
         assert res.returncode == 0, res.stderr
         assert json.loads(res.stdout)['t'] < t_at - 0.6   # accepted before it is due
         wait_sim_time(probe, t_at - 0.1)
-        assert abs(_ratio(probe, 1, int((t_at - 0.6) * 1e9)) - 1.0) < 0.02
+        # the window ends at t_at: the lockstep graph may already have flown past it
+        # by the time the snapshot is taken, and the fault is due from t_at on
+        assert abs(_ratio(probe, 1, int((t_at - 0.6) * 1e9), int(t_at * 1e9)) - 1.0) < 0.02
         t_ns = wait_sim_time(probe, t_at + 1.5)
         assert abs(_ratio(probe, 1, t_ns - 500_000_000) - 0.9) < 0.02
         rec = probe.wait_for('fault/active', lambda v: len(v['faults']) == 1, 1.0, n_active)
