@@ -73,7 +73,8 @@ def test_step_with_motor_2_lost_is_held_by_the_d_hat_margin(monkeypatch):
 
 def test_margin_campaign_sweeps_omega_max_motor_and_wind():
     camp = load_campaign('motor_loss_margin')
-    assert camp.n_runs == 7 * 4 * 2
+    assert camp.seeds == 3 and camp.n_runs == 7 * 4 * 2 * 3
+    assert len({x.seed for x in camp_samples(camp)}) == camp.n_runs   # a seed per sample
     runs = camp.runs()
     values = [r['values'] for r in runs]
     assert sorted({v['omega_max'] for v in values}) == [
