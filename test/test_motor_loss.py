@@ -145,9 +145,10 @@ def test_scenario_a_one_seed_with_noise_meets_the_targets():
     """Scenario A with the defaults (sensor noise, model mismatch, seed 1): motor 1
     isolated within 100 ms, no loss of control, altitude loss below the paper's 0.4 m
     and the horizontal error from t_f + 3 s below 0.5 m (issue 10's targets; the
-    10-seed medians are in docs/motor_loss.md). Seed 1 measures 0.067 m and 0.35 m,
-    isolated after 16 ms by the isolator's onset rule; isolated after 20 ms (the
-    persistence alone) it loses 0.298 m and its horizontal error is 1.06 m."""
+    10-seed medians are in docs/motor_loss.md). Seed 1 measures 0.058 m and 0.22 m
+    (0.067 m and 0.35 m without the mode's ``opp_torque_weight``), isolated after 16 ms
+    by the isolator's onset rule; isolated after 20 ms (the persistence alone, before
+    that weight) it lost 0.298 m and its horizontal error was 1.06 m."""
     m = simulate(load_scenario('paper_a', seed=1), 'aftdo').metrics()
     print({k: m[k] for k in ('max_altitude_loss_m', 'horizontal_error_max_m',
                              'spin_rate_rad_s', 'fault_detection_delay_s')})

@@ -221,17 +221,17 @@ def test_margin_figure_boundary_needs_every_sample_kept():
 
 
 def test_opposite_torque_weight_brakes_the_swing_through_the_pair(params):
-    """``opp_torque_weight`` (off by default: 1) weighs the opposite rotor's torque axis
-    in the spin-up LQR design: motor 1 lost, at spin 0 the design without it answers
-    the swing rate ``q`` (about the lost arm's axis) with a pitch torque the opposite
-    rotor cannot give that way and almost no roll torque; with 100, with the pair's
-    roll torque (the rotor momentum couples ``p`` into ``q``) and little pitch torque.
-    Once spun (``r_spun``) both designs are the same."""
+    """``opp_torque_weight`` (100 by default, 1 off) weighs the opposite rotor's torque
+    axis in the spin-up LQR design: motor 1 lost, at spin 0 the design without it
+    answers the swing rate ``q`` (about the lost arm's axis) with a pitch torque the
+    opposite rotor cannot give that way and almost no roll torque; with it, with the
+    pair's roll torque (the rotor momentum couples ``p`` into ``q``) and little pitch
+    torque. Once spun (``r_spun``) both designs are the same."""
     hr = params.rotor_inertia * -2.0 * 930.0
     n_B = np.array([0.0, 0.0, 1.0])
-    off = ReducedAttitudeController(params, (1,))
-    assert off.gains['opp_torque_weight'] == 1.0
-    on = ReducedAttitudeController(params, (1,), {'opp_torque_weight': 100.0})
+    on = ReducedAttitudeController(params, (1,))
+    assert on.gains['opp_torque_weight'] == 100.0
+    off = ReducedAttitudeController(params, (1,), {'opp_torque_weight': 1.0})
     K0, K = off._gain(0.004, 0.0, n_B, hr), on._gain(0.004, 0.0, n_B, hr)
     assert abs(K0[0, 1]) < 0.1 and K0[1, 1] > 1.0
     assert K[0, 1] < -0.3 and abs(K[1, 1]) < 0.3
@@ -240,12 +240,13 @@ def test_opposite_torque_weight_brakes_the_swing_through_the_pair(params):
 
 def test_opposite_torque_weight_shrinks_the_swing():
     """paper_a seed 9 of motor 2 at the preset's 948 rad/s (the largest swing of the
-    every-rotor table): with ``opp_torque_weight`` 100 the horizontal peak from t_f is
-    4.47 m and the altitude loss 0.346 m, without it 5.22 m and 0.451 m
+    every-rotor table): with the opposite rotor's torque weighed in the spin-up design
+    (``opp_torque_weight`` 100, the default) the horizontal peak from t_f is 4.47 m and
+    the altitude loss 0.346 m, without it (1) 5.22 m and 0.451 m
     (docs/motor_loss.md#which-runs-920-rads-loses-and-what-decides-them)."""
-    on = _paper_a(2, 9, gains={'opp_torque_weight': 100.0})
+    on = _paper_a(2, 9)
     assert on['fault_detected_motors'] == [2] and on['loss_of_control'] is False
-    off = _paper_a(2, 9)
+    off = _paper_a(2, 9, gains={'opp_torque_weight': 1.0})
     assert off['loss_of_control'] is False
     assert on['horizontal_error_peak_m'] < 4.8 < off['horizontal_error_peak_m']
     assert on['max_altitude_loss_m'] < 0.4 < off['max_altitude_loss_m']

@@ -35,6 +35,9 @@ estimate in the place of Sun et al.'s (T-RO 2020) INDI increment.
   is ``(r n_B) x I (r n_B) - tau_d`` with ``tau_d = I W d_eta`` the body torque
   disturbance from the observer's ``d_hat`` (drag, rotor gyroscopic torque,
   mismatch; ``use_dhat=False`` or no observer: the modelled ``Gamma - K_r w``).
+  While the vehicle spins up, the torque along the opposite rotor's axis (one-sided,
+  about none then) costs ``opp_torque_weight`` times more in the design, so the swing
+  about it is braked by the pair's torque through the rotor momentum.
 - Scheduling on the spin (``r_spun``, 4 to 8 rad/s, reached about 0.7 and
   1.5 s after the fault): while the vehicle spins up (little gyroscopic
   stiffness) the pointing weight is ``q_s`` and the commanded tilt at most
@@ -96,7 +99,7 @@ DEFAULT_GAINS = {'q_w': 30.0, 'q_s': 100.0, 'q_s_spun': 1000.0, 'r_u': 10.0,
                  'tilt_sink': True, 'tilt_rate_deg_s': 40.0, 'climb_reserve': True,
                  'sink_gain_s_m': 0.5, 'margin_trim': False, 'thrust_priority': False,
                  'tilt_sink_deadband_m_s': 0.2, 'tilt_sink_sat_s': 1.0,
-                 'opp_torque_weight': 1.0}
+                 'opp_torque_weight': 100.0}
 
 #: Overrides of ``DEFAULT_GAINS`` when two rotors remain (two opposing lost): one torque
 #: axis only, so a stiffer pointing loop and cheaper torque; the pair runs at 95 % of
@@ -245,7 +248,7 @@ class ReducedAttitudeController:
         (deg/s, 0 off); climb-back reserve: ``climb_reserve`` (bool),
         ``climb_frac`` (fraction of ``f_hover``), ``sink_gain_s_m`` (fraction of
         ``f_hover`` per m/s of sink); ``opp_torque_weight`` (factor on ``r_u`` along
-        the opposite rotor's torque axis while spinning up, 1 off;
+        the opposite rotor's torque axis while spinning up, 1: off;
         docs/motor_loss.md#which-runs-920-rads-loses-and-what-decides-them).
     """
 
