@@ -149,13 +149,16 @@ def test_sink_counted_in_the_tilt_limit_keeps_control(motor, seed, omega_max):
     """The tilt limit's vertical demand includes the sink reserve beyond 0.2 m/s
     (``tilt_sink``, the default): while the vehicle sinks with the pair at its limit
     the position loop may not tilt the thrust away from the vertical. paper_a seed 9
-    of motor 2 at the preset's 948 rad/s keeps control with it and trips the 2 s
-    saturation rule without it (docs/motor_loss.md#margin)."""
-    m = _paper_a(motor, seed, omega_max)
+    of motor 2 at the preset's 948 rad/s, flown without the opposite-rotor torque
+    weight (``opp_torque_weight`` 1; with it, the default, this run keeps control
+    either way: its smaller swing sinks less), keeps control with it and trips the
+    2 s saturation rule without it (docs/motor_loss.md#margin)."""
+    base = {'opp_torque_weight': 1.0}
+    m = _paper_a(motor, seed, omega_max, base)
     assert m['fault_detected_motors'] == [motor]
     assert m['loss_of_control'] is False, m['loss_of_control_events']
     assert m['max_altitude_loss_m'] < 0.8
-    off = _paper_a(motor, seed, omega_max, {'tilt_sink': False})
+    off = _paper_a(motor, seed, omega_max, {**base, 'tilt_sink': False})
     assert off['loss_of_control'] is True
     assert 'saturation' in off['loss_of_control_reason']
 
