@@ -47,7 +47,9 @@ def test_step_with_motor_2_lost_is_held_by_the_d_hat_margin(monkeypatch):
     and held with the isolator's d_hat margin after the persistence; 24 ms and lost
     (the 2 s saturation rule) when the decision waits for any lower d_hat estimate
     (``consistent_margin`` 0; docs/motor_loss.md#per-rotor-survival-hover-circle-step)
-    unless the mode's tilt limit counts the sink (``tilt_sink``, the default)."""
+    unless the mode's tilt limit counts the sink (``tilt_sink``, the default) or its
+    opposite-rotor torque weight shrinks the swing (``opp_torque_weight``, the
+    default)."""
     from aftdo_ros.core import pipeline
     from aftdo_ros.core.diagnosis.isolation import IsolationParams
     table = _bench('motion_loss_table')
@@ -62,10 +64,15 @@ def test_step_with_motor_2_lost_is_held_by_the_d_hat_margin(monkeypatch):
     m = simulate(sc, 'aftdo').metrics()
     assert m['fault_detection_delay_s'] == pytest.approx(0.024, abs=1e-9)
     # the later switch is held by the mode's sink reserve in the tilt limit (tilt_sink,
-    # docs/motor_loss.md#margin) and lost without it
+    # docs/motor_loss.md#margin) or by its opposite-rotor torque weight (the smaller
+    # swing, opp_torque_weight, the default), and lost without both
     assert not m['loss_of_control'], m['loss_of_control_reason']
     from aftdo_ros.core.controllers import reduced_attitude
     monkeypatch.setitem(reduced_attitude.DEFAULT_GAINS, 'tilt_sink', False)
+    m = simulate(sc, 'aftdo').metrics()
+    assert m['fault_detection_delay_s'] == pytest.approx(0.024, abs=1e-9)
+    assert not m['loss_of_control'], m['loss_of_control_reason']
+    monkeypatch.setitem(reduced_attitude.DEFAULT_GAINS, 'opp_torque_weight', 1.0)
     m = simulate(sc, 'aftdo').metrics()
     assert m['fault_detection_delay_s'] == pytest.approx(0.024, abs=1e-9)
     assert m['loss_of_control']
