@@ -50,6 +50,13 @@ flush_period : float
     Seconds (steady clock) between chunk flushes: bounds what a crash loses.
 executor : str
     ``events`` or ``single`` (default from ``$AFTDO_RECORDER_EXECUTOR``, else events).
+cpu_policy : str
+    Scheduling policy of every thread of the process (:mod:`aftdo_ros.nodes.priority`):
+    ``batch`` (default; ``$AFTDO_RECORDER_POLICY``), ``normal`` or ``idle``.
+nice : int
+    Nice value of every thread, 0..19 (default 10; ``$AFTDO_RECORDER_NICE``). At a
+    lower priority than the graph the control path gets a core first; the
+    subscription history holds what arrives meanwhile (zero loss).
 allowed_packages : str[]
     Interface packages whose types are recorded (default
     :data:`STANDARD_PACKAGES`); the topic table's types always are. A topic of
@@ -95,12 +102,19 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from aftdo_ros import diagnostics, topics
 from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.nodes.parameters import WholeNumberDoubles
+from aftdo_ros.nodes import priority
 from aftdo_ros.nodes.process import launcher_died, run, RunHooks
 from aftdo_ros.recording import qos as qosmod
 from aftdo_ros.recording import tf as tfmod
 from aftdo_ros.recording.bag import DEFAULT_CHUNK_SIZE, DEFAULT_COMPRESSION, BagWriter
 
 EXECUTOR_ENV = 'AFTDO_RECORDER_EXECUTOR'
+#: environment variables giving the defaults of the parameters cpu_policy and nice
+POLICY_ENV = 'AFTDO_RECORDER_POLICY'
+NICE_ENV = 'AFTDO_RECORDER_NICE'
+#: defaults of cpu_policy and nice without those variables
+DEFAULT_POLICY = 'batch'
+DEFAULT_NICE = 10
 # Subscription history (keep last): 10000 rides out a 67 ms stall at 15k msg/s on a loaded
 # 2-core machine (1000 loses messages). Memory is only used while a backlog exists.
 DEFAULT_DEPTH = 10000
@@ -219,7 +233,22 @@ class RecorderNode(RunHooks, WholeNumberDoubles, Node):
             type=sa, description='interface packages whose message types are recorded (the '
                                  'graph\'s own types always are); any other type is skipped '
                                  'without importing anything', **ro))
+        self.declare_parameter('cpu_policy', os.environ.get(POLICY_ENV, DEFAULT_POLICY),
+                               ParameterDescriptor(
+                                   type=s, description='scheduling policy of every thread: '
+                                                       'normal, batch or idle', **ro))
+        self.declare_parameter('nice', int(os.environ.get(NICE_ENV, DEFAULT_NICE)),
+                               ParameterDescriptor(
+                                   type=i, description='nice value of every thread (0..19)',
+                                   **ro, integer_range=[IntegerRange(from_value=0, to_value=19,
+                                                                     step=1)]))
         gp = self.get_parameter
+        self.cpu_policy = gp('cpu_policy').value
+        self.nice = int(gp('nice').value)
+        try:
+            self.priority = priority.lower_priority(self.cpu_policy, self.nice)
+        except ValueError as exc:
+            raise ConfigError(f'cpu_policy: {exc}') from None
         self.allowed_packages = tuple(p for p in gp('allowed_packages').value if p)
         self.tf = bool(gp('tf').value)
         self.tf_written = 0
@@ -263,7 +292,9 @@ class RecorderNode(RunHooks, WholeNumberDoubles, Node):
                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
             f'recording to {self.writer.folder} (executor {self.executor_kind}, '
-            f'sim time {"on" if self.use_sim_time else "off"})')
+            f'sim time {"on" if self.use_sim_time else "off"}, cpu policy '
+            f'{self.cpu_policy} nice {self.nice} on {self.priority["changed"]} of '
+            f'{self.priority["threads"]} threads)')
 
     @staticmethod
     def _patterns(key: str, values) -> List[re.Pattern]:

@@ -62,6 +62,7 @@ own endpoints are matched the same way; it then waits ``start_delay_s``
 ``t_{N-1}``, ``N = duration / Tc``, then the plant advances once more to
 ``t_N`` (as the offline simulator).
 """
+import os
 import time
 from typing import Optional
 
@@ -79,6 +80,9 @@ from aftdo_ros.nodes.graph_node import GraphNode
 from aftdo_ros.nodes.inbox import Inbox
 from aftdo_ros.nodes.parameters import desc
 from aftdo_ros.nodes.process import run
+
+#: environment variable: ``now`` publishes a realtime tick's side outputs with ``sim/odom``
+SIDE_ENV = 'AFTDO_SIM_SIDE'
 
 
 class SimNode(GraphNode):
@@ -149,6 +153,9 @@ class SimNode(GraphNode):
         self._timer = None
         self.handshake = False  # realtime: waiting for tick 0's inputs
         self.tick_walls = []
+        self._side = None       # (state, true disturbance, stamp, joints) not yet published
+        #: realtime: the side outputs wait for the tick's command (``$AFTDO_SIM_SIDE=now``: not)
+        self.defer_side = os.environ.get(SIDE_ENV, '') != 'now'
         self.declare_parameter('max_lag_ticks', 2, desc(
             'realtime: ticks the plant may advance at once to catch up a late timer; when it '
             'is further behind the wall clock, sim time slows (the schedule is re-based) '
@@ -188,6 +195,8 @@ class SimNode(GraphNode):
         if w is None:
             return
         self.inbox[key].put(m.from_time(msg.header.stamp), w)
+        if key == 'cmd' and self._side is not None:
+            self._publish_side()
         self._on_input()
 
     def _on_input(self) -> None:
@@ -295,19 +304,42 @@ class SimNode(GraphNode):
     # ---------------------------------------------------------------- ticks
 
     def _publish_tick(self) -> None:
+        self._publish_side()
         t_ns = self.tick_stamp(self.k)
         x = np.asarray(self.plant.state, dtype=np.float64)
         if self.lockstep:
             self.publish(tp.CLOCK, sz.clock_cdr(t_ns), t_ns)
         self.publish(tp.SIM_ODOM, sz.odometry_cdr(x, t_ns), t_ns)
-        self.publish(tp.SIM_ROTOR_SPEED, sz.joint_state_cdr(x[13:17], t_ns), t_ns)
-        self.publish(tp.SIM_DISTURBANCE_TRUE, sz.accel_cdr(self.plant.d_true, t_ns), t_ns)
-        self.frames.publish_tick(x, t_ns, joints=self.k % self.position_every == 0)
+        self._side = (x.copy(), np.array(self.plant.d_true, dtype=np.float64), t_ns,
+                      self.k % self.position_every == 0)
+        if self.lockstep or not self.defer_side:
+            self._publish_side()
         self.wait_since = time.monotonic()
         self.tick_walls.append(self.wait_since)
         if self.k % max(1, int(round(self.control_rate_hz))) == 0 and self.k:
             self.get_logger().info(f'sim time {self.k * self.tc:.2f} s')
             self.save_stats()   # the launcher's progress signal (sim_time_s)
+
+    def _publish_side(self) -> None:
+        """Publish the pending tick's outputs no graph node takes (rotor speeds, true
+        disturbance, ``/tf``, ``joint_states``).
+
+        Lockstep: right after ``sim/odom``. Realtime: once the tick's motor command
+        is in (or before the next tick, or at the end), so their publishes are not
+        on the state-to-command path: the single-threaded executor runs the
+        controllers' callbacks only after this node's timer callback returned.
+        """
+        side, self._side = self._side, None
+        if side is None:
+            return
+        x, d_true, t_ns, joints = side
+        self.publish(tp.SIM_ROTOR_SPEED, sz.joint_state_cdr(x[13:17], t_ns), t_ns)
+        self.publish(tp.SIM_DISTURBANCE_TRUE, sz.accel_cdr(d_true, t_ns), t_ns)
+        self.frames.publish_tick(x, t_ns, joints=joints)
+
+    def run_drain(self, executor) -> None:
+        """A stopped realtime run: the last tick's outputs are published too."""
+        self._publish_side()
 
     def _try_advance(self) -> None:
         if not self.started or self.done:
@@ -472,6 +504,7 @@ class SimNode(GraphNode):
         return (len(self.tick_walls) - 1) / span if span > 0 else 0.0
 
     def _finish(self) -> None:
+        self._publish_side()
         self.done = True
         wall = time.monotonic() - self.t0_wall
         self.get_logger().info(

@@ -1,0 +1,95 @@
+"""Realtime state-to-command latency of the composed graph, variants side by side.
+
+    python bench/latency_ab.py [--variants default,recorder-normal] [--rates 250,500]
+                               [--rounds 3] [--duration 8] [--no-record]
+
+Each variant is an environment of the graph's processes (:data:`VARIANTS`);
+every round runs each rate and each variant once, in turn (so a change of
+the machine's load falls on all of them), a realtime composed graph of
+paper_b with the recorder (``aftdo_ros.bench._modes.measure``: a probe in
+this process takes ``sim/odom`` and ``control/motor_cmd``). Prints one line
+per run and, per variant and rate, the medians over the rounds: latency p50
+and p99 (ms), real-time factor, CPU of the container and of the recorder (%
+of one core, tick 0 to the end) and the container's CPU per tick (us), and
+the zero-loss check: every topic's published count (the nodes' stats)
+against the bag's count (``lost`` sums what is missing over all topics).
+"""
+import argparse
+import json
+from pathlib import Path
+import statistics
+import tempfile
+
+from aftdo_ros.bench import _modes
+from aftdo_ros.bench._probe import recorded_counts
+
+#: variant -> environment of the graph's processes
+VARIANTS = {
+    'default': {},
+    'recorder-normal': {'AFTDO_RECORDER_POLICY': 'normal', 'AFTDO_RECORDER_NICE': '0'},
+    'recorder-nice10': {'AFTDO_RECORDER_POLICY': 'normal', 'AFTDO_RECORDER_NICE': '10'},
+    'recorder-idle': {'AFTDO_RECORDER_POLICY': 'idle', 'AFTDO_RECORDER_NICE': '0'},
+    'side-now': {'AFTDO_SIM_SIDE': 'now'},
+    'before': {'AFTDO_RECORDER_POLICY': 'normal', 'AFTDO_RECORDER_NICE': '0',
+               'AFTDO_SIM_SIDE': 'now'},
+}
+
+
+def lost(out: Path) -> int:
+    """Messages published (nodes' stats) but not in the bag, summed over the topics."""
+    pub = {}
+    for f in (out / 'stats').glob('*.json'):
+        for name, n in json.loads(f.read_text()).get('published', {}).items():
+            if name not in ('/diagnostics', '/tf'):
+                pub['/' + name.lstrip('/')] = int(n)
+    bag = recorded_counts(out / 'bag')
+    return sum(max(0, n - bag.get(name, 0)) for name, n in pub.items()) if bag else -1
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    ap.add_argument('--variants', default='before,default')
+    ap.add_argument('--rates', default='250,500')
+    ap.add_argument('--rounds', type=int, default=3)
+    ap.add_argument('--duration', type=float, default=8.0)
+    ap.add_argument('--no-record', action='store_true')
+    ap.add_argument('--domain', type=int, default=None)
+    args = ap.parse_args()
+    names = [v for v in args.variants.split(',') if v]
+    tmp = Path(tempfile.mkdtemp(prefix='latency_ab_'))
+    res = {}
+    i = 0
+    for rnd in range(args.rounds):
+        for hz in [float(r) for r in args.rates.split(',')]:
+            path = _modes.scenario_at('paper_b', hz, tmp)
+            for name in names:
+                i += 1
+                out = tmp / f'run{i}'
+                f = _modes.measure(path, 'aftdo', 'realtime', True, not args.no_record,
+                                   args.duration, str(out),
+                                   args.domain if args.domain is not None else _modes._domain(i),
+                                   env=VARIANTS[name])
+                lat = f['latency_ms'] or {}
+                cpu = f['cpu_pct'] or {}
+                row = {'variant': name, 'hz': hz, 'round': rnd, 'ok': f['ok'],
+                       'p50': lat.get('p50'), 'p99': lat.get('p99'), 'rtf': f['rtf'],
+                       'cpu_container': cpu.get('graph_container'),
+                       'cpu_recorder': cpu.get('recorder_node'),
+                       'lost': None if args.no_record else lost(out)}
+                res.setdefault((name, hz), []).append(row)
+                print(json.dumps(row), flush=True)
+    print('medians over the rounds: variant, rate, p50 / p99 ms, real-time factor, CPU % '
+          'container / recorder, container CPU us per tick, messages lost per run')
+    for (name, hz), rows in sorted(res.items(), key=lambda kv: (kv[0][1], names.index(kv[0][0]))):
+        def med(key):
+            vals = [r[key] for r in rows if r[key] is not None]
+            return statistics.median(vals) if vals else float('nan')
+        per_tick = med('cpu_container') * 1e4 / (hz * (med('rtf') or 1.0))
+        print(f'{name:16s} {hz:5.0f} Hz  {med("p50"):.2f} / {med("p99"):.2f}  '
+              f'{med("rtf"):.3f}  {med("cpu_container"):5.1f} / {med("cpu_recorder"):5.1f}  '
+              f'{per_tick:6.0f}  lost {[r["lost"] for r in rows]} '
+              f'{"" if all(r["ok"] for r in rows) else "FAILED"}')
+
+
+if __name__ == '__main__':
+    main()
