@@ -16,23 +16,52 @@ against the bag's count (``lost`` sums what is missing over all topics).
 """
 import argparse
 import json
+import os
 from pathlib import Path
 import statistics
 import tempfile
 
+from aftdo_ros import launcher
 from aftdo_ros.bench import _modes
 from aftdo_ros.bench._probe import recorded_counts
+from aftdo_ros.nodes import priority
 
+#: environment key of the variant ``pinned`` (no node reads it)
+PIN = 'AFTDO_AB_PIN'
 #: variant -> environment of the graph's processes
 VARIANTS = {
     'default': {},
     'recorder-normal': {'AFTDO_RECORDER_POLICY': 'normal', 'AFTDO_RECORDER_NICE': '0'},
     'recorder-nice10': {'AFTDO_RECORDER_POLICY': 'normal', 'AFTDO_RECORDER_NICE': '10'},
+    'recorder-batch0': {'AFTDO_RECORDER_POLICY': 'batch', 'AFTDO_RECORDER_NICE': '0'},
+    'recorder-batch5': {'AFTDO_RECORDER_POLICY': 'batch', 'AFTDO_RECORDER_NICE': '5'},
     'recorder-idle': {'AFTDO_RECORDER_POLICY': 'idle', 'AFTDO_RECORDER_NICE': '0'},
     'side-now': {'AFTDO_SIM_SIDE': 'now'},
+    # Fast DDS sends from its own thread instead of the publishing one
+    'async': {'RMW_FASTRTPS_PUBLICATION_MODE': 'ASYNCHRONOUS'},
     'before': {'AFTDO_RECORDER_POLICY': 'normal', 'AFTDO_RECORDER_NICE': '0',
                'AFTDO_SIM_SIDE': 'now'},
+    # the container on the first core, the recorder on the last (set from here, on every
+    # thread of each process right after it is started, so its later threads inherit it)
+    'pinned': {PIN: '1'},
 }
+
+
+def _pin_after_start(start):
+    """Wrap ``launcher.Graph.start``: pin the processes of a graph whose env asks for it."""
+    def wrapped(graph):
+        start(graph)
+        if not graph.cfg.env.get(PIN) or len(os.sched_getaffinity(0)) < 2:
+            return
+        cpus = sorted(os.sched_getaffinity(0))
+        for name, proc in graph.procs.items():
+            mask = {cpus[-1]} if name == launcher.RECORDER else set(cpus[:-1])
+            for tid in priority.thread_ids(proc.pid):
+                try:
+                    os.sched_setaffinity(tid, mask)
+                except OSError:
+                    pass
+    return wrapped
 
 
 def lost(out: Path) -> int:
@@ -53,9 +82,12 @@ def main() -> None:
     ap.add_argument('--rounds', type=int, default=3)
     ap.add_argument('--duration', type=float, default=8.0)
     ap.add_argument('--no-record', action='store_true')
+    ap.add_argument('--lockstep', action='store_true',
+                    help='lockstep runs (no latency; ticks/s and the zero-loss check)')
     ap.add_argument('--domain', type=int, default=None)
     args = ap.parse_args()
     names = [v for v in args.variants.split(',') if v]
+    launcher.Graph.start = _pin_after_start(launcher.Graph.start)
     tmp = Path(tempfile.mkdtemp(prefix='latency_ab_'))
     res = {}
     i = 0
@@ -65,13 +97,14 @@ def main() -> None:
             for name in names:
                 i += 1
                 out = tmp / f'run{i}'
-                f = _modes.measure(path, 'aftdo', 'realtime', True, not args.no_record,
-                                   args.duration, str(out),
+                f = _modes.measure(path, 'aftdo', 'lockstep' if args.lockstep else 'realtime',
+                                   True, not args.no_record, args.duration, str(out),
                                    args.domain if args.domain is not None else _modes._domain(i),
-                                   env=VARIANTS[name])
+                                   latency=not args.lockstep, env=VARIANTS[name])
                 lat = f['latency_ms'] or {}
                 cpu = f['cpu_pct'] or {}
                 row = {'variant': name, 'hz': hz, 'round': rnd, 'ok': f['ok'],
+                       'ticks_per_s': f['ticks_per_s'],
                        'p50': lat.get('p50'), 'p99': lat.get('p99'), 'rtf': f['rtf'],
                        'cpu_container': cpu.get('graph_container'),
                        'cpu_recorder': cpu.get('recorder_node'),

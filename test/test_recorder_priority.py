@@ -3,9 +3,9 @@
 * :func:`aftdo_ros.nodes.priority.lower_priority` sets the policy and nice
   value of every thread of its process (threads started before and after);
 * a realtime 500 Hz composed graph with the recorder: every thread of the
-  recorder's process runs ``SCHED_BATCH`` at nice 10 (the defaults of its
-  ``cpu_policy`` and ``nice`` parameters) while it records, the container's
-  threads keep the normal policy and nice 0, and the bag holds every
+  recorder's process runs ``SCHED_BATCH`` (the default of its ``cpu_policy``
+  parameter; ``nice`` 0) while it records, the container's threads keep the
+  normal policy, and the bag holds every
   message each node published (zero loss at the fastest rate the benchmark
   runs).
 """
@@ -76,7 +76,7 @@ def test_bad_policy_or_nice_is_refused_and_this_process_is_untouched():
 @pytest.mark.realtime
 @pytest.mark.timeout(180)
 def test_recorder_runs_below_the_graph_and_loses_nothing_at_500_hz(tmp_path):
-    assert (DEFAULT_POLICY, DEFAULT_NICE) == ('batch', 10)
+    assert (DEFAULT_POLICY, DEFAULT_NICE) == ('batch', 0)
     sc = scenario_at(str(hover_scenario(tmp_path / 'hover.yaml', 'hover', 5.0, (2.0, 1.0, 0.0))),
                      500.0, tmp_path)
     cfg = launcher.GraphConfig(scenario=sc, controller='aftdo', mode='realtime',
@@ -97,7 +97,7 @@ def test_recorder_runs_below_the_graph_and_loses_nothing_at_500_hz(tmp_path):
         codes = graph.stop()
     assert all(c == 0 for c in codes.values()), codes
     # every thread of the recorder (its DDS threads too), none of the container's
-    low = [r for r in rec if r['policy'] == BATCH and r['nice'] == max(10, BASE)]
+    low = [r for r in rec if r['policy'] == BATCH and r['nice'] == BASE]
     assert len(rec) >= 3 and low == rec, rec
     assert len(box) >= 3 and all(r['policy'] == OTHER and r['nice'] == BASE for r in box), box
     stats = graph.stats()

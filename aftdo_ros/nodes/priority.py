@@ -1,20 +1,23 @@
 """CPU priority of a node process: every thread's scheduling policy and nice value.
 
-The recorder shares the machine's cores with the graph it records; at a
-lower priority the control path (the plant's tick, the controllers, their
-DDS threads) gets a core first whenever both are runnable, and the
-recorder's subscription history (keep last ``history_depth``) holds what
-arrives while it waits. Linux applies a policy and a nice value per thread,
-so :func:`lower_priority` sets them on every thread of the process
-(``/proc/self/task``: the DDS threads rclpy started too); threads started
-later inherit them from the thread that starts them.
+The recorder shares the machine's cores with the graph it records; when
+its threads do not preempt the graph's, the control path (the plant's tick,
+the controllers, their DDS threads) keeps its core when a message wakes the
+recorder, and the recorder's subscription history (keep last
+``history_depth``) holds what arrives while it waits. Linux applies a
+policy and a nice value per thread, so :func:`lower_priority` sets them on
+every thread of the process (``/proc/self/task``: the DDS threads rclpy
+started too); threads started later inherit them from the thread that
+starts them.
 
 Policies (``sched(7)``): ``normal`` (``SCHED_OTHER``, nothing changed),
-``batch`` (``SCHED_BATCH``: never preempts a waking normal thread, with
-the nice value's weight), ``idle`` (``SCHED_IDLE``: runs only when a core
-has nothing else to run; a busy machine can starve it, so it is offered,
-not the default). An unprivileged process may lower its own priority, never
-raise it: the settings here only go down.
+``batch`` (``SCHED_BATCH``: a thread that wakes up does not preempt the
+thread running on its core, and otherwise has the share of its nice
+value), ``idle`` (``SCHED_IDLE``: the smallest share, below nice 19; a busy
+machine starves it). A nice value above 0 shrinks the share too: under load
+a recorder with less than its fair share falls behind and loses messages
+(docs/recording.md#recorder-priority). An unprivileged process may lower
+its own priority, never raise it: the settings here only go down.
 """
 import os
 from typing import Dict, List

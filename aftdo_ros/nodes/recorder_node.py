@@ -52,11 +52,14 @@ executor : str
     ``events`` or ``single`` (default from ``$AFTDO_RECORDER_EXECUTOR``, else events).
 cpu_policy : str
     Scheduling policy of every thread of the process (:mod:`aftdo_ros.nodes.priority`):
-    ``batch`` (default; ``$AFTDO_RECORDER_POLICY``), ``normal`` or ``idle``.
+    ``batch`` (default; ``$AFTDO_RECORDER_POLICY``), ``normal`` or ``idle``. A
+    ``SCHED_BATCH`` thread that wakes up does not preempt the graph's running
+    thread, and keeps its fair share of the cores.
 nice : int
-    Nice value of every thread, 0..19 (default 10; ``$AFTDO_RECORDER_NICE``). At a
-    lower priority than the graph the control path gets a core first; the
-    subscription history holds what arrives meanwhile (zero loss).
+    Nice value of every thread, 0..19 (default 0; ``$AFTDO_RECORDER_NICE``). A
+    share below the graph's loses messages when the machine is loaded: the
+    recorder then falls behind a lockstep graph, which does not wait for it,
+    by more than the publishers' history (docs/recording.md#recorder-priority).
 allowed_packages : str[]
     Interface packages whose types are recorded (default
     :data:`STANDARD_PACKAGES`); the topic table's types always are. A topic of
@@ -112,9 +115,9 @@ EXECUTOR_ENV = 'AFTDO_RECORDER_EXECUTOR'
 #: environment variables giving the defaults of the parameters cpu_policy and nice
 POLICY_ENV = 'AFTDO_RECORDER_POLICY'
 NICE_ENV = 'AFTDO_RECORDER_NICE'
-#: defaults of cpu_policy and nice without those variables
+#: defaults of cpu_policy and nice without those variables (docs/recording.md#recorder-priority)
 DEFAULT_POLICY = 'batch'
-DEFAULT_NICE = 10
+DEFAULT_NICE = 0
 # Subscription history (keep last): 10000 rides out a 67 ms stall at 15k msg/s on a loaded
 # 2-core machine (1000 loses messages). Memory is only used while a backlog exists.
 DEFAULT_DEPTH = 10000
