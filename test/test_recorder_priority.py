@@ -72,6 +72,30 @@ def test_bad_policy_or_nice_is_refused_and_this_process_is_untouched():
     assert priority.thread_priorities(os.getpid()) == before
 
 
+def test_a_recorder_built_in_another_process_leaves_its_priority_and_refuses_bad_ones(
+        ctx, tmp_path):
+    from rclpy.parameter import Parameter
+    from aftdo_ros.core.errors import ConfigError
+    from aftdo_ros.nodes.recorder_node import RecorderNode
+    before = priority.thread_priorities(os.getpid())
+    node = RecorderNode(context=ctx, parameter_overrides=[
+        Parameter('output', value=str(tmp_path / 'bag')),
+        Parameter('cpu_policy', value='idle'), Parameter('nice', value=12)])
+    try:
+        assert (node.cpu_policy, node.nice) == ('idle', 12)
+        # only the recorder's own process (run_start) lowers its threads
+        now = priority.thread_priorities(os.getpid())
+        assert {r['tid']: r for r in now if r['tid'] in {b['tid'] for b in before}} == {
+            r['tid']: r for r in before}
+    finally:
+        node.writer.close()
+        node.destroy_node()
+    with pytest.raises(ConfigError, match='cpu_policy'):
+        RecorderNode(context=ctx, parameter_overrides=[
+            Parameter('output', value=str(tmp_path / 'bag2')),
+            Parameter('cpu_policy', value='fifo')])
+
+
 @pytest.mark.slow
 @pytest.mark.realtime
 @pytest.mark.timeout(180)

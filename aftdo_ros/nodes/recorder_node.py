@@ -248,10 +248,9 @@ class RecorderNode(RunHooks, WholeNumberDoubles, Node):
         gp = self.get_parameter
         self.cpu_policy = gp('cpu_policy').value
         self.nice = int(gp('nice').value)
-        try:
-            self.priority = priority.lower_priority(self.cpu_policy, self.nice)
-        except ValueError as exc:
-            raise ConfigError(f'cpu_policy: {exc}') from None
+        if self.cpu_policy not in priority.POLICIES:
+            raise ConfigError(f'cpu_policy: {self.cpu_policy!r} is not one of '
+                              f'{", ".join(priority.POLICIES)}')
         self.allowed_packages = tuple(p for p in gp('allowed_packages').value if p)
         self.tf = bool(gp('tf').value)
         self.tf_written = 0
@@ -295,9 +294,7 @@ class RecorderNode(RunHooks, WholeNumberDoubles, Node):
                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
             f'recording to {self.writer.folder} (executor {self.executor_kind}, '
-            f'sim time {"on" if self.use_sim_time else "off"}, cpu policy '
-            f'{self.cpu_policy} nice {self.nice} on {self.priority["changed"]} of '
-            f'{self.priority["threads"]} threads)')
+            f'sim time {"on" if self.use_sim_time else "off"})')
 
     @staticmethod
     def _patterns(key: str, values) -> List[re.Pattern]:
@@ -494,7 +491,12 @@ class RecorderNode(RunHooks, WholeNumberDoubles, Node):
 
     # ------------------------------------------------------------ run hooks
     def run_start(self) -> None:
-        """Move the start-up objects out of the collector's way (shorter GC pauses)."""
+        """The recorder's process (:func:`aftdo_ros.nodes.process.run`): every thread to
+        ``cpu_policy`` and ``nice``; the start-up objects out of the collector's way
+        (shorter GC pauses). A node built in another process changes nothing there."""
+        done = priority.lower_priority(self.cpu_policy, self.nice)
+        self.get_logger().info(f'cpu policy {self.cpu_policy}, nice {self.nice}: '
+                               f'{done["changed"]} of {done["threads"]} threads')
         self._next_discovery = 0.0
         gc.freeze()
 
