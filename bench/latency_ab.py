@@ -35,6 +35,7 @@ VARIANTS = {
     'recorder-nice10': {'AFTDO_RECORDER_POLICY': 'normal', 'AFTDO_RECORDER_NICE': '10'},
     'recorder-batch0': {'AFTDO_RECORDER_POLICY': 'batch', 'AFTDO_RECORDER_NICE': '0'},
     'recorder-batch5': {'AFTDO_RECORDER_POLICY': 'batch', 'AFTDO_RECORDER_NICE': '5'},
+    'recorder-batch10': {'AFTDO_RECORDER_POLICY': 'batch', 'AFTDO_RECORDER_NICE': '10'},
     'recorder-idle': {'AFTDO_RECORDER_POLICY': 'idle', 'AFTDO_RECORDER_NICE': '0'},
     'side-now': {'AFTDO_SIM_SIDE': 'now'},
     # Fast DDS sends from its own thread instead of the publishing one
