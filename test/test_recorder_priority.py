@@ -1,13 +1,14 @@
-"""The recorder at a lower CPU priority than the graph, and still zero loss.
+"""The recorder at a lower CPU priority than the graph, zero loss, the plant's side outputs.
 
 * :func:`aftdo_ros.nodes.priority.lower_priority` sets the policy and nice
   value of every thread of its process (threads started before and after);
 * a realtime 500 Hz composed graph with the recorder: every thread of the
   recorder's process runs ``SCHED_BATCH`` (the default of its ``cpu_policy``
   parameter; ``nice`` 0) while it records, the container's threads keep the
-  normal policy, and the bag holds every
-  message each node published (zero loss at the fastest rate the benchmark
-  runs).
+  normal policy, and the bag holds every message each node published (zero
+  loss at the fastest rate the benchmark runs); sim_node's side outputs
+  (``sim/rotor_speed``, ...) are one per tick and reach the recorder after
+  the tick's motor command (published once it is in).
 """
 import json
 import os
@@ -15,6 +16,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 
 from aftdo_ros import launcher
@@ -23,7 +25,7 @@ from aftdo_ros.launch_support import CONTAINER
 from aftdo_ros.nodes import priority
 from aftdo_ros.nodes.recorder_node import DEFAULT_NICE, DEFAULT_POLICY
 import graph_util
-from graph_util import bag_metadata, hover_scenario, published_counts
+from graph_util import bag_metadata, hover_scenario, iter_mcap, published_counts
 
 BATCH = os.SCHED_BATCH
 OTHER = os.SCHED_OTHER
@@ -137,3 +139,15 @@ def test_recorder_runs_below_the_graph_and_loses_nothing_at_500_hz(tmp_path):
         assert pub[name][1] >= 2400, (name, pub[name])
     for name, (_node, n) in pub.items():
         assert recorded.get(name) == n and received.get(name) == n, (name, n, recorded.get(name))
+    # sim_node's side outputs: one per tick, published once the tick's motor command is in
+    # (SimNode._publish_side), so the recorder takes them after that command
+    for name in ('/sim/rotor_speed', '/sim/disturbance_true'):
+        assert pub[name][1] == pub['/sim/odom'][1], (name, pub[name], pub['/sim/odom'])
+    logs = {}
+    wanted = ['/control/motor_cmd', '/sim/rotor_speed']
+    for topic, _schema, log_ns, msg in iter_mcap(graph.out / 'bag', wanted):
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        logs.setdefault(topic, {})[stamp] = log_ns
+    cmd, side = logs['/control/motor_cmd'], logs['/sim/rotor_speed']
+    lag = [side[s] - cmd[s] for s in cmd if s in side]
+    assert len(lag) >= 2400 and float(np.median(lag)) > 0, np.percentile(lag, [10, 50, 90])
