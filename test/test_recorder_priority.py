@@ -3,8 +3,8 @@
 * :func:`aftdo_ros.nodes.priority.lower_priority` sets the policy and nice
   value of every thread of its process (threads started before and after);
 * a realtime 500 Hz composed graph with the recorder: every thread of the
-  recorder's process runs ``SCHED_BATCH`` (the default of its ``cpu_policy``
-  parameter; ``nice`` 0) while it records, the container's threads keep the
+  recorder's process runs ``SCHED_BATCH`` (``$AFTDO_RECORDER_POLICY=batch``;
+  the default is ``normal``, ``nice`` 0) while it records, the container's threads keep the
   normal policy, and the bag holds every message each node published (zero
   loss at the fastest rate the benchmark runs); sim_node's side outputs
   (``sim/rotor_speed``, ...) are one per tick and reach the recorder after
@@ -102,12 +102,13 @@ def test_a_recorder_built_in_another_process_leaves_its_priority_and_refuses_bad
 @pytest.mark.realtime
 @pytest.mark.timeout(180)
 def test_recorder_runs_below_the_graph_and_loses_nothing_at_500_hz(tmp_path):
-    assert (DEFAULT_POLICY, DEFAULT_NICE) == ('batch', 0)
+    assert (DEFAULT_POLICY, DEFAULT_NICE) == ('normal', 0)
     sc = scenario_at(str(hover_scenario(tmp_path / 'hover.yaml', 'hover', 5.0, (2.0, 1.0, 0.0))),
                      500.0, tmp_path)
     cfg = launcher.GraphConfig(scenario=sc, controller='aftdo', mode='realtime',
                                out=str(tmp_path / 'rt'), domain_id=graph_util.fresh_domain(),
-                               record=True, compose=True)
+                               record=True, compose=True,
+                               env={'AFTDO_RECORDER_POLICY': 'batch'})
     graph = launcher.Graph(cfg)
     graph.start()
     try:

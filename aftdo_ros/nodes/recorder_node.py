@@ -52,9 +52,10 @@ executor : str
     ``events`` or ``single`` (default from ``$AFTDO_RECORDER_EXECUTOR``, else events).
 cpu_policy : str
     Scheduling policy of every thread of the process (:mod:`aftdo_ros.nodes.priority`):
-    ``batch`` (default; ``$AFTDO_RECORDER_POLICY``), ``normal`` or ``idle``. A
+    ``normal`` (default; ``$AFTDO_RECORDER_POLICY``), ``batch`` or ``idle``. A
     ``SCHED_BATCH`` thread that wakes up does not preempt the graph's running
-    thread, and keeps its fair share of the cores.
+    thread, and keeps its fair share of the cores (not the default: one
+    lockstep run of three lost 3 messages with it under load).
 nice : int
     Nice value of every thread, 0..19 (default 0; ``$AFTDO_RECORDER_NICE``). A
     share below the graph's loses messages when the machine is loaded: the
@@ -116,7 +117,7 @@ EXECUTOR_ENV = 'AFTDO_RECORDER_EXECUTOR'
 POLICY_ENV = 'AFTDO_RECORDER_POLICY'
 NICE_ENV = 'AFTDO_RECORDER_NICE'
 #: defaults of cpu_policy and nice without those variables (docs/recording.md#recorder-priority)
-DEFAULT_POLICY = 'batch'
+DEFAULT_POLICY = 'normal'
 DEFAULT_NICE = 0
 # Subscription history (keep last): 10000 rides out a 67 ms stall at 15k msg/s on a loaded
 # 2-core machine (1000 loses messages). Memory is only used while a backlog exists.
