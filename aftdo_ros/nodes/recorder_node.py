@@ -50,6 +50,17 @@ flush_period : float
     Seconds (steady clock) between chunk flushes: bounds what a crash loses.
 executor : str
     ``events`` or ``single`` (default from ``$AFTDO_RECORDER_EXECUTOR``, else events).
+cpu_policy : str
+    Scheduling policy of every thread of the process (:mod:`aftdo_ros.nodes.priority`):
+    ``normal`` (default; ``$AFTDO_RECORDER_POLICY``), ``batch`` or ``idle``. A
+    ``SCHED_BATCH`` thread that wakes up does not preempt the graph's running
+    thread, and keeps its fair share of the cores (not the default: one
+    lockstep run of three lost 3 messages with it under load).
+nice : int
+    Nice value of every thread, 0..19 (default 0; ``$AFTDO_RECORDER_NICE``). A
+    share below the graph's loses messages when the machine is loaded: the
+    recorder then falls behind a lockstep graph, which does not wait for it,
+    by more than the publishers' history (docs/recording.md#recorder-priority).
 allowed_packages : str[]
     Interface packages whose types are recorded (default
     :data:`STANDARD_PACKAGES`); the topic table's types always are. A topic of
@@ -95,12 +106,19 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from aftdo_ros import diagnostics, topics
 from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.nodes.parameters import WholeNumberDoubles
+from aftdo_ros.nodes import priority
 from aftdo_ros.nodes.process import launcher_died, run, RunHooks
 from aftdo_ros.recording import qos as qosmod
 from aftdo_ros.recording import tf as tfmod
 from aftdo_ros.recording.bag import DEFAULT_CHUNK_SIZE, DEFAULT_COMPRESSION, BagWriter
 
 EXECUTOR_ENV = 'AFTDO_RECORDER_EXECUTOR'
+#: environment variables giving the defaults of the parameters cpu_policy and nice
+POLICY_ENV = 'AFTDO_RECORDER_POLICY'
+NICE_ENV = 'AFTDO_RECORDER_NICE'
+#: defaults of cpu_policy and nice without those variables (docs/recording.md#recorder-priority)
+DEFAULT_POLICY = 'normal'
+DEFAULT_NICE = 0
 # Subscription history (keep last): 10000 rides out a 67 ms stall at 15k msg/s on a loaded
 # 2-core machine (1000 loses messages). Memory is only used while a backlog exists.
 DEFAULT_DEPTH = 10000
@@ -219,7 +237,21 @@ class RecorderNode(RunHooks, WholeNumberDoubles, Node):
             type=sa, description='interface packages whose message types are recorded (the '
                                  'graph\'s own types always are); any other type is skipped '
                                  'without importing anything', **ro))
+        self.declare_parameter('cpu_policy', os.environ.get(POLICY_ENV, DEFAULT_POLICY),
+                               ParameterDescriptor(
+                                   type=s, description='scheduling policy of every thread: '
+                                                       'normal, batch or idle', **ro))
+        self.declare_parameter('nice', int(os.environ.get(NICE_ENV, DEFAULT_NICE)),
+                               ParameterDescriptor(
+                                   type=i, description='nice value of every thread (0..19)',
+                                   **ro, integer_range=[IntegerRange(from_value=0, to_value=19,
+                                                                     step=1)]))
         gp = self.get_parameter
+        self.cpu_policy = gp('cpu_policy').value
+        self.nice = int(gp('nice').value)
+        if self.cpu_policy not in priority.POLICIES:
+            raise ConfigError(f'cpu_policy: {self.cpu_policy!r} is not one of '
+                              f'{", ".join(priority.POLICIES)}')
         self.allowed_packages = tuple(p for p in gp('allowed_packages').value if p)
         self.tf = bool(gp('tf').value)
         self.tf_written = 0
@@ -460,7 +492,12 @@ class RecorderNode(RunHooks, WholeNumberDoubles, Node):
 
     # ------------------------------------------------------------ run hooks
     def run_start(self) -> None:
-        """Move the start-up objects out of the collector's way (shorter GC pauses)."""
+        """The recorder's process (:func:`aftdo_ros.nodes.process.run`): every thread to
+        ``cpu_policy`` and ``nice``; the start-up objects out of the collector's way
+        (shorter GC pauses). A node built in another process changes nothing there."""
+        done = priority.lower_priority(self.cpu_policy, self.nice)
+        self.get_logger().info(f'cpu policy {self.cpu_policy}, nice {self.nice}: '
+                               f'{done["changed"]} of {done["threads"]} threads')
         self._next_discovery = 0.0
         gc.freeze()
 
