@@ -33,7 +33,7 @@ import sys
 import time
 from typing import Dict, List, Optional
 
-from aftdo_ros import outside
+from aftdo_ros import outside, topics
 from aftdo_ros.core import paths
 from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.registry import (BAG_DIR, DEFAULT_ESTIMATOR, ESTIMATOR_NODE, GRAPH_NODES,
@@ -89,14 +89,13 @@ def _ros_value(value) -> str:
     return str(value)
 
 
-#: Fast DDS transports of the node processes (``FASTDDS_BUILTIN_TRANSPORTS``). Not the
-#: default SHM + UDP: with shared memory, a node that dies (SIGKILL, crash) leaves its
-#: port behind, and the live nodes' writers still matched to it block in publish() on
-#: it (Fast DDS port health check), and a stall of the command path longer than the
-#: plant's hold_s cuts the motors. Stalls after a SIGKILL of the recorder, under two
-#: busy loops: 0.26 s with shared memory, 0.045 s with UDPv4; UDP does not remove
-#: every such stall (docs/nodes.md).
-NODE_TRANSPORTS = 'UDPv4'
+# Fast DDS transports of the node processes: the profile of
+# topics.fastdds_profile_file (every topic over UDP loopback). Not shared memory: a node
+# that dies (SIGKILL, crash) leaves its port behind, and a live writer matched to one of
+# its readers blocked in publish() for the port's 1 s health check, once or twice, which
+# cut the motors (the plant holds a command for hold_s). FASTDDS_BUILTIN_TRANSPORTS cannot
+# do it: with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST rmw_fastrtps sets its own shared
+# memory and UDP transports (docs/nodes.md).
 #: environment variables by which a user chose the Fast DDS transports (left alone)
 FASTDDS_TRANSPORT_VARS = ('FASTDDS_BUILTIN_TRANSPORTS', 'FASTRTPS_DEFAULT_PROFILES_FILE',
                           'FASTDDS_DEFAULT_PROFILES_FILE')
@@ -157,15 +156,17 @@ class Graph:
     def environment(self) -> Dict[str, str]:
         """Return the environment of the node processes.
 
-        Fast DDS transports: :data:`NODE_TRANSPORTS` (UDP on loopback, no shared
-        memory) unless the caller chose (``FASTDDS_BUILTIN_TRANSPORTS`` or a
-        Fast DDS XML profiles file in the environment, or ``GraphConfig.env``).
+        Fast DDS: the profile of :func:`aftdo_ros.topics.fastdds_profile_file`
+        (user data over UDP loopback, no shared memory) in
+        ``FASTRTPS_DEFAULT_PROFILES_FILE``, unless the caller chose the
+        transports (``FASTDDS_BUILTIN_TRANSPORTS`` or a Fast DDS XML profiles
+        file in the environment, or ``GraphConfig.env``).
         """
         env = dict(os.environ)
         env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
         env['ROS_DOMAIN_ID'] = str(self.domain_id)
         if not any(env.get(k) for k in FASTDDS_TRANSPORT_VARS):
-            env['FASTDDS_BUILTIN_TRANSPORTS'] = NODE_TRANSPORTS
+            env[topics.FASTDDS_PROFILE_ENV] = topics.fastdds_profile_file()
         # each node arms prctl(PR_SET_PDEATHSIG) against this process (nodes.process)
         env['AFTDO_PARENT_PID'] = str(os.getpid())
         env.setdefault('PYTHONUNBUFFERED', '1')

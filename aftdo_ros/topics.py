@@ -56,6 +56,21 @@ which also receives from best-effort publishers (PX4, MAVROS, Aerostack2
 odometry). Publishers always offer the table's QoS, so the recorder's
 reliable subscriptions still get every message.
 
+Transport
+---------
+The graph's processes carry every topic over UDP on loopback
+(:data:`FASTDDS_PROFILE_XML`, given by the launcher as Fast DDS' default
+profile), not over shared memory. With ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``
+rmw_fastrtps replaces Fast DDS' built-in transports by its own shared memory and
+UDPv4 ones (``FASTDDS_BUILTIN_TRANSPORTS`` has no effect then), and Fast DDS
+prefers shared memory between processes of one host. A process SIGKILLed while
+its shared-memory port is matched leaves the port behind, and a live writer
+matched to one of its readers blocked in ``publish()`` for the port's health
+check (``healthy_check_timeout_ms``, 1 s) once or twice: longer than the plant
+holds a command (docs/nodes.md#fallbacks). The profile sets the participants'
+default unicast locator to UDPv4 ``127.0.0.1``, so user data never takes the
+shared-memory transport; discovery runs over UDP already.
+
 Readiness handshake
 -------------------
 ``run/ready`` is never published: a graph node creates a subscription on it
@@ -66,7 +81,10 @@ starts tick 0 when it has discovered all of these marker subscriptions and its
 own publishers are matched the same way.
 """
 from dataclasses import dataclass
+import hashlib
 import importlib
+import os
+import tempfile
 from typing import Dict, Iterator, List, Optional, Tuple
 
 # Rate keys: the nominal rate of a topic, resolved against the scenario's rates.
@@ -289,6 +307,55 @@ QOS_TABLE: Dict[str, Tuple[str, int, str]] = {
     QOS_CLOCK: ('reliable', 1000, 'volatile'),
     QOS_STATUS: ('reliable', 1000, 'volatile'),
 }
+
+
+#: Fast DDS XML profile of the graph's processes: every participant's default unicast
+#: locator is UDPv4 on 127.0.0.1, so user data goes over UDP loopback, never shared memory
+FASTDDS_PROFILE_XML = """<?xml version="1.0" encoding="UTF-8"?>
+<!-- aftdo_ros: user data over UDP loopback, not shared memory (aftdo_ros.topics) -->
+<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <profiles>
+    <participant profile_name="aftdo_udp_loopback" is_default_profile="true">
+      <rtps>
+        <defaultUnicastLocatorList>
+          <locator>
+            <udpv4>
+              <address>127.0.0.1</address>
+            </udpv4>
+          </locator>
+        </defaultUnicastLocatorList>
+      </rtps>
+    </participant>
+  </profiles>
+</dds>
+"""
+#: the environment variable by which Fast DDS (2.x) loads its default XML profiles
+FASTDDS_PROFILE_ENV = 'FASTRTPS_DEFAULT_PROFILES_FILE'
+
+
+def fastdds_profile_file(folder: Optional[str] = None) -> str:
+    """Return the path of a file holding :data:`FASTDDS_PROFILE_XML`, written if missing.
+
+    The file is named by a hash of its content in ``folder`` (default: the
+    temporary folder), so every run of one version shares it and a changed
+    profile gets a new file; it is written atomically (a reader never sees half).
+    """
+    digest = hashlib.sha256(FASTDDS_PROFILE_XML.encode()).hexdigest()[:16]
+    path = os.path.join(folder or tempfile.gettempdir(), f'aftdo_fastdds_{digest}.xml')
+    try:
+        with open(path) as fh:
+            if fh.read() == FASTDDS_PROFILE_XML:
+                return path
+    except OSError:
+        pass
+    fd, tmp = tempfile.mkstemp(prefix='aftdo_fastdds_', suffix='.xml', dir=os.path.dirname(path))
+    with os.fdopen(fd, 'w') as fh:
+        fh.write(FASTDDS_PROFILE_XML)
+    try:
+        os.replace(tmp, path)
+    except OSError:     # another user's file of that name: this process's own copy
+        return tmp
+    return path
 
 
 def get(name: str) -> Topic:

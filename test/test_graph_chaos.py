@@ -15,15 +15,24 @@ killed only then): the estimator runs on sim/odom, so the controllers and the
 observer keep their estimate, and the plant applies the nominal commands
 until the respawned injector is back (MeasurementInput in estimator_node,
 sim_node's bypass), and the run says so.
+
+The graph's processes carry their topics over UDP loopback, not shared memory
+(:func:`aftdo_ros.topics.fastdds_profile_file`): a SIGKILLed node's shared-memory
+port blocked the live writers matched to it in publish() for about 1 s, once or
+twice, which cut the motors (test_node_processes_carry_topics_over_udp_not_shared_memory).
 """
+import json
+import os
 import signal
+import subprocess
+import sys
 import threading
 import time
 
 import numpy as np
 import pytest
 
-from aftdo_ros import launcher
+from aftdo_ros import launcher, topics
 from aftdo_ros.bench.graph import Probe
 import graph_util
 from graph_util import hover_scenario
@@ -146,3 +155,60 @@ def test_every_node_killed_once_in_realtime(tmp_path):
     if loss is not None:
         assert any(n in COMMAND_PATH and tk <= loss['time_s'] for n, tk in killed_at.items()), \
             (loss, killed_at)
+
+
+# two of these talk on one topic; each prints whom it heard and the shared-memory ports
+# (Fast DDS' /dev/shm/fastrtps_port*) mapped in its process
+PEER = """
+import json, sys, time
+import rclpy
+from std_msgs.msg import String
+me, limit = sys.argv[1], time.monotonic() + float(sys.argv[2])
+rclpy.init()
+node = rclpy.create_node('transport_peer_' + me)
+heard = {}
+pub = node.create_publisher(String, 'transport_check', 10)
+node.create_subscription(String, 'transport_check',
+                         lambda m: heard.setdefault(m.data, time.monotonic()), 10)
+while time.monotonic() < limit:
+    rclpy.spin_once(node, timeout_sec=0.05)
+    pub.publish(String(data=me))
+    others = [t for who, t in heard.items() if who != me]
+    if others and time.monotonic() - min(others) > 1.0:
+        break    # heard the other for 1 s: it heard this one too by now
+ports = sorted({ln.split()[-1] for ln in open('/proc/self/maps') if 'fastrtps_port' in ln})
+print(json.dumps({'heard': sorted(w for w in heard if w != me), 'shm_ports': ports}))
+"""
+
+
+def _peers(env: dict) -> list:
+    """Run two :data:`PEER` processes in ``env``; return their reports."""
+    procs = [subprocess.Popen([sys.executable, '-c', PEER, name, '60'], env=env,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for name in ('a', 'b')]
+    out = [p.communicate(timeout=120) for p in procs]
+    assert all(p.returncode == 0 for p in procs), [e[-2000:] for _o, e in out]
+    return [json.loads(o.strip().splitlines()[-1]) for o, _e in out]
+
+
+@pytest.mark.skipif(not sys.platform.startswith('linux'), reason='reads /proc/self/maps')
+def test_node_processes_carry_topics_over_udp_not_shared_memory(tmp_path, monkeypatch):
+    """The launcher's environment puts user data on UDP loopback: two processes in it
+    hear each other and map no Fast DDS shared-memory port. Without the profile (the
+    control) rmw_fastrtps' LOCALHOST transports take shared memory, whose port left by
+    a SIGKILLed node blocked the live writers for ~1 s (FASTDDS_BUILTIN_TRANSPORTS=UDPv4
+    does not change that)."""
+    for var in launcher.FASTDDS_TRANSPORT_VARS:
+        monkeypatch.delenv(var, raising=False)
+    cfg = launcher.GraphConfig(scenario='paper_b', controller='aftdo', mode='realtime',
+                               out=str(tmp_path / 'run'), domain_id=graph_util.fresh_domain())
+    env = launcher.Graph(cfg).environment()
+    assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+    assert os.path.isfile(env[topics.FASTDDS_PROFILE_ENV])
+    for rep, other in zip(_peers(env), ('b', 'a')):
+        assert rep == {'heard': [other], 'shm_ports': []}, rep
+    control = {k: v for k, v in env.items() if k != topics.FASTDDS_PROFILE_ENV}
+    control['FASTDDS_BUILTIN_TRANSPORTS'] = 'UDPv4'
+    control['ROS_DOMAIN_ID'] = str(graph_util.fresh_domain())
+    for rep, other in zip(_peers(control), ('b', 'a')):
+        assert rep['heard'] == [other] and rep['shm_ports'], rep

@@ -11,7 +11,7 @@ import pytest
 import yaml
 
 from aftdo_ros.core import registry
-from aftdo_ros import launcher
+from aftdo_ros import launcher, topics
 from aftdo_ros.cli import build_parser
 from aftdo_ros.commands import fault as fault_cmd
 from aftdo_ros.core.errors import ConfigError
@@ -69,22 +69,40 @@ def test_node_command_lines(tmp_path):
 
 
 def test_nodes_talk_udp_unless_the_user_chose_the_transports(tmp_path, monkeypatch):
-    """The nodes run Fast DDS on UDPv4 only: with shared memory, the live nodes' writers
-    blocked on the port of a node that was SIGKILLed (launcher.NODE_TRANSPORTS)."""
+    """The nodes carry their topics over UDP loopback (the Fast DDS profile of
+    topics.fastdds_profile_file): with shared memory, the live nodes' writers blocked on
+    the port of a node that was SIGKILLed (test_graph_chaos.py checks the processes)."""
     for var in launcher.FASTDDS_TRANSPORT_VARS:
         monkeypatch.delenv(var, raising=False)
     cfg = launcher.GraphConfig(scenario='paper_b', controller='aftdo', mode='realtime',
                                out=str(tmp_path / 'o'), domain_id=42)
-    assert launcher.Graph(cfg).environment()['FASTDDS_BUILTIN_TRANSPORTS'] == 'UDPv4'
+    env = launcher.Graph(cfg).environment()
+    profile = Path(env[topics.FASTDDS_PROFILE_ENV]).read_text()
+    assert profile == topics.FASTDDS_PROFILE_XML
+    assert ('<defaultUnicastLocatorList>' in profile and '<udpv4>' in profile
+            and '<address>127.0.0.1</address>' in profile), profile
+    assert 'FASTDDS_BUILTIN_TRANSPORTS' not in env
     for var, value in (('FASTDDS_BUILTIN_TRANSPORTS', 'SHM'),
                        ('FASTRTPS_DEFAULT_PROFILES_FILE', str(tmp_path / 'profiles.xml'))):
         monkeypatch.setenv(var, value)
         env = launcher.Graph(cfg).environment()
         assert env[var] == value
         assert env.get('FASTDDS_BUILTIN_TRANSPORTS') in (None, 'SHM')
+        assert var == topics.FASTDDS_PROFILE_ENV or topics.FASTDDS_PROFILE_ENV not in env
         monkeypatch.delenv(var)
     cfg.env = {'FASTDDS_BUILTIN_TRANSPORTS': 'DEFAULT'}
     assert launcher.Graph(cfg).environment()['FASTDDS_BUILTIN_TRANSPORTS'] == 'DEFAULT'
+
+
+def test_fastdds_profile_file_is_shared_and_rewritten_when_wrong(tmp_path):
+    """One file per profile content, reused; a file of that name with other content is
+    replaced (never half written: os.replace)."""
+    a = topics.fastdds_profile_file(str(tmp_path))
+    assert topics.fastdds_profile_file(str(tmp_path)) == a
+    Path(a).write_text('<dds/>')
+    assert topics.fastdds_profile_file(str(tmp_path)) == a
+    assert Path(a).read_text() == topics.FASTDDS_PROFILE_XML
+    assert sorted(p.name for p in tmp_path.iterdir()) == [Path(a).name]
 
 
 def test_realtime_no_sim_time(tmp_path):

@@ -40,6 +40,17 @@ from aftdo_ros.nodes.parameters import (choice, declare_common, EXECUTORS,
 from aftdo_ros.nodes.process import launcher_died, RunHooks
 
 MAX_HELD_INPUTS = 1000        # realtime: inputs held until the stamp epoch is known
+#: wall s above which a publish, a callback or a gap between two polls is logged with its
+#: wall time (``$AFTDO_STALL_TRACE_S``, e.g. 0.05; unset or 0: nothing is timed)
+STALL_TRACE_ENV = 'AFTDO_STALL_TRACE_S'
+
+
+def stall_trace_s() -> float:
+    """Return the stall-trace threshold of ``$AFTDO_STALL_TRACE_S`` (s; 0: off)."""
+    try:
+        return max(0.0, float(os.environ.get(STALL_TRACE_ENV, '') or 0.0))
+    except ValueError:
+        return 0.0
 
 
 class LazyMessage:
@@ -117,6 +128,7 @@ class GraphNode(RunHooks, WholeNumberDoubles, Node):
         self._last_ns: Dict[str, int] = {}
         self._first_wall: Dict[str, float] = {}
         self._last_wall: Dict[str, float] = {}
+        self.stall_trace_s = stall_trace_s()
         declare_common(self)
         self.realtime_depth = int(self.get_parameter('realtime_depth').value)
         self.expect_recorder = bool(self.get_parameter('expect_recorder').value)
@@ -195,7 +207,12 @@ class GraphNode(RunHooks, WholeNumberDoubles, Node):
 
     def publish(self, topic: topics.Topic, msg, t_ns: Optional[int] = None) -> None:
         """Publish ``msg`` on ``topic`` and count it (``t_ns``: its stamp, for rate stats)."""
-        self.publisher(topic).publish(msg)
+        if self.stall_trace_s:
+            t0 = time.perf_counter()
+            self.publisher(topic).publish(msg)
+            self.trace_stall(f'publish on {topic.name}', time.perf_counter() - t0)
+        else:
+            self.publisher(topic).publish(msg)
         self.pub_counts[topic.name] += 1
         if t_ns is not None:
             self._first_ns.setdefault(topic.name, t_ns)
@@ -248,10 +265,13 @@ class GraphNode(RunHooks, WholeNumberDoubles, Node):
             _guarded(msg)
 
         def _guarded(msg, _topic=topic, _cb=callback):
+            t0 = time.perf_counter() if self.stall_trace_s else 0.0
             try:
                 _cb(msg)
             except Exception as exc:  # noqa: BLE001 - no message may kill the node
                 self.callback_failed(_topic, exc)
+            if self.stall_trace_s:
+                self.trace_stall(f'callback of {_topic.name}', time.perf_counter() - t0)
         sub = self.create_subscription(topics.message_class(topic), topic.name, _cb, qos,
                                        raw=reader is not None)
         self._subs.append(sub)
@@ -340,6 +360,13 @@ class GraphNode(RunHooks, WholeNumberDoubles, Node):
             self.get_logger().warning(f'not acknowledged by every subscriber within '
                                       f'{timeout_s:.1f} s: {", ".join(late)}')
         return not late
+
+    def trace_stall(self, what: str, took_s: float) -> None:
+        """Log ``what`` when it took more than ``$AFTDO_STALL_TRACE_S`` (wall s), with the
+        wall time (``time.time()``) at its end, so the logs of several nodes line up."""
+        if self.stall_trace_s and took_s > self.stall_trace_s:
+            self.get_logger().warning(f'stall trace: {what} took {took_s * 1e3:.1f} ms '
+                                      f'(ended at wall {time.time():.3f})')
 
     def callback_failed(self, topic: Optional[topics.Topic], exc: BaseException) -> None:
         """Count a callback that raised: reject its message, log the first tracebacks.

@@ -63,6 +63,7 @@ class MeasurementInput:
         self._truth_on = False     # sim/odom messages are used (sensors/odom silent)
         self._truth_used = False   # ... and at least one was used since the switch
         self._last_y_ns: Optional[int] = None
+        self._last_poll: Optional[float] = None   # wall s of the last poll (stall trace)
         #: ticks run on sim/odom
         self.truth_ticks = 0
         #: the measurement topic (the run's ``topics.measurement_topic`` unless given)
@@ -111,6 +112,11 @@ class MeasurementInput:
         node = self.node
         if node.lockstep or self.truth_fallback_s <= 0.0:
             return
+        if node.stall_trace_s:
+            now = time.monotonic()
+            if self._last_poll is not None:
+                node.trace_stall('the gap between two polls', now - self._last_poll)
+            self._last_poll = now
         if self._truth_sub is None:
             # subscribed at the first poll, ahead of need: a subscription created when the
             # measurement stops is matched only after DDS discovery, which on a loaded
@@ -121,6 +127,10 @@ class MeasurementInput:
         if (not self._truth_on and self.meas_wall is not None and not node.done
                 and time.monotonic() - self.meas_wall > self.truth_fallback_s):
             self._truth_on, self._truth_used = True, False
+            if node.stall_trace_s:
+                node.get_logger().info(f'stall trace: truth fallback armed '
+                                       f'{time.monotonic() - self.meas_wall:.3f} s after the '
+                                       f'last {self.topic.name} (wall {time.time():.3f})')
 
     def stats(self) -> dict:
         """Return ``{'truth_ticks': ticks run on sim/odom}`` for the node's stats."""
