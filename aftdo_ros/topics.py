@@ -67,7 +67,7 @@ prefers shared memory between processes of one host. A process SIGKILLed while
 its shared-memory port is matched leaves the port behind, and a live writer
 matched to one of its readers blocked in ``publish()`` for the port's health
 check (``healthy_check_timeout_ms``, 1 s) once or twice: longer than the plant
-holds a command (docs/nodes.md#fallbacks). The profile sets the participants'
+holds a command (docs/nodes.md#a-dead-node). The profile sets the participants'
 default unicast locator to UDPv4 ``127.0.0.1``, so user data never takes the
 shared-memory transport; discovery runs over UDP already.
 
