@@ -65,11 +65,13 @@ rmw_fastrtps replaces Fast DDS' built-in transports by its own shared memory and
 UDPv4 ones (``FASTDDS_BUILTIN_TRANSPORTS`` has no effect then), and Fast DDS
 prefers shared memory between processes of one host. A process SIGKILLed while
 its shared-memory port is matched leaves the port behind, and a live writer
-matched to one of its readers blocked in ``publish()`` for the port's health
-check (``healthy_check_timeout_ms``, 1 s) once or twice: longer than the plant
-holds a command (docs/nodes.md#a-dead-node). The profile sets the participants'
-default unicast locator to UDPv4 ``127.0.0.1``, so user data never takes the
-shared-memory transport; discovery runs over UDP already.
+matched to one of its readers blocks in ``publish()`` for the port's health check
+(``healthy_check_timeout_ms``, 1 s), once or twice: longer than the plant holds a
+command (docs/nodes.md#a-dead-node). The profile sets every participant's default
+unicast locator to UDPv4 ``127.0.0.1``, so a process with it offers no
+shared-memory locator and its peers send it user data over UDP (discovery runs
+over UDP already); a process without it (a test's probe) is still reached over
+shared memory.
 
 Readiness handshake
 -------------------
