@@ -149,13 +149,16 @@ def test_sink_counted_in_the_tilt_limit_keeps_control(motor, seed, omega_max):
     """The tilt limit's vertical demand includes the sink reserve beyond 0.2 m/s
     (``tilt_sink``, the default): while the vehicle sinks with the pair at its limit
     the position loop may not tilt the thrust away from the vertical. paper_a seed 9
-    of motor 2 at the preset's 948 rad/s keeps control with it and trips the 2 s
-    saturation rule without it (docs/motor_loss.md#margin)."""
-    m = _paper_a(motor, seed, omega_max)
+    of motor 2 at the preset's 948 rad/s, flown without the opposite-rotor torque
+    weight (``opp_torque_weight`` 1; with it, the default, this run keeps control
+    either way: its smaller swing sinks less), keeps control with it and trips the
+    2 s saturation rule without it (docs/motor_loss.md#margin)."""
+    base = {'opp_torque_weight': 1.0}
+    m = _paper_a(motor, seed, omega_max, base)
     assert m['fault_detected_motors'] == [motor]
     assert m['loss_of_control'] is False, m['loss_of_control_events']
     assert m['max_altitude_loss_m'] < 0.8
-    off = _paper_a(motor, seed, omega_max, {'tilt_sink': False})
+    off = _paper_a(motor, seed, omega_max, {**base, 'tilt_sink': False})
     assert off['loss_of_control'] is True
     assert 'saturation' in off['loss_of_control_reason']
 
@@ -196,3 +199,57 @@ def test_whole_sink_counted_at_the_limit_keeps_control_at_920_rad_s():
     off = _paper_a(2, 3, 920.0, {'tilt_sink_sat_s': math.inf})
     assert off['loss_of_control'] is True
     assert 'saturation' in off['loss_of_control_reason']
+
+
+def test_margin_figure_boundary_needs_every_sample_kept():
+    """The campaign flies several samples per grid point: the boundary is the smallest
+    ``omega_max`` from which every larger one kept control in *every* sample, so a
+    point with one sample lost is not on it (bench/motor_loss_margin_figure.py)."""
+    import importlib.util
+    from pathlib import Path
+    path = Path(__file__).resolve().parents[1] / 'bench' / 'motor_loss_margin_figure.py'
+    spec = importlib.util.spec_from_file_location('motor_loss_margin_figure', path)
+    fig = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(fig)
+
+    def row(w, lost):
+        return {'omega_max': w, 'motor': 1, 'wind_speed': 0.0, 'loss_of_control': lost}
+    rows = [row(920.0, True), row(920.0, False), row(948.0, False), row(948.0, False),
+            row(948.0, True), row(980.0, False), row(980.0, False), row(980.0, False)]
+    assert fig.kept(rows, 1, 0.0) == {920.0: (1, 2), 948.0: (2, 3), 980.0: (3, 3)}
+    assert fig.boundary(rows, 1, 0.0) == 980.0
+    rows[4]['loss_of_control'] = False
+    assert fig.boundary(rows, 1, 0.0) == 948.0
+    assert fig.boundary(rows, 2, 0.0) is None
+
+
+def test_opposite_torque_weight_brakes_the_swing_through_the_pair(params):
+    """``opp_torque_weight`` (100 by default, 1 off) weighs the opposite rotor's torque
+    axis in the spin-up LQR design: motor 1 lost, at spin 0 the design without it
+    answers the swing rate ``q`` (about the lost arm's axis) with a pitch torque the
+    opposite rotor cannot give that way and almost no roll torque; with it, with the
+    pair's roll torque (the rotor momentum couples ``p`` into ``q``) and little pitch
+    torque. Once spun (``r_spun``) both designs are the same."""
+    hr = params.rotor_inertia * -2.0 * 930.0
+    n_B = np.array([0.0, 0.0, 1.0])
+    on = ReducedAttitudeController(params, (1,))
+    assert on.gains['opp_torque_weight'] == 100.0
+    off = ReducedAttitudeController(params, (1,), {'opp_torque_weight': 1.0})
+    K0, K = off._gain(0.004, 0.0, n_B, hr), on._gain(0.004, 0.0, n_B, hr)
+    assert abs(K0[0, 1]) < 0.1 and K0[1, 1] > 1.0
+    assert K[0, 1] < -0.3 and abs(K[1, 1]) < 0.3
+    assert np.allclose(on._gain(0.004, 9.0, n_B, hr), off._gain(0.004, 9.0, n_B, hr))
+
+
+def test_opposite_torque_weight_shrinks_the_swing():
+    """paper_a seed 9 of motor 2 at the preset's 948 rad/s (the largest swing of the
+    every-rotor table): with the opposite rotor's torque weighed in the spin-up design
+    (``opp_torque_weight`` 100, the default) the horizontal peak from t_f is 4.47 m and
+    the altitude loss 0.346 m, without it (1) 5.22 m and 0.451 m
+    (docs/motor_loss.md#which-runs-920-rads-loses-and-what-decides-them)."""
+    on = _paper_a(2, 9)
+    assert on['fault_detected_motors'] == [2] and on['loss_of_control'] is False
+    off = _paper_a(2, 9, gains={'opp_torque_weight': 1.0})
+    assert off['loss_of_control'] is False
+    assert on['horizontal_error_peak_m'] < 4.8 < off['horizontal_error_peak_m']
+    assert on['max_altitude_loss_m'] < 0.4 < off['max_altitude_loss_m']
