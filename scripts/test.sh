@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
 # Run the whole test suite in .venv with DDS kept on loopback and a private domain.
 # Extra arguments go to pytest. pytest's exit 5 (no tests collected) is a failure here.
-# Workers: AFTDO_TEST_WORKERS (default 1: this process) pytest-xdist processes, each test
-# file on one worker (its module fixtures run once), realtime-marked tests alone
-# (test/conftest.py). Two workers are opt-in: in a fresh clone they were slower than one
-# (README "Tests").
+# First the numba disk cache is filled (scripts/warm_numba.py, a few seconds once it is
+# warm), so the test processes and their graphs' node processes load the kernels instead
+# of all compiling them at once; AFTDO_TEST_WARM=0 skips that.
+# Workers: AFTDO_TEST_WORKERS (default 1: this process) pytest-xdist processes: the graph
+# tests one after the other on one worker, each other test file on one worker (its module
+# fixtures run once), realtime-marked tests alone (test/conftest.py, README "Tests").
 set -uo pipefail
 cd "$(dirname "$0")/.."
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
@@ -12,6 +14,9 @@ export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( ($$ % 90) + 5 ))}"
 export MPLBACKEND=Agg
 if [ -d test/js/node_modules/@mcap/core ]; then
   export AFTDO_FOXGLOVE_NODE_MODULES="${AFTDO_FOXGLOVE_NODE_MODULES:-$PWD/test/js/node_modules}"
+fi
+if [ "${AFTDO_TEST_WARM:-1}" != 0 ]; then
+  .venv/bin/python scripts/warm_numba.py || exit 1
 fi
 workers="${AFTDO_TEST_WORKERS:-1}"
 xdist=()

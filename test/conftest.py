@@ -1,4 +1,4 @@
-"""Test session set-up: DDS on loopback, private ROS domains, realtime tests run alone.
+"""Test session set-up: DDS on loopback, private ROS domains, graph tests on one worker.
 
 Domains: the session's ``ROS_DOMAIN_ID`` (random when unset) is the base. Under
 pytest-xdist (``AFTDO_TEST_WORKERS=2 scripts/test.sh``) each worker keeps to its own
@@ -6,11 +6,19 @@ share of the domains 5..95, those with ``(domain - 5) % workers == worker``
 (``graph_util.worker_domains``), for its in-process nodes and for every graph run
 (``graph_util.fresh_domain``), so two workers' nodes never see each other.
 
+Graph tests (marker ``graph``: every test of a ``test_graph_*.py`` file, every
+``realtime`` test, and the tests marked ``graph`` elsewhere: they start a whole node
+graph, the launcher's node processes) run one after the other on one worker: under
+xdist (``--dist loadfile``) they form one work unit (:func:`pytest_xdist_make_scheduler`),
+and every other test file is a unit of its own (its module fixtures run once, on one
+worker). So two graphs of the suite never run at the same time, module fixtures'
+graphs included, and the other workers run the unit tests meanwhile.
+
 Realtime tests (marker ``realtime``: the test judges a realtime run's timing, and
 its graph needs most of the two cores) run with no other test at the same time:
 each test holds a lock shared with the other workers' tests, and a realtime test
 holds it alone; a realtime test that waits for the lock stops the other workers
-from starting new tests (:func:`_exclusive_if_realtime`).
+from starting new tests (:func:`pytest_runtest_protocol`).
 """
 from collections import Counter
 import contextlib
@@ -116,13 +124,68 @@ def pytest_runtest_protocol(item, nextitem):
         yield
 
 
-def pytest_collection_modifyitems(config, items):
-    """Under xdist: the files with the most ``slow`` tests first, the others after.
+#: the xdist work unit of every graph test (module docstring)
+GRAPH_GROUP = 'graph'
 
-    Each file goes to one worker (``--dist loadfile``, ``--no-loadscope-reorder``),
-    so a long file handed out last would leave the other worker idle at the end.
+
+def is_graph_test(item) -> bool:
+    """True for a test that starts a node graph (module docstring: marker ``graph``)."""
+    return (item.path.name.startswith('test_graph_')
+            or item.get_closest_marker('graph') is not None
+            or item.get_closest_marker('realtime') is not None)
+
+
+def _graph_ids_file(config) -> Path:
+    """Where the workers write the node ids of the graph tests for the scheduler."""
+    folder = _lock_dir(config) or Path(os.environ['AFTDO_TEST_LOCKS'])
+    return folder / 'graph-tests.txt'
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_collection_modifyitems(config, items):
+    """Under xdist: the graph tests first, then the files, longest first; graph ids written.
+
+    The scheduler (:func:`pytest_xdist_make_scheduler`) hands out work units in this
+    order, each worker one, then more only when it has at most two tests left: the
+    graph unit goes to the first worker, the files follow, those with the most
+    ``slow`` tests (then the most tests) first, so no long file is handed out last.
+    Within each unit the collection order stays (a module's tests stay together).
+    Each worker writes the graph tests' node ids (the same list) for the scheduler.
     """
-    if getattr(config, 'workerinput', None) is None:
-        return
-    slow = Counter(str(item.path) for item in items if item.get_closest_marker('slow'))
-    items.sort(key=lambda item: -slow[str(item.path)])
+    result = yield
+    if getattr(config, 'workerinput', None) is None or _lock_dir(config) is None:
+        return result
+    graph = {id(item) for item in items if is_graph_test(item)}
+    slow = Counter(str(item.path) for item in items
+                   if id(item) not in graph and item.get_closest_marker('slow'))
+    count = Counter(str(item.path) for item in items if id(item) not in graph)
+    items.sort(key=lambda item: (0, 0, 0) if id(item) in graph else
+               (1, -slow[str(item.path)], -count[str(item.path)]))
+    path = _graph_ids_file(config)
+    tmp = path.with_name(f'{path.name}.{os.getpid()}')
+    tmp.write_text(''.join(item.nodeid + '\n' for item in items if id(item) in graph))
+    os.replace(tmp, path)
+    return result
+
+
+def pytest_xdist_make_scheduler(config, log):
+    """Under ``--dist loadfile``: each test file one work unit, all graph tests one unit.
+
+    The graph unit runs on one worker, so no two graph tests (module fixtures' graphs
+    included) ever run at the same time; the other workers run the files meanwhile.
+    """
+    if config.getvalue('dist') != 'loadfile':
+        return None
+    from xdist.scheduler import LoadScopeScheduling
+
+    class GraphUnitScheduling(LoadScopeScheduling):
+        """LoadScope with the scope of a test: ``graph`` or its file."""
+
+        graph_ids = None
+
+        def _split_scope(self, nodeid: str) -> str:
+            if self.graph_ids is None:
+                self.graph_ids = set(_graph_ids_file(config).read_text().split('\n'))
+            return GRAPH_GROUP if nodeid in self.graph_ids else nodeid.split('::', 1)[0]
+
+    return GraphUnitScheduling(config, log)

@@ -90,6 +90,7 @@ def test_compare_offline_end_to_end(tmp_path, capsys):
     assert 'already exists' in capsys.readouterr().err
 
 
+@pytest.mark.graph
 @pytest.mark.ros
 @pytest.mark.slow
 def test_compare_graph_matches_offline(tmp_path, capsys):
@@ -134,6 +135,7 @@ def test_compare_preset_override(tmp_path, capsys):
         compare('paper_b', 'pid', tmp_path / 'bad', mode='fast')
 
 
+@pytest.mark.graph
 @pytest.mark.ros
 @pytest.mark.slow
 def test_analyze_run_bag_equals_sim_bag(tmp_path, capsys):

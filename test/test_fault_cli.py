@@ -108,6 +108,7 @@ def test_bad_targets_exit_2_with_one_line(tmp_path, capsys, argv, needle):
     assert len(err.strip().splitlines()) == 1 and needle in err, err
 
 
+@pytest.mark.graph
 @pytest.mark.slow
 @pytest.mark.ros
 @pytest.mark.timeout(240)

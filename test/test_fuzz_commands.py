@@ -205,6 +205,7 @@ def _start_injector(tmp_path):
     return subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=env), log
 
 
+@pytest.mark.graph
 @pytest.mark.timeout(240)
 def test_live_node_survives_hostile_commands_and_answers_a_1000_per_s_burst(tmp_path):
     import random

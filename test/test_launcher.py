@@ -171,6 +171,7 @@ def test_fault_cli_without_injector_is_a_timeout_exit_1():
     assert 'no fault_injector_node answered' in reply['error']
 
 
+@pytest.mark.graph
 @pytest.mark.slow
 def test_aftdo_run_end_to_end(tmp_path):
     exe = Path(sys.executable).parent / 'aftdo'
@@ -199,6 +200,7 @@ def test_aftdo_run_end_to_end(tmp_path):
     assert (launch['domain_id'], launch['namespace'], launch['state']) == (domain, '', 'finished')
 
 
+@pytest.mark.graph
 @pytest.mark.slow
 def test_failing_node_fails_the_run(tmp_path):
     # stale_periods=0 is outside the parameter's integer range: observer_node exits non-zero

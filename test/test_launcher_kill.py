@@ -20,7 +20,7 @@ from aftdo_ros.core import registry
 import graph_util
 from graph_util import bag_metadata
 
-pytestmark = [pytest.mark.ros, pytest.mark.timeout(180)]
+pytestmark = [pytest.mark.ros, pytest.mark.graph, pytest.mark.timeout(180)]
 
 
 def _children(pid: int) -> list:

@@ -156,6 +156,7 @@ def test_path_all_or_nothing_and_in_order(position):
 # ---------------------------------------------------------------- graph
 
 
+@pytest.mark.graph
 @pytest.mark.ros
 @pytest.mark.slow
 @pytest.mark.timeout(600)

@@ -1,0 +1,39 @@
+"""Fill the numba disk cache before the test suite starts (scripts/test.sh).
+
+Every compiled kernel (``cache=True``) is compiled on its first call in a
+clone, and each process that calls it before a cache file exists compiles it
+again. The suite's processes (pytest, its xdist workers, the node processes of
+every graph it starts) would otherwise all compile at once on a cold clone.
+This flies 0.1 s of scenario B (motor fault at 8.5 s, so the flight is
+fault-free; wind and noise on) for every controller x observer x estimator
+pair, in the compiled loop and in the stage loop (the kernels the nodes call
+one tick at a time), so every later process loads these kernels from the
+cache (kernels only a fault or a motor loss reaches still compile on first use).
+
+Prints the seconds it took (the compile time of a cold clone, or the load
+time of a warm one).
+"""
+import itertools
+import sys
+import time
+
+from aftdo_ros.core import registry
+from aftdo_ros.core.scenario import load_scenario
+from aftdo_ros.core.simulator import simulate
+
+
+def warm() -> float:
+    """Fly every configuration for 0.1 s; return the wall seconds it took."""
+    t0 = time.perf_counter()
+    for estimator in registry.ESTIMATORS:
+        sc = load_scenario('paper_b', duration=0.1, estimator=estimator)
+        pairs = itertools.product(registry.CONTROLLERS, registry.OBSERVER_CHOICES)
+        for controller, observer in pairs:
+            for compiled in (None, False):
+                simulate(sc, controller, observer=observer, compiled=compiled)
+    return time.perf_counter() - t0
+
+
+if __name__ == '__main__':
+    seconds = warm()
+    print(f'warm_numba: kernels compiled or loaded in {seconds:.1f} s', file=sys.stderr)
