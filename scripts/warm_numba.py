@@ -7,7 +7,8 @@ every graph it starts) would otherwise all compile at once on a cold clone.
 This flies 0.1 s of scenario B (motor fault at 8.5 s, so the flight is
 fault-free; wind and noise on) for every controller x observer x estimator
 pair, in the compiled loop and in the stage loop (the kernels the nodes call
-one tick at a time), so every later process loads these kernels from the
+one tick at a time), and 0.1 s of the step and the gusty circle (their
+reference shaper and Dryden wind) with each controller, so every later process loads these kernels from the
 cache (kernels only a fault or a motor loss reaches still compile on first use).
 
 Prints the seconds it took (the compile time of a cold clone, or the load
@@ -31,6 +32,10 @@ def warm() -> float:
         for controller, observer in pairs:
             for compiled in (None, False):
                 simulate(sc, controller, observer=observer, compiled=compiled)
+    for name in ('step', 'circle_gusts'):
+        sc = load_scenario(name, duration=0.1)
+        for controller, compiled in itertools.product(registry.CONTROLLERS, (None, False)):
+            simulate(sc, controller, compiled=compiled)
     return time.perf_counter() - t0
 
 
