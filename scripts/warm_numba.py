@@ -8,8 +8,9 @@ This flies 0.1 s of scenario B (motor fault at 8.5 s, so the flight is
 fault-free; wind and noise on) for every controller x observer x estimator
 pair, in the compiled loop and in the stage loop (the kernels the nodes call
 one tick at a time), and 0.1 s of the step and the gusty circle (their
-reference shaper and Dryden wind) with each controller, so every later process loads these kernels from the
-cache (kernels only a fault or a motor loss reaches still compile on first use).
+reference shaper and Dryden wind) with each controller, so every later
+process loads these kernels from the cache (kernels only a fault or a motor
+loss reaches still compile on first use).
 
 Prints the seconds it took (the compile time of a cold clone, or the load
 time of a warm one).

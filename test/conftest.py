@@ -149,7 +149,10 @@ def pytest_collection_modifyitems(config, items):
     order, each worker one, then more only when it has at most two tests left: the
     graph unit goes to the first worker, the files follow, those with the most
     ``slow`` tests (then the most tests) first, so no long file is handed out last.
-    Within each unit the collection order stays (a module's tests stay together).
+    In the graph unit the realtime tests come last: the lockstep graphs run beside the
+    other worker's files, and a realtime test, which waits until the other worker's
+    current test has ended, mostly finds that worker done. Otherwise the collection
+    order stays (a module's other tests stay together, its module fixtures run once).
     Each worker writes the graph tests' node ids (the same list) for the scheduler.
     """
     result = yield
@@ -159,7 +162,8 @@ def pytest_collection_modifyitems(config, items):
     slow = Counter(str(item.path) for item in items
                    if id(item) not in graph and item.get_closest_marker('slow'))
     count = Counter(str(item.path) for item in items if id(item) not in graph)
-    items.sort(key=lambda item: (0, 0, 0) if id(item) in graph else
+    realtime = {id(item) for item in items if item.get_closest_marker('realtime')}
+    items.sort(key=lambda item: (0, int(id(item) in realtime), 0) if id(item) in graph else
                (1, -slow[str(item.path)], -count[str(item.path)]))
     path = _graph_ids_file(config)
     tmp = path.with_name(f'{path.name}.{os.getpid()}')
