@@ -21,7 +21,9 @@ a frozen or held gyro shows no change, a lost rotor accelerates the vehicle;
 on its fit at or above ``complete_loss`` (0.45, the hover-trim limit) is a partial
 loss and gives no decision (``LossIsolator.partial``: full attitude control).
 The onset rule (:func:`onset_track`, :func:`onset_step`): a fit that falls from a
-healthy mean over the motor lag is decided at its first tick below the threshold.
+healthy mean over the motor lag is decided at its first tick below the threshold, or
+at the second tick of its fall when the fit lies in the band a lost rotor's motor lag
+gives there (:func:`onset_band_step`).
 """
 from numba import njit
 import numpy as np
@@ -117,6 +119,29 @@ def onset_step(count, free, low, before, healthy, n_fall):
         if (count[j] == 1 and free[j] != 0 and 2.0 <= low[j] <= n_fall
                 and before[j] >= healthy):
             return j
+    return -1
+
+
+@njit(cache=True, inline='always')
+def onset_band_step(fits, free, low, before, healthy, floor, early):
+    """The onset rule's band (docs/motor_loss.md#isolation-of-a-complete-loss): the lowest
+    free single rotor at the second tick of its fall below ``onset`` (``low`` 2;
+    :func:`onset_track`) from a mean of at least ``healthy`` (``before``) whose fit lies
+    in ``[floor, early)`` (thrust fractions) is returned, else -1.
+
+    Two ticks into the fall (12 ms after the loss on paper_a) a rotor that lost its
+    thrust reads about 0.5 (the step-mean thrust of a rotor spinning down with the
+    plant's 25 ms lag: 0.45 at 8-12 ms), one tick before its fit passes the threshold;
+    a partial loss to 70 % speed (49 % thrust) spins down to its speed over the same lag
+    and needs six ticks from 0.8 to 0.6, and a held gyro sample catching up drops a
+    fit below ``floor`` at once (the onset rule then decides, with the plain d_hat
+    ordering)."""
+    j = -1
+    for i in range(4):
+        if free[i] != 0 and (j < 0 or fits[i] < fits[j]):
+            j = i
+    if j >= 0 and low[j] == 2.0 and floor <= fits[j] < early and before[j] >= healthy:
+        return j
     return -1
 
 

@@ -14,53 +14,37 @@ is the *thrust* fraction (``efficiency`` = speed fraction = ``sqrt(lambda)``,
 docs/faults.md#actuator-faults). ``R e3 . d_p`` is the body-z component of the
 translational disturbance (exact for any tilt, unlike ``d_z``); ``W`` the
 Euler-rate matrix (``d_eta = W^-1 I^-1 tau_d``, so ``tau_d = I W d_eta``).
-Everything else in ``d`` that is not a rotor deficit (drag, rotor gyroscopic
-torque, wind along body z, model mismatch) is attributed to the rotors too:
-this is why the estimate is low-pass filtered and the isolation uses a low
-threshold with persistence. A rotor whose nominal thrust is below
-``f_floor`` gives no information (division by ~0): its estimate is held.
-A model error common to all rotors (the nominal mass or ``k_f`` off: the
-benchmark's default mismatch of +10 % mass and -5 % ``k_f`` reads as
-``lambda = 1.10 / 0.95 = 1.16`` on every healthy rotor) cannot be told from
-a uniform thrust change, so the published estimate is relative to the best
-rotor, ``lambda_i / max_j lambda_j`` (assumes one rotor is healthy; the
-estimate against the nominal model is kept as ``value``).
+Everything else in ``d`` (drag, rotor gyroscopic torque, wind along body z, model
+mismatch) is attributed to the rotors too: the estimate is low-pass filtered. A
+rotor whose nominal thrust is below ``f_floor`` gives no information: its estimate
+is held. A model error common to all rotors (the benchmark's +10 % mass and -5 %
+``k_f`` read ``lambda = 1.16`` on every healthy rotor) cannot be told from a uniform
+thrust change, so the published estimate is relative to the best rotor,
+``lambda_i / max_j lambda_j`` (``value``: against the nominal model).
 
-Isolation uses the same observer inputs, but not the slow ``d_hat``: the
-AFTDO's gain bound ``L_max`` limits how fast ``d_hat`` can move (``1.1 L_max =
-2200 rad/s^3``, so ~22 ms to reach the ~49 rad/s^2 pitch deficit of a lost
-rotor in the realistic preset), and every 10 ms of detection delay leaves
-``l F_hover / I_y * 10 ms ~ 0.5 rad/s`` of pitch rate that no remaining rotor
-can stop (the opposite rotor only pushes one way). The isolator forms the
-one-step residual of the observer's channels, ``rho_k = (x2_k - x2_{k-1}) / dt
-- a_nom,k`` (the acceleration the nominal model does not explain, no
-smoothing), maps it to a body wrench ``w_rho`` as above, and fits a *single*
-rotor deficit to it by weighted least squares over the four wrench rows
-(weights ``1 / sigma^2`` of the wrench noise that the measurement noise puts
-into ``rho``: the thrust row, differentiated velocity noise, counts little;
-the torque rows, differentiated rate noise, count most)::
+Isolation uses the same observer inputs, but not the slow ``d_hat`` (its slew bound
+``1.1 L_max`` takes ~22 ms to reach a lost rotor's deficit, and every 10 ms of
+delay leaves ~0.5 rad/s of rate no remaining rotor can stop; docs/motor_loss.md):
+the one-step residual ``rho_k = (x2_k - x2_{k-1}) / dt - a_nom,k`` (no smoothing),
+mapped to a body wrench ``w_rho`` as above, is fitted with a *single* rotor
+deficit by weighted least squares over the four wrench rows (weights ``1 / sigma^2``
+of the wrench noise the measurement noise puts into ``rho``)::
 
     dF_i = sum_j B_ji w_rho,j / s_j^2 / sum_j B_ji^2 / s_j^2,   mu_i = 1 + dF_i / F_i
 
 Motor ``i`` is declared completely lost when ``mu_i`` is the lowest of the
-four and below ``threshold`` for ``persistence_s`` (one decision per motor; a
-further motor, e.g. the second of two adjacent rotors, only within
-``window_s`` of the first). Two *opposing* rotors lost together leave no roll
-or pitch torque (their deficits cancel), so no single-rotor fit sees them: the
-pair hypotheses (1, 3) and (2, 4) are fitted the same way with the column
-``B_i + B_o`` (equal deficits) and isolate both motors at once when their fit
-stays below ``threshold`` for ``pair_persistence_s`` as the lowest of all
-hypotheses (the pairs' fits have no gyro signal and are noisy, so a pair that
-dips below a single rotor does not restart that rotor's count). A one-tick
-spike (a gyro-bias step gives one ``0.05 / dt`` rad/s^2 sample) does not pass
-the persistence. The decision rules, the onset rule and the tests that tell a
-sensor fault, a fast motor and a partial loss from a complete loss are in
-:mod:`aftdo_ros.core.diagnosis.decisions` (a partial loss:
-``LossIsolator.partial``). The decision
-is a dict ``{"motor": i (1..4), "effectiveness": lambda_i (thrust, the
-filtered d_hat estimate), "efficiency": sqrt(lambda_i) (speed), "fit": mu_i,
-"fit_measured": mu_m, "lag_allowance": the lag test's allowance (thrust fraction),
-"t_detect": s, "motors": [all isolated so far]}``.
+four and below ``threshold`` for ``persistence_s`` (a further motor only within
+``window_s`` of the first). Two *opposing* rotors lost together cancel each
+other's roll and pitch torque: the pair hypotheses (1, 3) and (2, 4), fitted with
+the column ``B_i + B_o`` (equal deficits), isolate both at once after
+``pair_persistence_s`` as the lowest of all hypotheses (a noisy pair fit below a
+single rotor's does not restart that rotor's count). A one-tick spike (a gyro-bias
+step) does not pass the persistence. The decision rules, the onset rule and the
+tests that tell a sensor fault, a fast motor and a partial loss
+(``LossIsolator.partial``) from a complete loss: :mod:`~.decisions`. The decision is
+a dict ``{"motor": i (1..4), "effectiveness": lambda_i (thrust, d_hat), "efficiency":
+sqrt(lambda_i) (speed), "fit": mu_i, "fit_measured": mu_m, "lag_allowance" (thrust
+fraction), "t_detect": s, "motors": [all isolated so far]}``.
 """
 from dataclasses import dataclass
 import math
@@ -71,8 +55,9 @@ import numpy as np
 
 from aftdo_ros.core.diagnosis import decisions
 from aftdo_ros.core.diagnosis.decisions import (count_step, lag_allowance,  # noqa: F401
-                                                lag_explains, measured_agrees, onset_step,
-                                                onset_track, plausible)
+                                                lag_explains, measured_agrees,
+                                                onset_band_step, onset_step, onset_track,
+                                                plausible)
 from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.observers.model import motor_lag_step
 from aftdo_ros.core.plant.rotors import allocation_matrix, allocation_matrix_inv
@@ -122,15 +107,12 @@ class IsolationParams:
         Complete-loss threshold on the d_hat effectiveness (thrust fraction): a
         hypothesis whose d_hat estimate has settled on its fit (within ``settled``)
         at or above this value is a partial loss, which keeps full attitude control
-        (hover trim with full attitude control needs ``lambda >= m g / (4 F_max) =
-        0.455`` on the realistic preset;
-        docs/motor_loss.md#isolation-under-sensor-faults-and-partial-losses).
+        (its hover trim needs ``lambda >= m g / (4 F_max) = 0.455``, realistic preset).
     settled : float
         The d_hat estimate counts as settled when it is within this of the fit.
     lag_fast : float
         The fastest real motor lag the lag test allows for, as a fraction of the
-        nominal ``tau_m`` (:func:`lag_allowance`; 1: off). The benchmark's nominal
-        ``tau_m`` is 1.5 times the plant's (0.67).
+        nominal ``tau_m`` (:func:`lag_allowance`; 1: off; the benchmark's plant: 0.67).
     lag_fraction : float
         A hypothesis is not isolated while a faster motor lag could fake at least this
         fraction of its deficit (:func:`lag_explains`).
@@ -140,11 +122,16 @@ class IsolationParams:
         ``onset_fall_s`` (s) of ticks, from an exponential mean (time constant
         ``onset_window_s``, s) of at least ``onset_healthy``, is isolated at its first
         tick below the threshold instead of after ``persistence_s``.
+    onset_floor, onset_early, onset_margin : float
+        The onset rule's band (:func:`onset_band_step`; off when ``onset_early <=
+        onset_floor``): a fit in ``[onset_floor, onset_early)`` at the second tick of its
+        fall is decided then, unless another free motor's d_hat effectiveness is lower
+        by more than ``onset_margin`` (thrust fraction).
     consistent_margin : float
         After ``persistence_s``, a single rotor's first decision waits only while another
         free motor's d_hat effectiveness is lower by more than this (thrust fraction;
-        ``LossIsolator.consistent``; an onset decision needs the plain ordering, which
-        tells held gyro samples apart; docs/motor_loss.md#isolation-of-a-complete-loss).
+        ``LossIsolator.consistent``; an onset decision below ``threshold`` needs the plain
+        ordering, which tells held gyro samples apart).
     """
 
     tau_filter: float = 0.008
@@ -165,6 +152,9 @@ class IsolationParams:
     onset_healthy: float = 0.95
     onset_window_s: float = 0.04
     onset_fall_s: float = 0.012
+    onset_floor: float = 0.45
+    onset_early: float = 0.6
+    onset_margin: float = 0.03
     consistent_margin: float = 0.05
 
 
@@ -299,9 +289,10 @@ def effectiveness_step(s, y, d, u, phi, th):
 class IsoState(NamedTuple):
     """The loss isolator's record.
 
-    ``c`` (13,) ``[dt (s), mass (kg), k_f (N s^2), f_floor (N), threshold, window_s (s),
+    ``c`` (15,) ``[dt (s), mass (kg), k_f (N s^2), f_floor (N), threshold, window_s (s),
     t_first (s, time of the first decision; nan before), measured_fraction,
-    mu_floor, lag_fraction, onset, onset_healthy, onset mean gain]``; ``n``
+    mu_floor, lag_fraction, onset, onset_healthy, onset mean gain, onset_floor,
+    onset_early]``; ``n``
     (3,) int the persistence counts of a single rotor and of a pair, and the onset
     rule's longest fall (ticks);
     ``inertia`` (3,); ``G`` (H, 4) and ``hyp`` (H, 2) the hypotheses' fits and motors;
@@ -374,6 +365,8 @@ def isolation_step(s, t, y, x2, a_nom, u, cmd, paired, phi, th):
     onset_track(fits, s.onset[0], s.onset[1], s.onset[2], c[10], c[12])
     if j < 0 and c[10] > 0.0:
         j = onset_step(count, free, s.onset[1], s.onset[2], c[11], s.n[2])
+    if j < 0 and c[10] > 0.0 and c[14] > c[13]:
+        j = onset_band_step(fits, free, s.onset[1], s.onset[2], c[11], c[13], c[14])
     for h in range(count.shape[0]):
         if count[h] > 0 and not plausible(h, fits, s.fitm, c[8]):
             count[h] = 0
@@ -482,7 +475,8 @@ class LossIsolator(_NominalVehicle):
                       self.cfg.window_s, math.nan, self.cfg.measured_fraction,
                       self.cfg.mu_floor, self.cfg.lag_fraction, self.cfg.onset,
                       self.cfg.onset_healthy,
-                      1.0 - math.exp(-self.dt / self.cfg.onset_window_s)]),
+                      1.0 - math.exp(-self.dt / self.cfg.onset_window_s),
+                      self.cfg.onset_floor, self.cfg.onset_early]),
             np.array([self.n_persist, self.n_pair,
                       max(2, int(round(self.cfg.onset_fall_s / self.dt)))], dtype=np.int64),
             self.inertia, G, hyp_idx,
@@ -490,17 +484,15 @@ class LossIsolator(_NominalVehicle):
             np.zeros(H, dtype=np.int64), np.ones(H, dtype=np.int64), np.ones(H), np.zeros(4),
             np.ascontiguousarray(G @ self.B), self._fast_lag(params), np.zeros(4),
             np.zeros(H), np.array([np.ones(4), np.zeros(4), np.zeros(4)]), np.zeros((3, 6)))
-        self.G, self.hyp_idx, self.count = G, hyp_idx, self.record.count
-        self.GB = self.record.GB
+        self.G, self.hyp_idx, self.count, self.GB = G, hyp_idx, self.record.count, self.record.GB
         self.x2_prev, self.flag = self.record.x2_prev, self.record.flag
         self.fits, self.fit = self.record.fits, self.record.fit
         self.isolated: list = []
         self.decisions: list = []
 
     def _fast_lag(self, params) -> np.ndarray:
-        """``[decay, avg, omega_min, omega_max]`` of the fastest motor lag
-        (``lag_fast`` x the nominal ``tau_m``; no lag when that is 0; ``decay = -1``,
-        the lag test off, for ``lag_fast >= 1``)."""
+        """``[decay, avg, omega_min, omega_max]`` of the fastest motor lag (``lag_fast`` x
+        the nominal ``tau_m``; none when 0; ``decay = -1``: the test off, ``lag_fast >= 1``)."""
         tau = self.cfg.lag_fast * float(params.motor_time_constant)
         decay, avg = 0.0, 0.0
         if self.cfg.lag_fast >= 1.0:
@@ -571,14 +563,22 @@ class LossIsolator(_NominalVehicle):
                            phi, th)
         return self.decide(j, t, lam4)
 
+    def _in_band(self, j: int) -> bool:
+        """Whether single rotor ``j`` is at the onset rule's band (:func:`onset_band_step`)."""
+        c, r = self.cfg, self.record
+        return (c.onset > 0.0 and c.onset_early > c.onset_floor and j == onset_band_step(
+            r.fits, r.free, r.onset[1], r.onset[2], c.onset_healthy, c.onset_floor,
+            c.onset_early))
+
     def decide(self, j: int, t: float, lam4=None) -> dict | None:
         """The decision dict for hypothesis ``j`` of :func:`isolation_step` at ``t`` (s),
         or None (``j < 0``, or not ``consistent`` with ``lam4``)."""
         if j < 0:
             return None
         free = [h for h in range(len(self.hyp)) if self.record.free[h]]
-        persisted = j < 4 and self.record.count[j] >= self.n_persist
-        margin = self.cfg.consistent_margin if persisted else 0.0
+        margin = (0.0 if j >= 4 else self.cfg.consistent_margin
+                  if self.record.count[j] >= self.n_persist
+                  else self.cfg.onset_margin if self._in_band(j) else 0.0)
         if not self.consistent(self.hyp[j], free, lam4, margin) or self.partial(j, lam4):
             return None
         fit = self.fits
