@@ -153,7 +153,7 @@ class IsolationParams:
     onset_window_s: float = 0.04
     onset_fall_s: float = 0.012
     onset_floor: float = 0.45
-    onset_early: float = 0.6
+    onset_early: float = 0.58
     onset_margin: float = 0.03
     consistent_margin: float = 0.05
 
