@@ -245,15 +245,19 @@ def test_a_deficit_growing_over_the_motor_lag_is_isolated_a_tick_earlier():
 
 
 def test_onset_rule_isolates_paper_a_motor_1_at_16_ms(monkeypatch):
-    """paper_a seed 1 (noise, mismatch, shared estimator): motor 1 isolated 16 ms after
-    the loss with the onset rule, 20 ms without it (the tick that decides the
+    """paper_a seed 1 (noise, mismatch, shared estimator), the onset rule's band off
+    (``onset_early`` 0; with it 12 ms, test_isolation_band.py): motor 1 isolated 16 ms
+    after the loss with the onset rule, 20 ms without it (the tick that decides the
     transient: docs/motor_loss.md)."""
     from aftdo_ros.core import pipeline
     sc = load_scenario('paper_a', seed=1, estimator='shared', duration=8.7)
+    monkeypatch.setattr(pipeline, 'isolation_params',
+                        lambda cfg: IsolationParams(onset_early=0.0))
     r = simulate(sc, 'aftdo')
     assert [e['motor'] for e in r.isolation_events] == [1]
     assert math.isclose(r.isolation_events[0]['t_detect'] - 8.5, 0.016, abs_tol=1e-9)
-    monkeypatch.setattr(pipeline, 'isolation_params', lambda cfg: IsolationParams(onset=0.0))
+    monkeypatch.setattr(pipeline, 'isolation_params',
+                        lambda cfg: IsolationParams(onset=0.0, onset_early=0.0))
     r = simulate(sc, 'aftdo')
     assert [e['motor'] for e in r.isolation_events] == [1]
     assert math.isclose(r.isolation_events[0]['t_detect'] - 8.5, 0.020, abs_tol=1e-9)
@@ -285,19 +289,23 @@ def test_the_d_hat_check_after_the_persistence_waits_only_for_a_clearly_lower_mo
 @pytest.mark.parametrize('motor', [2, 3])
 def test_paper_a_seed_9_is_isolated_at_the_persistence(monkeypatch, motor):
     """paper_a seed 9 (noise, mismatch, shared estimator; the roll-gyro bias step at the
-    fault moves motor 4's d_hat estimate to 0.96-0.97): motor 2 or 3 isolated 20 ms
-    after the loss, when the persistence is reached; 28 and 24 ms when the decision
-    waits for any lower d_hat estimate (``consistent_margin`` 0; docs/motor_loss.md)."""
+    fault moves motor 4's d_hat estimate to 0.96-0.97), the onset rule's band off
+    (``onset_early`` 0; with it 12 ms, test_isolation_band.py): motor 2 or 3 isolated
+    20 ms after the loss, when the persistence is reached; 28 and 24 ms when the
+    decision waits for any lower d_hat estimate (``consistent_margin`` 0;
+    docs/motor_loss.md)."""
     from aftdo_ros.core import pipeline
     base = load_scenario('paper_a', seed=9, estimator='shared', duration=8.7)
     faults = [replace(f, motor=motor) if f.kind == 'motor_failure' else f
               for f in base.faults]
     sc = base.with_overrides(faults=faults)
+    monkeypatch.setattr(pipeline, 'isolation_params',
+                        lambda cfg: IsolationParams(onset_early=0.0))
     r = simulate(sc, 'aftdo')
     assert [e['motor'] for e in r.isolation_events] == [motor]
     assert math.isclose(r.isolation_events[0]['t_detect'] - 8.5, 0.020, abs_tol=1e-9)
     monkeypatch.setattr(pipeline, 'isolation_params',
-                        lambda cfg: IsolationParams(consistent_margin=0.0))
+                        lambda cfg: IsolationParams(consistent_margin=0.0, onset_early=0.0))
     r = simulate(sc, 'aftdo')
     assert [e['motor'] for e in r.isolation_events] == [motor]
     assert math.isclose(r.isolation_events[0]['t_detect'] - 8.5, {2: 0.028, 3: 0.024}[motor],
