@@ -43,7 +43,8 @@ def test_motor_lost_in_motion_keeps_control(case, motor, seed, t_end):
 
 
 def test_step_with_motor_2_lost_is_held_by_the_d_hat_margin(monkeypatch):
-    """motor_loss_step seed 2, motor 2 lost 0.8 s into the move: isolated after 16 ms
+    """motor_loss_step seed 2, motor 2 lost 0.8 s into the move: isolated after 12 ms
+    with the isolator's onset band; with the band off (``onset_early`` 0) after 16 ms
     and held with the isolator's d_hat margin after the persistence; 24 ms and lost
     (the 2 s saturation rule) when the decision waits for any lower d_hat estimate
     (``consistent_margin`` 0; docs/motor_loss.md#per-rotor-survival-hover-circle-step)
@@ -58,9 +59,14 @@ def test_step_with_motor_2_lost_is_held_by_the_d_hat_margin(monkeypatch):
     m = simulate(sc, 'aftdo').metrics()
     assert not m['loss_of_control'], m['loss_of_control_reason']
     assert m['fault_detected_motors'] == [2]
+    assert m['fault_detection_delay_s'] == pytest.approx(0.012, abs=1e-9)   # the onset band
+    monkeypatch.setattr(pipeline, 'isolation_params',
+                        lambda cfg: IsolationParams(onset_early=0.0))
+    m = simulate(sc, 'aftdo').metrics()
+    assert not m['loss_of_control'], m['loss_of_control_reason']
     assert m['fault_detection_delay_s'] == pytest.approx(0.016, abs=1e-9)
     monkeypatch.setattr(pipeline, 'isolation_params',
-                        lambda cfg: IsolationParams(consistent_margin=0.0))
+                        lambda cfg: IsolationParams(consistent_margin=0.0, onset_early=0.0))
     m = simulate(sc, 'aftdo').metrics()
     assert m['fault_detection_delay_s'] == pytest.approx(0.024, abs=1e-9)
     # the later switch is held by the mode's sink reserve in the tilt limit (tilt_sink,

@@ -127,19 +127,27 @@ def test_sink_arrest_bound_crosses_the_loss_rule_at_920_rad_s(params):
     assert sink_arrest_time(replace(params, omega_max=900.0), 1, 0.65, 0.9) > 2.2
 
 
-def _paper_a(motor, seed, omega_max=None, gains=None, duration=13.0):
+def _paper_a(motor, seed, omega_max=None, gains=None, duration=13.0, band=True):
+    """Metrics of paper_a with ``motor`` lost (the mode's ``gains``; ``band`` False: the
+    isolator's onset band off, ``onset_early`` 0, the isolation these cases were
+    designed on)."""
+    from aftdo_ros.core import pipeline
     from aftdo_ros.core.controllers import reduced_attitude
+    from aftdo_ros.core.diagnosis.isolation import IsolationParams
     from aftdo_ros.core.simulator import simulate
     sc = load_scenario('paper_a', seed=seed, duration=duration, estimator='shared')
     sc = sc.with_overrides(faults=[replace(f, motor=motor) if f.kind == 'motor_failure'
                                    else f for f in sc.faults])
     if omega_max is not None:
         sc = sc.with_overrides(params=replace(sc.params, omega_max=float(omega_max)))
-    saved = dict(reduced_attitude.DEFAULT_GAINS)
+    saved, iso = dict(reduced_attitude.DEFAULT_GAINS), pipeline.isolation_params
     try:
         reduced_attitude.DEFAULT_GAINS.update(gains or {})
+        if not band:
+            pipeline.isolation_params = lambda cfg: IsolationParams(onset_early=0.0)
         return simulate(sc, 'aftdo').metrics()
     finally:
+        pipeline.isolation_params = iso
         reduced_attitude.DEFAULT_GAINS.clear()
         reduced_attitude.DEFAULT_GAINS.update(saved)
 
@@ -151,14 +159,16 @@ def test_sink_counted_in_the_tilt_limit_keeps_control(motor, seed, omega_max):
     the position loop may not tilt the thrust away from the vertical. paper_a seed 9
     of motor 2 at the preset's 948 rad/s, flown without the opposite-rotor torque
     weight (``opp_torque_weight`` 1; with it, the default, this run keeps control
-    either way: its smaller swing sinks less), keeps control with it and trips the
-    2 s saturation rule without it (docs/motor_loss.md#margin)."""
+    either way: its smaller swing sinks less) and isolated after 20 ms (the isolator's
+    onset band off; with it 12 ms, and the smaller swing keeps control either way), keeps
+    control with it and trips the 2 s saturation rule without it
+    (docs/motor_loss.md#margin)."""
     base = {'opp_torque_weight': 1.0}
-    m = _paper_a(motor, seed, omega_max, base)
+    m = _paper_a(motor, seed, omega_max, base, band=False)
     assert m['fault_detected_motors'] == [motor]
     assert m['loss_of_control'] is False, m['loss_of_control_events']
     assert m['max_altitude_loss_m'] < 0.8
-    off = _paper_a(motor, seed, omega_max, {**base, 'tilt_sink': False})
+    off = _paper_a(motor, seed, omega_max, {**base, 'tilt_sink': False}, band=False)
     assert off['loss_of_control'] is True
     assert 'saturation' in off['loss_of_control_reason']
 
@@ -243,13 +253,14 @@ def test_opposite_torque_weight_brakes_the_swing_through_the_pair(params):
 
 def test_opposite_torque_weight_shrinks_the_swing():
     """paper_a seed 9 of motor 2 at the preset's 948 rad/s (the largest swing of the
-    every-rotor table): with the opposite rotor's torque weighed in the spin-up design
+    every-rotor table before the isolator's onset band; flown with the band off, isolated
+    after 20 ms): with the opposite rotor's torque weighed in the spin-up design
     (``opp_torque_weight`` 100, the default) the horizontal peak from t_f is 4.47 m and
     the altitude loss 0.346 m, without it (1) 5.22 m and 0.451 m
     (docs/motor_loss.md#which-runs-920-rads-loses-and-what-decides-them)."""
-    on = _paper_a(2, 9)
+    on = _paper_a(2, 9, band=False)
     assert on['fault_detected_motors'] == [2] and on['loss_of_control'] is False
-    off = _paper_a(2, 9, gains={'opp_torque_weight': 1.0})
+    off = _paper_a(2, 9, gains={'opp_torque_weight': 1.0}, band=False)
     assert off['loss_of_control'] is False
     assert on['horizontal_error_peak_m'] < 4.8 < off['horizontal_error_peak_m']
     assert on['max_altitude_loss_m'] < 0.4 < off['max_altitude_loss_m']
