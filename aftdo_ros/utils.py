@@ -7,6 +7,7 @@
 * ROS domain ids (:data:`DOMAIN_ID_MAX`, :func:`check_domain_id`,
   :func:`env_domain_id`, :func:`fresh_domain_id`), checked before rclpy
   starts: an out-of-range id aborts the DDS layer inside C++ instead of raising.
+* The stall-trace threshold (:func:`stall_trace_s`, ``$AFTDO_STALL_TRACE_S``).
 * The graph query :func:`injector_matched` (is a fault injector matched both
   ways with a node?).
 
@@ -58,6 +59,40 @@ def progress_bar(total, desc: str, unit: str = 'it', enabled: bool = True):
     from tqdm import tqdm   # tqdm costs an import only where a bar is made
     return tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, leave=False,
                 mininterval=0.5, disable=not (enabled and sys.stderr.isatty()))
+
+
+# ---------------------------------------------------------------- stall trace
+
+#: wall s above which a publish, a callback or a gap between two polls is logged with its
+#: wall time (``$AFTDO_STALL_TRACE_S``, e.g. 0.05; unset or 0: nothing is timed)
+STALL_TRACE_ENV = 'AFTDO_STALL_TRACE_S'
+
+
+def stall_trace_s(environ=None) -> float:
+    """Return the stall-trace threshold of ``$AFTDO_STALL_TRACE_S`` (s; 0: off).
+
+    Parameters
+    ----------
+    environ : mapping, optional
+        The environment to read (default ``os.environ``).
+
+    Raises
+    ------
+    CommandError
+        The variable is set to something that is not a finite number >= 0 (a
+        mistyped threshold would otherwise switch the trace off silently).
+    """
+    text = str((os.environ if environ is None else environ).get(STALL_TRACE_ENV, '')).strip()
+    if not text:
+        return 0.0
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value) or value < 0.0:
+        raise CommandError(f'${STALL_TRACE_ENV}={text[:40]!r}: expected a threshold in '
+                           'seconds (a finite number >= 0, e.g. 0.05; 0 or unset: no trace)')
+    return value
 
 
 # ----------------------------------------------------------------- domain ids

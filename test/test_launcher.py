@@ -15,6 +15,7 @@ from aftdo_ros import launcher, topics
 from aftdo_ros.cli import build_parser
 from aftdo_ros.commands import fault as fault_cmd
 from aftdo_ros.core.errors import ConfigError
+from aftdo_ros.utils import CommandError
 
 import graph_util
 
@@ -92,6 +93,23 @@ def test_nodes_talk_udp_unless_the_user_chose_the_transports(tmp_path, monkeypat
         monkeypatch.delenv(var)
     cfg.env = {'FASTDDS_BUILTIN_TRANSPORTS': 'DEFAULT'}
     assert launcher.Graph(cfg).environment()['FASTDDS_BUILTIN_TRANSPORTS'] == 'DEFAULT'
+
+
+def test_malformed_stall_trace_refused_before_anything_starts(tmp_path, monkeypatch):
+    """A mistyped $AFTDO_STALL_TRACE_S is refused by the launcher (one message naming it),
+    before the run folder exists or a node starts; a valid one reaches the nodes."""
+    monkeypatch.setenv('AFTDO_STALL_TRACE_S', '50ms')
+    cfg = launcher.GraphConfig(scenario='paper_b', controller='aftdo', mode='realtime',
+                               out=str(tmp_path / 'o'), domain_id=42)
+    with pytest.raises(CommandError, match='AFTDO_STALL_TRACE_S'):
+        launcher.Graph(cfg)
+    assert not (tmp_path / 'o').exists()
+    monkeypatch.setenv('AFTDO_STALL_TRACE_S', '0.05')
+    assert launcher.Graph(cfg).environment()['AFTDO_STALL_TRACE_S'] == '0.05'
+    monkeypatch.delenv('AFTDO_STALL_TRACE_S')
+    cfg.env = {'AFTDO_STALL_TRACE_S': '-1'}
+    with pytest.raises(CommandError, match='AFTDO_STALL_TRACE_S'):
+        launcher.Graph(cfg)
 
 
 def test_fastdds_profile_file_is_shared_and_rewritten_when_wrong(tmp_path):

@@ -63,3 +63,14 @@ def test_domain_id_checked():
     for bad in ('142', '-1', 'x', ''):
         with pytest.raises(status.CommandError):
             utils.check_domain_id(bad)
+
+
+def test_stall_trace_threshold_parsed_or_refused():
+    env = utils.STALL_TRACE_ENV
+    assert utils.stall_trace_s({}) == 0.0
+    assert utils.stall_trace_s({env: ' '}) == 0.0
+    assert utils.stall_trace_s({env: '0.05'}) == 0.05
+    assert utils.stall_trace_s({env: '0'}) == 0.0
+    for bad in ('x', '-0.1', 'nan', 'inf', '50ms'):
+        with pytest.raises(status.CommandError, match=env):
+            utils.stall_trace_s({env: bad})

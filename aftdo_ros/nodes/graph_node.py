@@ -38,19 +38,9 @@ from aftdo_ros.nodes.parameters import (choice, declare_common, EXECUTORS,
                                         load_scenario_parameter, OBSERVER_PARAM_VALUES,
                                         refuse_change, WholeNumberDoubles)
 from aftdo_ros.nodes.process import launcher_died, RunHooks
+from aftdo_ros.utils import stall_trace_s
 
 MAX_HELD_INPUTS = 1000        # realtime: inputs held until the stamp epoch is known
-#: wall s above which a publish, a callback or a gap between two polls is logged with its
-#: wall time (``$AFTDO_STALL_TRACE_S``, e.g. 0.05; unset or 0: nothing is timed)
-STALL_TRACE_ENV = 'AFTDO_STALL_TRACE_S'
-
-
-def stall_trace_s() -> float:
-    """Return the stall-trace threshold of ``$AFTDO_STALL_TRACE_S`` (s; 0: off)."""
-    try:
-        return max(0.0, float(os.environ.get(STALL_TRACE_ENV, '') or 0.0))
-    except ValueError:
-        return 0.0
 
 
 class LazyMessage:
