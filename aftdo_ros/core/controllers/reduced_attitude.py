@@ -97,7 +97,7 @@ DEFAULT_GAINS = {'q_w': 30.0, 'q_s': 100.0, 'q_s_spun': 1000.0, 'r_u': 10.0,
                  'tau_d_filter_s': 0.0, 'vertical_priority': True, 'tilt_min_deg': 5.0,
                  'thrust_avail_frac': 1.0, 'climb_frac': 0.02, 'tilt_climb_frac': 0.0,
                  'tilt_sink': True, 'tilt_rate_deg_s': 40.0, 'climb_reserve': True,
-                 'sink_gain_s_m': 0.5, 'margin_trim': False, 'thrust_priority': False,
+                 'sink_gain_s_m': 1.0, 'margin_trim': False, 'thrust_priority': False,
                  'tilt_sink_deadband_m_s': 0.2, 'tilt_sink_sat_s': 1.0,
                  'opp_torque_weight': 100.0}
 
