@@ -264,3 +264,17 @@ def test_opposite_torque_weight_shrinks_the_swing():
     assert off['loss_of_control'] is False
     assert on['horizontal_error_peak_m'] < 4.8 < off['horizontal_error_peak_m']
     assert on['max_altitude_loss_m'] < 0.4 < off['max_altitude_loss_m']
+
+
+def test_sink_gain_keeps_the_hardest_920_rad_s_run():
+    """paper_a seed 7 of motor 4 at 920 rad/s, isolated after 12 ms (the onset band): the
+    climb-back reserve's sink gain ``sink_gain_s_m`` 1.0 s/m (the default) keeps control,
+    0.5 s/m trips the 2 s saturation rule
+    (docs/motor_loss.md#which-runs-920-rads-loses-and-what-decides-them)."""
+    m = _paper_a(4, 7, 920.0, duration=11.2)
+    assert m['fault_detected_motors'] == [4]
+    assert m['fault_detection_delay_s'] == pytest.approx(0.012, abs=1e-9)
+    assert m['loss_of_control'] is False, m['loss_of_control_events']
+    off = _paper_a(4, 7, 920.0, {'sink_gain_s_m': 0.5}, duration=11.2)
+    assert off['loss_of_control'] is True
+    assert 'saturation' in off['loss_of_control_reason']
