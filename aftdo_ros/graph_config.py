@@ -68,6 +68,10 @@ class GraphConfig:
     compose : bool
         The five graph nodes in one process, ``graph_container`` (its log and
         exit code under that name; :mod:`aftdo_ros.nodes.container`).
+    cpu_pin : str or None
+        CPU placement, ``auto`` or ``off`` (None: ``$AFTDO_CPU_PIN``, else
+        ``auto``: a composed graph with the recorder gets one core, the
+        recorder the others; :mod:`aftdo_ros.affinity`).
     """
 
     scenario: str
@@ -92,11 +96,17 @@ class GraphConfig:
     outside_nodes: Optional[int] = None
     controller_name: str = ''
     compose: bool = False
+    cpu_pin: Optional[str] = None
 
     def validate(self) -> None:
         """Raise ConfigError naming the first bad field."""
         if self.mode not in MODES:
             raise ConfigError(f'mode: {self.mode!r} is not one of lockstep, realtime')
+        from aftdo_ros import affinity
+        try:
+            affinity.policy(self.cpu_pin)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
         # lazy: the scenario loader brings numpy/numba; `aftdo run --help` and the launch
         # file import this module without them
         from aftdo_ros.core.scenario import load_scenario

@@ -33,7 +33,7 @@ import sys
 import time
 from typing import Dict, List, Optional
 
-from aftdo_ros import outside, topics
+from aftdo_ros import affinity, outside, topics
 from aftdo_ros.core import paths
 from aftdo_ros.core.errors import ConfigError
 from aftdo_ros.core.registry import (BAG_DIR, DEFAULT_ESTIMATOR, ESTIMATOR_NODE, GRAPH_NODES,
@@ -139,6 +139,8 @@ class Graph:
                                             else {ESTIMATOR_NODE})
         #: the process that holds sim_node (its end is the end of the run)
         self.lead = CONTAINER if cfg.compose else 'sim_node'
+        #: process name -> CPUs it is pinned to (:mod:`aftdo_ros.affinity`; empty: none)
+        self.pinning = affinity.placement(self.processes, CONTAINER, RECORDER, cfg.cpu_pin)
 
     @property
     def names(self) -> List[str]:
@@ -262,6 +264,7 @@ class Graph:
             self.argv[name] = argv
             self.procs[name] = spawn(argv, stdout=log, stderr=subprocess.STDOUT,
                                      stdin=subprocess.DEVNULL, env=env)
+            affinity.pin(self.procs[name].pid, self.pinning.get(name))
 
     def poll(self) -> Dict[str, Optional[int]]:
         """Return the current exit code of every process (None while running)."""
@@ -319,6 +322,7 @@ class Graph:
             self._logs[name] = log
             self.procs[name] = spawn(argv, stdout=log, stderr=subprocess.STDOUT,
                                      stdin=subprocess.DEVNULL, env=self._env)
+            affinity.pin(self.procs[name].pid, self.pinning.get(name))
             print(f'\naftdo run: {name} exited (code {code}) at {when}: respawned '
                   f'(#{n + 1})', file=sys.stderr, flush=True)
         else:
@@ -467,6 +471,7 @@ class Graph:
                               'sigkilled': sorted(killed), 'failed': self.failed,
                               'argv': self.argv, 'deaths': self.deaths,
                               'respawns': self.respawns,
+                              'cpu_pin': {n: sorted(c) for n, c in self.pinning.items()},
                               'teardown_hung': list(self.teardown_hung)})
 
 
