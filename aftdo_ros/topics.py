@@ -73,6 +73,17 @@ shared-memory locator and its peers send it user data over UDP (discovery runs
 over UDP already); a process without it (a test's probe) is still reached over
 shared memory.
 
+The same profile sets every data writer's NACK suppression duration to 20 ms
+(:data:`NACK_SUPPRESSION_NS`; Fast DDS' default is 0). After each send to a
+remote reader a writer arms a timer of that duration (the sample is
+"underway" until it fires, and a NACK for it is ignored meanwhile); with 0 the
+timer fires at once, so every message sent over UDP woke the sending process's
+Fast DDS event thread, which on the composed graph's pinned core preempted the
+container's thread once per message (about 23 000 times a second at 600
+lockstep ticks/s with the recorder). An armed timer is not armed again, so at
+20 ms a writer wakes that thread at most 50 times a second. A lost datagram is
+repaired at most 20 ms later (docs/nodes.md, the graph speed section).
+
 Readiness handshake
 -------------------
 ``run/ready`` is never published: a graph node creates a subscription on it
@@ -312,7 +323,9 @@ QOS_TABLE: Dict[str, Tuple[str, int, str]] = {
 
 
 #: Fast DDS XML profile of the graph's processes: every participant's default unicast
-#: locator is UDPv4 on 127.0.0.1, so user data goes over UDP loopback, never shared memory
+#: locator is UDPv4 on 127.0.0.1, so user data goes over UDP loopback, never shared memory;
+#: every data writer suppresses NACKs for NACK_SUPPRESSION_NS after a send (one wake-up
+#: of the writer's event thread per suppression period instead of one per message sent)
 FASTDDS_PROFILE_XML = """<?xml version="1.0" encoding="UTF-8"?>
 <!-- aftdo_ros: user data over UDP loopback, not shared memory (aftdo_ros.topics) -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
@@ -328,9 +341,19 @@ FASTDDS_PROFILE_XML = """<?xml version="1.0" encoding="UTF-8"?>
         </defaultUnicastLocatorList>
       </rtps>
     </participant>
+    <data_writer profile_name="aftdo_writer" is_default_profile="true">
+      <times>
+        <nackSupressionDuration>
+          <sec>0</sec>
+          <nanosec>20000000</nanosec>
+        </nackSupressionDuration>
+      </times>
+    </data_writer>
   </profiles>
 </dds>
 """
+#: the writers' NACK suppression (``nackSupressionDuration`` of FASTDDS_PROFILE_XML), ns
+NACK_SUPPRESSION_NS = 20_000_000
 #: the environment variable by which Fast DDS (2.x) loads its default XML profiles
 FASTDDS_PROFILE_ENV = 'FASTRTPS_DEFAULT_PROFILES_FILE'
 

@@ -79,3 +79,16 @@ def test_threads_started_after_the_pin_inherit_it():
     assert out.split() == [f'[{cpu}]', f'[{cpu}]']
     assert not affinity.pin(p.pid, set())       # nothing to pin: nothing done
     assert os.sched_getaffinity(0) == affinity.usable_cpus()
+
+
+def test_the_fastdds_profile_suppresses_nacks_for_20_ms():
+    # one wake-up of a writer's event thread per suppression period, not per message
+    import xml.etree.ElementTree as ET
+    from aftdo_ros import topics
+    ns = {'d': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
+    root = ET.fromstring(topics.FASTDDS_PROFILE_XML.encode())
+    writers = root.findall('d:profiles/d:data_writer', ns)
+    assert [w.get('is_default_profile') for w in writers] == ['true']
+    dur = writers[0].find('d:times/d:nackSupressionDuration', ns)
+    got = int(dur.find('d:sec', ns).text) * 10**9 + int(dur.find('d:nanosec', ns).text)
+    assert got == topics.NACK_SUPPRESSION_NS == 20_000_000
