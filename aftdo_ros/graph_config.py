@@ -69,9 +69,9 @@ class GraphConfig:
         The five graph nodes in one process, ``graph_container`` (its log and
         exit code under that name; :mod:`aftdo_ros.nodes.container`).
     cpu_pin : str or None
-        CPU placement, ``auto`` or ``off`` (None: ``$AFTDO_CPU_PIN``, else
-        ``auto``: a composed graph with the recorder gets one core, the
-        recorder the others; :mod:`aftdo_ros.affinity`).
+        CPU placement, ``auto`` or ``off`` (None: ``AFTDO_CPU_PIN`` of ``env``,
+        else of the environment, else ``auto``: a composed graph with the
+        recorder gets one core, the recorder the others; :mod:`aftdo_ros.affinity`).
     """
 
     scenario: str
@@ -104,7 +104,7 @@ class GraphConfig:
             raise ConfigError(f'mode: {self.mode!r} is not one of lockstep, realtime')
         from aftdo_ros import affinity
         try:
-            affinity.policy(self.cpu_pin)
+            affinity.policy(self.cpu_pin or self.env.get(affinity.PIN_ENV))
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
         # lazy: the scenario loader brings numpy/numba; `aftdo run --help` and the launch

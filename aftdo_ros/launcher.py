@@ -140,7 +140,8 @@ class Graph:
         #: the process that holds sim_node (its end is the end of the run)
         self.lead = CONTAINER if cfg.compose else 'sim_node'
         #: process name -> CPUs it is pinned to (:mod:`aftdo_ros.affinity`; empty: none)
-        self.pinning = affinity.placement(self.processes, CONTAINER, RECORDER, cfg.cpu_pin)
+        self.pinning = affinity.placement(self.processes, CONTAINER, RECORDER,
+                                          cfg.cpu_pin or cfg.env.get(affinity.PIN_ENV))
 
     @property
     def names(self) -> List[str]:

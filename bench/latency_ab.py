@@ -13,6 +13,8 @@ and p99 (ms), real-time factor, CPU of the container and of the recorder (%
 of one core, tick 0 to the end) and the container's CPU per tick (us), and
 the zero-loss check: every topic's published count (the nodes' stats)
 against the bag's count (``lost`` sums what is missing over all topics).
+``--lockstep``: lockstep runs instead (ticks per wall second and the
+container's CPU per tick; no latency).
 """
 import argparse
 import json
@@ -21,13 +23,13 @@ from pathlib import Path
 import statistics
 import tempfile
 
-from aftdo_ros import launcher
+from aftdo_ros import affinity, topics
 from aftdo_ros.bench import _modes
 from aftdo_ros.bench._probe import recorded_counts
-from aftdo_ros.nodes import priority
 
-#: environment key of the variant ``pinned`` (no node reads it)
-PIN = 'AFTDO_AB_PIN'
+#: a variant's value that stands for a Fast DDS profile with Fast DDS' default NACK
+#: suppression (0): the graph's profile otherwise (:data:`aftdo_ros.topics.FASTDDS_PROFILE_XML`)
+NACK0 = '@nack0'
 #: variant -> environment of the graph's processes
 VARIANTS = {
     'default': {},
@@ -42,27 +44,24 @@ VARIANTS = {
     'async': {'RMW_FASTRTPS_PUBLICATION_MODE': 'ASYNCHRONOUS'},
     'before': {'AFTDO_RECORDER_POLICY': 'normal', 'AFTDO_RECORDER_NICE': '0',
                'AFTDO_SIM_SIDE': 'now'},
-    # the container on the first core, the recorder on the last (set from here, on every
-    # thread of each process right after it is started, so its later threads inherit it)
-    'pinned': {PIN: '1'},
+    # the scheduler places the container and the recorder (default: pinned apart,
+    # aftdo_ros.affinity)
+    'pin-off': {affinity.PIN_ENV: 'off'},
+    # the writers' NACK suppression at Fast DDS' default, 0 (default: 20 ms, aftdo_ros.topics)
+    'nack0': {topics.FASTDDS_PROFILE_ENV: NACK0},
+    # neither
+    'pin-off-nack0': {affinity.PIN_ENV: 'off', topics.FASTDDS_PROFILE_ENV: NACK0},
 }
 
 
-def _pin_after_start(start):
-    """Wrap ``launcher.Graph.start``: pin the processes of a graph whose env asks for it."""
-    def wrapped(graph):
-        start(graph)
-        if not graph.cfg.env.get(PIN) or len(os.sched_getaffinity(0)) < 2:
-            return
-        cpus = sorted(os.sched_getaffinity(0))
-        for name, proc in graph.procs.items():
-            mask = {cpus[-1]} if name == launcher.RECORDER else set(cpus[:-1])
-            for tid in priority.thread_ids(proc.pid):
-                try:
-                    os.sched_setaffinity(tid, mask)
-                except OSError:
-                    pass
-    return wrapped
+def nack0_profile(folder: Path) -> str:
+    """Write the graph's Fast DDS profile with a NACK suppression of 0 into ``folder``."""
+    ns = str(topics.NACK_SUPPRESSION_NS % 1_000_000_000)
+    text = topics.FASTDDS_PROFILE_XML.replace(f'<nanosec>{ns}</nanosec>', '<nanosec>0</nanosec>')
+    assert text != topics.FASTDDS_PROFILE_XML
+    path = folder / 'fastdds_nack0.xml'
+    path.write_text(text)
+    return str(path)
 
 
 def lost(out: Path) -> int:
@@ -88,8 +87,8 @@ def main() -> None:
     ap.add_argument('--domain', type=int, default=None)
     args = ap.parse_args()
     names = [v for v in args.variants.split(',') if v]
-    launcher.Graph.start = _pin_after_start(launcher.Graph.start)
     tmp = Path(tempfile.mkdtemp(prefix='latency_ab_'))
+    nack0 = nack0_profile(tmp)
     res = {}
     i = 0
     for rnd in range(args.rounds):
@@ -101,7 +100,9 @@ def main() -> None:
                 f = _modes.measure(path, 'aftdo', 'lockstep' if args.lockstep else 'realtime',
                                    True, not args.no_record, args.duration, str(out),
                                    args.domain if args.domain is not None else _modes._domain(i),
-                                   latency=not args.lockstep, env=VARIANTS[name])
+                                   latency=not args.lockstep,
+                                   env={k: nack0 if v == NACK0 else v
+                                        for k, v in VARIANTS[name].items()})
                 lat = f['latency_ms'] or {}
                 cpu = f['cpu_pct'] or {}
                 row = {'variant': name, 'hz': hz, 'round': rnd, 'ok': f['ok'],
@@ -109,17 +110,20 @@ def main() -> None:
                        'p50': lat.get('p50'), 'p99': lat.get('p99'), 'rtf': f['rtf'],
                        'cpu_container': cpu.get('graph_container'),
                        'cpu_recorder': cpu.get('recorder_node'),
+                       'load': round(os.getloadavg()[0], 2),
                        'lost': None if args.no_record else lost(out)}
                 res.setdefault((name, hz), []).append(row)
                 print(json.dumps(row), flush=True)
-    print('medians over the rounds: variant, rate, p50 / p99 ms, real-time factor, CPU % '
+    print('medians over the rounds: variant, rate, ticks/s, p50 / p99 ms, real-time factor, CPU % '
           'container / recorder, container CPU us per tick, messages lost per run')
     for (name, hz), rows in sorted(res.items(), key=lambda kv: (kv[0][1], names.index(kv[0][0]))):
         def med(key):
             vals = [r[key] for r in rows if r[key] is not None]
             return statistics.median(vals) if vals else float('nan')
-        per_tick = med('cpu_container') * 1e4 / (hz * (med('rtf') or 1.0))
-        print(f'{name:16s} {hz:5.0f} Hz  {med("p50"):.2f} / {med("p99"):.2f}  '
+        rate = med('ticks_per_s') if args.lockstep else hz * (med('rtf') or 1.0)
+        per_tick = med('cpu_container') * 1e4 / rate
+        print(f'{name:16s} {hz:5.0f} Hz  {med("ticks_per_s"):6.1f} ticks/s  '
+              f'{med("p50"):.2f} / {med("p99"):.2f}  '
               f'{med("rtf"):.3f}  {med("cpu_container"):5.1f} / {med("cpu_recorder"):5.1f}  '
               f'{per_tick:6.0f}  lost {[r["lost"] for r in rows]} '
               f'{"" if all(r["ok"] for r in rows) else "FAILED"}')

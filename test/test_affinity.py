@@ -57,6 +57,8 @@ def test_launcher_placement(tmp_path, monkeypatch):
         assert set(composed.pinning) == {CONTAINER, REC}
         assert not composed.pinning[CONTAINER] & composed.pinning[REC]
     assert launcher.Graph(launcher.GraphConfig(compose=True, cpu_pin='off', **cfg)).pinning == {}
+    assert launcher.Graph(launcher.GraphConfig(compose=True, env={affinity.PIN_ENV: 'off'},
+                                               **cfg)).pinning == {}
     assert launcher.Graph(launcher.GraphConfig(**cfg)).pinning == {}
     assert launcher.Graph(launcher.GraphConfig(compose=True, record=False, **cfg)).pinning == {}
 

@@ -71,6 +71,10 @@ def add_parser(subparsers) -> None:
                    help='run the five graph nodes in one process on one executor '
                         '(graph_container: same nodes, names, parameters and topics; the '
                         'recorder stays a process of its own; no --respawn)')
+    p.add_argument('--cpu-pin', choices=('auto', 'off'), default=None,
+                   help='CPU placement: auto (default, $AFTDO_CPU_PIN): a composed graph on '
+                        'one core, the recorder on the others; off: the scheduler places '
+                        'every process (aftdo_ros.affinity)')
     add_json_flag(p, 'the run summary')
     add_force_flag(p, 'an existing output folder DIR (its bag, logs and stats)')
     p.set_defaults(func=run)
@@ -119,7 +123,8 @@ def run(args) -> int:
                       duration=args.duration, noise_scale=args.noise_scale,
                       model=args.model, estimator=args.estimator, domain_id=args.domain_id,
                       record=not args.no_record, namespace=args.namespace,
-                      respawn=args.respawn, force=args.force, compose=args.compose)
+                      respawn=args.respawn, force=args.force, compose=args.compose,
+                      cpu_pin=args.cpu_pin)
     graph = Graph(cfg)          # config and scenario checked: errors before any process starts
     if not args.force:
         graph.check_out()       # an existing run is refused (with --force: replaced at start)
