@@ -6,7 +6,7 @@ Used by :mod:`aftdo_ros.launcher` (``aftdo run``), the whole-graph tests and
 from dataclasses import dataclass, field
 from typing import Dict, List, Optional
 
-from aftdo_ros import outside
+from aftdo_ros import affinity, outside
 from aftdo_ros.core import paths
 from aftdo_ros.core.checks import finite_real, integer
 from aftdo_ros.core.errors import ConfigError
@@ -102,7 +102,6 @@ class GraphConfig:
         """Raise ConfigError naming the first bad field."""
         if self.mode not in MODES:
             raise ConfigError(f'mode: {self.mode!r} is not one of lockstep, realtime')
-        from aftdo_ros import affinity
         try:
             affinity.policy(self.cpu_pin or self.env.get(affinity.PIN_ENV))
         except ValueError as exc:
