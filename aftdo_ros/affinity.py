@@ -22,7 +22,9 @@ Policy (:func:`placement`), ``$AFTDO_CPU_PIN`` or ``GraphConfig.cpu_pin``:
 
 The affinity is set on a process right after it started (:func:`pin`), when
 its interpreter is starting and has no other thread yet: every thread it
-creates later (the DDS threads) inherits it.
+creates later (the DDS threads) inherits it. The aftdo launcher
+(``aftdo run``, ``aftdo compare``, ``aftdo bench graph``) pins; ``ros2
+launch`` (``launch/aftdo.launch.py``) leaves the placement to the scheduler.
 """
 import os
 from typing import Dict, Iterable, Optional, Set
