@@ -79,8 +79,8 @@ remote reader a writer arms a timer of that duration (the sample is
 "underway" until it fires, and a NACK for it is ignored meanwhile); with 0 the
 timer fires at once, so every message sent over UDP woke the sending process's
 Fast DDS event thread, which on the composed graph's pinned core preempted the
-container's thread once per message (about 23 000 times a second at 600
-lockstep ticks/s with the recorder). An armed timer is not armed again, so at
+container's thread once per message (about 23 500 times a second in a
+lockstep run with the recorder). An armed timer is not armed again, so at
 20 ms a writer wakes that thread at most 50 times a second. A lost datagram is
 repaired at most 20 ms later (docs/nodes.md, the graph speed section).
 
