@@ -245,7 +245,8 @@ def test_observer_position_attitude_adapters_match_stages(ctx, scenario):
 
 
 def test_attitude_lockstep_timeouts_degrade(ctx, scenario):
-    att, sent = _make(AttitudeNode, ctx, optional_timeout_s=0.0, input_timeout_s=0.01)
+    att, sent = _make(AttitudeNode, ctx, optional_timeout_s=0.0, input_timeout_s=0.01,
+                      start_timeout_s=0.01)
     try:
         y = scenario.initial_state()[:13]
         att.measurement.on_sensors(m.odometry(y, 0))
@@ -266,6 +267,43 @@ def test_attitude_lockstep_timeouts_degrade(ctx, scenario):
         assert not att.dhat.stale
     finally:
         att.destroy_node()
+
+
+def test_tick_0_waits_the_start_up_bound_not_the_input_timeout(ctx, scenario):
+    """Lockstep tick 0 waits ``start_timeout_s`` for its inputs, later ticks
+    ``input_timeout_s``: a slow start-up (first callbacks) is no timeout."""
+    att, sent = _make(AttitudeNode, ctx, input_timeout_s=0.01, start_timeout_s=0.3)
+    try:
+        y = scenario.initial_state()[:13]
+        att.measurement.on_sensors(m.odometry(y, 0))
+        time.sleep(0.05)
+        att.poll()
+        assert sent == [] and att.events == {} and att.missing(0)
+        time.sleep(0.3)
+        att.poll()
+        assert att.events.get('no_setpoint') == 1, att.events
+        assert any(k.startswith('timeout_') for k in att.events), att.events
+    finally:
+        att.destroy_node()
+    sim, sent = _make(SimNode, ctx, input_timeout_s=0.01, start_timeout_s=0.3)
+    try:
+        sim._start()
+        assert [t for t, _m in sent].count('sim/odom') == 1
+        time.sleep(0.05)
+        sim.poll()
+        assert sim.k == 0 and sim.events == {}
+        time.sleep(0.3)
+        sim.poll()
+        assert sim.k == 1 and sim.events == {'start_timeout': 1}, sim.events
+        for key, value in sim.last.items():   # tick 1's inputs: commands back
+            sim.inbox[key].put(sim.tick_stamp(1), value.copy())
+        sim._on_input()
+        assert sim.k == 2 and not sim.inputs_stale
+        time.sleep(0.05)                       # tick 2 waits input_timeout_s only
+        sim.poll()
+        assert sim.k == 3 and sim.events == {'start_timeout': 1, 'input_timeout': 1}
+    finally:
+        sim.destroy_node()
 
 
 def test_attitude_one_timeout_when_position_node_died_between_its_two_setpoints(ctx, scenario):

@@ -154,6 +154,7 @@ class GraphNode(RunHooks, WholeNumberDoubles, Node):
             self.sensor_qos = 'reliable' if self.lockstep else 'best_effort'
         self.input_timeout_s = float(self.get_parameter('input_timeout_s').value)
         self.optional_timeout_s = float(self.get_parameter('optional_timeout_s').value)
+        self.start_timeout_s = float(self.get_parameter('start_timeout_s').value)
         self.stale_periods = int(self.get_parameter('stale_periods').value)
         self.scenario = load_scenario_parameter(self)
         # Stamps: lockstep t_k (sim time); realtime epoch + t_k on the ROS (system) clock, the

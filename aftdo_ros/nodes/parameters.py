@@ -117,6 +117,11 @@ def declare_common(node) -> None:
     node.declare_parameter('input_timeout_s', 2.0, desc(
         'lockstep: wall-clock seconds to wait for a required input of the current tick '
         'before proceeding with the last one (logged)', fmin=0.01, fmax=60.0))
+    node.declare_parameter('start_timeout_s', 30.0, desc(
+        'wall-clock seconds tick 0 waits for its inputs (lockstep: any input of tick 0, '
+        'then as after input_timeout_s; realtime: sim_node before it starts the clock): '
+        'the start-up bound, for the nodes\' first callbacks, which a loaded machine runs '
+        'far slower than later ticks', read_only=True, fmin=0.01, fmax=600.0))
     node.declare_parameter('optional_timeout_s', 1.0, desc(
         'lockstep: wall-clock seconds to wait for the disturbance estimate of the current '
         'tick before running without compensation (logged)', fmin=0.0, fmax=60.0))

@@ -12,13 +12,14 @@ Time
 ----
 ``lockstep``: the plant advances from ``t_k`` to ``t_{k+1}`` only when the
 three inputs stamped ``t_k`` have arrived; after ``input_timeout_s`` of wall
-time it logs a timeout, advances with the last inputs it has and stops
+time (tick 0: ``start_timeout_s``, the start-up bound, event ``start_timeout``)
+it logs a timeout, advances with the last inputs it has and stops
 waiting (one control period of wall time per tick) until a complete tick of
 commands arrives again.
 ``realtime``: a steady wall-clock timer at the control rate advances the plant
 with the newest inputs (``Tc / dt`` fixed RK4 substeps inside the stage, never
 the measured period). The loop is closed before the clock starts: tick 0 is
-published and the plant waits (at most ``input_timeout_s`` wall, then it
+published and the plant waits (at most ``start_timeout_s`` wall, then it
 starts anyway and logs ``start_timeout``) for the three inputs stamped
 ``t_0``; the steady schedule starts when they arrived, so no tick runs open
 loop however slowly the machine starts the controllers.
@@ -283,23 +284,31 @@ class SimNode(GraphNode):
             elif now - self._graph_ok_at >= float(self.get_parameter('start_delay_s').value):
                 self._start()
             return
-        if self.handshake and now - self.wait_since > self.input_timeout_s:
-            missing = [k for k, box in self.inbox.items() if not box.has(self.tick_stamp(0))]
-            self.event('start_timeout', f'tick 0: no {", ".join(missing)} after '
-                       f'{self.input_timeout_s:.2f} s: starting the clock without them')
+        if self.handshake and now - self.wait_since > self.start_timeout_s:
+            self.event('start_timeout', f'tick 0: no {", ".join(self._missing())} after '
+                       f'{self.start_timeout_s:.2f} s (start_timeout_s, the start-up bound): '
+                       'starting the clock without them')
             self._begin_realtime()
             return
         if self.lockstep and self.wait_since is not None and not self.done:
-            limit = self.tc if self.inputs_stale else self.input_timeout_s
+            limit = (self.tc if self.inputs_stale else
+                     self.start_timeout_s if self.k == 0 else self.input_timeout_s)
             if now - self.wait_since > limit:
-                t_ns = self.tick_stamp(self.k)
-                missing = [k for k, box in self.inbox.items() if not box.has(t_ns)]
                 if not self.inputs_stale:
-                    self.event('input_timeout', f'tick {self.k}: no {", ".join(missing)} '
-                               f'after {self.input_timeout_s:.2f} s: holding the last command '
-                               'and no longer waiting')
+                    bound = ('start_timeout_s, the start-up bound; later ticks wait '
+                             f'input_timeout_s, {self.input_timeout_s:.2f} s' if self.k == 0
+                             else 'input_timeout_s')
+                    self.event('start_timeout' if self.k == 0 else 'input_timeout',
+                               f'tick {self.k}: no {", ".join(self._missing())} after '
+                               f'{limit:.2f} s ({bound}): holding the last command and no '
+                               'longer waiting')
                 self.inputs_stale = True
                 self._advance()
+
+    def _missing(self) -> list:
+        """The inputs (cmd, app, wind) of the current tick not yet received."""
+        t_ns = self.tick_stamp(self.k)
+        return [k for k, box in self.inbox.items() if not box.has(t_ns)]
 
     # ---------------------------------------------------------------- ticks
 

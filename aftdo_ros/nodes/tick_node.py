@@ -15,8 +15,11 @@ class TickNode(GraphNode):
     received, each flagged required or optional) and :meth:`process`. In
     lockstep a tick is processed once nothing is missing, or when the head
     tick has waited ``optional_timeout_s`` (only optional inputs missing) or
-    ``input_timeout_s`` (a required one missing) of wall time. In realtime
-    every tick is processed at once with the newest inputs.
+    ``input_timeout_s`` (a required one missing) of wall time; tick 0 waits
+    ``start_timeout_s`` for any input (the start-up bound: the upstream nodes'
+    first callbacks are far slower than their later ones on a loaded machine,
+    and a tick 0 run without an input no longer equals the offline simulator).
+    In realtime every tick is processed at once with the newest inputs.
 
     A dead publisher is detected once: a required input that timed out is
     marked stale and no longer waited for (the node goes on with its last
@@ -83,14 +86,19 @@ class TickNode(GraphNode):
         if not miss:
             self.pump()
             return
-        limit = (self.input_timeout_s if any(req for _n, req in miss)
-                 else self.optional_timeout_s)
+        tick = self.tick_of(t_ns)
+        if tick == 0:
+            limit, bound = self.start_timeout_s, ' (start_timeout_s, the start-up bound)'
+        elif any(req for _n, req in miss):
+            limit, bound = self.input_timeout_s, ''
+        else:
+            limit, bound = self.optional_timeout_s, ''
         if time.monotonic() - self._head_since >= limit:
             del self.pending[t_ns]
             self._head_since = None
             names = ', '.join(n for n, _r in miss)
             self.event('timeout_' + '_'.join(n for n, _r in miss),
-                       f'tick {self.tick_of(t_ns)}: no {names} after {limit:.2f} s: '
+                       f'tick {tick}: no {names} after {limit:.2f} s{bound}: '
                        'proceeding without it')
             stale = [n for n, req in miss if req]
             # inputs of one publisher go stale together: a node killed between its two
