@@ -81,8 +81,10 @@ timer fires at once, so every message sent over UDP woke the sending process's
 Fast DDS event thread, which on the composed graph's pinned core preempted the
 container's thread once per message (about 23 500 times a second in a
 lockstep run with the recorder). An armed timer is not armed again, so at
-20 ms a writer wakes that thread at most 50 times a second. A lost datagram is
-repaired at most 20 ms later (docs/nodes.md, the graph speed section).
+20 ms a writer wakes that thread at most 50 times a second. The price: a NACK
+for a sample sent less than 20 ms ago is ignored, and the reader asks again
+only after the writer's next heartbeat, so the repair of a lost datagram can
+wait longer than 20 ms (docs/nodes.md, the graph speed section).
 
 Readiness handshake
 -------------------
