@@ -24,9 +24,8 @@ import time
 
 import yaml
 
-from aftdo_ros.core import paths
-
-from aftdo_ros.core import registry
+from aftdo_ros.campaign.engine import warm_kernels
+from aftdo_ros.core import paths, registry
 from aftdo_ros.core.scenario import load_scenario
 from aftdo_ros.core.simulator import simulate
 
@@ -34,12 +33,10 @@ from aftdo_ros.core.simulator import simulate
 def warm() -> float:
     """Fly every configuration for 0.1 s; return the wall seconds it took."""
     t0 = time.perf_counter()
+    pairs = list(itertools.product(registry.CONTROLLERS, registry.OBSERVER_CHOICES))
     for estimator in registry.ESTIMATORS:
-        sc = load_scenario('paper_b', duration=0.1, estimator=estimator)
-        pairs = itertools.product(registry.CONTROLLERS, registry.OBSERVER_CHOICES)
-        for controller, observer in pairs:
-            for compiled in (None, False):
-                simulate(sc, controller, observer=observer, compiled=compiled)
+        for compiled in (None, False):
+            warm_kernels(pairs, estimator=estimator, compiled=compiled)
     scenarios = [load_scenario(name, duration=0.1) for name in ('step', 'circle_gusts')]
     with tempfile.TemporaryDirectory() as tmp:
         for name in ('paper_a', 'paper_b'):

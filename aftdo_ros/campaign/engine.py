@@ -124,13 +124,24 @@ def chunk_size(n_runs: int, n_workers: int) -> int:
     return int(max(1, min(8, n_runs // max(1, 16 * n_workers))))
 
 
-def warm_kernels(controllers) -> float:
+def warm_kernels(controllers, estimator=None, compiled=None) -> float:
     """Compile or load (numba disk cache) the kernels of every controller/observer
-    pair with a 0.1 s flight of scenario B; return the seconds it took."""
+    pair with a 0.1 s flight of scenario B; return the seconds it took.
+
+    Parameters
+    ----------
+    controllers : iterable of (str, str or None)
+        (controller, observer) pairs.
+    estimator : str, optional
+        The state estimator (default: the scenario's).
+    compiled : bool, optional
+        ``simulate``'s loop: None the compiled loop where it exists, False the
+        stage loop (the kernels the nodes call one tick at a time).
+    """
     t0 = time.perf_counter()
-    sc = load_scenario('paper_b', duration=0.1)
+    sc = load_scenario('paper_b', duration=0.1, estimator=estimator)
     for controller, observer in controllers:
-        simulate(sc, controller, observer=observer)
+        simulate(sc, controller, observer=observer, compiled=compiled)
     return time.perf_counter() - t0
 
 
