@@ -300,3 +300,21 @@ def test_killed_campaign_resumes_to_the_same_table(tmp_path):
     _assert_same(pd.read_parquet(out / 'results.parquet'), ref['table'])
     rows = [json.loads(x) for x in jsonl.read_text().splitlines()]
     assert sorted(r['run'] for r in rows) == list(range(n))    # nothing ran twice
+
+
+def test_warm_kernels_flies_every_pair_in_the_loop_asked_for(monkeypatch):
+    """warm_kernels (the campaign workers' and scripts/warm_numba.py's warm-up) flies
+    scenario B for 0.1 s per pair, with the estimator and the loop given."""
+    from aftdo_ros.campaign import engine
+    calls = []
+
+    def fake_simulate(sc, controller, observer=None, compiled=None):
+        calls.append((controller, observer, compiled, sc.estimator, sc.duration))
+    monkeypatch.setattr(engine, 'simulate', fake_simulate)
+    seconds = engine.warm_kernels([('pid', None), ('aftdo', 'aftdo')], estimator='none',
+                                  compiled=False)
+    assert seconds >= 0.0
+    assert calls == [('pid', None, False, 'none', 0.1), ('aftdo', 'aftdo', False, 'none', 0.1)]
+    plugin = engine.WarmKernels([['smc', None]])
+    plugin.setup(worker=None)
+    assert calls[-1][:3] == ('smc', None, None) and plugin.seconds >= 0.0
