@@ -6,7 +6,7 @@ Used by :mod:`aftdo_ros.launcher` (``aftdo run``), the whole-graph tests and
 from dataclasses import dataclass, field
 from typing import Dict, List, Optional
 
-from aftdo_ros import outside
+from aftdo_ros import affinity, outside
 from aftdo_ros.core import paths
 from aftdo_ros.core.checks import finite_real, integer
 from aftdo_ros.core.errors import ConfigError
@@ -68,6 +68,10 @@ class GraphConfig:
     compose : bool
         The five graph nodes in one process, ``graph_container`` (its log and
         exit code under that name; :mod:`aftdo_ros.nodes.container`).
+    cpu_pin : str or None
+        CPU placement, ``auto`` or ``off`` (None: ``AFTDO_CPU_PIN`` of ``env``,
+        else of the environment, else ``auto``: a composed graph with the
+        recorder gets one core, the recorder the others; :mod:`aftdo_ros.affinity`).
     """
 
     scenario: str
@@ -92,11 +96,16 @@ class GraphConfig:
     outside_nodes: Optional[int] = None
     controller_name: str = ''
     compose: bool = False
+    cpu_pin: Optional[str] = None
 
     def validate(self) -> None:
         """Raise ConfigError naming the first bad field."""
         if self.mode not in MODES:
             raise ConfigError(f'mode: {self.mode!r} is not one of lockstep, realtime')
+        try:
+            affinity.policy(self.cpu_pin or self.env.get(affinity.PIN_ENV))
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
         # lazy: the scenario loader brings numpy/numba; `aftdo run --help` and the launch
         # file import this module without them
         from aftdo_ros.core.scenario import load_scenario
