@@ -146,6 +146,30 @@ def onset_band_step(fits, free, low, before, healthy, floor, early):
 
 
 @njit(cache=True, inline='always')
+def quiet_track(fits, mean, low, quiet, onset, a):
+    """Advance the quiet test's memory after one tick of ``fits``, called before
+    :func:`onset_track` (``mean``, ``low``: its memory of the previous tick). ``quiet``
+    (5,) ``[q, qb_1..qb_4]``: ``q`` the exponential mean (gain ``a`` per tick) of the mean
+    square deviation of the four single rotors' fits from their onset means, ``qb_i`` the
+    value of ``q`` before rotor ``i``'s current run below ``onset`` began."""
+    dev = 0.0
+    for i in range(4):
+        e = fits[i] - mean[i]
+        dev += 0.25 * e * e
+        if fits[i] < onset and low[i] == 0.0:
+            quiet[1 + i] = quiet[0]
+    quiet[0] += a * (dev - quiet[0])
+
+
+@njit(cache=True, inline='always')
+def quiet_before(j, quiet, limit):
+    """Whether single rotor ``j`` (0..3) fell from steady fits: the root mean square
+    deviation before its fall (:func:`quiet_track`) is at most ``limit`` (thrust
+    fraction; ``limit <= 0``: the test off, always True)."""
+    return limit <= 0.0 or quiet[1 + j] <= limit * limit
+
+
+@njit(cache=True, inline='always')
 def measured_agrees(j, fits, fitm, fraction):
     """The measured-acceleration test of hypothesis ``j`` (module docstring): the fit of
     the measured rate change alone, ``fitm[j]``, shows at least ``fraction`` of the

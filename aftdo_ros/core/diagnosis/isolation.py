@@ -46,7 +46,6 @@ a dict ``{"motor": i (1..4), "effectiveness": lambda_i (thrust, d_hat), "efficie
 sqrt(lambda_i) (speed), "fit": mu_i, "fit_measured": mu_m, "lag_allowance" (thrust
 fraction), "t_detect": s, "motors": [all isolated so far]}``.
 """
-from dataclasses import dataclass
 import math
 from typing import NamedTuple
 
@@ -57,116 +56,11 @@ from aftdo_ros.core.diagnosis import decisions
 from aftdo_ros.core.diagnosis.decisions import (count_step, lag_allowance,  # noqa: F401
                                                 lag_explains, measured_agrees,
                                                 onset_band_step, onset_step, onset_track,
-                                                plausible)
-from aftdo_ros.core.errors import ConfigError
+                                                plausible, quiet_before, quiet_track)
+from aftdo_ros.core.diagnosis.params import IsolationParams, isolation_params  # noqa: F401
 from aftdo_ros.core.observers.model import motor_lag_step
 from aftdo_ros.core.plant.rotors import allocation_matrix, allocation_matrix_inv
 from aftdo_ros.core.rotation import euler_torque, euler_xyzw
-
-
-@dataclass(frozen=True)
-class IsolationParams:
-    """Tuning of :class:`EffectivenessEstimator` and :class:`LossIsolator`.
-
-    Attributes
-    ----------
-    tau_filter : float
-        Time constant (s) of the first-order low-pass on ``lambda``.
-    f_floor : float
-        Fraction of the hover thrust per rotor below which a rotor's nominal
-        thrust is too small to estimate its effectiveness (estimate held).
-    threshold : float
-        Single-rotor fit ``mu_i`` (thrust fraction) below which a rotor counts as lost.
-    persistence_s : float
-        Time (s) the fit must stay below ``threshold``.
-    window_s : float
-        A further motor is isolated only within this time (s) of the first
-        decision (simultaneous losses): after the switch to the reduced-attitude
-        mode the vehicle spins, and the yaw drag and gyroscopic torques the
-        nominal model lacks no longer read as rotor effectiveness.
-    sigma_thrust, sigma_torque : float
-        Noise (1 sigma) of the one-step residual wrench, N and N m: with the
-        benchmark noise (docs/faults.md#sensor-noise: 10 mm/s, 3 mrad/s) at 250 Hz,
-        ``2 kg * 0.01 * sqrt(2) / 0.004 = 7 N`` and
-        ``0.025 kg m^2 * 0.003 * sqrt(2) / 0.004 = 0.027 N m``.
-    pair_persistence_s : float
-        Persistence (s) for the opposing-pair hypothesis (its fit has no pitch
-        or roll signal, only the noisier thrust and yaw rows: 1 sigma ~0.18 in
-        ``mu``, so it must persist longer than a single rotor's, ~0.025).
-    measured_fraction : float
-        A hypothesis is isolated only when the *measured* change of the channel rates
-        alone (without the nominal model's acceleration) carries at least this
-        fraction of the deficit its fit implies: a rotor that lost thrust
-        accelerates the vehicle, a frozen or held gyro only makes the model's
-        commanded acceleration look unexplained (:func:`measured_agrees`).
-    mu_floor : float
-        A fit below this (a deficit of more than ``1 - mu_floor`` rotors' thrust,
-        which no rotor loss makes) is a sensor jump, e.g. a held gyro catching up:
-        the hypothesis' count restarts.
-    complete_loss : float
-        Complete-loss threshold on the d_hat effectiveness (thrust fraction): a
-        hypothesis whose d_hat estimate has settled on its fit (within ``settled``)
-        at or above this value is a partial loss, which keeps full attitude control
-        (its hover trim needs ``lambda >= m g / (4 F_max) = 0.455``, realistic preset).
-    settled : float
-        The d_hat estimate counts as settled when it is within this of the fit.
-    lag_fast : float
-        The fastest real motor lag the lag test allows for, as a fraction of the
-        nominal ``tau_m`` (:func:`lag_allowance`; 1: off; the benchmark's plant: 0.67).
-    lag_fraction : float
-        A hypothesis is not isolated while a faster motor lag could fake at least this
-        fraction of its deficit (:func:`lag_explains`).
-    onset, onset_healthy, onset_window_s, onset_fall_s : float
-        The onset rule (:func:`onset_step`; ``onset`` 0: off): a single rotor whose fit
-        fell below ``onset`` and then below ``threshold`` within two to
-        ``onset_fall_s`` (s) of ticks, from an exponential mean (time constant
-        ``onset_window_s``, s) of at least ``onset_healthy``, is isolated at its first
-        tick below the threshold instead of after ``persistence_s``.
-    onset_floor, onset_early, onset_margin : float
-        The onset rule's band (:func:`onset_band_step`; off when ``onset_early <=
-        onset_floor``): a fit in ``[onset_floor, onset_early)`` at the second tick of its
-        fall is decided then, unless another free motor's d_hat effectiveness is lower
-        by more than ``onset_margin`` (thrust fraction).
-    consistent_margin : float
-        After ``persistence_s``, a single rotor's first decision waits only while another
-        free motor's d_hat effectiveness is lower by more than this (thrust fraction;
-        ``LossIsolator.consistent``; an onset decision below ``threshold`` needs the plain
-        ordering, which tells held gyro samples apart).
-    """
-
-    tau_filter: float = 0.008
-    f_floor: float = 0.2
-    threshold: float = 0.5
-    persistence_s: float = 0.008
-    window_s: float = 0.25
-    sigma_thrust: float = 7.0
-    sigma_torque: float = 0.03
-    pair_persistence_s: float = 0.02
-    measured_fraction: float = 0.3
-    mu_floor: float = -0.5
-    complete_loss: float = 0.45
-    settled: float = 0.15
-    lag_fast: float = 0.5
-    lag_fraction: float = 0.5
-    onset: float = 0.8
-    onset_healthy: float = 0.95
-    onset_window_s: float = 0.04
-    onset_fall_s: float = 0.012
-    onset_floor: float = 0.45
-    onset_early: float = 0.58
-    onset_margin: float = 0.03
-    consistent_margin: float = 0.05
-
-
-def isolation_params(cfg: dict | None) -> IsolationParams:
-    """``IsolationParams`` from a scenario's ``isolation:`` mapping (unknown keys refused)."""
-    cfg = dict(cfg or {})
-    known = IsolationParams.__dataclass_fields__
-    bad = sorted(set(cfg) - set(known))
-    if bad:
-        raise ConfigError(f'isolation: unknown key(s) {", ".join(bad)} '
-                          f'(known: {", ".join(known)})')
-    return IsolationParams(**{k: float(v) for k, v in cfg.items()})
 
 
 @njit(cache=True, inline='always')
@@ -289,10 +183,10 @@ def effectiveness_step(s, y, d, u, phi, th):
 class IsoState(NamedTuple):
     """The loss isolator's record.
 
-    ``c`` (15,) ``[dt (s), mass (kg), k_f (N s^2), f_floor (N), threshold, window_s (s),
+    ``c`` (16,) ``[dt (s), mass (kg), k_f (N s^2), f_floor (N), threshold, window_s (s),
     t_first (s, time of the first decision; nan before), measured_fraction,
     mu_floor, lag_fraction, onset, onset_healthy, onset mean gain, onset_floor,
-    onset_early]``; ``n``
+    onset_early, onset_quiet]``; ``n``
     (3,) int the persistence counts of a single rotor and of a pair, and the onset
     rule's longest fall (ticks);
     ``inertia`` (3,); ``G`` (H, 4) and ``hyp`` (H, 2) the hypotheses' fits and motors;
@@ -305,7 +199,7 @@ class IsoState(NamedTuple):
     omega_max (rad/s)]``, ``om_fast`` (4,) its rotor speeds (rad/s) and ``allow`` (H,)
     the last lag allowances (thrust fraction; :func:`lag_allowance`); ``onset`` (3, 4)
     the onset rule's memory (mean, ticks below, mean before; :func:`onset_track`); ``work``
-    (3, 6) scratch of the fits.
+    (3, 6) scratch of the fits; ``quiet`` (5,) the quiet test's memory (:func:`quiet_track`).
     """
 
     c: np.ndarray
@@ -327,6 +221,7 @@ class IsoState(NamedTuple):
     allow: np.ndarray
     onset: np.ndarray
     work: np.ndarray
+    quiet: np.ndarray
 
 
 @njit(cache=True, inline='always')
@@ -362,6 +257,7 @@ def isolation_step(s, t, y, x2, a_nom, u, cmd, paired, phi, th):
     for i in range(4):
         fit[i] = fits[i]
     j = count_step(fits, free, count, s.n[0], s.n[1], c[4])
+    quiet_track(fits, s.onset[0], s.onset[1], s.quiet, c[10], c[12])
     onset_track(fits, s.onset[0], s.onset[1], s.onset[2], c[10], c[12])
     if j < 0 and c[10] > 0.0:
         j = onset_step(count, free, s.onset[1], s.onset[2], c[11], s.n[2])
@@ -476,14 +372,15 @@ class LossIsolator(_NominalVehicle):
                       self.cfg.mu_floor, self.cfg.lag_fraction, self.cfg.onset,
                       self.cfg.onset_healthy,
                       1.0 - math.exp(-self.dt / self.cfg.onset_window_s),
-                      self.cfg.onset_floor, self.cfg.onset_early]),
+                      self.cfg.onset_floor, self.cfg.onset_early, self.cfg.onset_quiet]),
             np.array([self.n_persist, self.n_pair,
                       max(2, int(round(self.cfg.onset_fall_s / self.dt)))], dtype=np.int64),
             self.inertia, G, hyp_idx,
             np.zeros(6), np.zeros(1, dtype=np.int64), np.ones(H), np.ones(4),
             np.zeros(H, dtype=np.int64), np.ones(H, dtype=np.int64), np.ones(H), np.zeros(4),
             np.ascontiguousarray(G @ self.B), self._fast_lag(params), np.zeros(4),
-            np.zeros(H), np.array([np.ones(4), np.zeros(4), np.zeros(4)]), np.zeros((3, 6)))
+            np.zeros(H), np.array([np.ones(4), np.zeros(4), np.zeros(4)]), np.zeros((3, 6)),
+            np.zeros(5))
         self.G, self.hyp_idx, self.count, self.GB = G, hyp_idx, self.record.count, self.record.GB
         self.x2_prev, self.flag = self.record.x2_prev, self.record.flag
         self.fits, self.fit = self.record.fits, self.record.fit
@@ -563,6 +460,17 @@ class LossIsolator(_NominalVehicle):
                            phi, th)
         return self.decide(j, t, lam4)
 
+    def steady(self, j: int, lam4) -> bool:
+        """The quiet test of a first single-rotor decision ``j`` (:func:`quiet_before`):
+        True when its fit fell from steady fits, or when the d_hat effectiveness ``lam4``
+        of its motor has confirmed the loss (at most ``complete_loss``: the longer window,
+        d_hat's slew bound, about 20 ms more); True for a pair and after a decision (the
+        spinning vehicle's fits are not steady)."""
+        if j >= 4 or self.isolated or quiet_before(j, self.record.quiet, self.cfg.onset_quiet):
+            return True
+        lam = decisions.sound_effectiveness(lam4)
+        return lam is not None and lam[j] <= self.cfg.complete_loss
+
     def _in_band(self, j: int) -> bool:
         """Whether single rotor ``j`` is at the onset rule's band (:func:`onset_band_step`)."""
         c, r = self.cfg, self.record
@@ -579,7 +487,8 @@ class LossIsolator(_NominalVehicle):
         margin = (0.0 if j >= 4 else self.cfg.consistent_margin
                   if self.record.count[j] >= self.n_persist
                   else self.cfg.onset_margin if self._in_band(j) else 0.0)
-        if not self.consistent(self.hyp[j], free, lam4, margin) or self.partial(j, lam4):
+        if (not self.consistent(self.hyp[j], free, lam4, margin) or self.partial(j, lam4)
+                or not self.steady(j, lam4)):
             return None
         fit = self.fits
         motors = [i + 1 for i in self.hyp[j]]
