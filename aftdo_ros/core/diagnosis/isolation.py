@@ -57,7 +57,7 @@ from aftdo_ros.core.diagnosis.decisions import (count_step, lag_allowance,  # no
                                                 lag_explains, measured_agrees,
                                                 onset_band_step, onset_step, onset_track,
                                                 plausible, quiet_before, quiet_track)
-from aftdo_ros.core.diagnosis.params import IsolationParams, isolation_params  # noqa: F401
+from aftdo_ros.core.diagnosis.iso_params import IsolationParams, isolation_params  # noqa: F401
 from aftdo_ros.core.observers.model import motor_lag_step
 from aftdo_ros.core.plant.rotors import allocation_matrix, allocation_matrix_inv
 from aftdo_ros.core.rotation import euler_torque, euler_xyzw
