@@ -51,6 +51,9 @@ VARIANTS = {
     'nack0': {topics.FASTDDS_PROFILE_ENV: NACK0},
     # neither
     'pin-off-nack0': {affinity.PIN_ENV: 'off', topics.FASTDDS_PROFILE_ENV: NACK0},
+    # the recorder takes every message in its own executor callback (default: drained
+    # every 10 ms, aftdo_ros.recording.drain)
+    'drain-off': {'AFTDO_RECORDER_DRAIN': '0'},
 }
 
 

@@ -187,23 +187,26 @@ def test_sigterm_gives_complete_bag_with_every_message(tmp_path):
     assert vals == [float(i) for i in range(n)]
 
 
-@pytest.mark.parametrize('executor', ['events', 'single'])
-def test_sigint_closes_cleanly_with_either_executor(tmp_path, executor):
+@pytest.mark.parametrize('executor, drain', [('events', 0.0), ('single', 0.0),
+                                             ('events', 0.01)])
+def test_sigint_closes_cleanly_with_either_executor(tmp_path, executor, drain):
     bag = tmp_path / 'rec_int'
-    rec = _start_recorder(str(bag), "include:=['^/s/']", f'executor:={executor}')
+    rec = _start_recorder(str(bag), "include:=['^/s/']", f'executor:={executor}',
+                          f'drain_period:={drain}')
     try:
         _run_publisher({'topics': {'/s/a': 'string'}, 'n': 50, 'period': 0.002})
         time.sleep(0.3)
     finally:
         rc, out, err = _stop(rec, signal.SIGINT)
     assert rc == 0 and 'Traceback' not in err, err
-    assert f'executor {executor}' in err + out
+    assert f'executor {executor}, drain {drain:g} s' in err + out
     _, msgs = _bag_messages(bag)
     assert [m.data for _, m in msgs['/s/a']] == [f'string {i} ' for i in range(50)]
     with open(bag / 'rec_int_0.mcap', 'rb') as fh:
         times = [(m.log_time, m.publish_time) for _, _, m in make_reader(fh).iter_messages()]
-    if executor == 'single':
-        # publish_time is the publisher's source timestamp: before receipt, within 1 s.
+    if executor == 'single' or drain > 0:
+        # publish_time is the publisher's source timestamp: before receipt, within 1 s
+        # (drained: log_time is the receive time of the sample's message info).
         assert all(0 <= log - pub < 10**9 for log, pub in times)
         assert any(log != pub for log, pub in times)
     else:

@@ -14,8 +14,17 @@ nothing is stamped before the first ``/clock``: messages that arrive earlier
 (the latched ``run/info``, ``fault/active``) are held (up to ``MAX_HELD``) and
 written with the first ``/clock``'s time; a recorded ``/clock`` message is
 stamped with its own time. Publish time = the publisher's source timestamp when the
-executor delivers message info (the ``single`` executor), else the log time.
+message info is read (drained subscriptions, the ``single`` executor), else the log time.
 
+Takes: with ``drain_period`` > 0 (default 10 ms) no executor waits on the
+recorded topics' subscriptions: every ``drain_period`` the loop takes each of
+them until it is empty (:class:`aftdo_ros.recording.drain.Drain`) and writes
+the batch in the order the samples were received, each with its receive
+time (wall clock) as log time, or the sim time of the last ``/clock``
+received before it; one wake-up of the main thread per period instead of one
+per message. Reliable subscriptions of depth ``history_depth`` keep what
+arrives between two drains. ``drain_period:=0`` (or ``AFTDO_RECORDER_DRAIN=0``)
+takes every message in its own executor callback, stamped when taken.
 Executor: ``rclpy.experimental.EventsExecutor`` driven by a
 ``spin_once(timeout_sec=...)`` loop (the cheapest that works, see
 docs/recording.md#recorder-executor);
@@ -48,6 +57,9 @@ history_depth : int
     Subscription history depth (keep last), default 10000.
 flush_period : float
     Seconds (steady clock) between chunk flushes: bounds what a crash loses.
+drain_period : float
+    Seconds between two drains of the subscriptions (default 0.01; ``$AFTDO_RECORDER_DRAIN``);
+    0 = one executor callback per message.
 executor : str
     ``events`` or ``single`` (default from ``$AFTDO_RECORDER_EXECUTOR``, else events).
 cpu_policy : str
@@ -85,14 +97,13 @@ messages written per second, topics recorded, messages held or dropped before
 the first ``/clock``; it records its own and the graph's diagnostics.
 """
 import gc
-import importlib
 import json
 import os
 import re
 import struct
 import sys
 import time
-from typing import Dict, List, Optional
+from typing import Dict, List
 
 from diagnostic_msgs.msg import DiagnosticArray
 import rclpy
@@ -109,6 +120,9 @@ from aftdo_ros.nodes.parameters import WholeNumberDoubles
 from aftdo_ros.nodes import priority
 from aftdo_ros.nodes.process import launcher_died, run, RunHooks
 from aftdo_ros.recording import qos as qosmod
+from aftdo_ros.recording.drain import Drain
+from aftdo_ros.recording.types import message_class as _message_class
+from aftdo_ros.recording.types import STANDARD_PACKAGES, type_refusal  # noqa: F401
 from aftdo_ros.recording import tf as tfmod
 from aftdo_ros.recording.bag import DEFAULT_CHUNK_SIZE, DEFAULT_COMPRESSION, BagWriter
 
@@ -116,6 +130,9 @@ EXECUTOR_ENV = 'AFTDO_RECORDER_EXECUTOR'
 #: environment variables giving the defaults of the parameters cpu_policy and nice
 POLICY_ENV = 'AFTDO_RECORDER_POLICY'
 NICE_ENV = 'AFTDO_RECORDER_NICE'
+#: environment variable giving the default of the parameter drain_period (s)
+DRAIN_ENV = 'AFTDO_RECORDER_DRAIN'
+DEFAULT_DRAIN_S = 0.01
 #: defaults of cpu_policy and nice without those variables (docs/recording.md#recorder-priority)
 DEFAULT_POLICY = 'normal'
 DEFAULT_NICE = 0
@@ -134,46 +151,6 @@ def _clock_ns(data: bytes) -> int:
     """Return the time in ns of a CDR ``rosgraph_msgs/Clock`` (little or big endian)."""
     sec, nsec = (_CLOCK_LE if data[1] == 1 else _CLOCK_BE)(data, 4)
     return sec * 1_000_000_000 + nsec
-
-
-#: Interface packages whose message types are recorded (the graph's own types, from
-#: :mod:`aftdo_ros.topics`, always are): the standard ROS 2 interface packages.
-STANDARD_PACKAGES = (
-    'action_msgs', 'actionlib_msgs', 'builtin_interfaces', 'diagnostic_msgs',
-    'geometry_msgs', 'lifecycle_msgs', 'nav_msgs', 'rcl_interfaces', 'rosgraph_msgs',
-    'sensor_msgs', 'shape_msgs', 'statistics_msgs', 'std_msgs', 'stereo_msgs', 'tf2_msgs',
-    'trajectory_msgs', 'type_description_interfaces', 'unique_identifier_msgs',
-    'visualization_msgs')
-_TYPE_RE = re.compile(r'^([a-z][a-z0-9_]*)/msg/([A-Z][A-Za-z0-9]*)$')
-
-
-def type_refusal(type_name: str, packages=STANDARD_PACKAGES) -> Optional[str]:
-    """Return why ``type_name`` may not be recorded, or None when it may.
-
-    Allowed: every type of the topic table (:mod:`aftdo_ros.topics`) and any
-    well-formed ``pkg/msg/Type`` of an allowlisted interface package
-    (``packages``). Nothing else is imported: a remote participant on the
-    domain cannot make the recorder import a module by advertising a type.
-    """
-    if type_name in {t.type_name for t in topics.TOPICS}:
-        return None
-    m = _TYPE_RE.match(str(type_name))
-    if m is None:
-        return f'type {str(type_name)[:120]!r} is not a pkg/msg/Type name'
-    if m.group(1) not in packages:
-        return (f'type {type_name!r}: package {m.group(1)!r} is not in the allowlist '
-                '(parameter allowed_packages)')
-    return None
-
-
-def _message_class(type_name: str, packages=STANDARD_PACKAGES):
-    """Return the Python message class for ``'pkg/msg/Type'`` of an allowed package."""
-    why = type_refusal(type_name, packages)
-    if why is not None:
-        raise ConfigError(why)
-    parts = type_name.split('/')
-    module = importlib.import_module(f'{parts[0]}.{parts[1]}')
-    return getattr(module, parts[2])
 
 
 class RecorderNode(RunHooks, WholeNumberDoubles, Node):
@@ -220,6 +197,13 @@ class RecorderNode(RunHooks, WholeNumberDoubles, Node):
         self.declare_parameter('flush_period', 1.0, ParameterDescriptor(
             type=d, description='flush chunks at least this often, steady clock [s]', **ro,
             floating_point_range=[FloatingPointRange(from_value=0.01, to_value=3600.0)]))
+        self.declare_parameter('drain_period', float(os.environ.get(DRAIN_ENV, DEFAULT_DRAIN_S)),
+                               ParameterDescriptor(
+                                   type=d, description='take every subscription until empty '
+                                                       'this often [s]; 0 = a callback per '
+                                                       'message', **ro,
+                                   floating_point_range=[FloatingPointRange(from_value=0.0,
+                                                                            to_value=1.0)]))
         self.declare_parameter('executor', os.environ.get(EXECUTOR_ENV, 'events'),
                                ParameterDescriptor(
                                    type=s, description='events (EventsExecutor) or single '
@@ -263,6 +247,10 @@ class RecorderNode(RunHooks, WholeNumberDoubles, Node):
             raise ConfigError(f'executor: {self.executor_kind!r} is not events or single')
         self.discovery_period = float(gp('discovery_period').value)
         self.history_depth = int(gp('history_depth').value)
+        self.drain_period = float(gp('drain_period').value)
+        self._drain = Drain(self) if self.drain_period > 0 else None
+        if self._drain is not None:
+            self.run_spin_s = self.drain_period
         self.use_sim_time = bool(gp('use_sim_time').value)
         output = gp('output').value or time.strftime('aftdo_bag_%Y_%m_%d-%H_%M_%S')
         split_size = int(gp('split_size').value) or None
@@ -283,7 +271,12 @@ class RecorderNode(RunHooks, WholeNumberDoubles, Node):
         # is known exactly (a sim clock at 0 s is valid) and no clock call is needed.
         self._sim_ns = None
         self._clock_sub = None
-        if self.use_sim_time:
+        if self.use_sim_time and self._drain is not None:
+            self._clock_sub = self._drain.subscribe(
+                ClockMsg, topics.CLOCK.name,
+                QoSProfile(depth=self.history_depth, reliability=ReliabilityPolicy.BEST_EFFORT),
+                lambda data, _rx, _src: self._set_sim_time(_clock_ns(data)))
+        elif self.use_sim_time:
             self._clock_sub = self.create_subscription(
                 ClockMsg, topics.CLOCK.name, self._on_clock,
                 QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT), raw=True)
@@ -294,7 +287,8 @@ class RecorderNode(RunHooks, WholeNumberDoubles, Node):
                                              self.publish_diagnostics,
                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
-            f'recording to {self.writer.folder} (executor {self.executor_kind}, '
+            f'recording to {self.writer.folder} (executor {self.executor_kind}, drain '
+            f'{self.drain_period:g} s, '
             f'sim time {"on" if self.use_sim_time else "off"})')
 
     @staticmethod
@@ -330,7 +324,13 @@ class RecorderNode(RunHooks, WholeNumberDoubles, Node):
             profile = topics.qos_profile(t)
             self.writer.add_topic(name, t.type_name, qosmod.profiles_to_yaml([profile]))
             request = qosmod.adapt_request_to_offers([profile], self.history_depth)
-            self.received[name] = 0
+            self._subscribe(cls, name, request)
+
+    def _subscribe(self, cls, name: str, request) -> None:
+        self.received[name] = 0
+        if self._drain is not None:
+            self._subs[name] = self._drain.subscribe(cls, name, request, self._recorder(name))
+        else:
             self._subs[name] = self.create_subscription(
                 cls, name, self._callback(name), request, raw=True)
 
@@ -393,9 +393,7 @@ class RecorderNode(RunHooks, WholeNumberDoubles, Node):
                 self._skipped.add(name)
                 continue
             request = qosmod.adapt_request_to_offers(offers, self.history_depth)
-            self.received[name] = 0
-            self._subs[name] = self.create_subscription(
-                cls, name, self._callback(name), request, raw=True)
+            self._subscribe(cls, name, request)
             self.get_logger().info(
                 f'recording {name} [{type_name}] {request.reliability.name.lower()} '
                 f'{request.durability.name.lower()}')
@@ -434,7 +432,13 @@ class RecorderNode(RunHooks, WholeNumberDoubles, Node):
             self.held_before_clock = len(self._held)
             self._held = []
 
-    def _callback(self, topic: str):
+    def _recorder(self, topic: str):
+        """Return ``record(data, received_ns, source_ns)`` writing one message of ``topic``.
+
+        Log time: the receive time (wall clock), or under sim time the last
+        ``/clock`` received (a ``/clock`` message: its own time); publish time:
+        the source timestamp (0: the log time).
+        """
         write = self.writer.write
         received = self.received
         node = self
@@ -453,16 +457,14 @@ class RecorderNode(RunHooks, WholeNumberDoubles, Node):
                     node.tf_written += 1
         if self.use_sim_time and topic == topics.CLOCK.name:
             # Stamp a recorded /clock message with its own time (what the clock becomes).
-            def clock_cb(data):
+            def clock_record(data, _rx, _src):
                 now = _clock_ns(data)
                 node._set_sim_time(now)
                 received[topic] += 1
                 write(topic, data, now, now)
-            if self.executor_kind == 'single':
-                return lambda data, info: clock_cb(data)
-            return clock_cb
+            return clock_record
         if self.use_sim_time:
-            def sim_cb(data):
+            def sim_record(data, _rx, _src):
                 now = node._sim_ns
                 if now is None:
                     if len(node._held) < MAX_HELD:
@@ -472,23 +474,23 @@ class RecorderNode(RunHooks, WholeNumberDoubles, Node):
                     return
                 received[topic] += 1
                 write(topic, data, now, now)
-            if self.executor_kind == 'single':
-                return lambda data, info: sim_cb(data)
-            return sim_cb
+            return sim_record
         time_ns = time.time_ns
+
+        def wall_record(data, rx, src):
+            rx = rx or time_ns()
+            received[topic] += 1
+            write(topic, data, rx, src or rx)
+        return wall_record
+
+    def _callback(self, topic: str):
+        """Return the executor callback of ``topic`` (``drain_period`` 0), stamped when taken."""
+        record = self._recorder(topic)
         if self.executor_kind == 'single':
             def info_cb(data, info):
-                now = time_ns()
-                received[topic] += 1
-                src = info.get('source_timestamp', 0) if isinstance(info, dict) else 0
-                write(topic, data, now, src or now)
+                record(data, 0, info.get('source_timestamp', 0) if isinstance(info, dict) else 0)
             return info_cb
-
-        def cb(data):
-            now = time_ns()
-            received[topic] += 1
-            write(topic, data, now, now)
-        return cb
+        return lambda data: record(data, 0, 0)
 
     # ------------------------------------------------------------ run hooks
     def run_start(self) -> None:
@@ -502,7 +504,10 @@ class RecorderNode(RunHooks, WholeNumberDoubles, Node):
         gc.freeze()
 
     def run_step(self) -> None:
-        """Discover new topics every ``discovery_period`` s; flush the bag when due."""
+        """Drain the subscriptions; discover new topics every ``discovery_period`` s; flush
+        the bag when due."""
+        if self._drain is not None:
+            self._drain.drain(self.history_depth)
         now = time.monotonic()
         if now >= self._next_discovery:
             self.discover()
@@ -519,13 +524,17 @@ class RecorderNode(RunHooks, WholeNumberDoubles, Node):
         count = sum(self.received.values())
         while rclpy.ok() and time.monotonic() < min(quiet_until, hard):
             executor.spin_once(timeout_sec=0.01)
+            if self._drain is not None:
+                self._drain.drain(self.history_depth)
             n = sum(self.received.values())
             if n != count:
                 count, quiet_until = n, time.monotonic() + 0.2
 
     def run_close(self) -> None:
-        """Close the bag."""
+        """Close the bag; destroy the drained subscriptions."""
         self.finish()
+        if self._drain is not None:
+            self._drain.destroy()
 
     # ---------------------------------------------------------------- shutdown
     def finish(self) -> None:
