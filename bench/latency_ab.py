@@ -10,9 +10,11 @@ paper_b with the recorder (``aftdo_ros.bench._modes.measure``: a probe in
 this process takes ``sim/odom`` and ``control/motor_cmd``). Prints one line
 per run and, per variant and rate, the medians over the rounds: latency p50
 and p99 (ms), real-time factor, CPU of the container and of the recorder (%
-of one core, tick 0 to the end) and the container's CPU per tick (us), and
-the zero-loss check: every topic's published count (the nodes' stats)
-against the bag's count (``lost`` sums what is missing over all topics).
+of one core, tick 0 to the end) and the container's CPU per tick (us), the
+zero-loss check: every topic's published count (the nodes' stats) against
+the bag's count (``lost`` sums what is missing over all topics), and the
+UDP datagrams the kernel dropped during the run for a full receive buffer
+(``RcvbufErrors``, the whole machine's).
 ``--lockstep``: lockstep runs instead (ticks per wall second and the
 container's CPU per tick; no latency).
 """
@@ -54,6 +56,10 @@ VARIANTS = {
     # the recorder takes every message in its own executor callback (default: drained
     # every 10 ms, aftdo_ros.recording.drain)
     'drain-off': {'AFTDO_RECORDER_DRAIN': '0'},
+    # the UDP sockets keep the system's default receive buffer (default: enlarged to 4 MB,
+    # aftdo_ros.udp_buffers)
+    'rcvbuf-default': {'AFTDO_UDP_RCVBUF': '0'},
+    'drain-off-rcvbuf-default': {'AFTDO_RECORDER_DRAIN': '0', 'AFTDO_UDP_RCVBUF': '0'},
 }
 
 
@@ -65,6 +71,14 @@ def nack0_profile(folder: Path) -> str:
     path = folder / 'fastdds_nack0.xml'
     path.write_text(text)
     return str(path)
+
+
+def rcvbuf_errors() -> int:
+    """The kernel's count of UDP datagrams dropped for a full receive buffer (whole machine:
+    other processes' drops count too), ``RcvbufErrors`` of ``/proc/net/snmp``."""
+    with open('/proc/net/snmp') as fh:
+        rows = [line.split() for line in fh if line.startswith('Udp:')]
+    return int(rows[1][rows[0].index('RcvbufErrors')])
 
 
 def lost(out: Path) -> int:
@@ -100,6 +114,7 @@ def main() -> None:
             for name in names:
                 i += 1
                 out = tmp / f'run{i}'
+                drops = rcvbuf_errors()
                 f = _modes.measure(path, 'aftdo', 'lockstep' if args.lockstep else 'realtime',
                                    True, not args.no_record, args.duration, str(out),
                                    args.domain if args.domain is not None else _modes._domain(i),
@@ -114,7 +129,8 @@ def main() -> None:
                        'cpu_container': cpu.get('graph_container'),
                        'cpu_recorder': cpu.get('recorder_node'),
                        'load': round(os.getloadavg()[0], 2),
-                       'lost': None if args.no_record else lost(out)}
+                       'lost': None if args.no_record else lost(out),
+                       'rcvbuf_errors': rcvbuf_errors() - drops}
                 res.setdefault((name, hz), []).append(row)
                 print(json.dumps(row), flush=True)
     print('medians over the rounds: variant, rate, ticks/s, p50 / p99 ms, real-time factor, CPU % '
@@ -129,6 +145,7 @@ def main() -> None:
               f'{med("p50"):.2f} / {med("p99"):.2f}  '
               f'{med("rtf"):.3f}  {med("cpu_container"):5.1f} / {med("cpu_recorder"):5.1f}  '
               f'{per_tick:6.0f}  lost {[r["lost"] for r in rows]} '
+              f'RcvbufErrors {[r["rcvbuf_errors"] for r in rows]} '
               f'{"" if all(r["ok"] for r in rows) else "FAILED"}')
 
 

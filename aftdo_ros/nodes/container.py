@@ -184,6 +184,7 @@ def run_composed(specs: Sequence[Tuple[str, List[str]]]) -> int:
                 break
         if code == 0:
             lead = next(n for n in nodes if n.get_name() == LEAD_NODE)
+            process.log_udp_buffers(lead)
             share_sim_clock(lead, nodes)
             executor = process.make_executor(lead.executor_kind)
             for node in nodes:

@@ -27,6 +27,7 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 
+from aftdo_ros import udp_buffers
 from aftdo_ros.nodes import entry
 
 
@@ -164,6 +165,15 @@ def make_executor(kind: str):
     return rclpy.executors.SingleThreadedExecutor()
 
 
+def log_udp_buffers(node) -> None:
+    """Enlarge the receive buffers of the process's UDP sockets (:mod:`aftdo_ros.udp_buffers`,
+    once its DDS participant exists) and log what was set."""
+    done = udp_buffers.enlarge()
+    node.get_logger().info(f'UDP receive buffers: {done["changed"]} of {done["sockets"]} '
+                           f'sockets enlarged, {done["bytes"]} bytes (requested '
+                           f'{done["request"]})')
+
+
 def run(node_factory: Callable, args=None) -> int:
     """Run one node (a graph node or the recorder) until done or SIGINT/SIGTERM.
 
@@ -194,6 +204,7 @@ def run(node_factory: Callable, args=None) -> int:
     code = 0
     try:
         node = node_factory()
+        log_udp_buffers(node)
         executor = make_executor(node.executor_kind)
         executor.add_node(node)
         node.run_start()
