@@ -2,8 +2,8 @@
 
 A composed graph with the recorder is two busy processes: the container (the
 five nodes on one executor, one thread doing nearly all the work) and the
-recorder (its executor thread and Fast DDS' UDP receive thread, each woken by
-every message, about fifteen per lockstep tick). Left to the scheduler on a
+recorder (Fast DDS' UDP receive thread, woken by every message, about fifteen
+per lockstep tick, and its main thread, once per drain). Left to the scheduler on a
 2-core machine, the recorder's threads wake up on the container's core as
 often as on the other one, and each such wake-up preempts the container's
 thread while the other core may idle (docs/nodes.md, the graph speed
