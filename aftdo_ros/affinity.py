@@ -20,14 +20,6 @@ Policy (:func:`placement`), ``$AFTDO_CPU_PIN`` or ``GraphConfig.cpu_pin``:
 ``off``
     Nothing is pinned (the scheduler places every process).
 
-The container's own Fast DDS threads (``dds.ev.0``, the event thread, woken
-about 2 900 times a second in a lockstep run with the recorder by the ends of
-its writers' NACK suppression periods, and its ``dds.udp.*`` receive
-threads) go to the recorder's CPUs (:func:`move_dds_threads`, given by the
-launcher in ``$AFTDO_DDS_CPUS``; an empty value keeps them with the main
-thread): on the container's core each of their wake-ups preempted its
-main thread.
-
 The affinity is set on a process right after it started (:func:`pin`), when
 its interpreter is starting and has no other thread yet: every thread it
 creates later (the DDS threads) inherits it. The aftdo launcher
@@ -39,9 +31,6 @@ from typing import Dict, Iterable, Optional, Set
 
 #: environment variable of the default policy (``auto`` or ``off``)
 PIN_ENV = 'AFTDO_CPU_PIN'
-#: environment variable of the CPUs the container's DDS threads run on ("1", "1,2"; empty:
-#: with its main thread), set by the launcher where it pins
-DDS_CPUS_ENV = 'AFTDO_DDS_CPUS'
 POLICIES = ('auto', 'off')
 DEFAULT_POLICY = 'auto'
 
@@ -102,40 +91,3 @@ def pin(pid: int, cpus: Optional[Set[int]]) -> bool:
     except (AttributeError, OSError):
         return False    # not Linux, or the process is already gone
     return True
-
-
-def cpu_list(cpus: Iterable[int]) -> str:
-    """Return ``cpus`` as the value of :data:`DDS_CPUS_ENV` (``"1,2"``)."""
-    return ','.join(str(c) for c in sorted(cpus))
-
-
-def move_dds_threads(value: Optional[str] = None, task_dir: str = '/proc/self/task') -> int:
-    """Set the affinity of this process's Fast DDS threads (``comm`` ``dds.*``) to the CPUs
-    of ``value`` (default ``$AFTDO_DDS_CPUS``, ``"1,2"``); return how many were moved.
-
-    Nothing happens (0) for an empty or malformed value, or where threads and
-    affinities are not available. Called once the process's DDS participant
-    (and so its threads) exists.
-    """
-    text = os.environ.get(DDS_CPUS_ENV, '') if value is None else value
-    try:
-        cpus = {int(c) for c in text.split(',') if c.strip()}
-    except ValueError:
-        return 0
-    if not cpus:
-        return 0
-    moved = 0
-    try:
-        tids = os.listdir(task_dir)
-    except OSError:
-        return 0
-    for tid in tids:
-        try:
-            with open(f'{task_dir}/{tid}/comm') as fh:
-                if not fh.read().startswith('dds.'):
-                    continue
-            os.sched_setaffinity(int(tid), cpus)
-            moved += 1
-        except (AttributeError, OSError, ValueError):
-            continue
-    return moved

@@ -265,19 +265,8 @@ class Graph:
             self._logs[name] = log
             self.argv[name] = argv
             self.procs[name] = spawn(argv, stdout=log, stderr=subprocess.STDOUT,
-                                     stdin=subprocess.DEVNULL, env=self.process_env(name))
+                                     stdin=subprocess.DEVNULL, env=env)
             affinity.pin(self.procs[name].pid, self.pinning.get(name))
-
-    def process_env(self, name: str) -> Dict[str, str]:
-        """Return the environment of process ``name``: :meth:`environment`, and for a pinned
-        container the recorder's CPUs for its DDS threads (``$AFTDO_DDS_CPUS``, unless
-        the caller's environment sets it)."""
-        env = self._env
-        if (name == CONTAINER and RECORDER in self.pinning
-                and affinity.DDS_CPUS_ENV not in env):
-            env = dict(env)
-            env[affinity.DDS_CPUS_ENV] = affinity.cpu_list(self.pinning[RECORDER])
-        return env
 
     def poll(self) -> Dict[str, Optional[int]]:
         """Return the current exit code of every process (None while running)."""

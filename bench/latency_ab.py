@@ -60,8 +60,6 @@ VARIANTS = {
     # aftdo_ros.udp_buffers)
     'rcvbuf-default': {'AFTDO_UDP_RCVBUF': '0'},
     'drain-off-rcvbuf-default': {'AFTDO_RECORDER_DRAIN': '0', 'AFTDO_UDP_RCVBUF': '0'},
-    # the container's DDS threads stay on its core (default: on the recorder's, aftdo_ros.affinity)
-    'dds-with-main': {affinity.DDS_CPUS_ENV: ''},
 }
 
 

@@ -48,7 +48,6 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 
-from aftdo_ros import affinity
 from aftdo_ros.launch_support import NODE_FLAG
 from aftdo_ros.nodes import entry, process
 
@@ -186,10 +185,6 @@ def run_composed(specs: Sequence[Tuple[str, List[str]]]) -> int:
         if code == 0:
             lead = next(n for n in nodes if n.get_name() == LEAD_NODE)
             process.log_udp_buffers(lead)
-            moved = affinity.move_dds_threads()
-            if moved:
-                lead.get_logger().info(f'{moved} DDS threads on CPUs '
-                                       f'{os.environ.get(affinity.DDS_CPUS_ENV)}')
             share_sim_clock(lead, nodes)
             executor = process.make_executor(lead.executor_kind)
             for node in nodes:
