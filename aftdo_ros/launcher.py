@@ -41,7 +41,7 @@ from aftdo_ros.core.registry import (BAG_DIR, DEFAULT_ESTIMATOR, ESTIMATOR_NODE,
 # GraphConfig is re-exported: callers import it from here
 from aftdo_ros.graph_config import GraphConfig  # noqa: F401
 from aftdo_ros.launch_support import CONTAINER, describe_exit, NODE_FLAG
-from aftdo_ros.utils import fresh_domain_id, progress_bar, stall_trace_s
+from aftdo_ros.utils import check_settings, fresh_domain_id, progress_bar
 
 RECORDER = RECORDER_NODE
 
@@ -110,7 +110,7 @@ class Graph:
 
     def __init__(self, cfg: GraphConfig) -> None:
         cfg.validate()
-        stall_trace_s({**os.environ, **cfg.env})    # a malformed threshold: refused here
+        check_settings({**os.environ, **cfg.env})    # a malformed setting: refused here
         self.cfg = cfg
         self.out = Path(cfg.out).resolve()
         self.domain_id = int(cfg.domain_id) if cfg.domain_id is not None else fresh_domain_id()

@@ -24,23 +24,23 @@ import os
 import socket
 from typing import Dict, Optional
 
-#: environment variable of the requested receive buffer, bytes (0 = leave the default)
-RCVBUF_ENV = 'AFTDO_UDP_RCVBUF'
-#: requested receive buffer, bytes: about 1 800 small datagrams, 0.15 s of a lockstep
-#: graph's messages at 800 ticks/s
-DEFAULT_RCVBUF = 4 * 1024 * 1024
+from aftdo_ros.utils import DEFAULT_RCVBUF, RCVBUF_ENV, udp_rcvbuf  # noqa: F401
+
 RMEM_MAX_PATH = '/proc/sys/net/core/rmem_max'
 
 
-def requested(value: Optional[int] = None) -> int:
-    """Return the requested receive buffer in bytes: ``value``, else the environment's,
-    else :data:`DEFAULT_RCVBUF` (a malformed environment value: the default)."""
+def requested(value: Optional[int] = None, environ=None) -> int:
+    """Return the requested receive buffer in bytes: ``value``, else ``$AFTDO_UDP_RCVBUF``
+    (``environ``, default ``os.environ``), else :data:`DEFAULT_RCVBUF`.
+
+    Raises
+    ------
+    aftdo_ros.utils.SettingError
+        The variable is not a whole number of bytes >= 0.
+    """
     if value is not None:
         return max(0, int(value))
-    try:
-        return max(0, int(os.environ.get(RCVBUF_ENV, DEFAULT_RCVBUF)))
-    except ValueError:
-        return DEFAULT_RCVBUF
+    return udp_rcvbuf(environ)
 
 
 def rmem_max(path: Optional[str] = None) -> Optional[int]:

@@ -7,7 +7,8 @@
 * ROS domain ids (:data:`DOMAIN_ID_MAX`, :func:`check_domain_id`,
   :func:`env_domain_id`, :func:`fresh_domain_id`), checked before rclpy
   starts: an out-of-range id aborts the DDS layer inside C++ instead of raising.
-* The stall-trace threshold (:func:`stall_trace_s`, ``$AFTDO_STALL_TRACE_S``).
+* Numeric environment settings (:func:`env_number`), among them the
+  stall-trace threshold (:func:`stall_trace_s`, ``$AFTDO_STALL_TRACE_S``).
 * The graph query :func:`injector_matched` (is a fault injector matched both
   ways with a node?).
 
@@ -25,6 +26,11 @@ from aftdo_ros import topics
 
 class CommandError(Exception):
     """A user-facing error of a subcommand: printed as one line, exit code 2."""
+
+
+class SettingError(CommandError, ValueError):
+    """A malformed environment setting (:func:`env_number`): a command's error for the CLI
+    and the launcher, a ``ValueError`` for a node process (exit code 2, one line)."""
 
 
 # ---------------------------------------------------------------- JSON output
@@ -68,6 +74,46 @@ def progress_bar(total, desc: str, unit: str = 'it', enabled: bool = True):
 STALL_TRACE_ENV = 'AFTDO_STALL_TRACE_S'
 
 
+def env_number(name: str, default: float, lo: float, hi: float = math.inf,
+               integer: bool = False, environ=None, example: str = '') -> float:
+    """Return the number in environment variable ``name`` (``default`` when unset or blank).
+
+    Parameters
+    ----------
+    name : str
+        The variable.
+    default : float
+        Its value when unset or blank.
+    lo, hi : float
+        The accepted closed range.
+    integer : bool
+        Only whole numbers are accepted (the value is returned as ``int``).
+    environ : mapping, optional
+        The environment to read (default ``os.environ``).
+    example : str
+        Text of the refusal after the range (what a good value looks like).
+
+    Raises
+    ------
+    SettingError
+        The value is not a finite number in ``[lo, hi]`` (a mistyped setting
+        would otherwise be replaced by the default, or crash a node, silently).
+    """
+    text = str((os.environ if environ is None else environ).get(name, '')).strip()
+    if not text:
+        return default
+    try:
+        value = int(text) if integer else float(text)
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value) or not lo <= value <= hi:
+        kind = 'a whole number' if integer else 'a finite number'
+        bound = f'from {lo:g} to {hi:g}' if math.isfinite(hi) else f'>= {lo:g}'
+        raise SettingError(f'${name}={text[:40]!r}: expected {kind} {bound}'
+                           + (f' ({example})' if example else ''))
+    return value
+
+
 def stall_trace_s(environ=None) -> float:
     """Return the stall-trace threshold of ``$AFTDO_STALL_TRACE_S`` (s; 0: off).
 
@@ -82,17 +128,56 @@ def stall_trace_s(environ=None) -> float:
         The variable is set to something that is not a finite number >= 0 (a
         mistyped threshold would otherwise switch the trace off silently).
     """
-    text = str((os.environ if environ is None else environ).get(STALL_TRACE_ENV, '')).strip()
-    if not text:
-        return 0.0
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not math.isfinite(value) or value < 0.0:
-        raise CommandError(f'${STALL_TRACE_ENV}={text[:40]!r}: expected a threshold in '
-                           'seconds (a finite number >= 0, e.g. 0.05; 0 or unset: no trace)')
-    return value
+    return env_number(STALL_TRACE_ENV, 0.0, 0.0, environ=environ,
+                      example='a threshold in seconds, e.g. 0.05; 0 or unset: no trace')
+
+
+#: environment variables giving the defaults of the recorder's drain_period (s) and nice
+DRAIN_ENV = 'AFTDO_RECORDER_DRAIN'
+NICE_ENV = 'AFTDO_RECORDER_NICE'
+DEFAULT_DRAIN_S = 0.01
+DEFAULT_NICE = 0
+
+
+def drain_default(environ=None) -> float:
+    """Return the default of ``drain_period``: ``$AFTDO_RECORDER_DRAIN`` (s, 0 to 1) or 0.01."""
+    return env_number(DRAIN_ENV, DEFAULT_DRAIN_S, 0.0, 1.0, environ=environ,
+                      example='seconds between two drains; 0: a callback per message')
+
+
+def nice_default(environ=None) -> int:
+    """Return the default of ``nice``: ``$AFTDO_RECORDER_NICE`` (0 to 19) or 0."""
+    return int(env_number(NICE_ENV, DEFAULT_NICE, 0, 19, integer=True, environ=environ))
+
+
+#: environment variable of the requested UDP receive buffer, bytes (0 = leave the default)
+RCVBUF_ENV = 'AFTDO_UDP_RCVBUF'
+#: requested receive buffer, bytes: about 1 800 small datagrams, 0.15 s of a lockstep
+#: graph's messages at 800 ticks/s (:mod:`aftdo_ros.udp_buffers`)
+DEFAULT_RCVBUF = 4 * 1024 * 1024
+
+
+def udp_rcvbuf(environ=None) -> int:
+    """Return ``$AFTDO_UDP_RCVBUF`` (bytes >= 0), or :data:`DEFAULT_RCVBUF` when unset."""
+    return int(env_number(RCVBUF_ENV, DEFAULT_RCVBUF, 0, integer=True, environ=environ,
+                          example='bytes, e.g. 4194304; 0: the system default'))
+
+
+def check_settings(environ=None) -> None:
+    """Refuse a malformed numeric ``$AFTDO_*`` setting of a run (before any node starts).
+
+    The settings: :data:`STALL_TRACE_ENV`, :data:`DRAIN_ENV`, :data:`NICE_ENV` and
+    :data:`RCVBUF_ENV`.
+
+    Raises
+    ------
+    SettingError
+        The first malformed one, named.
+    """
+    stall_trace_s(environ)
+    drain_default(environ)
+    nice_default(environ)
+    udp_rcvbuf(environ)
 
 
 # ----------------------------------------------------------------- domain ids

@@ -95,8 +95,9 @@ def test_nodes_talk_udp_unless_the_user_chose_the_transports(tmp_path, monkeypat
     assert launcher.Graph(cfg).environment()['FASTDDS_BUILTIN_TRANSPORTS'] == 'DEFAULT'
 
 
-def test_malformed_stall_trace_refused_before_anything_starts(tmp_path, monkeypatch):
-    """A mistyped $AFTDO_STALL_TRACE_S is refused by the launcher (one message naming it),
+def test_malformed_settings_refused_before_anything_starts(tmp_path, monkeypatch):
+    """A mistyped $AFTDO_STALL_TRACE_S (or another numeric setting) is refused by the
+    launcher (one message naming it),
     before the run folder exists or a node starts; a valid one reaches the nodes."""
     monkeypatch.setenv('AFTDO_STALL_TRACE_S', '50ms')
     cfg = launcher.GraphConfig(scenario='paper_b', controller='aftdo', mode='realtime',
@@ -110,6 +111,12 @@ def test_malformed_stall_trace_refused_before_anything_starts(tmp_path, monkeypa
     cfg.env = {'AFTDO_STALL_TRACE_S': '-1'}
     with pytest.raises(CommandError, match='AFTDO_STALL_TRACE_S'):
         launcher.Graph(cfg)
+    for name, bad in (('AFTDO_UDP_RCVBUF', '4M'), ('AFTDO_RECORDER_DRAIN', '10ms'),
+                      ('AFTDO_RECORDER_NICE', '20')):
+        cfg.env = {name: bad}
+        with pytest.raises(CommandError, match=name):
+            launcher.Graph(cfg)
+    assert not (tmp_path / 'o').exists()
 
 
 def test_fastdds_profile_file_is_shared_and_rewritten_when_wrong(tmp_path):

@@ -74,3 +74,24 @@ def test_stall_trace_threshold_parsed_or_refused():
     for bad in ('x', '-0.1', 'nan', 'inf', '50ms'):
         with pytest.raises(status.CommandError, match=env):
             utils.stall_trace_s({env: bad})
+
+
+def test_numeric_settings_parsed_or_refused_naming_the_variable():
+    """Each numeric $AFTDO_* setting of a run: its default when unset, its value when
+    well formed, one SettingError naming it (a CommandError and a ValueError) otherwise."""
+    assert utils.drain_default({}) == utils.DEFAULT_DRAIN_S
+    assert utils.drain_default({utils.DRAIN_ENV: '0'}) == 0.0
+    assert utils.drain_default({utils.DRAIN_ENV: '0.02'}) == 0.02
+    assert utils.nice_default({utils.NICE_ENV: '5'}) == 5
+    assert utils.nice_default({}) == utils.DEFAULT_NICE
+    utils.check_settings({})
+    cases = [(utils.DRAIN_ENV, ('x', '-0.01', '2', 'inf')),
+             (utils.NICE_ENV, ('x', '-1', '20', '2.5')),
+             (utils.STALL_TRACE_ENV, ('50ms',)),
+             ('AFTDO_UDP_RCVBUF', ('4M', '-1'))]
+    for name, bads in cases:
+        for bad in bads:
+            with pytest.raises(utils.SettingError, match=name):
+                utils.check_settings({name: bad})
+    assert issubclass(utils.SettingError, status.CommandError)
+    assert issubclass(utils.SettingError, ValueError)

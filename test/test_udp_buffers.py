@@ -1,7 +1,10 @@
 """aftdo_ros.udp_buffers: the process's UDP receive buffers enlarged, capped by rmem_max."""
 import socket
 
+import pytest
+
 from aftdo_ros import udp_buffers
+from aftdo_ros.utils import SettingError
 
 
 def _rcvbuf(sock):
@@ -55,7 +58,10 @@ def test_requested_reads_the_environment(monkeypatch):
     assert udp_buffers.requested() == udp_buffers.DEFAULT_RCVBUF
     monkeypatch.setenv(udp_buffers.RCVBUF_ENV, '123456')
     assert udp_buffers.requested() == 123456
-    monkeypatch.setenv(udp_buffers.RCVBUF_ENV, 'lots')
-    assert udp_buffers.requested() == udp_buffers.DEFAULT_RCVBUF
+    for bad in ('lots', '-1', '1.5e6', 'nan'):
+        monkeypatch.setenv(udp_buffers.RCVBUF_ENV, bad)
+        with pytest.raises(SettingError, match=udp_buffers.RCVBUF_ENV):
+            udp_buffers.requested()
+    assert udp_buffers.requested(environ={udp_buffers.RCVBUF_ENV: '0'}) == 0
     assert udp_buffers.requested(-5) == 0
     assert udp_buffers.rmem_max('/nonexistent/rmem_max') is None

@@ -125,17 +125,14 @@ from aftdo_ros.recording.types import message_class as _message_class
 from aftdo_ros.recording.types import STANDARD_PACKAGES, type_refusal  # noqa: F401
 from aftdo_ros.recording import tf as tfmod
 from aftdo_ros.recording.bag import DEFAULT_CHUNK_SIZE, DEFAULT_COMPRESSION, BagWriter
+from aftdo_ros.utils import (DEFAULT_DRAIN_S, DEFAULT_NICE, DRAIN_ENV,  # noqa: F401
+                             drain_default, NICE_ENV, nice_default, SettingError)
 
 EXECUTOR_ENV = 'AFTDO_RECORDER_EXECUTOR'
 #: environment variables giving the defaults of the parameters cpu_policy and nice
 POLICY_ENV = 'AFTDO_RECORDER_POLICY'
-NICE_ENV = 'AFTDO_RECORDER_NICE'
-#: environment variable giving the default of the parameter drain_period (s)
-DRAIN_ENV = 'AFTDO_RECORDER_DRAIN'
-DEFAULT_DRAIN_S = 0.01
 #: defaults of cpu_policy and nice without those variables (docs/recording.md#recorder-priority)
 DEFAULT_POLICY = 'normal'
-DEFAULT_NICE = 0
 # Subscription history (keep last): 10000 rides out a 67 ms stall at 15k msg/s on a loaded
 # 2-core machine (1000 loses messages). Memory is only used while a backlog exists.
 DEFAULT_DEPTH = 10000
@@ -156,7 +153,7 @@ def _clock_ns(data: bytes) -> int:
 class RecorderNode(RunHooks, WholeNumberDoubles, Node):
     """Discover topics and record them into one bag; see the module docstring."""
 
-    run_errors = (ConfigError, OSError)   # bad parameter, output already a bag, ...
+    run_errors = (ConfigError, SettingError, OSError)   # bad parameter or setting, output a bag
     run_error_prefix = 'recorder_node: '
     run_spin_s = 0.05
     done = False        # records until SIGINT/SIGTERM
@@ -197,7 +194,7 @@ class RecorderNode(RunHooks, WholeNumberDoubles, Node):
         self.declare_parameter('flush_period', 1.0, ParameterDescriptor(
             type=d, description='flush chunks at least this often, steady clock [s]', **ro,
             floating_point_range=[FloatingPointRange(from_value=0.01, to_value=3600.0)]))
-        self.declare_parameter('drain_period', float(os.environ.get(DRAIN_ENV, DEFAULT_DRAIN_S)),
+        self.declare_parameter('drain_period', drain_default(),
                                ParameterDescriptor(
                                    type=d, description='take every subscription until empty '
                                                        'this often [s]; 0 = a callback per '
@@ -225,7 +222,7 @@ class RecorderNode(RunHooks, WholeNumberDoubles, Node):
                                ParameterDescriptor(
                                    type=s, description='scheduling policy of every thread: '
                                                        'normal, batch or idle', **ro))
-        self.declare_parameter('nice', int(os.environ.get(NICE_ENV, DEFAULT_NICE)),
+        self.declare_parameter('nice', nice_default(),
                                ParameterDescriptor(
                                    type=i, description='nice value of every thread (0..19)',
                                    **ro, integer_range=[IntegerRange(from_value=0, to_value=19,
