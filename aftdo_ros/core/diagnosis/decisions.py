@@ -2,7 +2,7 @@
 
 Small compiled functions on the isolator's per-tick fits, called by
 :func:`aftdo_ros.core.diagnosis.isolation.isolation_step`: the persistence
-counts, the onset rule, and the three tests that tell a lost rotor from a sensor
+counts, the onset rule, the quiet test, and the three tests that tell a lost rotor from a sensor
 fault or a fast motor (measured acceleration, plausibility, motor lag). Fits are
 thrust fractions (``mu``: 1 healthy, 0 lost); counts are control ticks.
 
@@ -23,7 +23,10 @@ loss and gives no decision (``LossIsolator.partial``: full attitude control).
 The onset rule (:func:`onset_track`, :func:`onset_step`): a fit that falls from a
 healthy mean over the motor lag is decided at its first tick below the threshold, or
 at the second tick of its fall when the fit lies in the band a lost rotor's motor lag
-gives there (:func:`onset_band_step`).
+gives there (:func:`onset_band_step`). The quiet test (:func:`quiet_track`,
+:func:`quiet_before`, ``LossIsolator.steady``): a first single-rotor decision needs the
+fits to have been steady before the fall (a held or stale gyro makes them jump tick by
+tick), or the d_hat effectiveness to confirm the loss.
 """
 from numba import njit
 import numpy as np
