@@ -6,9 +6,12 @@ deeply nested JSON, valid-looking commands with wrong fields):
 * the core handler (``FaultInjector.command``), 10,000 examples: it never
   raises, and every refused command leaves the fault state unchanged;
 * the node's handler (``FaultInjectorNode._on_command``, node in this
-  process, publishes captured), 10,000 examples: it never raises, answers
-  every command with one ``fault/status`` JSON reply of bounded size, and a
-  refusal leaves the fault state unchanged;
+  process, publishes captured), the same 10,000 examples: it never raises,
+  answers every command with one ``fault/status`` JSON reply of bounded size,
+  and a refusal leaves the fault state unchanged;
+
+  both in one hypothesis test, each example given to both handlers (drawing the
+  examples is most of the test's time, the handlers a fraction of a millisecond);
 * a live ``fault_injector_node`` process on the private domain: hostile
   commands over DDS, then a 1000/s burst of 200 valid ones: the process
   stays alive and every command gets its reply.
@@ -96,18 +99,15 @@ def params():
     return load_preset('realistic')
 
 
-#: the hypothesis settings of both fuzz tests: N_EXAMPLES generated commands each, no
+#: the hypothesis settings of the fuzz test: N_EXAMPLES generated commands, no
 #: deadline (a 1 MB command takes its time), no example database (runs are independent)
 FUZZ = settings(max_examples=N_EXAMPLES, deadline=None, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
                                        HealthCheck.function_scoped_fixture])
 
 
-@pytest.mark.slow
-@pytest.mark.timeout(900)
-@FUZZ
-@given(cmd=COMMANDS)
-def test_core_handler_never_raises_and_refusals_change_nothing(params, cmd):
+def _check_core(params, cmd) -> None:
+    """A fresh injector: ``command`` never raises; a refusal leaves the state unchanged."""
     inj = FaultInjector(params, SCHEDULE, seed=3)
     inj.actuate(1.0, np.full(4, 600.0))
     before = _state(inj)
@@ -157,11 +157,8 @@ def injector_node():
     rclpy.shutdown(context=ctx)
 
 
-@pytest.mark.slow
-@pytest.mark.timeout(900)
-@FUZZ
-@given(cmd=COMMANDS)
-def test_node_handler_replies_to_everything_and_survives(injector_node, cmd):
+def _check_node(injector_node, cmd) -> None:
+    """The node's handler never raises and answers once, bounded; a refusal changes nothing."""
     from std_msgs.msg import String
     node, sent = injector_node
     inj = node.stage._inj
@@ -182,6 +179,16 @@ def test_node_handler_replies_to_everything_and_survives(injector_node, cmd):
         assert _state(inj) == before, reply['message']
     assert not (reply.get('id') and len(reply['id']) > injmod.MAX_ID_CHARS)
     assert math.isfinite(reply['t'])
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(900)
+@FUZZ
+@given(cmd=COMMANDS)
+def test_core_and_node_handlers_never_raise_and_refusals_change_nothing(
+        params, injector_node, cmd):
+    _check_core(params, cmd)
+    _check_node(injector_node, cmd)
 
 
 # ------------------------------------------------------------------ live node
