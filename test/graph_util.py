@@ -277,6 +277,27 @@ def tf_counts(stats: Dict[str, dict]) -> Dict[str, int]:
     return {k: v for k, v in out.items() if v}
 
 
+#: events of a lockstep node that waited out a wall-clock bound and went on without an
+#: input (docs/nodes.md "Stale inputs"): a run with one took the degraded path
+LOCKSTEP_FALLBACKS = ('start_timeout', 'input_timeout', 'inputs_late', 'dhat_stale')
+
+
+def lockstep_fallbacks(stats: Dict[str, dict]) -> Dict[str, Dict[str, int]]:
+    """Return ``{node: {event: count}}`` of the wall-clock fallbacks a lockstep run took.
+
+    Empty in a run that waited for every input: one that is not no longer equals
+    ``aftdo sim`` because a node was starved of CPU past ``input_timeout_s`` or
+    ``optional_timeout_s`` (wall s), whatever its code does.
+    """
+    out = {}
+    for node, st in stats.items():
+        got = {k: int(v) for k, v in st.get('events', {}).items()
+               if k in LOCKSTEP_FALLBACKS or k.startswith(('timeout_', 'stale_'))}
+        if got:
+            out[node] = got
+    return out
+
+
 def stamps_ns(records: List[tuple]) -> List[int]:
     """Header stamps (ns) of ``[(log, msg), ...]`` (works for both readers' messages)."""
     return [m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for _l, m in records]

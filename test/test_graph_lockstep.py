@@ -177,6 +177,7 @@ def _check_counts(res):
 
 def test_lockstep_none_equals_offline_bit_for_bit(run_a, offline):
     """``--estimator none``: every probed array is the offline run's, bit for bit."""
+    _assert_waited_for_every_input(run_a[0])
     _assert_equals_offline(run_a[1], offline, PROBED)
 
 
@@ -231,6 +232,13 @@ def _estimates(off, sc) -> tuple:
         bias.append(est.gyro_bias)
         prev = off.motor_cmd[k]
     return np.array(out), np.array(bias)
+
+
+def _assert_waited_for_every_input(res) -> None:
+    """No node of the run went on after a wall-clock wait ran out (a starved node: the
+    failure then names it, not the first array that differs from ``aftdo sim``)."""
+    late = graph_util.lockstep_fallbacks(res.stats)
+    assert not late, f'lockstep wall-clock fallbacks (a node starved of CPU): {late}'
 
 
 def _assert_equals_offline(data: dict, off, probed, sc=None) -> None:
@@ -338,6 +346,7 @@ def _check_shared(run, off, sc, composed: bool) -> None:
             print(f'teardown hung (all output written): {hung}')
         assert all(res.stats.get(n, {}).get('closed') for n in hung), hung
     assert off.info['estimator'] == 'shared' and off.n == round(sc.duration / sc.control_dt)
+    _assert_waited_for_every_input(res)
     _assert_equals_offline(data, off, RECORDED_SHARED, sc)
     # the run names its estimator (run/info in the bag), the bag holds every estimate
     # and the mode switches of the offline run
