@@ -4,14 +4,14 @@ See docs/motor_loss.md#isolation-under-sensor-faults-and-partial-losses (how
 ``onset_quiet`` was chosen).
 
 ``python bench/isolation_replay.py [--seeds 31-50] [--jobs 2] [--logs DIR]
-[--estimator shared] [--cases sensor losses] [--set KEY=V,KEY=V ...] [--build-only]
-[--json]``: offline, default noise and model mismatch, AFTDO-FTC.
+[--estimator shared] [--cases sensor losses] [--set KEY=V,KEY=V ...] [--duration S]
+[--build-only] [--json]``: offline, default noise and model mismatch, AFTDO-FTC.
 
 - Build: each run of ``--cases`` and ``--seeds`` without a log in ``--logs`` is run
   (``core.simulator.simulate``) with an isolator that never decides (``threshold``
   -10, ``onset_early`` 0) and logged to ``DIR/<case>_<seed>.npz`` (``t``, ``y`` the
   measurement, ``cmd`` the motor command, ``state`` the true state); existing logs
-  are reused.
+  are reused (``--duration``: built runs end at ``S`` s, e.g. a short test log).
 - Replay: the estimator and observer stages (``core.stages``, compiled) over the
   logged measurements and commands, then, for each ``--set``, a fresh
   ``LossIsolator`` stepped tick by tick on their outputs (``isolation_step``,
@@ -155,8 +155,8 @@ def stage_rows(sc, log) -> np.ndarray:
     T = np.ascontiguousarray(log['t'], dtype=float)
     out = np.zeros((len(T), 41))
     stage_loop(est.record, obs.record, np.ascontiguousarray(log['y'], dtype=float),
-              np.ascontiguousarray(log['cmd'], dtype=float), T,
-              float(sc.params.hover_speed), float(sc.control_dt), out)
+               np.ascontiguousarray(log['cmd'], dtype=float), T,
+               float(sc.params.hover_speed), float(sc.control_dt), out)
     return out
 
 
