@@ -12,7 +12,7 @@ See docs/motor_loss.md#isolation-under-sensor-faults-and-partial-losses (how
   -10, ``onset_early`` 0) and logged to ``DIR/<case>_<seed>.npz`` (``t``, ``y`` the
   measurement, ``cmd`` the motor command, ``state`` the true state); existing logs
   are reused (``--duration``: built runs end at ``S`` s, e.g. a short test log).
-- Replay: the estimator and observer stages (``core.stages``, compiled) over the
+- Replay: the estimator and observer stages (``core.pipeline``) over the
   logged measurements and commands, then, for each ``--set``, a fresh
   ``LossIsolator`` stepped tick by tick on their outputs (``isolation_step``,
   ``decide``) to its first decision. Until a run's first decision the isolator acts
@@ -32,7 +32,6 @@ See docs/motor_loss.md#isolation-under-sensor-faults-and-partial-losses (how
 import argparse
 from collections import Counter
 import json
-import math
 import os
 import sys
 from pathlib import Path
@@ -40,7 +39,6 @@ from pathlib import Path
 from numba import njit
 import numpy as np
 
-from aftdo_ros.core import stages as st
 from aftdo_ros.core.diagnosis.isolation import isolation_step
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))   # bench/, also when loaded by path
@@ -107,34 +105,6 @@ def build_one(job) -> str:
 
 
 @njit(cache=True)
-def stage_loop(est, obs, Y, CMD, T, hover, dt, out):
-    """Estimator and observer stages (``est``, ``obs`` records) over the logged
-    measurements ``Y`` (N, 13) and commands ``CMD`` (N, 4) rad/s at ``T`` (N,) s
-    (offline: the command of the previous tick, ``hover`` rad/s before the first;
-    ``dt`` the control period, s); one row of ``out`` (N, 41) per tick."""
-    yw = np.empty(13)
-    cmd_prev = np.full(4, hover)
-    for k in range(T.shape[0]):
-        t = T[k]
-        st.odometry_wire(Y[k], yw)
-        st.estimator_stage_step(est, t, yw, cmd_prev)
-        st.observer_stage_step(obs, t, est.y, cmd_prev, math.nan)
-        r = out[k]
-        r[0:13] = est.y
-        r[13:19] = obs.x2
-        r[19:25] = obs.a
-        r[25:29] = obs.u
-        r[29:33] = cmd_prev
-        r[33:37] = obs.eff.norm
-        r[37] = obs.x1[3]
-        r[38] = obs.x1[4]
-        r[39] = 1.0 if k > 0 and abs(t - T[k - 1] - dt) <= 1e-3 * dt else 0.0
-        r[40] = t
-        for i in range(4):
-            cmd_prev[i] = CMD[k, i]
-
-
-@njit(cache=True)
 def next_hypothesis(s, R, k):
     """The first row ``k' >= k`` of the stage outputs ``R`` at which ``isolation_step``
     (record ``s``) returns a hypothesis, and the hypothesis; ``(-1, -1)`` at the end."""
@@ -148,15 +118,32 @@ def next_hypothesis(s, R, k):
 
 
 def stage_rows(sc, log) -> np.ndarray:
-    """The stage outputs (N, 41) of ``sc``'s logged run ``log`` (``np.load``)."""
+    """The stage outputs (N, 41) of ``sc``'s logged run ``log`` (``np.load``): the
+    estimator and observer stages (``pipeline.EstimatorStage``, ``ObserverStage``,
+    with an isolator that never decides) over the logged measurements and commands
+    (offline: the command of the previous tick, the hover speed before the first)."""
     from aftdo_ros.core import pipeline
+    sc = without_decision(sc)
     est = pipeline.EstimatorStage(sc)
     obs = pipeline.ObserverStage(sc, 'aftdo')
-    T = np.ascontiguousarray(log['t'], dtype=float)
+    T = np.asarray(log['t'], dtype=float)
+    Y, CMD = np.asarray(log['y'], dtype=float), np.asarray(log['cmd'], dtype=float)
+    dt = float(sc.control_dt)
     out = np.zeros((len(T), 41))
-    stage_loop(est.record, obs.record, np.ascontiguousarray(log['y'], dtype=float),
-               np.ascontiguousarray(log['cmd'], dtype=float), T,
-               float(sc.params.hover_speed), float(sc.control_dt), out)
+    cmd_prev = np.full(4, float(sc.params.hover_speed))
+    rec = obs.record
+    for k, t in enumerate(T):
+        y_hat = est.update(float(t), pipeline.odometry_wire(Y[k]), cmd_prev)
+        obs.update(float(t), y_hat, cmd_prev)
+        r = out[k]
+        r[0:13] = y_hat
+        r[13:19], r[19:25], r[25:29] = rec.x2, rec.a, rec.u
+        r[29:33] = cmd_prev
+        r[33:37] = rec.eff.norm
+        r[37], r[38] = rec.x1[3], rec.x1[4]
+        r[39] = k > 0 and abs(t - T[k - 1] - dt) <= 1e-3 * dt
+        r[40] = t
+        cmd_prev = CMD[k]
     return out
 
 
