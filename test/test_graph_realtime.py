@@ -144,10 +144,11 @@ def test_faults_bad_inputs_and_sigterm(tmp_path):
         res = _aftdo('fault', 'clear', '--id', 'nope')
         assert res.returncode == 1 and json.loads(res.stdout)['ok'] is False
         # --- a fault effective at a given time: due well after a CLI call lands (the
-        # lockstep graph runs faster than real time, and a CLI call took 6.5 s of sim
-        # time on a loaded CI machine), so lead = 3 x the last call's sim-time latency
+        # lockstep graph runs faster than real time: a CLI call took 6.5 s of sim time on
+        # a loaded CI machine, and 5.6 s on an idle one where the previous call took less
+        # than 1.7 s), so lead = 4 x the last call's sim-time latency, at least 15 s
         t_reply = json.loads(res.stdout)['t']
-        lead = max(6.0, 3.0 * (t_reply - t_sent) + 1.0)
+        lead = max(15.0, 4.0 * (t_reply - t_sent) + 2.0)
         t_at = round(t_reply + lead, 3)
         assert t_at + 2.0 < 60.0, f'CLI latency {t_reply - t_sent:.1f} s of sim time'
         res = _aftdo('fault', 'motor', '--index', '2', '--efficiency', '0.9', '--at', str(t_at))
